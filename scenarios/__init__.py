@@ -1,0 +1,1 @@
+"""Thesis scenarios: YAML configurations and drivers."""

@@ -1,0 +1,1 @@
+"""Drake LeafSystems wrapping the FFSMS model: plants, controllers, planners, sources."""

@@ -1,0 +1,47 @@
+"""Layouts of the signal vectors the plants exchange (Section 4.4).
+
+``MEASURED_NAMES`` are the 14 sensor signals in the thesis's order;
+``STATE_NAMES`` the common plant state output. Use the namedview classes for
+readable access (``Measured(vector).theta0``); ``np.array(view)`` copies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.containers import namedview
+
+from ffsms_drake.kinematics import base_rate, end_effector_pose, end_effector_velocity
+
+MEASURED_NAMES = (
+    "q1", "q2", "q3",
+    "q1dot", "q2dot", "q3dot",
+    "theta0", "theta0dot",
+    "x_E", "y_E", "theta_E",
+    "x_Edot", "y_Edot", "theta_Edot",
+)  # fmt: skip
+STATE_NAMES = ("theta0", "q1", "q2", "q3", "theta0dot", "q1dot", "q2dot", "q3dot")
+
+Measured = namedview("Measured", MEASURED_NAMES)
+PlantState = namedview("PlantState", STATE_NAMES)
+
+# Slices into the measured vector.
+Q = slice(0, 3)
+QDOT = slice(3, 6)
+THETA0 = 6
+THETA0DOT = 7
+X = slice(8, 11)
+XDOT = slice(11, 14)
+
+
+def measured_from_state(params, theta0, q, qdot, h_cm=0.0) -> np.ndarray:
+    """The 14 measured signals computed from the model (used by the analytic plant)."""
+    q = np.asarray(q, dtype=float)
+    qdot = np.asarray(qdot, dtype=float)
+    y = np.empty(14)
+    y[Q] = q
+    y[QDOT] = qdot
+    y[THETA0] = theta0
+    y[THETA0DOT] = base_rate(params, q, qdot, h_cm)
+    y[X] = end_effector_pose(params, q, theta0)
+    y[XDOT] = end_effector_velocity(params, q, qdot, theta0, h_cm)
+    return y

@@ -1,0 +1,80 @@
+"""The analytic FFSMS plant: Eq. (2-56) integrated as a Drake LeafSystem."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ffsms_drake.dynamics import forward_dynamics
+from ffsms_drake.kinematics import base_rate
+from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.signals import measured_from_state
+
+
+class AnalyticFFSMSPlant(LeafSystem):
+    """Free-floating planar 3-DoF manipulator integrated from its reduced dynamics.
+
+    .. pydrake_system::
+
+        name: AnalyticFFSMSPlant
+        input_ports:
+        - tau
+        output_ports:
+        - measured
+        - state
+
+    - ``tau`` (3): joint torques, N m.
+    - ``measured`` (14): q1..q3 (rad), q1'..q3' (rad/s), theta0 (rad),
+      theta0' (rad/s), x_E, y_E (m, from the system CM), theta_E (rad),
+      x_E', y_E' (m/s), theta_E' (rad/s); see ``ffsms_drake.signals``.
+    - ``state`` (8): theta0, q1..q3, theta0', q1'..q3'.
+
+    Continuous state (7): theta0, q1..q3, q1'..q3'. theta0' is not a state:
+    it follows from the conserved angular momentum h_CM (Eq. (2-28)).
+
+    Args:
+        params: the true plant parameters.
+        h_cm: the system's angular momentum about its CM, kg m^2/s (default 0,
+            as in the thesis).
+    """
+
+    def __init__(self, params: FFSMSParameters, h_cm: float = 0.0):
+        super().__init__()
+        if not isinstance(params, FFSMSParameters):
+            raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
+        self.params = params
+        self.h_cm = float(h_cm)
+        self.DeclareContinuousState(7)
+        self.tau_port = self.DeclareVectorInputPort("tau", 3)
+        self.DeclareVectorOutputPort(
+            "measured", BasicVector(14), self._calc_measured,
+            prerequisites_of_calc={self.all_state_ticket()},
+        )
+        self.DeclareVectorOutputPort(
+            "state", BasicVector(8), self._calc_state,
+            prerequisites_of_calc={self.all_state_ticket()},
+        )
+
+    def set_initial_state(self, context, q, qdot=(0.0, 0.0, 0.0), theta0: float = 0.0):
+        """Set theta0 (rad), q (rad) and q' (rad/s) in this system's ``context``."""
+        x = np.concatenate([[theta0], np.asarray(q, float), np.asarray(qdot, float)])
+        if x.shape != (7,):
+            raise ValueError("q and qdot must have 3 entries each")
+        context.SetContinuousState(x)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = context.get_continuous_state_vector().CopyToVector()
+        q, qdot = x[1:4], x[4:7]
+        tau = self.tau_port.Eval(context)
+        qddot = forward_dynamics(self.params, q, qdot, tau, self.h_cm)  # Eq. (2-56)
+        th0dot = base_rate(self.params, q, qdot, self.h_cm)  # Eq. (2-28)
+        derivatives.get_mutable_vector().SetFromVector(np.concatenate([[th0dot], qdot, qddot]))
+
+    def _calc_measured(self, context, output):
+        x = context.get_continuous_state_vector().CopyToVector()
+        output.SetFromVector(measured_from_state(self.params, x[0], x[1:4], x[4:7], self.h_cm))
+
+    def _calc_state(self, context, output):
+        x = context.get_continuous_state_vector().CopyToVector()
+        th0dot = base_rate(self.params, x[1:4], x[4:7], self.h_cm)
+        output.SetFromVector(np.concatenate([x[:4], [th0dot], x[4:7]]))

@@ -1,0 +1,208 @@
+"""The FFSMS as a Drake MultibodyPlant: the independent plant (MSC Adams's role, Section 4.4)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import Box, Cylinder, SceneGraph, Sphere
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    PlanarJoint,
+    RevoluteJoint,
+    RotationalInertia,
+    SpatialInertia,
+)
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+
+from ffsms_drake.parameters import FFSMSParameters
+
+# Visual layout (Section 5.2.2): the arm moves on a plane parallel to the base's.
+ARM_PLANE_Z = 0.3  # m above the base plane
+_BASE_COLOR = np.array([0.93, 0.78, 0.20, 1.0])
+_LINK_COLOR = np.array([0.92, 0.92, 0.92, 1.0])
+_JOINT_COLOR = np.array([0.25, 0.25, 0.30, 1.0])
+_EE_COLOR = np.array([0.85, 0.20, 0.15, 1.0])
+
+
+def _planar_inertia(mass: float, Izz: float) -> SpatialInertia:
+    """Spatial inertia about the CM of a thin planar body (Ixx + Iyy = Izz)."""
+    return SpatialInertia.MakeFromCentralInertia(
+        mass, np.zeros(3), RotationalInertia(Izz / 2, Izz / 2, Izz)
+    )
+
+
+def add_ffsms_to_plant(plant: MultibodyPlant, params: FFSMSParameters):
+    """Add the base, three links, joints, actuators and visuals to ``plant``.
+
+    Body frames sit at each body's CM with x along the body (Figure 2-1):
+    joint i is at x = -l_i in link i and at x = +r_{i-1} in body i-1; the
+    end-effector frame ``E`` is at x = +r_3 in link 3. The base is attached to
+    the world by a PlanarJoint (x, y, theta0); links by revolute joints about z.
+
+    Returns:
+        dict with the bodies, joints and the end-effector frame.
+    """
+    bodies = [plant.AddRigidBody("base", _planar_inertia(params.m[0], params.I[0]))]
+    for i in range(1, 4):
+        bodies.append(plant.AddRigidBody(f"link{i}", _planar_inertia(params.m[i], params.I[i])))
+    base_joint = plant.AddJoint(
+        PlanarJoint("base_planar", plant.world_frame(), bodies[0].body_frame())
+    )
+    joints = []
+    for i in range(1, 4):
+        parent = plant.AddFrame(FixedOffsetFrame(
+            f"joint{i}_on_parent", bodies[i - 1].body_frame(), RigidTransform([params.r[i - 1], 0, 0])
+        ))
+        child = plant.AddFrame(FixedOffsetFrame(
+            f"joint{i}_on_child", bodies[i].body_frame(), RigidTransform([-params.l[i - 1], 0, 0])
+        ))
+        joint = plant.AddJoint(RevoluteJoint(f"q{i}", parent, child, [0.0, 0.0, 1.0]))
+        plant.AddJointActuator(f"tau{i}", joint)
+        joints.append(joint)
+    ee = plant.AddFrame(FixedOffsetFrame("E", bodies[3].body_frame(), RigidTransform([params.r[3], 0, 0])))
+    _register_visuals(plant, params, bodies)
+    return {"bodies": bodies, "base_joint": base_joint, "joints": joints, "ee_frame": ee}
+
+
+def _register_visuals(plant, params, bodies):
+    """Boxes for the base and links, discs at the joints, a sphere at the end-effector."""
+    if not plant.geometry_source_is_registered():
+        return
+    side = 2.0 * params.r[0] / 1.25  # a square base whose joint-1 mount sits near its edge
+    plant.RegisterVisualGeometry(bodies[0], RigidTransform(), Box(side, side, 0.2), "base", _BASE_COLOR)
+    for i in range(1, 4):
+        length = params.l[i - 1] + params.r[i]
+        center = (params.r[i] - params.l[i - 1]) / 2.0
+        plant.RegisterVisualGeometry(
+            bodies[i], RigidTransform([center, 0, ARM_PLANE_Z]), Box(length, 0.12, 0.06),
+            f"link{i}", _LINK_COLOR,
+        )
+        plant.RegisterVisualGeometry(
+            bodies[i], RigidTransform([-params.l[i - 1], 0, ARM_PLANE_Z]), Cylinder(0.09, 0.1),
+            f"joint{i}", _JOINT_COLOR,
+        )
+    plant.RegisterVisualGeometry(
+        bodies[3], RigidTransform([params.r[3], 0, ARM_PLANE_Z]), Sphere(0.07), "end_effector", _EE_COLOR
+    )
+
+
+class _MultibodyMeasurement(LeafSystem):
+    """Reads the MultibodyPlant state and computes the 14 measured signals with the plant's
+    own kinematics (no analytic formulas), plus the common 8-entry state."""
+
+    def __init__(self, plant: MultibodyPlant, handles):
+        super().__init__()
+        self._plant = plant
+        self._context = plant.CreateDefaultContext()
+        self._ee = handles["ee_frame"]
+        base = handles["base_joint"]
+        self._ix = [base.position_start() + k for k in range(3)]
+        self._iq = [j.position_start() for j in handles["joints"]]
+        nq = plant.num_positions()
+        self._iv = [nq + base.velocity_start() + k for k in range(3)]
+        self._iqd = [nq + j.velocity_start() for j in handles["joints"]]
+        n = plant.num_multibody_states()
+        self.x_port = self.DeclareVectorInputPort("multibody_state", n)
+        self.DeclareVectorOutputPort("measured", BasicVector(14), self._calc_measured)
+        self.DeclareVectorOutputPort("state", BasicVector(8), self._calc_state)
+
+    def _calc_measured(self, context, output):
+        x = self.x_port.Eval(context)
+        self._plant.SetPositionsAndVelocities(self._context, x)
+        X_WE = self._ee.CalcPoseInWorld(self._context)
+        V_WE = self._ee.CalcSpatialVelocityInWorld(self._context)
+        q, qd = x[self._iq], x[self._iqd]
+        th0, th0d = x[self._ix[2]], x[self._iv[2]]
+        p, v = X_WE.translation(), V_WE.translational()
+        output.SetFromVector(np.concatenate([
+            q, qd, [th0, th0d],
+            [p[0], p[1], th0 + q.sum()],  # theta_E from the joint angles, so it keeps its winding
+            [v[0], v[1], V_WE.rotational()[2]],
+        ]))
+
+    def _calc_state(self, context, output):
+        x = self.x_port.Eval(context)
+        output.SetFromVector(np.concatenate([
+            [x[self._ix[2]]], x[self._iq], [x[self._iv[2]]], x[self._iqd]
+        ]))
+
+
+class MultibodyFFSMSPlant(Diagram):
+    """The FFSMS as a continuous-time MultibodyPlant with a floating planar base.
+
+    .. pydrake_system::
+
+        name: MultibodyFFSMSPlant
+        input_ports:
+        - tau
+        output_ports:
+        - measured
+        - state
+        - multibody_state
+        - query_object
+
+    Ports as :class:`AnalyticFFSMSPlant` (``tau`` 3, ``measured`` 14, ``state`` 8),
+    plus the MultibodyPlant's own state (12: x, y, theta0, q1..q3 and their
+    rates) and the SceneGraph's query object for visualisation. Gravity is off.
+    Use :meth:`set_initial_state` to place the system CM at the world origin
+    with zero linear momentum and the requested angular momentum.
+
+    Args:
+        params: the true plant parameters.
+        h_cm: angular momentum set by :meth:`set_initial_state`, kg m^2/s.
+    """
+
+    def __init__(self, params: FFSMSParameters, h_cm: float = 0.0):
+        super().__init__()
+        if not isinstance(params, FFSMSParameters):
+            raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
+        self.params = params
+        self.h_cm = float(h_cm)
+        builder = DiagramBuilder()
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step=0.0))
+        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+        self.handles = add_ffsms_to_plant(plant, params)
+        plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
+        plant.Finalize()
+        builder.Connect(plant.get_geometry_pose_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
+        builder.Connect(scene_graph.get_query_output_port(), plant.get_geometry_query_input_port())
+        meas = builder.AddNamedSystem("measurement", _MultibodyMeasurement(plant, self.handles))
+        builder.Connect(plant.get_state_output_port(), meas.x_port)
+        builder.ExportInput(plant.get_actuation_input_port(), "tau")
+        builder.ExportOutput(meas.GetOutputPort("measured"), "measured")
+        builder.ExportOutput(meas.GetOutputPort("state"), "state")
+        builder.ExportOutput(plant.get_state_output_port(), "multibody_state")
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+        builder.BuildInto(self)
+        self.plant = plant
+        self.scene_graph = scene_graph
+
+    def plant_context(self, context):
+        """The MultibodyPlant's sub-context of this diagram's ``context``."""
+        return self.GetSubsystemContext(self.plant, context)
+
+    def set_initial_state(self, context, q, qdot=(0.0, 0.0, 0.0), theta0: float = 0.0):
+        """Place the system at (theta0, q, q') with its CM at the origin, zero linear
+        momentum and angular momentum ``h_cm``; uses only the plant's own model."""
+        plant, pc = self.plant, self.plant_context(context)
+        q = np.asarray(q, float)
+        qdot = np.asarray(qdot, float)
+        base, joints = self.handles["base_joint"], self.handles["joints"]
+        base.set_translation(pc, [0.0, 0.0])
+        base.set_rotation(pc, theta0)
+        for j, qi in zip(joints, q):
+            j.set_angle(pc, qi)
+        p_cm = plant.CalcCenterOfMassPositionInWorld(pc)
+        base.set_translation(pc, -p_cm[:2])
+        # Generalized momentum of the planar dofs = (linear momentum, angular momentum
+        # about the base origin); solve M_bb v_b = (0, 0, h) - M_bq q'.
+        v = np.zeros(plant.num_velocities())
+        iq = [j.velocity_start() for j in joints]
+        ib = [base.velocity_start() + k for k in range(3)]
+        v[iq] = qdot
+        M = plant.CalcMassMatrix(pc)
+        rhs = np.array([0.0, 0.0, self.h_cm]) - M[np.ix_(ib, iq)] @ qdot
+        v[ib] = np.linalg.solve(M[np.ix_(ib, ib)], rhs)
+        plant.SetVelocities(pc, v)

@@ -13,19 +13,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffsms_drake.barycentric import inertia_coefficients
-from ffsms_drake.kinematics import _DDELTA, _S, _as_q, body_angles
+from ffsms_drake.inertia import generalized_inertia_and_derivatives
+from ffsms_drake.kinematics import _as_q
 from ffsms_drake.parameters import FFSMSParameters
 
 
 def _H_star_and_derivatives(params: FFSMSParameters, q):
     """H* (4x4) of Eq. (2-48) and dH*/dq_k (3x4x4)."""
-    psi = body_angles(q)
-    alpha = inertia_coefficients(params)
-    delta = psi[:, None] - psi[None, :]
-    A = alpha * np.cos(delta)
-    dA = -(alpha * np.sin(delta))[None] * _DDELTA
-    return _S.T @ A @ _S, _S.T @ dA @ _S
+    return generalized_inertia_and_derivatives(params, q)
 
 
 def reduced_terms(params: FFSMSParameters, q):
@@ -114,3 +109,27 @@ def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float
     H, _, D, *_ = reduced_terms(params, q)
     qdot = _as_q(qdot, "qdot")
     return float(0.5 * qdot @ H @ qdot + 0.5 * h_cm**2 / D)
+
+
+def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
+    """(theta0', q'') from one evaluation of H*: Eqs. (2-28) and (2-56).
+
+    The hot path of the analytic plant. The Coriolis vector is formed as
+    C q' = H' q' - 1/2 d(q'^T H q')/dq (the Christoffel form contracted with q'),
+    expanded through H = 0Dqq - 0Dq^T 0Dq / 0D so that no 3x3x3 array is built.
+    """
+    Hs, dHs = generalized_inertia_and_derivatives(params, q)
+    D, Dq = Hs[0, 0], Hs[0, 1:]
+    dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
+    u = Dq @ qdot
+    H = Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
+    Ddot = qdot @ dD
+    Ddot_q = qdot @ dDq
+    Ddot_qq = (qdot @ dDqq.reshape(3, 9)).reshape(3, 3)
+    Hdot_qd = Ddot_qq @ qdot - Ddot_q * (u / D) - Dq * ((Ddot_q @ qdot) / D) + Dq * (u * Ddot / D**2)
+    grad = (dDqq @ qdot) @ qdot - 2.0 * (dDq @ qdot) * (u / D) + dD * (u / D) ** 2
+    rhs = np.asarray(tau, dtype=float) - (Hdot_qd - 0.5 * grad)
+    if h_cm != 0.0:
+        W = dDq.T / D - np.outer(Dq, dD) / D**2
+        rhs = rhs - h_cm * ((W - W.T) @ qdot) + 0.5 * h_cm**2 * dD / D**2
+    return (h_cm - u) / D, np.linalg.solve(H, rhs)

@@ -24,7 +24,10 @@ class UnreachablePoseError(ValueError):
 
 
 def _as_q(q, name="q") -> np.ndarray:
-    q = np.asarray(q, dtype=float)
+    """q as a 3-vector of floats; object arrays (AutoDiffXd, symbolic) pass unchanged."""
+    q = np.asarray(q)
+    if q.dtype != object:
+        q = q.astype(float)
     if q.shape != (3,):
         raise ValueError(f"{name} must have 3 entries, got shape {q.shape}")
     return q
@@ -33,7 +36,8 @@ def _as_q(q, name="q") -> np.ndarray:
 def body_angles(q) -> np.ndarray:
     """Angles of the four bodies relative to the base, psi = (0, q1, q1+q2, q1+q2+q3)."""
     q = np.asarray(q)
-    return np.concatenate([[0.0], np.cumsum(q)])
+    zero = q[0] * 0.0 if q.dtype == object else 0.0  # keeps AutoDiffXd / symbolic scalars
+    return np.concatenate([[zero], np.cumsum(q)])
 
 
 def rotation(theta0: float) -> np.ndarray:
@@ -110,7 +114,7 @@ def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
 def momentum_terms(params: FFSMSParameters, q):
     """(0D, 0Dq) of Eq. (2-29): h_CM = 0D theta0' + 0Dq q' (Eq. (2-28)); kg m^2."""
     Hs = generalized_inertia(params, q)
-    return float(Hs[0, 0]), Hs[0, 1:].copy()
+    return Hs[0, 0], Hs[0, 1:].copy()
 
 
 def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.dynamics import forward_dynamics
+from ffsms_drake.dynamics import state_rates
 from ffsms_drake.kinematics import base_rate
 from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.signals import measured_from_state
@@ -66,8 +66,7 @@ class AnalyticFFSMSPlant(LeafSystem):
         x = context.get_continuous_state_vector().CopyToVector()
         q, qdot = x[1:4], x[4:7]
         tau = self.tau_port.Eval(context)
-        qddot = forward_dynamics(self.params, q, qdot, tau, self.h_cm)  # Eq. (2-56)
-        th0dot = base_rate(self.params, q, qdot, self.h_cm)  # Eq. (2-28)
+        th0dot, qddot = state_rates(self.params, q, qdot, tau, self.h_cm)  # Eqs. (2-28), (2-56)
         derivatives.get_mutable_vector().SetFromVector(np.concatenate([[th0dot], qdot, qddot]))
 
     def _calc_measured(self, context, output):

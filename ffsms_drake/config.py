@@ -29,6 +29,12 @@ def _check(schema, data, path: str) -> None:
     origin = typing.get_origin(schema)
     args = typing.get_args(schema)
     if dataclasses.is_dataclass(schema):
+        if any(isinstance(f.type, str) for f in dataclasses.fields(schema)):
+            # pydrake's typed loader reads field.type directly and cannot resolve strings.
+            raise TypeError(
+                f"schema {schema.__name__} has string annotations (from __future__ import "
+                "annotations?); pydrake's typed YAML loader needs real types"
+            )
         if not isinstance(data, dict):
             raise ConfigError(f"{path or 'document'} must be a mapping, got {data!r}")
         hints = typing.get_type_hints(schema)

@@ -6,7 +6,6 @@ joint i+1 (for the base: to joint 1; for link 3: to the end-effector). All
 bodies have their CM on the line through their joints (Figure 2-1).
 """
 
-from __future__ import annotations
 
 import dataclasses
 import math

@@ -45,7 +45,8 @@ class QPResult:
         converged: True only when the solver reports an optimal solution.
         status: "unconstrained" (Hildreth: unconstrained optimum feasible,
             0 iterations), "solved", "max_iterations", "infeasible",
-            "unbounded", or "failed".
+            "unbounded", "inaccurate" (the solver's own status is
+            "solved inaccurate"/"almost solved"), or "failed".
         solver: "hildreth", "osqp" or "clarabel".
     """
 
@@ -187,6 +188,8 @@ _OPTIONS = {
         "eps_rel": 1e-10,
         "eps_prim_inf": 1e-9,
         "eps_dual_inf": 1e-9,
+        # Polishing adds nothing at these tolerances (same answers to 1e-12 on
+        # the test set) and OSQP prints to stdout from it unconditionally.
         "polishing": 0,
         "polish_refine_iter": 10,
         "max_iter": 200000,
@@ -231,6 +234,12 @@ def solve_qp_mathprog(E, f, A_cons, b, solver: str = "osqp") -> QPResult:
     details = result.get_solver_details()
     iterations = int(getattr(details, "iter", getattr(details, "iterations", -1)))
     code = result.get_solution_result()
+    if code == SolutionResult.kSolutionFound and not _exact(solver, details):
+        # Drake maps OSQP's "solved inaccurate" and Clarabel's "almost solved"
+        # to kSolutionFound; the solver's own status says they are not optimal.
+        return QPResult(
+            np.full(n, np.nan), np.full(nc, np.nan), iterations, False, "inaccurate", solver
+        )
     if code == SolutionResult.kSolutionFound:
         eta = np.asarray(result.GetSolution(eta_var), dtype=float)
         # Drake's dual of an upper bound is <= 0; the thesis's lam is >= 0.
@@ -246,6 +255,13 @@ def solve_qp_mathprog(E, f, A_cons, b, solver: str = "osqp") -> QPResult:
         status = "failed"
     nan = np.full(n, np.nan)
     return QPResult(nan, np.full(nc, np.nan), iterations, False, status, solver)
+
+
+def _exact(solver: str, details) -> bool:
+    """Whether the solver's own status (not Drake's summary) is "solved"."""
+    if solver == "osqp":
+        return int(details.status_val) == 1  # OSQP_SOLVED
+    return str(details.status) == "Solved"
 
 
 def active_set(A_cons, b, eta, *, tol: float = 1e-6) -> np.ndarray:

@@ -1,0 +1,261 @@
+"""The Laguerre MPC of Chapter 3 as a sampled Drake system."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ffsms_drake.mpc import LaguerreMPCDesign
+from ffsms_drake.mpc_constraints import (
+    ConstraintSchedule,
+    check_error_design,
+    error_output_constraints,
+    input_amplitude_constraints,
+    solve_with_input_priority,
+)
+from ffsms_drake.qp import QPResult, hildreth, solve_qp_mathprog
+
+__all__ = ["LaguerreMPCController", "QP_STATS_FIELDS"]
+
+#: Entries of the ``qp_stats`` output port, cumulative since the start.
+QP_STATS_FIELDS = ("solves", "total_iterations", "max_iterations", "nonconverged", "fallbacks")
+
+_SOLVERS = ("hildreth", "osqp", "clarabel")
+
+
+class LaguerreMPCController(LeafSystem):
+    """Sampled continuous-time Laguerre MPC, one single-input design per axis.
+
+    .. pydrake_system::
+
+        name: LaguerreMPCController
+        input_ports:
+        - x_m
+        output_ports:
+        - u
+        - qp_stats
+
+    Each axis j runs the design ``designs[j]`` on the augmented error model
+    x_j = [e_j', e_j'', e_j] (Eq. (4-11), or (3-54) for the mass-damper-spring
+    example), whose regulated output e_j is driven to 0. At every sample
+    t_k = k dt (from t = 0):
+
+    1. e_j'' = (e_j'(t_k) - e_j'(t_{k-1})) / dt (0 at the first sample);
+    2. u_j' = -K_j x_j (Eq. (3-30)); if a constraint family of ``schedule`` is
+       active and the unconstrained eta_j = -Omega^-1 Psi x_j violates one of
+       its rows, the QP of Eq. (3-35) is solved instead with the input
+       priority rule of ``ffsms_drake.mpc_constraints``, and u_j' = L0 eta_j;
+    3. u_j(t_k) = u_j(t_{k-1}) + dt u_j' (Eq. (3-32)), held until t_{k+1};
+       when the input family is active u_j is clipped to its limits, which
+       only removes the solver's tolerance.
+
+    When no row is violated (in particular when no family is active) u_j' is
+    exactly -K_j x_j, bit for bit the unconstrained controller.
+
+    Fallback: if the QP that should produce eta does not converge (or the
+    result is not finite), u_j' = -K_j x_j is used and u_j is clipped to the
+    input limits whenever input limits are defined (active or not); if u_j
+    would still not be finite it is held. Each such axis-sample is counted in
+    ``fallbacks``.
+
+    Ports:
+        x_m (input, size 2m): [e_1..e_m, e_1'..e_m'], error and its rate
+            (units of e, e per s).
+        u (output, size m): the integrated MPC signal u_MPC, a discrete state.
+        qp_stats (output, size 5): cumulative [solves, total_iterations,
+            max_iterations, nonconverged, fallbacks] (``QP_STATS_FIELDS``).
+
+    Discrete state (groups): 0: u (m); 1: memory [e(t_{k-1}) (m),
+    e'(t_{k-1}) (m), e''(t_{k-1}) (m), started (1)]; 2: qp_stats (5).
+
+    Args:
+        designs: one LaguerreMPCDesign per axis (or a single design for one
+            axis); each single-input on x = [e', e'', e].
+        dt: sample period (s); the default 1/1024 s is exact in binary.
+        schedule: a ConstraintSchedule with one entry per axis, or None for
+            the unconstrained controller.
+        solver: "hildreth" (default), "osqp" or "clarabel".
+        hildreth_tol: Hildreth's stopping tolerance (relative, see ``hildreth``).
+        hildreth_max_iter: Hildreth's sweep limit.
+        u_initial: u at t = 0^- (m entries, default 0).
+        on_qp: optional ``on_qp(t, axis, E, f, A_cons, b, result)`` called for
+            every QP solved, for diagnostics; it must not change anything.
+    """
+
+    def __init__(
+        self,
+        designs: LaguerreMPCDesign | Sequence[LaguerreMPCDesign],
+        *,
+        dt: float = 1.0 / 1024.0,
+        schedule: ConstraintSchedule | None = None,
+        solver: str = "hildreth",
+        hildreth_tol: float = 1e-10,
+        hildreth_max_iter: int = 1000,
+        u_initial=None,
+        on_qp: Callable | None = None,
+    ):
+        super().__init__()
+        if isinstance(designs, LaguerreMPCDesign):
+            designs = (designs,)
+        designs = tuple(designs)
+        if not designs or not all(isinstance(d, LaguerreMPCDesign) for d in designs):
+            raise ValueError("designs must be one or more LaguerreMPCDesign")
+        for d in designs:
+            check_error_design(d)
+        m = len(designs)
+        dt = float(dt)
+        if not math.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        if schedule is not None:
+            if not isinstance(schedule, ConstraintSchedule):
+                raise ValueError("schedule must be a ConstraintSchedule or None")
+            if schedule.size not in (None, m):
+                raise ValueError(f"schedule has {schedule.size} axes, designs have {m}")
+        if solver not in _SOLVERS:
+            raise ValueError(f"solver must be one of {_SOLVERS}, got {solver!r}")
+        u0 = np.zeros(m) if u_initial is None else np.array(u_initial, dtype=float).reshape(-1)
+        if u0.shape != (m,) or not np.all(np.isfinite(u0)):
+            raise ValueError(f"u_initial must have {m} finite entries")
+
+        self._designs = designs
+        self._m = m
+        self._dt = dt
+        self._schedule = schedule
+        self._on_qp = on_qp
+        self._K = [np.array(d.K[0]) for d in designs]
+        if solver == "hildreth":
+            tol, max_iter = float(hildreth_tol), int(hildreth_max_iter)
+            self._solvers = [
+                (lambda E, f, A, b, _Ei=d.Omega_inv: hildreth(
+                    E, f, A, b, tol=tol, max_iter=max_iter, E_inv=_Ei))
+                for d in designs
+            ]
+        else:
+            self._solvers = [
+                (lambda E, f, A, b: solve_qp_mathprog(E, f, A, b, solver=solver))
+            ] * m
+        self._solver_name = solver
+        lim = schedule.input_limits if schedule is not None else None
+        self._u_lo = np.array(lim.lower) if lim is not None else None
+        self._u_hi = np.array(lim.upper) if lim is not None else None
+
+        self._x_port = self.DeclareVectorInputPort("x_m", BasicVector(2 * m))
+        self._u_index = self.DeclareDiscreteState(u0)
+        self._mem_index = self.DeclareDiscreteState(np.zeros(3 * m + 1))
+        self._stats_index = self.DeclareDiscreteState(np.zeros(len(QP_STATS_FIELDS)))
+        self._u_port = self.DeclareStateOutputPort("u", self._u_index)
+        self._stats_port = self.DeclareStateOutputPort("qp_stats", self._stats_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=dt, offset_sec=0.0, update=self._update
+        )
+
+    @property
+    def designs(self) -> tuple:
+        """The per-axis designs."""
+        return self._designs
+
+    @property
+    def dt(self) -> float:
+        """Sample period (s)."""
+        return self._dt
+
+    @property
+    def schedule(self) -> ConstraintSchedule | None:
+        """The constraint schedule (None: unconstrained)."""
+        return self._schedule
+
+    def _update(self, context, discrete_state):
+        m, dt = self._m, self._dt
+        t = context.get_time()
+        xm = np.asarray(self._x_port.Eval(context), dtype=float)
+        u_prev = context.get_discrete_state(self._u_index).value()
+        mem = context.get_discrete_state(self._mem_index).value()
+        stats = context.get_discrete_state(self._stats_index).value().copy()
+        e, ed = xm[:m], xm[m:]
+        started = mem[3 * m] > 0.5
+        e_p, ed_p, edd_p = mem[:m], mem[m : 2 * m], mem[2 * m : 3 * m]
+        edd = (ed - ed_p) / dt if started else np.zeros(m)
+        active = self._schedule.active(t) if self._schedule is not None else None
+
+        u_new = np.empty(m)
+        for j in range(m):
+            x = np.array([ed[j], edd[j], e[j]])
+            udot = -(self._K[j] @ x)  # Eq. (3-30), unconstrained
+            if active is not None and (active.input or active.output):
+                x_prev = np.array([ed_p[j], edd_p[j], e_p[j]]) if started else x
+                udot, fell_back = self._constrained_udot(
+                    t, j, x, x_prev, u_prev[j], udot, active, stats
+                )
+            else:
+                fell_back = False
+            uj = u_prev[j] + dt * udot  # Eq. (3-32)
+            if self._u_lo is not None and (fell_back or active.input):
+                uj = min(max(uj, self._u_lo[j]), self._u_hi[j])
+            if not math.isfinite(uj):
+                uj = u_prev[j]
+                fell_back = True
+            if fell_back:
+                stats[4] += 1
+            u_new[j] = uj
+
+        discrete_state.get_mutable_vector(self._u_index).SetFromVector(u_new)
+        memory = np.concatenate([e, ed, edd, [1.0]])
+        discrete_state.get_mutable_vector(self._mem_index).SetFromVector(memory)
+        discrete_state.get_mutable_vector(self._stats_index).SetFromVector(stats)
+
+    def _constrained_udot(self, t, j, x, x_prev, u_prev_j, udot_unc, active, stats):
+        """u' on axis j with the active families; returns (u', fell_back)."""
+        d = self._designs[j]
+        sched = self._schedule
+        in_cons = out_cons = None
+        if active.input:
+            lim = sched.input_limits
+            in_cons = input_amplitude_constraints(
+                d.L0, self._dt, u_prev_j, lim.lower[j], lim.upper[j]
+            )
+        if active.output:
+            lim = sched.output_limits
+            out_cons = error_output_constraints(
+                d, x, x_prev, self._dt, lim.lower[j], lim.upper[j]
+            )
+        rows = [c for c in (in_cons, out_cons) if c is not None and c[0].shape[0]]
+        if not rows:
+            return udot_unc, False
+        eta_unc = -(d.Omega_inv_Psi @ x)  # Eq. (3-28)
+        if all(np.all(A @ eta_unc <= b) for A, b in rows):
+            return udot_unc, False
+
+        f = d.Psi @ x  # Eq. (3-35), corrected: f = Psi x
+        solve = self._solvers[j]
+        if self._on_qp is not None:
+            inner = solve
+
+            def solve(E, f, A, b):
+                r = inner(E, f, A, b)
+                self._on_qp(t, j, E, f, A, b, r)
+                return r
+
+        if in_cons is not None and not in_cons[0].shape[0]:
+            in_cons = None
+        if out_cons is not None and not out_cons[0].shape[0]:
+            out_cons = None
+        outcome = solve_with_input_priority(d.Omega, f, in_cons, out_cons, solve)
+        for r in outcome.solves:
+            _count(stats, r)
+        r = outcome.result
+        if r.converged and np.all(np.isfinite(r.eta)):
+            udot = float(d.L0[0] @ r.eta)  # Eq. (3-30)
+            if math.isfinite(udot):
+                return udot, False
+        return udot_unc, True
+
+
+def _count(stats: np.ndarray, r: QPResult) -> None:
+    stats[0] += 1
+    stats[1] += max(r.iterations, 0)
+    stats[2] = max(stats[2], r.iterations)
+    if not r.converged:
+        stats[3] += 1

@@ -1,0 +1,14 @@
+import numpy as np
+import pytest
+
+from ffsms_drake.parameters import FFSMSParameters
+
+
+@pytest.fixture
+def nominal():
+    return FFSMSParameters.nominal()
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261214)

@@ -193,6 +193,7 @@ def error_output_constraints(design, x, x_prev, dt, e_min, e_max):
 
 
 def check_error_design(design):
+    """Raise ValueError unless ``design`` is single-input on x = [e', e'', e], u' in row e''."""
     A, B = design.A, design.B
     ok = (
         A.shape == (3, 3)

@@ -48,7 +48,7 @@ def build_open_loop(plant_kind, params, *, h_cm=0.0, amplitudes=DEFAULT_AMPLITUD
 
 
 def simulate_open_loop(*, plant_kind: str, params: FFSMSParameters | None = None,
-                       q0=np.radians([45.0, 110.0, 40.0]), qdot0=np.zeros(3), theta0=0.0,
+                       q0=None, qdot0=None, theta0=0.0,
                        h_cm=0.0, t_final=6.0, accuracy=1e-10, integration_scheme="runge_kutta3",
                        publish_period=0.01, **profile) -> OpenLoopResult:
     """Run the open-loop diagram from rest (by default) and return the logs.
@@ -56,11 +56,14 @@ def simulate_open_loop(*, plant_kind: str, params: FFSMSParameters | None = None
     Args:
         plant_kind: "multibody" or "analytic".
         params: true plant parameters (default nominal).
-        q0, qdot0, theta0: initial joint angles (rad), rates (rad/s), base attitude (rad).
+        q0, qdot0, theta0: initial joint angles (rad, default Table 4-1 start), rates (rad/s,
+            default rest), base attitude (rad).
         accuracy, integration_scheme: Drake error-controlled integrator settings.
         profile: amplitudes, frequencies, phases of the Sine torque source.
     """
     params = params or FFSMSParameters.nominal()
+    q0 = np.radians([45.0, 110.0, 40.0]) if q0 is None else np.asarray(q0, float)
+    qdot0 = np.zeros(3) if qdot0 is None else np.asarray(qdot0, float)
     diagram, h = build_open_loop(plant_kind, params, h_cm=h_cm, publish_period=publish_period, **profile)
     sim = Simulator(diagram)
     ApplySimulatorConfig(SimulatorConfig(integration_scheme=integration_scheme, accuracy=accuracy,

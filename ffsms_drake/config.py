@@ -48,6 +48,18 @@ def _check(schema, data, path: str) -> None:
             )
         for key, value in data.items():
             _check(hints[key], value, f"{path}.{key}" if path else key)
+    elif hasattr(schema, "__fields__") and isinstance(schema.__fields__, tuple):
+        # pydrake's own serializable structs (e.g. SimulatorConfig) list their fields here.
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path} must be a mapping, got {data!r}")
+        fields = {f.name: f.type for f in schema.__fields__}
+        unknown = sorted(set(data) - set(fields))
+        if unknown:
+            raise ConfigError(
+                f"unknown key {path + '.' + unknown[0]!r}; allowed keys: {', '.join(sorted(fields))}"
+            )
+        for key, value in data.items():
+            _check(fields[key], value, f"{path}.{key}")
     elif origin is typing.Union:
         if type(None) in args and data is None:
             return
@@ -72,6 +84,8 @@ def _check(schema, data, path: str) -> None:
         for k, v in data.items():
             _check(args[1], v, f"{path}.{k}")
     elif schema is float:
+        if isinstance(data, str) and data.strip().lower() in (".inf", "inf", "-.inf", "-inf"):
+            return
         if not _is_number(data):
             raise ConfigError(f"{path} must be a number, got {data!r}")
         if not math.isfinite(float(data)):

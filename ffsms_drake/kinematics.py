@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 
 from ffsms_drake.barycentric import abcd, end_effector_lengths, inertia_coefficients
+from ffsms_drake.inertia import generalized_inertia_and_derivatives
 from ffsms_drake.parameters import FFSMSParameters
 
 # S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
 _S = np.tril(np.ones((4, 4)))
 # _IND[k-1, i] = d(psi_i)/d(q_k): body i's angle contains q_k when i >= k.
 _IND = (np.arange(4)[None, :] >= np.arange(1, 4)[:, None]).astype(float)
-_DDELTA = _IND[:, :, None] - _IND[:, None, :]  # d(psi_i - psi_j)/dq_k, shape (3, 4, 4)
 
 
 class UnreachablePoseError(ValueError):
@@ -106,9 +106,7 @@ def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow
 
 def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
     """H*(q) of Eq. (2-48), 4 x 4, in the coordinates [theta0, q1, q2, q3]."""
-    psi = body_angles(_as_q(q))
-    A = inertia_coefficients(params) * np.cos(psi[:, None] - psi[None, :])
-    return _S.T @ A @ _S
+    return generalized_inertia_and_derivatives(params, _as_q(q))[0]
 
 
 def momentum_terms(params: FFSMSParameters, q):
@@ -165,36 +163,45 @@ def jacobian(params: FFSMSParameters, q, theta0: float) -> np.ndarray:
     return rotation(theta0) @ generalized_jacobian(params, q)
 
 
-def generalized_jacobian_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
-    """dJ*/dt = sum_k dJ*/dq_k q_k', analytic (no finite differences)."""
+def jacobian_star_and_dot(params: FFSMSParameters, q, qdot, core=None):
+    """(J*, dJ*/dt) at (q, q'), analytic: dJ*/dt = sum_k dJ*/dq_k q_k' (no finite differences).
+
+    Args:
+        core: optional precomputed ``generalized_inertia_and_derivatives(params, q)``.
+    """
     q = _as_q(q)
     qdot = _as_q(qdot, "qdot")
+    Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, q)
     e, psi, B, cvec = _jacobian_parts(params, q)
-    alpha = inertia_coefficients(params)
-    delta = psi[:, None] - psi[None, :]
-    A = alpha * np.cos(delta)
-    dA = -(alpha * np.sin(delta))[None] * _DDELTA  # dA/dq_k
-    Hs = _S.T @ A @ _S
     D, Dq = Hs[0, 0], Hs[0, 1:]
-    row0 = _S[:, 0] @ dA @ _S  # d(first row of H*)/dq_k, shape (3, 4)
-    dD, dDq = row0[:, 0], row0[:, 1:]
     w = Dq / D
+    J_star = B - np.outer(cvec, w)  # Eq. (2-37)
+    psi_dot = qdot @ _IND  # body rates relative to the base
     Gc = np.vstack([-e * np.cos(psi), -e * np.sin(psi)])  # d^2(position)/d(psi_i)^2
-    Jd = np.zeros((3, 3))
-    for k in range(3):
-        dGS = (Gc * _IND[k][None, :]) @ _S
-        dB = np.vstack([dGS[:, 1:], np.zeros((1, 3))])
-        dc = np.array([dGS[0, 0], dGS[1, 0], 0.0])
-        dw = dDq[k] / D - Dq * dD[k] / D**2
-        Jd += (dB - np.outer(dc, w) - np.outer(cvec, dw)) * qdot[k]
-    return Jd
+    dGS = (Gc * psi_dot[None, :]) @ _S
+    D_dot = qdot @ dHs[:, 0, 0]
+    Dq_dot = qdot @ dHs[:, 0, 1:]
+    w_dot = Dq_dot / D - Dq * (D_dot / D**2)
+    dB = np.vstack([dGS[:, 1:], np.zeros((1, 3))])
+    dc = np.array([dGS[0, 0], dGS[1, 0], 0.0])
+    return J_star, dB - np.outer(dc, w) - np.outer(cvec, w_dot)
+
+
+def generalized_jacobian_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
+    """dJ*/dt = sum_k dJ*/dq_k q_k', analytic (no finite differences)."""
+    return jacobian_star_and_dot(params, q, qdot)[1]
+
+
+def rotation_dot(theta0: float, theta0dot: float) -> np.ndarray:
+    """d/dt R0(theta0) (3x3 as in Eq. (4-13))."""
+    c, s = np.cos(theta0), np.sin(theta0)
+    return theta0dot * np.array([[-s, -c, 0.0], [c, -s, 0.0], [0.0, 0.0, 0.0]])
 
 
 def jacobian_dot(params: FFSMSParameters, q, qdot, theta0: float, theta0dot: float) -> np.ndarray:
     """dJ/dt for J = R0(theta0) J*(q): R0' J* + R0 J*', with R0' = theta0' dR0/dtheta0."""
-    R = rotation(theta0)
-    dR = theta0dot * np.array([[-R[1, 0], -R[0, 0], 0.0], [R[0, 0], -R[1, 0], 0.0], [0.0, 0.0, 0.0]])
-    return dR @ generalized_jacobian(params, q) + R @ generalized_jacobian_dot(params, q, qdot)
+    Js, Js_dot = jacobian_star_and_dot(params, q, qdot)
+    return rotation_dot(theta0, theta0dot) @ Js + rotation(theta0) @ Js_dot
 
 
 def end_effector_velocity(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):

@@ -4,9 +4,7 @@ import pytest
 from ffsms_drake.diagrams.open_loop import simulate_open_loop
 from ffsms_drake.dynamics import mass_matrix
 from ffsms_drake.kinematics import end_effector_velocity, generalized_jacobian, jacobian
-from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.signals import MEASURED_NAMES, measured_from_state
-from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
 from tests.helpers import random_parameters
 

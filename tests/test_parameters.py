@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -109,6 +110,6 @@ def test_missing_file_is_reported(tmp_path):
 
 def test_parameters_are_hashable_and_frozen(nominal):
     assert hash(nominal) == hash(FFSMSParameters.nominal())
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         nominal.m = (1, 2, 3, 4)
     assert math.isclose(sum(nominal.m), nominal.M)

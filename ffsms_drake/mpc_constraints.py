@@ -15,23 +15,40 @@ until the derivative in which u' appears; there Eq. (3-50) reads
     zdot_min - a_j x <= b_j L0 eta <= zdot_max - a_j x
 for the row j of the augmented model x' = A x + B u'.
 
-Choices made where the thesis is open (used by ``error_output_constraints``):
+Choices made where the thesis is open (``error_output_constraints``):
 
 * The 3-state error model x = [e', e'', e] of Eq. (4-11) (and the
   mass-damper-spring model (3-54), which has the same structure) has u' only
   in the e'' row, whose derivative is e'''. A bound on the output e is
   therefore propagated e -> e' -> e'' -> e''' with (3-48), (3-49) and one more
-  step of the same rule, using the previous samples e(t_i - dt),
-  e'(t_i - dt), e''(t_i - dt) (the thesis's backward form, taken literally).
-  Only that row is kept: the e and e' rows of (3-50) do not contain u', so
-  they would be constant rows 0 <= c that eta cannot change (at best
-  redundant, at worst infeasible).
+  step of the same rule. Only the e'' row of (3-50) is kept: the e and e' rows
+  do not contain u', so they would be constant rows 0 <= c that eta cannot
+  change (at best redundant, at worst infeasible).
 * In the term A x of (3-50) the thesis puts the bounds x_max themselves; we
   use the measured state x(t_i), so that a_j x + b_j u' is the model's
   e'''(t_i) (with the bounds in place of the states the inequality mixes a
   bound with values the controller knows exactly).
-* At the first sample there is no previous sample; the current one is used
-  (e'' = 0 there, as in the controller).
+* Two rules for the chain, chosen per schedule (``barrier_time``):
+
+  - ``barrier_time=None``, the thesis taken literally: every step over the
+    sample period dt, from the previous samples e(t_i - dt), e'(t_i - dt),
+    e''(t_i - dt) (at the first sample, the current ones). u' then acts on
+    the bound only through dt^3, so the limit is met by a one-sample force
+    impulse; and a chain with equal steps h at every level reads, to first
+    order, e + h e' + h^2 e'' + h^3 e''' <= e_max, whose characteristic
+    polynomial 1 + h s + h^2 s^2 + h^3 s^3 = (1 + h s)(1 + h^2 s^2) is only
+    marginally stable, so nothing makes the impulse's effect decay. On the
+    mass-damper-spring example at dt = 1/1024 s this rule kicks the force to
+    about -5300 N and the run diverges (tests/test_msd.py shows it).
+  - ``barrier_time=h`` > 0: the same three steps but over the intervals
+    (3h, h, h/3) and from the current samples, i.e.
+    e''' <= (e_max - e)/h^3 - 3 e'/h^2 - 3 e''/h, which is
+    (1 + h d/dt)^3 e <= e_max: e is then that bound filtered by three real
+    lags of time constant h (a non-negative impulse response with unit DC
+    gain), so in continuous time e stays below e_max once it starts there
+    with the chain satisfied (a high-order control barrier function). h of
+    a few samples gives a short force dip instead of an impulse; the
+    mass-damper-spring scenario uses h = 0.01 s.
 
 Input priority (Sections 3.4, 5.2.2, READING-NOTES Section 4): the QP is
 first solved with the output rows alone; if its answer would take u(t_i) past
@@ -126,23 +143,26 @@ def derivative_bounds(lower, upper, previous, dt):
 
     Args:
         lower, upper: bounds on z(t_i); +-inf allowed.
-        previous: [z(t_i - dt), z'(t_i - dt), ..., z^(r-1)(t_i - dt)].
-        dt: sample period (s).
+        previous: [z(t_i - dt), z'(t_i - dt), ..., z^(r-1)(t_i - dt)] (or
+            whichever samples the chain starts from).
+        dt: the step (s) of every level, or one step per level (length r).
 
     Returns:
         (lo, hi): arrays of length r with the bounds on z', ..., z^(r) at t_i;
         an infinite bound stays infinite.
     """
-    dt = _positive_dt(dt)
     previous = np.asarray(previous, dtype=float).reshape(-1)
+    steps = np.broadcast_to(np.asarray(dt, dtype=float), previous.shape)
+    for h in steps:
+        _positive_dt(h)
     lo, hi = float(lower), float(upper)
     if lo > hi:
         raise ValueError("lower must be <= upper")
     los, his = [], []
-    for zk in previous:
+    for zk, h in zip(previous, steps):
         # Eq. (3-48)/(3-49): z^(k+1)_max = (z^(k)_max - z^(k)(t_i - dt)) / dt
-        lo = (lo - zk) / dt if math.isfinite(lo) else lo
-        hi = (hi - zk) / dt if math.isfinite(hi) else hi
+        lo = (lo - zk) / h if math.isfinite(lo) else lo
+        hi = (hi - zk) / h if math.isfinite(hi) else hi
         los.append(lo)
         his.append(hi)
     return np.array(los), np.array(his)
@@ -168,27 +188,36 @@ def state_rate_constraints(A, B, L0, x, row, lower_rate, upper_rate):
     return _rows(G, np.array([lower_rate - ax]), np.array([upper_rate - ax]))
 
 
-def error_output_constraints(design, x, x_prev, dt, e_min, e_max):
-    """Output limits e_min <= e(t_i) <= e_max on the 3-state error model.
+def error_output_constraints(design, x, x_prev, dt, e_min, e_max, *, barrier_time=None):
+    """Output limits e_min <= e <= e_max on the 3-state error model, Eqs. (3-47)-(3-51).
 
     Args:
         design: a single-input LaguerreMPCDesign on x = [e', e'', e] with u'
             in the e'' row only (Eq. (4-11) or Eq. (3-54)).
         x: [e'(t_i), e''(t_i), e(t_i)].
-        x_prev: the same at the previous sample t_i - dt.
+        x_prev: the same at the previous sample t_i - dt (used by the literal
+            rule only).
         dt: sample period (s).
         e_min, e_max: output limits (units of e); +-inf for none.
+        barrier_time: None for the thesis's chain over dt from the previous
+            samples; h > 0 (s) for the chain over (3h, h, h/3) from the
+            current samples, (1 + h d/dt)^3 e <= e_max. See the module docstring.
 
     Returns:
-        (A_cons, b) in eta; see the module docstring for the choices made.
+        (A_cons, b) in eta.
     """
     check_error_design(design)
     x = np.asarray(x, dtype=float)
     x_prev = np.asarray(x_prev, dtype=float)
     if x.shape != (3,) or x_prev.shape != (3,):
         raise ValueError("x and x_prev must have shape (3,)")
-    # previous samples of e, e', e'' drive the chain e -> e' -> e'' -> e'''
-    lo, hi = derivative_bounds(e_min, e_max, [x_prev[2], x_prev[0], x_prev[1]], dt)
+    if barrier_time is None:
+        # the chain e -> e' -> e'' -> e''' from the previous samples, step dt
+        start, steps = [x_prev[2], x_prev[0], x_prev[1]], _positive_dt(dt)
+    else:
+        h = _positive_dt(barrier_time)
+        start, steps = [x[2], x[0], x[1]], [3.0 * h, h, h / 3.0]
+    lo, hi = derivative_bounds(e_min, e_max, start, steps)
     return state_rate_constraints(design.A, design.B, design.L0, x, 1, lo[2], hi[2])
 
 
@@ -298,12 +327,21 @@ class ConstraintSchedule:
     Attributes:
         input_limits: limits on u (the integrated MPC signal), or None.
         output_limits: limits on the regulated output e, or None.
+        barrier_time: how output limits reach u' (``error_output_constraints``):
+            None for the thesis's chain over the sample period, h > 0 (s) for
+            (1 + h d/dt)^3 e <= e_max.
     """
 
     input_limits: Limits | None = None
     output_limits: Limits | None = None
+    barrier_time: float | None = None
 
     def __post_init__(self):
+        if self.barrier_time is not None:
+            h = float(self.barrier_time)
+            if not math.isfinite(h) or h <= 0:
+                raise ValueError(f"barrier_time must be positive or None, got {self.barrier_time!r}")
+            object.__setattr__(self, "barrier_time", h)
         for name in ("input_limits", "output_limits"):
             v = getattr(self, name)
             if v is not None and not isinstance(v, Limits):

@@ -6,6 +6,10 @@ stiffness: 5.0      # N/m
 x_d: 1.0            # m, set-point
 x_max: 1.081        # m, output limit of the constrained run
 u_max: null         # N, optional input limit on the force (none in Section 3.4)
+# s; the output limit is enforced as (1 + h d/dt)^3 e <= e_max with h = barrier_time.
+# null = the thesis's chain over the sample period, which diverges here
+# (see ffsms_drake/mpc_constraints.py).
+barrier_time: 0.01
 R: 1.0e-6
 N: 10
 Tp: 10.0            # s

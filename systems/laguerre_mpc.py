@@ -219,7 +219,8 @@ class LaguerreMPCController(LeafSystem):
         if active.output:
             lim = sched.output_limits
             out_cons = error_output_constraints(
-                d, x, x_prev, self._dt, lim.lower[j], lim.upper[j]
+                d, x, x_prev, self._dt, lim.lower[j], lim.upper[j],
+                barrier_time=sched.barrier_time,
             )
         rows = [c for c in (in_cons, out_cons) if c is not None and c[0].shape[0]]
         if not rows:

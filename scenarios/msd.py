@@ -284,7 +284,14 @@ def _plot(cfg: MsdConfig, unc: MsdRun, con: MsdRun, folder: Path) -> None:
     ax1.plot(con.t, con.x, label="constrained")
     ax1.axhline(cfg.x_max, color="k", ls="--", lw=0.8, label=f"limit {cfg.x_max} m")
     ax1.set_ylabel("position x (m)")
-    ax1.legend()
+    ax1.legend(loc="center right")
+    zoom = ax1.inset_axes([0.42, 0.12, 0.3, 0.5])  # the peak, where the limit acts
+    for r in (unc, con):
+        zoom.plot(r.t, r.x)
+    zoom.axhline(cfg.x_max, color="k", ls="--", lw=0.8)
+    zoom.set_xlim(0.8, 1.4)
+    zoom.set_ylim(cfg.x_max - 0.03, cfg.x_max + 0.01)
+    zoom.grid(True)
     ax1.grid(True)
     ax2.plot(unc.t, unc.x - cfg.x_d, label="unconstrained")
     ax2.plot(con.t, con.x - cfg.x_d, label="constrained")

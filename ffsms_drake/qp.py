@@ -205,16 +205,26 @@ _OPTIONS = {
 }
 
 
-def solve_qp_mathprog(E, f, A_cons, b, solver: str = "osqp") -> QPResult:
+def solve_qp_mathprog(E, f, A_cons, b, solver: str = "osqp", *, polish: bool = True) -> QPResult:
     """The same QP through pydrake.solvers.MathematicalProgram.
 
     The outcome is read from the solver's SolutionResult only: anything but
     kSolutionFound gives converged=False with NaN eta and lam (OSQP, for one,
     returns finite values on an infeasible problem).
 
+    Polishing (on by default): the solver's answer fixes an active set
+    {i : lam_i > slack_i}, the equality-constrained KKT system of that set is
+    solved, and the result replaces the solver's answer only if it is primal
+    feasible with lam >= 0 (to 1e-9) -- the same step as OSQP's own polishing,
+    done here because interior-point and ADMM answers on nearly degenerate
+    MPC problems (multipliers ~1e-7 of the row scale, cond(Omega) ~ 1e6) are
+    otherwise only accurate to ~1e-5 in eta. With polish=False the solver's
+    raw answer is returned.
+
     Args:
         E, f, A_cons, b: as for ``hildreth``.
         solver: "osqp" or "clarabel".
+        polish: refine the answer on its active set (see above).
     """
     if solver not in _SOLVERS:
         raise ValueError(f"solver must be one of {sorted(_SOLVERS)}, got {solver!r}")
@@ -244,6 +254,8 @@ def solve_qp_mathprog(E, f, A_cons, b, solver: str = "osqp") -> QPResult:
         eta = np.asarray(result.GetSolution(eta_var), dtype=float)
         # Drake's dual of an upper bound is <= 0; the thesis's lam is >= 0.
         lam = -np.asarray(result.GetDualSolution(binding)) if nc else np.zeros(0)
+        if polish and nc:
+            eta, lam = _polish(E, f, A_cons, b, eta, lam)
         return QPResult(eta, lam, iterations, True, "solved", solver)
     if code in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded):
         status = "infeasible"
@@ -255,6 +267,31 @@ def solve_qp_mathprog(E, f, A_cons, b, solver: str = "osqp") -> QPResult:
         status = "failed"
     nan = np.full(n, np.nan)
     return QPResult(nan, np.full(nc, np.nan), iterations, False, status, solver)
+
+
+def _polish(E, f, A_cons, b, eta, lam):
+    """KKT solve on the active set the solver's answer suggests; see solve_qp_mathprog."""
+    slack = b - A_cons @ eta
+    S = np.flatnonzero(lam > slack)
+    n, k = E.shape[0], S.size
+    K = np.zeros((n + k, n + k))
+    K[:n, :n] = E
+    K[:n, n:] = A_cons[S].T
+    K[n:, :n] = A_cons[S]
+    rhs = np.concatenate([-f, b[S]])
+    # lstsq: dependent active rows make K singular but leave eta unique
+    sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    eta_p = sol[:n]
+    lam_p = np.zeros_like(lam)
+    lam_p[S] = sol[n:]
+    feasible = np.all(A_cons @ eta_p - b <= 1e-9 * (1.0 + np.abs(b)))
+    dual_ok = np.all(lam_p >= -1e-9 * (1.0 + np.abs(lam_p).max()))
+    stationary = np.abs(E @ eta_p + f + A_cons.T @ lam_p).max() <= 1e-9 * (
+        1.0 + np.abs(f).max() + np.abs(E @ eta_p).max()
+    )
+    if feasible and dual_ok and stationary:
+        return eta_p, np.maximum(lam_p, 0.0)
+    return eta, lam
 
 
 def _exact(solver: str, details) -> bool:

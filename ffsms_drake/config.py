@@ -84,12 +84,21 @@ def _check(schema, data, path: str) -> None:
         for k, v in data.items():
             _check(args[1], v, f"{path}.{k}")
     elif schema is float:
-        if isinstance(data, str) and data.strip().lower() in (".inf", "inf", "-.inf", "-inf"):
-            return
-        if not _is_number(data):
+        if isinstance(data, str):
+            # YAML 1.1 reads 1e-6 (no dot) as a string; the typed loader converts it.
+            text = data.strip().lower()
+            if text in (".inf", "inf", "-.inf", "-inf", "+.inf"):
+                return
+            try:
+                value = float(text)
+            except ValueError:
+                raise ConfigError(f"{path} must be a number, got {data!r}") from None
+        elif _is_number(data):
+            value = float(data)
+        else:
             raise ConfigError(f"{path} must be a number, got {data!r}")
-        if not math.isfinite(float(data)):
-            raise ConfigError(f"{path} must be finite, got {data!r}")
+        if math.isnan(value):  # +-inf is legal (open time windows); domain checks reject it elsewhere
+            raise ConfigError(f"{path} must be a number, got {data!r}")
     elif schema is int:
         if not isinstance(data, int) or isinstance(data, bool):
             raise ConfigError(f"{path} must be an integer, got {data!r}")

@@ -23,11 +23,11 @@ def _H_star_and_derivatives(params: FFSMSParameters, q):
     return generalized_inertia_and_derivatives(params, q)
 
 
-def reduced_terms(params: FFSMSParameters, q):
+def reduced_terms(params: FFSMSParameters, q, core=None):
     """(H, dH, D, Dq, dD, dDq) at q: H (3x3) of Eq. (2-57), dH[k] = dH/dq_k (3x3x3),
     0D (scalar) and 0Dq (3,) of Eq. (2-29) with their q-derivatives dD (3,) and
-    dDq[k] = d0Dq/dq_k (3x3)."""
-    Hs, dHs = _H_star_and_derivatives(params, _as_q(q))
+    dDq[k] = d0Dq/dq_k (3x3). ``core`` may pass a precomputed (H*, dH*)."""
+    Hs, dHs = core if core is not None else _H_star_and_derivatives(params, _as_q(q))
     D, Dq, Dqq = Hs[0, 0], Hs[0, 1:], Hs[1:, 1:]
     dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
     H = Dqq - np.outer(Dq, Dq) / D  # Eq. (2-57)
@@ -58,6 +58,15 @@ def _gyroscopic(D, Dq, dD, dDq, h_cm):
     """C_h = h (W - W^T), W_ij = d(0Dq_i / 0D)/dq_j (Eq. (2-57))."""
     W = dDq.T / D - np.outer(Dq, dD) / D**2
     return h_cm * (W - W.T)
+
+
+def coriolis_from_terms(terms, qdot, h_cm: float = 0.0) -> np.ndarray:
+    """C* of Eq. (2-57) from ``reduced_terms`` output (to share one evaluation)."""
+    H, dH, D, Dq, dD, dDq = terms
+    C = _christoffel_C(dH, qdot)
+    if h_cm != 0.0:
+        C = C + _gyroscopic(D, Dq, dD, dDq, h_cm)
+    return C
 
 
 def coriolis_matrix(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> np.ndarray:
@@ -111,25 +120,40 @@ def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float
     return float(0.5 * qdot @ H @ qdot + 0.5 * h_cm**2 / D)
 
 
-def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
-    """(theta0', q'') from one evaluation of H*: Eqs. (2-28) and (2-56).
+def bias_terms(params: FFSMSParameters, q, qdot, h_cm: float = 0.0, core=None):
+    """(H, b, theta0') with b = C*(q, q', h) q' + g_h(q, h), from one evaluation of H*.
 
-    The hot path of the analytic plant. The Coriolis vector is formed as
-    C q' = H' q' - 1/2 d(q'^T H q')/dq (the Christoffel form contracted with q'),
-    expanded through H = 0Dqq - 0Dq^T 0Dq / 0D so that no 3x3x3 array is built.
+    The hot path of the plant and the joint-space controller. It applies the
+    Routh reduction of Section 2.4 numerically: with v = [theta0', q'] and
+    theta0' = (h - 0Dq q') / 0D (Eq. (2-28)), the full Euler-Lagrange bias
+    b* = H*' v - 1/2 [0; v^T dH*/dq_k v] of T = 1/2 v^T H* v reduces to
+    b = b*_q - 0Dq^T b*_0 / 0D, which is C* q' + g_h of Eq. (2-56), C_h and
+    g_h included (tests check it against the Christoffel form of C*).
     """
-    Hs, dHs = generalized_inertia_and_derivatives(params, q)
+    Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, q)
     D, Dq = Hs[0, 0], Hs[0, 1:]
-    dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
-    u = Dq @ qdot
+    th0dot = (h_cm - Dq @ qdot) / D  # Eq. (2-28)
+    v = np.array([th0dot, qdot[0], qdot[1], qdot[2]])
+    Hs_dot = (qdot @ dHs.reshape(3, 16)).reshape(4, 4)
+    grad = (dHs @ v) @ v  # v^T dH*/dq_k v, k = 1..3
+    bstar = Hs_dot @ v
+    bstar[1:] -= 0.5 * grad
+    b = bstar[1:] - Dq * (bstar[0] / D)
     H = Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
-    Ddot = qdot @ dD
-    Ddot_q = qdot @ dDq
-    Ddot_qq = (qdot @ dDqq.reshape(3, 9)).reshape(3, 3)
-    Hdot_qd = Ddot_qq @ qdot - Ddot_q * (u / D) - Dq * ((Ddot_q @ qdot) / D) + Dq * (u * Ddot / D**2)
-    grad = (dDqq @ qdot) @ qdot - 2.0 * (dDq @ qdot) * (u / D) + dD * (u / D) ** 2
-    rhs = np.asarray(tau, dtype=float) - (Hdot_qd - 0.5 * grad)
-    if h_cm != 0.0:
-        W = dDq.T / D - np.outer(Dq, dD) / D**2
-        rhs = rhs - h_cm * ((W - W.T) @ qdot) + 0.5 * h_cm**2 * dD / D**2
-    return (h_cm - u) / D, np.linalg.solve(H, rhs)
+    return H, b, th0dot
+
+
+def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
+    """(theta0', q'') of Eqs. (2-28) and (2-56): q'' = H^-1 (tau - C* q' - g_h)."""
+    H, b, th0dot = bias_terms(params, q, qdot, h_cm)
+    return th0dot, np.linalg.solve(H, np.asarray(tau, dtype=float) - b)
+
+
+def coriolis_times(dH: np.ndarray, qdot, v) -> np.ndarray:
+    """C(q, q') v with C the Christoffel matrix of H, from dH[k] = dH/dq_k, no einsum.
+
+    (C v)_i = 1/2 [(H' v)_i + (sum_j v_j dH/dq_j q')_i - v^T (dH/dq_i) q'].
+    """
+    dHv = dH @ v
+    dHq = dH @ qdot
+    return 0.5 * (qdot @ dHv + v @ dHq - dHq @ v)

@@ -44,3 +44,10 @@ def generalized_inertia_and_derivatives(params: FFSMSParameters, q):
     Hs = (h0 + Pc @ np.cos(delta)).reshape(4, 4)
     dHs = -(Pc @ (np.sin(delta)[:, None] * M_DELTA)).T.reshape(3, 4, 4)
     return Hs, dHs
+
+
+def generalized_inertia_row0(params: FFSMSParameters, q):
+    """(0D, 0Dq): the first row of H*, i.e. the momentum terms of Eq. (2-29), kg m^2."""
+    h0, Pc = _maps(params)
+    row = h0[:4] + Pc[:4] @ np.cos(M_DELTA @ q)
+    return row[0], row[1:]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ffsms_drake.barycentric import abcd, end_effector_lengths, inertia_coefficients
-from ffsms_drake.inertia import generalized_inertia_and_derivatives
+from ffsms_drake.inertia import generalized_inertia_and_derivatives, generalized_inertia_row0
 from ffsms_drake.parameters import FFSMSParameters
 
 # S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
@@ -111,8 +111,7 @@ def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
 
 def momentum_terms(params: FFSMSParameters, q):
     """(0D, 0Dq) of Eq. (2-29): h_CM = 0D theta0' + 0Dq q' (Eq. (2-28)); kg m^2."""
-    Hs = generalized_inertia(params, q)
-    return Hs[0, 0], Hs[0, 1:].copy()
+    return generalized_inertia_row0(params, _as_q(q))
 
 
 def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
@@ -209,8 +208,26 @@ def end_effector_velocity(params: FFSMSParameters, q, qdot, theta0: float, h_cm:
 
     Eqs. (2-20)-(2-21) with theta0' from (2-28); for h_CM = 0 this is J q'.
     """
+    return end_effector_state(params, q, qdot, theta0, h_cm)[1]
+
+
+def end_effector_state(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
+    """(pose, velocity, theta0') in one pass: Eqs. (2-9), (2-20)-(2-21) and (2-28).
+
+    Written with suffix sums of e_i (cos psi_i, sin psi_i), which are the
+    columns of [0j11, 0J12] (the hot path of the analytic plant's output).
+    """
     q = _as_q(q)
     qdot = _as_q(qdot, "qdot")
-    _, _, B, cvec = _jacobian_parts(params, q)
-    th0dot = base_rate(params, q, qdot, h_cm)
-    return rotation(theta0) @ (cvec * th0dot + B @ qdot)
+    e = end_effector_lengths(params)
+    psi = np.array([0.0, q[0], q[0] + q[1], q[0] + q[1] + q[2]])
+    cs = (e * np.cos(psi))[::-1].cumsum()[::-1]  # cs[k] = sum_{i>=k} e_i cos psi_i
+    ss = (e * np.sin(psi))[::-1].cumsum()[::-1]
+    D, Dq = generalized_inertia_row0(params, q)
+    th0dot = (h_cm - Dq @ qdot) / D  # Eq. (2-28)
+    w = np.array([th0dot, qdot[0], qdot[1], qdot[2]])
+    vx, vy = -ss @ w, cs @ w  # base-frame velocity, Eq. (2-20)
+    c0, s0 = np.cos(theta0), np.sin(theta0)
+    pose = np.array([c0 * cs[0] - s0 * ss[0], s0 * cs[0] + c0 * ss[0], theta0 + psi[3]])  # Eq. (2-9)
+    vel = np.array([c0 * vx - s0 * vy, s0 * vx + c0 * vy, th0dot + qdot[0] + qdot[1] + qdot[2]])
+    return pose, vel, th0dot

@@ -135,10 +135,10 @@ class FFSMSParametersConfig:
     Absent keys take the nominal values.
     """
 
-    m: typing.List[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().m))
-    I: typing.List[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().I))  # noqa: E741
-    l: typing.List[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().l))  # noqa: E741
-    r: typing.List[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().r))
+    m: list[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().m))
+    I: list[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().I))  # noqa: E741
+    l: list[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().l))  # noqa: E741
+    r: list[float] = dataclasses.field(default_factory=lambda: list(FFSMSParameters.nominal().r))
 
     def to_parameters(self) -> FFSMSParameters:
         """Validated parameters (raises ValueError naming the field)."""

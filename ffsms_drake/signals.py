@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.containers import namedview
 
-from ffsms_drake.kinematics import base_rate, end_effector_pose, end_effector_velocity
+from ffsms_drake.kinematics import end_effector_state
 
 MEASURED_NAMES = (
     "q1", "q2", "q3",
@@ -41,7 +41,5 @@ def measured_from_state(params, theta0, q, qdot, h_cm=0.0) -> np.ndarray:
     y[Q] = q
     y[QDOT] = qdot
     y[THETA0] = theta0
-    y[THETA0DOT] = base_rate(params, q, qdot, h_cm)
-    y[X] = end_effector_pose(params, q, theta0)
-    y[XDOT] = end_effector_velocity(params, q, qdot, theta0, h_cm)
+    y[X], y[XDOT], y[THETA0DOT] = end_effector_state(params, q, qdot, theta0, h_cm)
     return y

@@ -90,7 +90,8 @@ def test_yaml_round_trip(tmp_path):
     [
         ("mass: [1, 2, 3, 4]\n", r"unknown key 'mass'"),
         ("m: [600, -1, 40, 20]\n", r"m\[1\] must be > 0, got -1.0"),
-        ("m: [600, .nan, 40, 20]\n", r"m\[1\] must be finite"),
+        ("m: [600, .nan, 40, 20]\n", r"m\[1\] must be a number"),
+        ("m: [600, .inf, 40, 20]\n", r"m\[1\] must be finite"),
         ("m: [600, abc, 40, 20]\n", r"m\[1\] must be a number"),
         ("m: 600\n", r"m must be a list"),
         ("l: [1, 1]\n", r"l must have 3 entries"),

@@ -1,0 +1,241 @@
+"""Closed loops: planner -> controller (+ MPC) -> (+ disturbance) -> plant -> (+ noise) -> controller.
+
+``build_closed_loop(config)`` wires the diagram from a :class:`ClosedLoopConfig`
+and returns it with handles to its systems and loggers; ``simulate(config)``
+runs it and returns a :class:`ClosedLoopResult`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.common import RandomGenerator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from ffsms_drake.config import ConfigError
+from ffsms_drake.control_laws import ControlGains
+from ffsms_drake.diagrams.config import ClosedLoopConfig
+from ffsms_drake.diagrams.plants import make_plant
+from ffsms_drake.kinematics import UnreachablePoseError, inverse_kinematics, jacobian
+from ffsms_drake.mpc import augment, design_laguerre_mpc, error_model
+from ffsms_drake.mpc_constraints import ConstraintSchedule, Limits, TimeWindow
+from ffsms_drake.planning import QuinticTrajectory
+from ffsms_drake.systems.controllers import CartesianController, JointSpaceController
+from ffsms_drake.systems.disturbance import TorqueDisturbance
+from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
+from ffsms_drake.systems.noise import MeasurementNoise
+from ffsms_drake.systems.planner import QuinticPlanner
+
+
+def error_model_design(kp: float, kd: float, *, N=10, Tp=6.0, R=1e-6, p=None):
+    """Laguerre MPC on the per-axis error model (4-10)-(4-11) with Q = C^T C (4-31)."""
+    A, B, C = augment(*error_model(kp, kd))
+    return design_laguerre_mpc(A, B, C.T @ C, R, p, N, Tp)
+
+
+def trajectory_of(cfg: ClosedLoopConfig) -> QuinticTrajectory:
+    """The configured quintic in SI units (rad for angular axes)."""
+    tr = cfg.trajectory
+    return QuinticTrajectory.from_boundary(tr.t_f, tr.si(tr.start), tr.si(tr.end), tr.si(tr.v0),
+                                           tr.si(tr.vf), tr.si(tr.a0), tr.si(tr.af))
+
+
+def gains_of(cfg: ClosedLoopConfig) -> ControlGains:
+    """PID gains (4-33) for "pid", PD gains (4-29) for "pd" and "pd_mpc"."""
+    c = cfg.controller
+    return ControlGains.pid(c.omega_n, c.zeta) if c.kind == "pid" else ControlGains.pd(c.omega_n, c.zeta)
+
+
+def schedule_of(cfg: ClosedLoopConfig):
+    """The MPC ConstraintSchedule in SI units, or None when unconstrained."""
+    cons = cfg.controller.mpc.constraints
+    if cons is None or (cons.output_max is None and cons.input_max is None):
+        return None
+    out = inp = None
+    if cons.output_max is not None:
+        out = Limits.symmetric(cfg.trajectory.si(cons.output_max), (TimeWindow(*cons.output_window),))
+    if cons.input_max is not None:
+        inp = Limits.symmetric(np.asarray(cons.input_max, float), (TimeWindow(*cons.input_window),))
+    return ConstraintSchedule(input_limits=inp, output_limits=out)
+
+
+def initial_configuration(cfg: ClosedLoopConfig, plant_params):
+    """(q0, qdot0, theta0) placing the true plant on the planned start (rad, rad/s, rad).
+
+    Joint space: the start of the joint trajectory. Cartesian space: inverse
+    kinematics of the start pose with the plant's own parameters (the arm is
+    physically there), q' = J^-1 x_d'(0).
+
+    Raises:
+        ConfigError: the start pose is unreachable.
+    """
+    tr = cfg.trajectory
+    traj = trajectory_of(cfg)
+    p0, v0, _ = traj.evaluate(0.0)
+    th0 = np.radians(tr.theta0)
+    if tr.space == "joint":
+        return p0, v0, th0
+    try:
+        q0 = inverse_kinematics(plant_params, p0, th0, tr.elbow)
+    except UnreachablePoseError as e:
+        raise ConfigError(f"trajectory.start: {e}") from e
+    qd0 = np.linalg.solve(jacobian(plant_params, q0, th0), v0) if np.any(v0) else np.zeros(3)
+    return q0, qd0, th0
+
+
+def build_closed_loop(cfg: ClosedLoopConfig):
+    """Wire the closed loop of ``cfg``. Returns (diagram, handles).
+
+    handles: "plant", "planner", "controller", "mpc" (or None), "noise" (or
+    None), "disturbance" (or None), and the loggers "log_desired",
+    "log_measured" (true plant output), "log_measured_used" (what the
+    controller sees), "log_tau" (commanded), "log_tau_applied" (with the
+    disturbance), "log_error" (as the controller computes it), "log_u_mpc",
+    "log_qp_stats".
+    """
+    cfg.validate()
+    plant_params = cfg.plant_params.build("plant_params")
+    model_params = cfg.model_params.build("model_params")
+    c = cfg.controller
+    builder = DiagramBuilder()
+    h = {}
+    plant = h["plant"] = builder.AddNamedSystem("plant", make_plant(cfg.plant, plant_params))
+    planner = h["planner"] = builder.AddNamedSystem("planner", QuinticPlanner(trajectory_of(cfg)))
+    gains = gains_of(cfg)
+    use_mpc = c.kind == "pd_mpc"
+    if cfg.trajectory.space == "joint":
+        ctrl = JointSpaceController(model_params, gains, use_mpc)
+    else:
+        ctrl = CartesianController(model_params, gains, use_mpc, c.singularity_threshold)
+    ctrl = h["controller"] = builder.AddNamedSystem("controller", ctrl)
+    builder.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
+
+    measured = plant.GetOutputPort("measured")
+    h["noise"] = None
+    if cfg.noise_variance > 0:
+        noise = h["noise"] = builder.AddNamedSystem(
+            "noise", MeasurementNoise(cfg.noise_variance, 14, cfg.noise_sampling_interval))
+        builder.Connect(measured, noise.GetInputPort("measured"))
+        measured = noise.GetOutputPort("noisy")
+    builder.Connect(measured, ctrl.GetInputPort("measured"))
+
+    tau = ctrl.GetOutputPort("tau")
+    h["disturbance"] = None
+    if np.any(np.asarray(cfg.disturbance) != 0):
+        dist = h["disturbance"] = builder.AddNamedSystem("disturbance", TorqueDisturbance(cfg.disturbance))
+        builder.Connect(tau, dist.GetInputPort("tau"))
+        tau_applied = dist.GetOutputPort("tau_total")
+    else:
+        tau_applied = tau
+    builder.Connect(tau_applied, plant.GetInputPort("tau"))
+
+    h["mpc"] = None
+    if use_mpc:
+        m = c.mpc
+        design = error_model_design(gains.kp[0], gains.kd[0], N=m.N, Tp=m.Tp, R=m.R, p=m.p)
+        designs = [design if (gains.kp[i], gains.kd[i]) == (gains.kp[0], gains.kd[0])
+                   else error_model_design(gains.kp[i], gains.kd[i], N=m.N, Tp=m.Tp, R=m.R, p=m.p)
+                   for i in range(3)]
+        mpc = h["mpc"] = builder.AddNamedSystem(
+            "mpc", LaguerreMPCController(designs, dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
+        builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
+        builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
+        h["log_u_mpc"] = LogVectorOutput(mpc.GetOutputPort("u"), builder, cfg.publish_period)
+        h["log_qp_stats"] = LogVectorOutput(mpc.GetOutputPort("qp_stats"), builder, cfg.publish_period)
+
+    period = cfg.publish_period
+    h["log_desired"] = LogVectorOutput(planner.GetOutputPort("desired"), builder, period)
+    h["log_measured"] = LogVectorOutput(plant.GetOutputPort("measured"), builder, period)
+    h["log_measured_used"] = LogVectorOutput(measured, builder, period) if h["noise"] else None
+    h["log_tau"] = LogVectorOutput(tau, builder, period)
+    h["log_tau_applied"] = LogVectorOutput(tau_applied, builder, period) if h["disturbance"] else None
+    h["log_error"] = LogVectorOutput(ctrl.GetOutputPort("error"), builder, period)
+    diagram = builder.Build()
+    diagram.set_name(f"closed_loop_{cfg.name}")
+    h["plant_params"], h["model_params"], h["gains"] = plant_params, model_params, gains
+    return diagram, h
+
+
+@dataclasses.dataclass
+class ClosedLoopResult:
+    """Logged signals of a closed-loop run; rows are samples at ``t`` (s).
+
+    ``error`` is the true tracking error desired - actual (6: position, rate)
+    from the plant's own output; ``error_seen`` what the controller computed
+    (with noise). Angles in rad.
+    """
+
+    config: ClosedLoopConfig
+    t: np.ndarray
+    desired: np.ndarray  # (n, 9)
+    measured: np.ndarray  # (n, 14), true plant output
+    measured_used: np.ndarray  # (n, 14), what the controller saw
+    tau: np.ndarray  # (n, 3), commanded
+    tau_applied: np.ndarray  # (n, 3), with disturbance
+    error: np.ndarray  # (n, 6), true
+    error_seen: np.ndarray  # (n, 6)
+    u_mpc: np.ndarray | None
+    qp_stats: np.ndarray | None  # (5,), cumulative at the end
+    wall_time_s: float
+    q0: np.ndarray
+
+    @property
+    def tracked(self) -> np.ndarray:
+        """The tracked coordinates (joint angles or end-effector pose), (n, 3)."""
+        return self.measured[:, 0:3] if self.config.trajectory.space == "joint" else self.measured[:, 8:11]
+
+
+def simulate(config: ClosedLoopConfig, *, initial_state=None) -> ClosedLoopResult:
+    """Build and run ``config`` to ``config.t_final``; return the logs.
+
+    The simulator's integrator and accuracy come from ``config.simulator``
+    (Drake SimulatorConfig). Noise is seeded with ``config.noise_seed``.
+
+    Args:
+        config: the run.
+        initial_state: optional (q0, qdot0, theta0) in rad, rad/s, rad
+            overriding the planned start (e.g. to start off the trajectory).
+    """
+    diagram, h = build_closed_loop(config)
+    t_start = time.perf_counter()
+    sim = Simulator(diagram)
+    ApplySimulatorConfig(config.simulator, sim)
+    ctx = sim.get_mutable_context()
+    if h["noise"] is not None:
+        diagram.SetRandomContext(ctx, RandomGenerator(int(config.noise_seed)))
+    if initial_state is None:
+        q0, qd0, th0 = initial_configuration(config, h["plant_params"])
+    else:
+        q0, qd0, th0 = (np.asarray(initial_state[0], float), np.asarray(initial_state[1], float),
+                        float(initial_state[2]))
+    plant = h["plant"]
+    plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), q0, qd0, th0)
+    sim.Initialize()
+    sim.AdvanceTo(config.t_final)
+    wall = time.perf_counter() - t_start
+
+    def data(name):
+        lg = h.get(name)
+        return None if lg is None else lg.FindLog(ctx).data().T.copy()
+
+    t = h["log_desired"].FindLog(ctx).sample_times().copy()
+    desired, measured = data("log_desired"), data("log_measured")
+    if config.trajectory.space == "joint":
+        x, xd = measured[:, 0:3], measured[:, 3:6]
+    else:
+        x, xd = measured[:, 8:11], measured[:, 11:14]
+    qp = data("log_qp_stats")
+    tau = data("log_tau")
+    return ClosedLoopResult(
+        config=config, t=t, desired=desired, measured=measured,
+        measured_used=data("log_measured_used") if h["noise"] else measured,
+        tau=tau, tau_applied=data("log_tau_applied") if h["disturbance"] else tau,
+        error=np.hstack([desired[:, 0:3] - x, desired[:, 3:6] - xd]),
+        error_seen=data("log_error"),
+        u_mpc=data("log_u_mpc"), qp_stats=None if qp is None else qp[-1],
+        wall_time_s=wall, q0=np.asarray(q0),
+    )

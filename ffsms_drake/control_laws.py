@@ -1,0 +1,126 @@
+"""Model-based PD / PID / PD + MPC control laws in joint and Cartesian space (Chapter 4).
+
+The laws are pure functions of the controller's own model parameters (the
+"hat" quantities) and the measured signals; the Drake systems in
+``ffsms_drake.systems.controllers`` wrap them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ffsms_drake.dynamics import bias_terms, coriolis_times, reduced_terms
+from ffsms_drake.inertia import generalized_inertia_and_derivatives
+from ffsms_drake.kinematics import jacobian_star_and_dot, rotation, rotation_dot
+from ffsms_drake.mpc import pd_gains, pid_gains
+from ffsms_drake.parameters import FFSMSParameters
+
+OMEGA_N = 7.532  # rad/s, Sections 4.5.3-4.5.4
+ZETA = 0.7
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlGains:
+    """Diagonal gains, the same form for joints (rad) and Cartesian axes (m, m, rad).
+
+    Attributes:
+        kp: proportional gains, 1/s^2.
+        kd: derivative gains, 1/s.
+        ki: integral gains, 1/s^3 (all zero: no integral state).
+    """
+
+    kp: tuple
+    kd: tuple
+    ki: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        for name in ("kp", "kd", "ki"):
+            v = np.broadcast_to(np.asarray(getattr(self, name), float), (3,))
+            if not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise ValueError(f"gains.{name} must be 3 finite numbers >= 0, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+
+    @property
+    def has_integral(self) -> bool:
+        return any(k != 0.0 for k in self.ki)
+
+    @classmethod
+    def pd(cls, omega_n: float = OMEGA_N, zeta: float = ZETA) -> "ControlGains":
+        """PD gains of Eq. (4-29): K_P = omega_n^2, K_D = 2 zeta omega_n (unrounded)."""
+        kp, kd = pd_gains(omega_n, zeta)
+        return cls(kp=(kp,) * 3, kd=(kd,) * 3)
+
+    @classmethod
+    def pid(cls, omega_n: float = OMEGA_N, zeta: float = ZETA) -> "ControlGains":
+        """PID gains of Eq. (4-33): poles at -omega_n and the PD pair."""
+        kp, ki, kd = pid_gains(omega_n, zeta)
+        return cls(kp=(kp,) * 3, kd=(kd,) * 3, ki=(ki,) * 3)
+
+
+def commanded_acceleration(gains: ControlGains, desired, x, xdot, integral=None, u_mpc=None):
+    """x_d'' + K_D (x_d' - x') + K_P (x_d - x) [+ K_I int e] [+ u_MPC].
+
+    The bracket of Eqs. (4-3)/(4-6)/(4-8) and (4-20)/(4-23)/(4-25).
+    ``desired`` is [x_d, x_d', x_d''] (9).
+    """
+    a = desired[6:9] + np.multiply(gains.kd, desired[3:6] - xdot) + np.multiply(gains.kp, desired[0:3] - x)
+    if integral is not None:
+        a = a + np.multiply(gains.ki, integral)
+    if u_mpc is not None:
+        a = a + u_mpc
+    return a
+
+
+def joint_space_torque(params: FFSMSParameters, q, qdot, a_cmd, h_cm: float = 0.0):
+    """tau = H^ a_cmd + C^* q' + g^_h, Eqs. (4-3), (4-6), (4-8)."""
+    H, b, _ = bias_terms(params, q, qdot, h_cm)
+    return H @ a_cmd + b
+
+
+@dataclasses.dataclass(frozen=True)
+class CartesianTerms:
+    """Model quantities of the transpose-Jacobian law at one measured state.
+
+    J = R0(theta0) J* (4-13), J' its time derivative, det J* (2-38), H and C*
+    (2-57) of the controller's model (C* through dH, see ``coriolis_times``).
+    """
+
+    J: np.ndarray
+    J_dot: np.ndarray
+    det_J_star: float
+    H: np.ndarray
+    dH: np.ndarray  # dH/dq_k, for C*(q, q') products
+    qdot: np.ndarray
+
+
+def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
+    """:class:`CartesianTerms` from one evaluation of H* and its derivatives.
+
+    The Cartesian dynamics (4-18) are derived for h_CM = 0 (Section 4.3.1).
+    """
+    core = generalized_inertia_and_derivatives(params, q)
+    terms = reduced_terms(params, q, core)
+    Js, Js_dot = jacobian_star_and_dot(params, q, qdot, core)
+    R = rotation(theta0)
+    return CartesianTerms(
+        J=R @ Js,
+        J_dot=rotation_dot(theta0, theta0dot) @ Js + R @ Js_dot,
+        det_J_star=float(np.linalg.det(Js)),
+        H=terms[0],
+        dH=terms[1],
+        qdot=qdot,
+    )
+
+
+def cartesian_torque(terms: CartesianTerms, a_cmd, xdot):
+    """tau = J^T f with f = H_x a_cmd + C_x* x', Eqs. (4-19)-(4-20).
+
+    With H_x = J^-T H J^-1 and C_x* = J^-T (C* - H J^-1 J') J^-1 this is
+    tau = H J^-1 (a_cmd - J' J^-1 x') + C* J^-1 x', evaluated with two
+    solves against J instead of forming J^-1 and J^-T.
+    """
+    qdot_hat = np.linalg.solve(terms.J, xdot)  # J^-1 x', Eq. (4-15)
+    qddot_cmd = np.linalg.solve(terms.J, a_cmd - terms.J_dot @ qdot_hat)  # Eq. (4-17)
+    return terms.H @ qddot_cmd + coriolis_times(terms.dH, terms.qdot, qdot_hat)

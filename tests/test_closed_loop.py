@@ -1,0 +1,87 @@
+import numpy as np
+import pytest
+
+from ffsms_drake.config import ConfigError
+from ffsms_drake.diagrams.closed_loop import build_closed_loop, simulate
+from ffsms_drake.diagrams.config import (
+    ClosedLoopConfig,
+    ConstraintsConfig,
+    ControllerConfig,
+    MPCConfig,
+    TrajectoryConfig,
+    load_closed_loop_config,
+)
+from ffsms_drake.systems.controllers import DynamicSingularityError
+
+S1_TRAJECTORY = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-2.0, 1.8, 170.0])
+
+
+def test_pd_error_obeys_second_order_law():
+    """Perfect model, no disturbance: e'' + K_D e' + K_P e = 0 from a perturbed start (Eq. (4-5))."""
+    cfg = ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pd"), t_final=3.0)
+    q_d0 = np.radians([45.0, 110.0, 40.0])
+    delta = np.array([0.01, -0.02, 0.015])
+    r = simulate(cfg, initial_state=(q_d0 + delta, np.zeros(3), 0.0))
+    w, z = 7.532, 0.7
+    wd = w * np.sqrt(1 - z * z)
+    t = r.t[:, None]
+    e = -delta * np.exp(-z * w * t) * (np.cos(wd * t) + z * w / wd * np.sin(wd * t))
+    assert np.abs(r.error[:, :3]).max() > 0.019  # the perturbation is visible
+    assert np.abs(r.error[:, :3] - e).max() < 1e-6
+
+
+@pytest.mark.parametrize("kind", ["pid", "pd_mpc"])
+def test_section_4_5_example_both_plants(kind):
+    runs = {plant: simulate(ClosedLoopConfig(plant=plant, controller=ControllerConfig(kind=kind)))
+            for plant in ("multibody", "analytic")}
+    for r in runs.values():
+        assert np.abs(r.error[:, :3]).max() < 1e-6  # thesis: about 1e-8 rad
+        assert np.allclose(r.measured[-1, :3], np.radians([20, 70, -60]), atol=1e-6)
+        assert np.abs(r.tau).max() > 5.0  # the arm really moved
+    a, m = runs["analytic"], runs["multibody"]
+    assert np.abs(a.measured - m.measured).max() < 1e-8
+    assert np.abs(a.tau - m.tau).max() < 1e-6
+
+
+def test_empty_schedule_gives_unconstrained_torques():
+    base = dict(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0], t_final=0.5)
+    free = simulate(ClosedLoopConfig(**base, controller=ControllerConfig(kind="pd_mpc")))
+    never = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[10.0, 20.0],
+                              input_max=[0.5, 0.5, 0.5], input_window=[10.0, 20.0])
+    cfg = ClosedLoopConfig(**base, controller=ControllerConfig(kind="pd_mpc", mpc=MPCConfig(constraints=never)))
+    diagram, h = build_closed_loop(cfg)
+    assert h["mpc"] is not None
+    con = simulate(cfg)
+    assert np.abs(free.u_mpc).max() > 1e-3  # the MPC is working against the disturbance
+    assert np.array_equal(free.tau, con.tau)
+    assert con.qp_stats[0] == 0  # no QP was needed
+
+
+def test_noise_same_seed_same_run():
+    base = dict(plant="analytic", controller=ControllerConfig(kind="pid"), noise_variance=1e-8, t_final=0.3)
+    a = simulate(ClosedLoopConfig(**base, noise_seed=3))
+    b = simulate(ClosedLoopConfig(**base, noise_seed=3))
+    c = simulate(ClosedLoopConfig(**base, noise_seed=4))
+    assert np.array_equal(a.tau, b.tau) and not np.array_equal(a.tau, c.tau)
+    noise = a.measured_used - a.measured
+    assert np.std(noise) == pytest.approx(1e-4, rel=0.1)
+
+
+def test_target_through_singularity_stops_with_documented_error():
+    tr = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-3.5, 2.5, 150.0])
+    with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s"):
+        simulate(ClosedLoopConfig(plant="analytic", trajectory=tr, t_final=3.5))
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match="unknown key 'controller.gain'"):
+        load_closed_loop_config(data="controller: {gain: 3}")
+    with pytest.raises(ConfigError, match=r"trajectory.t_f must be a number"):
+        load_closed_loop_config(data="trajectory: {t_f: fast}")
+    with pytest.raises(ConfigError, match="plant: must be one of"):
+        load_closed_loop_config(data="plant: adams")
+    with pytest.raises(ConfigError, match=r"model_params: m\[0\] must be > 0"):
+        load_closed_loop_config(data="model_params: {params: {m: [-600, 40, 40, 20]}}")
+    with pytest.raises(ConfigError, match="trajectory.start: .*unreachable"):
+        simulate(ClosedLoopConfig(trajectory=TrajectoryConfig(space="cartesian", start=[9.0, 0.0, 0.0],
+                                                              end=[-2.0, 1.8, 170.0])))

@@ -15,6 +15,7 @@ import sys
 _COMMAND_MODULES = (
     "ffsms_drake.cli_model",
     "ffsms_drake.cli_mpc",
+    "ffsms_drake.cli_run",
 )
 
 

@@ -1,0 +1,51 @@
+"""Scalar summaries of a closed-loop run, as reported in ``metrics.json``.
+
+All per-axis quantities are lists of three floats (x, y, theta or joints 1-3),
+in SI units (m, rad, N m, s). ``error`` is the true tracking error, desired
+minus actual, from the plant's own output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+QP_FIELDS = ("solves", "total_iterations", "max_iterations", "nonconverged", "fallbacks")
+
+
+def run_metrics(t, error, tau, *, wall_time_s=None, qp_stats=None) -> dict:
+    """Metrics of one run.
+
+    Args:
+        t: sample times (n,), s, uniformly spaced.
+        error: (n, 6) [e, e'] (position and rate errors).
+        tau: (n, 3) commanded joint torques, N m.
+        wall_time_s: wall time of the simulation.
+        qp_stats: cumulative MPC counters (``QP_FIELDS``), or None.
+
+    The torque rate is the first difference over the sample period (a
+    measure of how sudden the torque changes are, Section 5.5.2).
+    """
+    t = np.asarray(t, float)
+    e, ed, tau = np.asarray(error)[:, :3], np.asarray(error)[:, 3:6], np.asarray(tau)
+    dtau = np.diff(tau, axis=0)
+    dt = np.diff(t)
+    m = {
+        "max_abs_error": np.abs(e).max(axis=0).tolist(),
+        "final_abs_error": np.abs(e[-1]).tolist(),
+        "rms_error": np.sqrt(np.mean(e**2, axis=0)).tolist(),
+        "max_abs_velocity_error": np.abs(ed).max(axis=0).tolist(),
+        "max_abs_torque": np.abs(tau).max(axis=0).tolist(),
+        "torque_total_variation": np.abs(dtau).sum(axis=0).tolist(),
+        "max_abs_torque_rate": (np.abs(dtau) / dt[:, None]).max(axis=0).tolist() if len(dt) else [0.0] * 3,
+    }
+    if wall_time_s is not None:
+        m["wall_time_s"] = float(wall_time_s)
+    if qp_stats is not None:
+        m["qp"] = {k: int(v) for k, v in zip(QP_FIELDS, qp_stats)}
+    return m
+
+
+def reduction_percent(ours, reference) -> list:
+    """100 (1 - ours / reference) per axis: how much lower ``ours`` is, in percent."""
+    ours, reference = np.asarray(ours, float), np.asarray(reference, float)
+    return (100.0 * (1.0 - ours / reference)).tolist()

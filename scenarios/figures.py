@@ -1,0 +1,127 @@
+"""Thesis-style figures drawn from closed-loop results (matplotlib, Agg backend)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Wedge  # noqa: E402
+
+from ffsms_drake.barycentric import barycentric_lengths  # noqa: E402
+from ffsms_drake.workspace import workspace  # noqa: E402
+
+JOINT_LABELS = ("joint 1", "joint 2", "joint 3")
+CART_LABELS = ("x-coordinate", "y-coordinate", "orientation")
+
+
+def save(fig, path):
+    """Save a figure as PNG and close it."""
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def body_points(params, q, theta0):
+    """World positions (relative to the system CM) of the base CM, joints 1-3 and the end-effector."""
+    s = barycentric_lengths(params)
+    phi = theta0 + np.concatenate([[0.0], np.cumsum(q)])
+    u = np.stack([np.cos(phi), np.sin(phi)], axis=1)  # unit vectors of the bodies
+    base_cm = s[:, 0] @ u
+    pts = [base_cm]
+    p = base_cm + params.r[0] * u[0]
+    pts.append(p)
+    for i in range(1, 4):
+        p = p + (params.l[i - 1] + params.r[i]) * u[i]
+        pts.append(p)
+    return np.array(pts)
+
+
+def link3_barycenter_path(params, measured):
+    """Path of the link-3 barycenter (the point the workspace of Eq. (2-45) bounds)."""
+    s = barycentric_lengths(params)
+    e = s[:, 4]
+    out = []
+    for y in measured:
+        phi = y[6] + np.concatenate([[0.0], np.cumsum(y[0:3])])
+        out.append([e[:3] @ np.cos(phi[:3]), e[:3] @ np.sin(phi[:3])])
+    return np.array(out)
+
+
+def draw_workspace(ax, params, ws=None):
+    """Shade the PDW annuli and outline the reach (Figure 2-3 (b))."""
+    ws = ws or workspace(params)
+    for k, (lo, hi) in enumerate(ws.pdw):
+        ax.add_patch(Wedge((0, 0), hi, 0, 360, width=hi - lo, color="tab:red", alpha=0.15,
+                           label="PDW" if k == 0 else None))
+    for k, (lo, hi) in enumerate(ws.piw_intervals()):
+        ax.add_patch(Wedge((0, 0), hi, 0, 360, width=hi - lo, color="tab:green", alpha=0.12,
+                           label="PIW" if k == 0 else None))
+    ax.add_patch(plt.Circle((0, 0), ws.reach[1], fill=False, ls="--", lw=0.8, color="k"))
+
+
+def motion_figure(params, result, title, n_snapshots=4):
+    """The FFSMS at a few instants over the workspace, with the end-effector and barycenter paths."""
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    draw_workspace(ax, params)
+    y = result.measured
+    idx = np.linspace(0, len(result.t) - 1, n_snapshots).astype(int)
+    for k, i in enumerate(idx):
+        pts = body_points(params, y[i, 0:3], y[i, 6])
+        shade = 0.25 + 0.75 * k / max(1, n_snapshots - 1)
+        ax.plot(pts[:2, 0], pts[:2, 1], "-", color=(0.8, 0.6, 0.0, shade), lw=6, solid_capstyle="butt")
+        ax.plot(pts[1:, 0], pts[1:, 1], "o-", color=(0.1, 0.1, 0.4, shade), lw=2, ms=4,
+                label=f"t = {result.t[i]:.1f} s")
+    ax.plot(y[:, 8], y[:, 9], "-", color="tab:blue", lw=1, label="end-effector path")
+    bc = link3_barycenter_path(params, y)
+    ax.plot(bc[:, 0], bc[:, 1], ":", color="tab:purple", lw=1.2, label="link-3 barycenter")
+    ax.plot(0, 0, "k+", ms=10, label="system CM")
+    ax.set_aspect("equal")
+    lim = workspace(params).reach[1] + 0.8
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def three_panel(t, series, labels, ylabel_units, title, styles=None):
+    """Three stacked panels (one per axis), several labelled series each.
+
+    Args:
+        series: dict label -> (n, 3) array.
+        ylabel_units: per-axis y-labels.
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    for k, ax in enumerate(axes):
+        for name, data in series.items():
+            st = (styles or {}).get(name, {})
+            ax.plot(t, data[:, k], label=name, lw=1.1, **st)
+        ax.set_ylabel(ylabel_units[k])
+        ax.set_title(f"({'abc'[k]}) {labels[k]}", fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def poles_figure(poles: dict, title):
+    """Closed-loop poles of several designs in the complex plane (Figure 4-14)."""
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    marks = ("x", "o", "s", "^")
+    for k, (name, p) in enumerate(poles.items()):
+        p = np.asarray(p)
+        ax.plot(p.real, p.imag, marks[k % len(marks)], ms=9, mfc="none", mew=2, label=name)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xlabel("Re (1/s)")
+    ax.set_ylabel("Im (1/s)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return fig

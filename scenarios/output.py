@@ -1,0 +1,39 @@
+"""Writing a scenario's results: metrics.json and timeseries.npz (figures are per scenario)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ffsms_drake.metrics import reduction_percent, run_metrics
+
+
+def metrics_of(results: dict) -> dict:
+    """{run: metrics} for a dict of ClosedLoopResult."""
+    return {name: run_metrics(r.t, r.error, r.tau, wall_time_s=r.wall_time_s, qp_stats=r.qp_stats)
+            for name, r in results.items()}
+
+
+def reductions_vs(metrics: dict, reference: str = "pid") -> dict:
+    """Percent reduction of max_abs_error of every other run against ``reference``."""
+    if reference not in metrics:
+        return {}
+    ref = metrics[reference]["max_abs_error"]
+    return {k: reduction_percent(m["max_abs_error"], ref) for k, m in metrics.items() if k != reference}
+
+
+def write_json(path, obj) -> None:
+    path.write_text(json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def write_timeseries(path, results: dict) -> None:
+    """One npz with ``<run>/<signal>`` arrays: t, desired, measured, measured_used, tau,
+    tau_applied, error, u_mpc (SI units, rows are samples)."""
+    arrays = {}
+    for name, r in results.items():
+        for key in ("t", "desired", "measured", "measured_used", "tau", "tau_applied", "error", "u_mpc"):
+            v = getattr(r, key)
+            if v is not None:
+                arrays[f"{name}/{key}"] = np.asarray(v)
+    np.savez_compressed(path, **arrays)

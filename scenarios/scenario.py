@@ -1,0 +1,74 @@
+"""A scenario: one base closed-loop configuration run with several controllers.
+
+Scenario files are YAML (see ``example.yaml``): ``base`` is a full
+:class:`~ffsms_drake.diagrams.config.ClosedLoopConfig` (only the keys that
+differ from the defaults need to be given) and ``controllers`` maps a run name
+(``pid``, ``pd_mpc``, ...) to the ``ControllerConfig`` of that run. A user
+writes a new scenario as a new file; no code changes. Note: no ``from
+__future__ import annotations`` here (pydrake's typed loader reads the types).
+"""
+
+import copy
+import dataclasses
+from pathlib import Path
+
+from ffsms_drake.config import ConfigError, load_config
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.config import ClosedLoopConfig, ControllerConfig
+
+SCENARIO_DIR = Path(__file__).resolve().parent
+
+
+@dataclasses.dataclass
+class ScenarioConfig:
+    """A named set of closed-loop runs sharing everything but the controller."""
+
+    name: str = "scenario"
+    description: str = ""
+    base: ClosedLoopConfig = dataclasses.field(default_factory=ClosedLoopConfig)
+    controllers: dict[str, ControllerConfig] = dataclasses.field(default_factory=dict)
+
+    def run_config(self, run: str, *, plant=None, t_final=None) -> ClosedLoopConfig:
+        """The full configuration of run ``run`` (optionally another plant or horizon)."""
+        if run not in self.controllers:
+            raise ConfigError(f"scenario {self.name!r} has no run {run!r}; runs: {', '.join(self.controllers)}")
+        cfg = copy.deepcopy(self.base)
+        cfg.name = f"{self.name}_{run}"
+        cfg.controller = copy.deepcopy(self.controllers[run])
+        if plant is not None:
+            cfg.plant = plant
+        if t_final is not None:
+            cfg.t_final = float(t_final)
+        return cfg
+
+    def validate(self, *, plant=None, t_final=None) -> None:
+        """Validate every run's configuration (raises ConfigError naming the field)."""
+        if not self.controllers:
+            raise ConfigError(f"scenario {self.name!r}: controllers: at least one run is needed")
+        for run in self.controllers:
+            try:
+                self.run_config(run, plant=plant, t_final=t_final).validate()
+            except ConfigError as e:
+                raise ConfigError(f"controllers.{run}: {e}" if "controller." in str(e) else str(e)) from e
+
+
+def builtin_scenarios() -> list:
+    """Names of the scenario files shipped in this folder."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml") if p.stem != "msd")
+
+
+def load_scenario(name_or_path) -> ScenarioConfig:
+    """Load a shipped scenario by name (``example``, ``s1``, ...) or a YAML file by path."""
+    p = Path(name_or_path)
+    if not p.suffix and (SCENARIO_DIR / f"{name_or_path}.yaml").is_file():
+        p = SCENARIO_DIR / f"{name_or_path}.yaml"
+    cfg = load_config(ScenarioConfig, filename=p)
+    cfg.validate()
+    return cfg
+
+
+def run_scenario(scenario: ScenarioConfig, *, plant=None, t_final=None, runs=None) -> dict:
+    """Simulate each run of ``scenario``; returns {run name: ClosedLoopResult}."""
+    scenario.validate(plant=plant, t_final=t_final)
+    names = list(scenario.controllers) if runs is None else list(runs)
+    return {run: simulate(scenario.run_config(run, plant=plant, t_final=t_final)) for run in names}

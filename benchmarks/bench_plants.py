@@ -30,7 +30,7 @@ def main(argv=None):
         for kind in ("analytic", "multibody"):
             res = {}
 
-            def run(kind=kind, scheme=scheme):
+            def run(kind=kind, scheme=scheme, res=res):
                 res["r"] = simulate_open_loop(plant_kind=kind, accuracy=1e-9, integration_scheme=scheme)
 
             med, lo, hi = median_time(run, args.repeats)

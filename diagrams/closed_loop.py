@@ -60,7 +60,7 @@ def schedule_of(cfg: ClosedLoopConfig):
         out = Limits.symmetric(cfg.trajectory.si(cons.output_max), (TimeWindow(*cons.output_window),))
     if cons.input_max is not None:
         inp = Limits.symmetric(np.asarray(cons.input_max, float), (TimeWindow(*cons.input_window),))
-    return ConstraintSchedule(input_limits=inp, output_limits=out)
+    return ConstraintSchedule(input_limits=inp, output_limits=out, barrier_time=cons.barrier_time)
 
 
 def initial_configuration(cfg: ClosedLoopConfig, plant_params):

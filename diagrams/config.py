@@ -39,14 +39,23 @@ class CapturedObjectConfig:
 
 @dataclasses.dataclass
 class ParametersSpec:
-    """Body parameters (Table 5-1 by default), optionally with a captured object."""
+    """Body parameters (Table 5-1 by default), optionally with a captured object.
+
+    With ``scale_inertias_with_mass`` the moments of inertia are not read from
+    ``params.I`` but scaled from the nominal ones by m_i / m_i,nominal, the
+    sampling rule of Section 5.3.1 (used for the Table 5-3 worst case).
+    """
 
     params: FFSMSParametersConfig = dataclasses.field(default_factory=FFSMSParametersConfig)
     captured_object: Optional[CapturedObjectConfig] = None
+    scale_inertias_with_mass: bool = False
 
     def build(self, name: str) -> FFSMSParameters:
         try:
             p = self.params.to_parameters()
+            if self.scale_inertias_with_mass:
+                nominal = FFSMSParameters.nominal()
+                p = FFSMSParameters(m=p.m, I=nominal.scaled_inertias_to(p.m).I, l=p.l, r=p.r)
             if self.captured_object is not None:
                 c = self.captured_object
                 p = p.with_captured_object(c.m_s, c.I_s, c.r_s)
@@ -94,6 +103,9 @@ class ConstraintsConfig:
 
     output_max: Optional[list[float]] = None
     output_window: list[float] = dataclasses.field(default_factory=lambda: [0.0, INF])
+    # How an output limit reaches u' (see ffsms_drake.mpc_constraints): null = the
+    # thesis's backward-difference chain over dt; h > 0 = (1 + h d/dt)^3 e <= e_max.
+    barrier_time: Optional[float] = None
     input_max: Optional[list[float]] = None
     input_window: list[float] = dataclasses.field(default_factory=lambda: [0.0, INF])
 
@@ -199,6 +211,8 @@ class ClosedLoopConfig:
                 win = getattr(m.constraints, f"{fam}_window")
                 if lim is not None and (len(lim) != 3 or any(not x > 0 for x in lim)):
                     bad(f"controller.mpc.constraints.{fam}_max", f"must be 3 numbers > 0, got {lim}")
+                if fam == "output" and m.constraints.barrier_time is not None and not m.constraints.barrier_time > 0:
+                    bad("controller.mpc.constraints.barrier_time", f"must be > 0 or null, got {m.constraints.barrier_time}")
                 if len(win) != 2 or not win[0] < win[1]:
                     bad(f"controller.mpc.constraints.{fam}_window", f"must be [t_on, t_off] with t_on < t_off, got {win}")
         d = np.asarray(self.disturbance, float)

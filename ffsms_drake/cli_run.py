@@ -13,6 +13,10 @@ from ffsms_drake.diagrams.plants import PLANT_KINDS
 SCENARIOS = {
     "example": "ffsms_drake.scenarios.example",
     "msd": "ffsms_drake.scenarios.msd",
+    "s1": "ffsms_drake.scenarios.s1",
+    "s2": "ffsms_drake.scenarios.s2",
+    "s3": "ffsms_drake.scenarios.s3",
+    "s4": "ffsms_drake.scenarios.s4",
 }
 
 

@@ -125,3 +125,37 @@ def poles_figure(poles: dict, title):
     ax.grid(alpha=0.3)
     ax.legend()
     return fig
+
+
+def grid_panels(t, series, labels, ylabels, title, ncols=2, styles=None):
+    """Panels in a grid, filled column by column (e.g. 3 x 2: positions, then rates)."""
+    n = len(labels)
+    nrows = int(np.ceil(n / ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(11, 2.4 * nrows + 0.8), sharex=True)
+    axes = np.atleast_2d(axes).T.ravel() if ncols > 1 else np.atleast_1d(axes)
+    for k in range(n):
+        ax = axes[k]
+        for name, data in series.items():
+            ax.plot(t, data[:, k], label=name, lw=1.0, **(styles or {}).get(name, {}))
+        ax.set_ylabel(ylabels[k])
+        ax.set_title(f"({'abcdefghi'[k]}) {labels[k]}", fontsize=9, loc="left")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    for ax in axes[nrows - 1 :: nrows]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def single_panel(t, series, ylabel, title):
+    """One panel, several series."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for name, data in series.items():
+        ax.plot(t, data, label=name, lw=1.1)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

@@ -27,8 +27,10 @@ class ScenarioConfig:
     description: str = ""
     base: ClosedLoopConfig = dataclasses.field(default_factory=ClosedLoopConfig)
     controllers: dict[str, ControllerConfig] = dataclasses.field(default_factory=dict)
+    # If given, every run is repeated once per measurement-noise variance (Scenario 4).
+    noise_levels: list[float] = dataclasses.field(default_factory=list)
 
-    def run_config(self, run: str, *, plant=None, t_final=None) -> ClosedLoopConfig:
+    def run_config(self, run: str, *, plant=None, t_final=None, noise_variance=None) -> ClosedLoopConfig:
         """The full configuration of run ``run`` (optionally another plant or horizon)."""
         if run not in self.controllers:
             raise ConfigError(f"scenario {self.name!r} has no run {run!r}; runs: {', '.join(self.controllers)}")
@@ -39,12 +41,18 @@ class ScenarioConfig:
             cfg.plant = plant
         if t_final is not None:
             cfg.t_final = float(t_final)
+        if noise_variance is not None:
+            cfg.noise_variance = float(noise_variance)
+            cfg.name += f"_noise{noise_variance:g}"
         return cfg
 
     def validate(self, *, plant=None, t_final=None) -> None:
         """Validate every run's configuration (raises ConfigError naming the field)."""
         if not self.controllers:
             raise ConfigError(f"scenario {self.name!r}: controllers: at least one run is needed")
+        for v in self.noise_levels:
+            if not v >= 0:
+                raise ConfigError(f"noise_levels: variances must be >= 0, got {v}")
         for run in self.controllers:
             try:
                 self.run_config(run, plant=plant, t_final=t_final).validate()
@@ -67,8 +75,10 @@ def load_scenario(name_or_path) -> ScenarioConfig:
     return cfg
 
 
-def run_scenario(scenario: ScenarioConfig, *, plant=None, t_final=None, runs=None) -> dict:
+def run_scenario(scenario: ScenarioConfig, *, plant=None, t_final=None, runs=None,
+                 noise_variance=None) -> dict:
     """Simulate each run of ``scenario``; returns {run name: ClosedLoopResult}."""
     scenario.validate(plant=plant, t_final=t_final)
     names = list(scenario.controllers) if runs is None else list(runs)
-    return {run: simulate(scenario.run_config(run, plant=plant, t_final=t_final)) for run in names}
+    return {run: simulate(scenario.run_config(run, plant=plant, t_final=t_final, noise_variance=noise_variance))
+            for run in names}

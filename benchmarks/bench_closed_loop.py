@@ -1,0 +1,57 @@
+"""Closed-loop benchmark: the Section 4.5 run (6 s) per controller on each plant.
+
+Prints the median wall time of N runs (simulation only, diagram build excluded)
+and the number of derivative evaluations.
+
+    python benchmarks/bench_closed_loop.py [--repeats 5] [--scenario example]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator  # noqa: E402
+
+from ffsms_drake.diagrams import closed_loop as cl  # noqa: E402
+from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
+
+
+def time_run(cfg):
+    diagram, h = cl.build_closed_loop(cfg)
+    sim = Simulator(diagram)
+    ApplySimulatorConfig(cfg.simulator, sim)
+    ctx = sim.get_mutable_context()
+    q0, qd0, th0 = cl.initial_configuration(cfg, h["plant_params"])
+    h["plant"].set_initial_state(h["plant"].GetMyMutableContextFromRoot(ctx), q0, qd0, th0)
+    t = time.perf_counter()
+    sim.Initialize()
+    sim.AdvanceTo(cfg.t_final)
+    return time.perf_counter() - t, sim.get_integrator().get_num_derivative_evaluations()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--scenario", default="example")
+    args = ap.parse_args(argv)
+    sc = load_scenario(args.scenario)
+    print(f"scenario {sc.name}: {sc.base.t_final} s, integrator {sc.base.simulator.integration_scheme}, "
+          f"max step {sc.base.simulator.max_step_size:.6g} s, error control {sc.base.simulator.use_error_control}")
+    print(f"{'plant':10s} {'controller':22s} {'median s':>9s} {'min':>7s} {'max':>7s} {'derivs':>7s}")
+    for plant in ("analytic", "multibody"):
+        for run in sc.controllers:
+            cfg = sc.run_config(run, plant=plant)
+            res = [time_run(cfg) for _ in range(args.repeats)]
+            ts = np.array([r[0] for r in res])
+            print(f"{plant:10s} {run:22s} {np.median(ts):9.3f} {ts.min():7.3f} {ts.max():7.3f} {res[0][1]:7d}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,160 @@
+"""The four scenarios of Chapter 5: runs, metrics.json, timeseries.npz and the thesis's figures.
+
+    ffsms-drake run s1|s2|s3|s4 --out DIR [--plant analytic] [--t-final T] [--force]
+
+Error measure: the largest absolute error over the run (``max_abs_error``),
+per axis; ``reduction_vs_pid`` is 100 (1 - max|e|_run / max|e|_PID).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ffsms_drake.config import ConfigError
+from ffsms_drake.diagrams.closed_loop import initial_configuration, trajectory_of
+from ffsms_drake.io import atomic_output_dir
+from ffsms_drake.kinematics import det_generalized_jacobian
+from ffsms_drake.path_check import InfeasiblePathError, predict_cartesian_path
+from ffsms_drake.scenarios import figures
+from ffsms_drake.scenarios.output import metrics_of, reductions_vs, write_json, write_timeseries
+from ffsms_drake.scenarios.scenario import load_scenario, run_scenario
+
+# The published numbers (READING-NOTES Section 6); percentages are reductions vs PID.
+THESIS = {
+    "s1": {"reduction_vs_pid": {"pd_mpc": [43, 43, 43], "pd_mpc_constrained": [90, 80, 96]},
+           "max_torque_change_pd_mpc_vs_pid_percent": [0, 0, 2],
+           "wall_time_s": {"pid": 79, "pd_mpc": 82, "pd_mpc_constrained": 82},
+           "final_error_below": {"pid": 1e-5, "pd_mpc": 1e-6},
+           "note": "Section 5.2.2; timings in Simulink + Adams with plotting, other hardware"},
+    "s2": {"reduction_vs_pid": {"pd_mpc": [50, 57, 57], "pd_mpc_constrained": [50, 57, 57]},
+           "max_torque_change_constrained_vs_pid_percent": [4, 4, None],
+           "note": "Section 5.3.2, model = Table 5-3 x column, plant nominal"},
+    "s3": {"reduction_vs_pid": {"pd_mpc": [52, 52, 56]},
+           "note": "Section 5.4.2; torques 'almost identical'"},
+    "s4": {"note": "Section 5.5.2: similar errors for both controllers; at variance 1e-8 the PID needs "
+                   "more sudden torque changes than PD + MPC for the same error"},
+}
+
+_FIGURES = {  # scenario -> [(figure id, kind, runs)]
+    "s1": [("5_6", "tracked", ("pd_mpc",)), ("5_7", "errors", ("pid", "pd_mpc")),
+           ("5_8", "torques", ("pid", "pd_mpc")), ("5_9", "errors", ("pid", "pd_mpc_constrained")),
+           ("5_10", "torques", ("pid", "pd_mpc_constrained"))],
+    "s2": [("5_13", "errors", ("pid", "pd_mpc")), ("5_14", "torques", ("pid", "pd_mpc")),
+           ("5_15", "errors", ("pid", "pd_mpc_constrained")), ("5_16", "torques", ("pid", "pd_mpc_constrained"))],
+    "s3": [("5_18", "errors", ("pid", "pd_mpc")), ("5_19", "torques", ("pid", "pd_mpc"))],
+}
+_S4_FIGURES = {1e-10: [("5_22", "velocities"), ("5_23", "errors6"), ("5_24", "torques")],
+               1e-8: [("5_25", "errors6"), ("5_26", "torques")]}
+
+
+def _labels(space):
+    if space == "joint":
+        return figures.JOINT_LABELS, ["e (rad)"] * 3, ["q (rad)"] * 3
+    return figures.CART_LABELS, ["e_x (m)", "e_y (m)", "e_theta (rad)"], ["x_E (m)", "y_E (m)", "theta_E (rad)"]
+
+
+def _draw(kind, fid, results, runs, space, title_suffix=""):
+    labels, elabels, xlabels = _labels(space)
+    r0 = results[runs[0]]
+    num = fid.replace("_", "-")
+    if kind == "tracked":
+        return figures.three_panel(r0.t, {"desired": r0.desired[:, 0:3], "actual": r0.tracked}, labels, xlabels,
+                                   f"Figure {num}: actual and desired end-effector trajectories{title_suffix}",
+                                   {"desired": {"ls": "--"}})
+    if kind == "errors":
+        return figures.three_panel(r0.t, {r: results[r].error[:, 0:3] for r in runs}, labels, elabels,
+                                   f"Figure {num}: errors{title_suffix}")
+    if kind == "torques":
+        return figures.three_panel(r0.t, {r: results[r].tau for r in runs}, figures.JOINT_LABELS,
+                                   ["tau (N m)"] * 3, f"Figure {num}: joint torques{title_suffix}")
+    if kind == "velocities":
+        series = {"desired": r0.desired[:, 3:6]}
+        series.update({r: results[r].measured[:, 11:14] for r in runs})
+        return figures.three_panel(r0.t, series, figures.CART_LABELS, ["x_E' (m/s)", "y_E' (m/s)", "theta_E' (rad/s)"],
+                                   f"Figure {num}: end-effector velocities{title_suffix}", {"desired": {"ls": "--"}})
+    if kind == "errors6":
+        lab = list(figures.CART_LABELS) + ["horizontal velocity", "vertical velocity", "angular velocity"]
+        yl = ["e_x (m)", "e_y (m)", "e_theta (rad)", "e_x' (m/s)", "e_y' (m/s)", "e_theta' (rad/s)"]
+        return figures.grid_panels(r0.t, {r: results[r].error for r in runs}, lab, yl,
+                                   f"Figure {num}: errors{title_suffix}")
+    raise ValueError(kind)
+
+
+def _common_figures(out, name, scenario, results, put):
+    params = scenario.base.plant_params.build("plant_params")
+    model = scenario.base.model_params.build("model_params")
+    first = results.get("pd_mpc") or next(iter(results.values()))
+    space = scenario.base.trajectory.space
+    fid = {"s1": "5_4", "s2": "5_4", "s3": "5_17", "s4": "5_21"}.get(name, "motion")
+    put(figures.motion_figure(params, first, f"Figure {fid.replace('_', '-')}: motion of the FFSMS, PIW and PDW"),
+        f"fig_{fid}_motion.png")
+    if space == "cartesian":
+        dets = {r: np.array([det_generalized_jacobian(model, q) for q in res.measured[:, 0:3]])
+                for r, res in results.items()}
+        put(figures.single_panel(first.t, dets, "det J* (m^2)", "Figure 5-5: det J* (Eq. 2-38) along the path"),
+            "fig_5_5_det_J.png")
+
+
+def check_scenario(scenario, plant=None, t_final=None):
+    """Refuse, before anything is written, a scenario whose start is unreachable or whose
+    planned Cartesian path meets a dynamic singularity (ConfigError naming the cause)."""
+    scenario.validate(plant=plant, t_final=t_final)
+    base = scenario.run_config(next(iter(scenario.controllers)), plant=plant, t_final=t_final)
+    params = base.plant_params.build("plant_params")
+    q0, _, th0 = initial_configuration(base, params)
+    if base.trajectory.space == "cartesian":
+        thr = min(c.singularity_threshold for c in scenario.controllers.values())
+        try:
+            return predict_cartesian_path(params, trajectory_of(base), q0, th0, base.t_final, threshold=thr)
+        except InfeasiblePathError as e:
+            raise ConfigError(f"trajectory: {e}") from e
+    return None
+
+
+def _summary(results):
+    m = metrics_of(results)
+    return {"controllers": m, "reduction_vs_pid": reductions_vs(m)}
+
+
+def run(name, out_dir, *, plant=None, force=False, t_final=None) -> dict:
+    """Run scenario ``name`` (s1..s4) and write its results folder; returns the metrics."""
+    scenario = load_scenario(name)
+    check_scenario(scenario, plant, t_final)
+    plant_name = plant or scenario.base.plant
+    with atomic_output_dir(out_dir, force=force) as tmp:
+        names = []
+
+        def put(fig, fname):
+            figures.save(fig, tmp / fname)
+            names.append(fname)
+
+        metrics = {"scenario": name, "plant": plant_name, "description": scenario.description}
+        space = scenario.base.trajectory.space
+        if scenario.noise_levels:
+            blocks, all_results = {}, {}
+            for var in scenario.noise_levels:
+                res = run_scenario(scenario, plant=plant, t_final=t_final, noise_variance=var)
+                key = f"{var:g}"
+                blocks[key] = _summary(res)
+                all_results.update({f"{r}@{key}": v for r, v in res.items()})
+                runs = tuple(res)
+                for fid, kind in _S4_FIGURES.get(var, []):
+                    put(_draw(kind, fid, res, runs, space, f", noise variance {key}"), f"fig_{fid}_{kind}_{key}.png")
+                if var == scenario.noise_levels[0]:
+                    _common_figures(tmp, name, scenario, res, put)
+            metrics["noise_levels"] = blocks
+            results = all_results
+        else:
+            results = run_scenario(scenario, plant=plant, t_final=t_final)
+            metrics.update(_summary(results))
+            _common_figures(tmp, name, scenario, results, put)
+            for fid, kind, runs in _FIGURES.get(name, []):
+                if all(r in results for r in runs):
+                    put(_draw(kind, fid, results, runs, space), f"fig_{fid}_{kind}{'_constrained' if 'pd_mpc_constrained' in runs else ''}.png")
+        metrics["t_final"] = float(next(iter(results.values())).t[-1])
+        metrics["error_measure"] = "max over the run of |desired - actual| per axis (true plant output)"
+        metrics["thesis"] = THESIS.get(name, {})
+        metrics["figures"] = names
+        write_json(tmp / "metrics.json", metrics)
+        write_timeseries(tmp / "timeseries.npz", results)
+    return metrics

@@ -1,0 +1,33 @@
+# Scenario 1 (Section 5.2): constant joint-torque disturbances d = (12, 6, 4) N m (Eq. 5-5),
+# Cartesian motion of Table 5-2, parameters known (Table 5-1), h_CM = 0.
+name: s1
+description: "Scenario 1: constant disturbances, Cartesian motion (Table 5-2)"
+base:
+  plant: multibody
+  trajectory:
+    space: cartesian
+    t_f: 6.0
+    start: [0.2675, 1.9220, 195.0]   # x_E (m), y_E (m), theta_E (deg), from the system CM
+    end: [-2.0, 1.8, 170.0]
+    theta0: 0.0
+    elbow: 1
+  disturbance: [12.0, 6.0, 4.0]
+  t_final: 6.0
+controllers:
+  pid: {kind: pid, omega_n: 7.532, zeta: 0.7}                      # Eqs. (5-6)-(5-8)
+  pd_mpc: {kind: pd_mpc, omega_n: 7.532, zeta: 0.7,                 # Eqs. (5-9)-(5-12)
+           mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
+  pd_mpc_constrained:                                              # Eqs. (5-13)-(5-14)
+    kind: pd_mpc
+    omega_n: 7.532
+    zeta: 0.7
+    mpc:
+      N: 10
+      Tp: 6.0
+      R: 1.0e-6
+      constraints:
+        output_max: [1.0e-6, 1.0e-6, 1.0e-4]   # m, m, deg (1e-4 pi/180 rad)
+        output_window: [0.0, 0.01]
+        input_max: [0.5, 0.5, 0.5]             # u_MPC, SI; priority over the output limits
+        barrier_time: 0.01   # s: (1 + h d/dt)^3 e <= e_max; the thesis's literal chain diverges (see REPORT)
+        input_window: [0.0, 0.01]

@@ -1,0 +1,33 @@
+# Scenario 2, worst case (Section 5.3.2): the controller's model has the Table 5-3
+# x-column parameters (each I scaled with its mass, Section 5.3.1); the plant is nominal.
+name: s2
+description: "Scenario 2: parametric uncertainty, worst case of Table 5-3 (x column) as the model"
+base:
+  plant: multibody
+  model_params:
+    params:
+      m: [540.9, 39.81, 41.80, 20.98]
+      l: [1.042, 0.993, 0.244]
+      r: [1.384, 1.019, 1.046, 0.2576]
+    scale_inertias_with_mass: true
+  trajectory:
+    space: cartesian
+    t_f: 6.0
+    start: [0.2675, 1.9220, 195.0]
+    end: [-2.0, 1.8, 170.0]
+  t_final: 6.0
+controllers:
+  pid: {kind: pid}
+  pd_mpc: {kind: pd_mpc, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
+  pd_mpc_constrained:                                               # Eqs. (5-16)-(5-17)
+    kind: pd_mpc
+    mpc:
+      N: 10
+      Tp: 6.0
+      R: 1.0e-6
+      constraints:
+        output_max: [5.0e-6, 5.0e-6, 5.0e-6]   # m, m, deg
+        output_window: [4.5, .inf]
+        input_max: [2.0, 2.0, 2.0]
+        barrier_time: 0.01   # s: (1 + h d/dt)^3 e <= e_max; the thesis's literal chain diverges (see REPORT)
+        input_window: [4.5, .inf]

@@ -1,0 +1,8 @@
+"""Scenario 3 of Chapter 5 (driver in ``chapter5``; configuration in ``s3.yaml``)."""
+
+from ffsms_drake.scenarios import chapter5
+
+
+def run(out_dir, *, plant=None, force=False, t_final=None) -> dict:
+    """Run Scenario 3 and write its results folder (see ``chapter5.run``)."""
+    return chapter5.run("s3", out_dir, plant=plant, force=force, t_final=t_final)

@@ -1,0 +1,19 @@
+# Scenario 3 (Section 5.4): a captured object merged into link 3 (Eqs. 5-18 - 5-20);
+# the plant has the nominal object, the controller's model the estimated one (Table 5-4).
+name: s3
+description: "Scenario 3: captured object of unknown mass, joint-space motion (Table 5-5)"
+base:
+  plant: multibody
+  plant_params:
+    captured_object: {m_s: 200.0, I_s: 100.0, r_s: 0.8}
+  model_params:
+    captured_object: {m_s: 220.0, I_s: 110.0, r_s: 0.76}
+  trajectory:
+    space: joint
+    t_f: 6.0
+    start: [45.0, 110.0, -60.0]   # deg
+    end: [20.0, 60.0, -70.0]
+  t_final: 6.0
+controllers:
+  pid: {kind: pid}
+  pd_mpc: {kind: pd_mpc, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}

@@ -16,6 +16,7 @@ _COMMAND_MODULES = (
     "ffsms_drake.cli_model",
     "ffsms_drake.cli_mpc",
     "ffsms_drake.cli_run",
+    "ffsms_drake.cli_report",
 )
 
 

@@ -33,6 +33,10 @@ def available() -> dict:
 
 
 def _run_one(name, out_dir, *, plant, t_final, force):
+    if name.endswith((".yaml", ".yml")):  # a user's scenario file
+        from ffsms_drake.scenarios import chapter5
+
+        return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final)
     module = importlib.import_module(available()[name])
     if name == "msd":  # the Chapter 3 example has no FFSMS plant or horizon to choose
         return module.run(out_dir, force=force)
@@ -41,7 +45,10 @@ def _run_one(name, out_dir, *, plant, t_final, force):
 
 def run(args) -> int:
     names = available()
-    if args.scenario != "all" and args.scenario not in names:
+    is_file = args.scenario.endswith((".yaml", ".yml"))
+    if is_file and not Path(args.scenario).is_file():
+        raise UsageError(f"scenario file {args.scenario} does not exist")
+    if not is_file and args.scenario != "all" and args.scenario not in names:
         raise UsageError(f"unknown scenario {args.scenario!r}; choose from: {', '.join(names)}, all")
     if args.t_final is not None and not args.t_final > 0:
         raise UsageError(f"--t-final must be > 0, got {args.t_final}")
@@ -70,7 +77,7 @@ def run(args) -> int:
 def register(subparsers) -> None:
     """Add the ``run`` sub-command."""
     p = subparsers.add_parser("run", help="run a thesis scenario and write metrics, figures and logs")
-    p.add_argument("scenario", help=f"one of: {', '.join(SCENARIOS)}, all")
+    p.add_argument("scenario", help=f"one of: {', '.join(SCENARIOS)}, all; or a scenario YAML file")
     p.add_argument("--out", required=True, help="result folder (written whole, or not at all)")
     p.add_argument("--plant", choices=PLANT_KINDS, default=None,
                    help="plant to simulate (default: the scenario's, MultibodyPlant)")

@@ -56,7 +56,7 @@ def _labels(space):
 def _draw(kind, fid, results, runs, space, title_suffix=""):
     labels, elabels, xlabels = _labels(space)
     r0 = results[runs[0]]
-    num = fid.replace("_", "-")
+    num = fid.replace("_", "-") if fid[0].isdigit() else f"({fid})"
     if kind == "tracked":
         return figures.three_panel(r0.t, {"desired": r0.desired[:, 0:3], "actual": r0.tracked}, labels, xlabels,
                                    f"Figure {num}: actual and desired end-effector trajectories{title_suffix}",
@@ -117,8 +117,12 @@ def _summary(results):
 
 
 def run(name, out_dir, *, plant=None, force=False, t_final=None) -> dict:
-    """Run scenario ``name`` (s1..s4) and write its results folder; returns the metrics."""
+    """Run scenario ``name`` (s1..s4, or a path to a scenario YAML file) and write its
+    results folder; returns the metrics. A user scenario gets the generic figures
+    (motion, det J*, errors and torques of all runs)."""
     scenario = load_scenario(name)
+    if name not in THESIS:
+        name = scenario.name
     check_scenario(scenario, plant, t_final)
     plant_name = plant or scenario.base.plant
     with atomic_output_dir(out_dir, force=force) as tmp:
@@ -148,7 +152,8 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None) -> dict:
             results = run_scenario(scenario, plant=plant, t_final=t_final)
             metrics.update(_summary(results))
             _common_figures(tmp, name, scenario, results, put)
-            for fid, kind, runs in _FIGURES.get(name, []):
+            generic = [("errors", "errors", tuple(results)), ("torques", "torques", tuple(results))]
+            for fid, kind, runs in _FIGURES.get(name, generic):
                 if all(r in results for r in runs):
                     put(_draw(kind, fid, results, runs, space), f"fig_{fid}_{kind}{'_constrained' if 'pd_mpc_constrained' in runs else ''}.png")
         metrics["t_final"] = float(next(iter(results.values())).t[-1])

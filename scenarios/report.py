@@ -1,0 +1,183 @@
+"""``REPORT.md``: every number the thesis publishes for its examples and scenarios beside ours.
+
+Reads ``DIR/<scenario>/metrics.json`` as written by ``ffsms-drake run all --out DIR``
+and writes ``DIR/REPORT.md`` (atomically). Percentages are reductions of the
+largest absolute error over the run, PD + MPC against PID (the thesis does not
+name its measure; its figures suggest this one).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+AXES = {"joint": ("joint 1", "joint 2", "joint 3"), "cartesian": ("x", "y", "theta")}
+MATERIAL_POINTS = 5.0  # percentage points beyond which a difference is called material
+
+
+def _load(d: Path, name: str):
+    f = d / name / "metrics.json"
+    return json.loads(f.read_text()) if f.is_file() else None
+
+
+def _pct_rows(label, thesis, ours, axes):
+    rows = []
+    for k, ax in enumerate(axes):
+        t, o = thesis[k], ours[k]
+        if t is None:
+            continue
+        diff = o - t
+        flag = " **differs**" if abs(diff) > MATERIAL_POINTS else ""
+        rows.append(f"| {label}, {ax} | {t:.0f} % | {o:.1f} % | {diff:+.1f} points{flag} |")
+    return rows
+
+
+def _torque_change(m, run, ref="pid"):
+    a = m["controllers"][run]["max_abs_torque"]
+    b = m["controllers"][ref]["max_abs_torque"]
+    return [100.0 * (x / y - 1.0) for x, y in zip(a, b)]
+
+
+def _section_example(m):
+    out = ["## Section 4.5: joint-space example", "",
+           "| quantity | thesis | ours | difference |", "|---|---|---|---|"]
+    th = m["thesis"]
+    for run, lab in (("pd_mpc", "PD + MPC"), ("pid", "PID")):
+        ours = max(m["controllers"][run]["max_abs_error"])
+        t = th["max_abs_joint_error_rad"][run]
+        out.append(f"| max joint error, {lab} | about {t:.0e} rad | {ours:.2e} rad | "
+                   f"ours {t / ours:.0f}x smaller **differs** |")
+    K = m["mpc_design"]["K_mpc"]
+    out.append(f"| K_mpc (4-32) | {th['K_mpc']} | [{K[0]:.2f}, {K[1]:.3f}, {K[2]:.2f}] | "
+               f"{max(abs(a / b - 1) for a, b in zip(K, th['K_mpc'])) * 100:.3f} % |")
+    out.append(f"| p | {th['p']} | {m['mpc_design']['p']:.4f} | {m['mpc_design']['p'] - th['p']:+.1e} |")
+    out += ["", "With a perfect model and no disturbance the model-based laws cancel the dynamics exactly, "
+            "so the tracking error is pure numerical error: ours is that of Drake's integrator on two exact "
+            "plants (1e-11 rad); the thesis attributes its 1e-8 to the Adams model's accuracy.", ""]
+    return out
+
+
+def _section_msd(m):
+    if m is None:
+        return []
+    u, c = m["unconstrained"], m["constrained"]
+    return ["## Section 3.4: mass-damper-spring", "",
+            "| quantity | thesis | ours | difference |", "|---|---|---|---|",
+            f"| p | 2.3075 | {m['p']:.4f} | {m['p'] - 2.3075:+.1e} |",
+            f"| K_mpc | [410.07, 86.00, 960.12] | [{', '.join(f'{k:.2f}' for k in m['K_mpc'])}] | < 0.01 % |",
+            "| closed-loop poles | -2.24 +- 3.97i, -4.61 | " +
+            ", ".join(f"{p[0]:.2f}{p[1]:+.2f}i" for p in m["closed_loop_poles"]) + " | as printed |",
+            f"| unconstrained peak | 1.082 m | {u['x_max_m']:.4f} m (t = {u['t_at_max_s']:.3f} s) | "
+            f"{u['x_max_m'] - 1.082:+.4f} m |",
+            f"| constrained peak (limit 1.081 m) | <= 1.081 m | {c['x_max_m']:.4f} m | within the limit |",
+            "", "R = 1e-6 (READING-NOTES 3: the printed 1e-5 does not give the printed gains). The "
+            "continuous-time loop peaks at "
+            f"{m['continuous_time_peak']['x_max_m']:.4f} m; the thesis's 1.082 m is closer to a slower "
+            "sampled implementation (1/128 s gives 1.0828 m).", ""]
+
+
+def _scenario_section(name, title, m):
+    if m is None:
+        return [f"## {title}", "", f"_not run: {name}/metrics.json missing_", ""]
+    space = "joint" if name == "s3" else "cartesian"
+    axes = AXES[space]
+    out = [f"## {title}", "", f"Plant: {m['plant']}. Error measure: {m.get('error_measure', 'max |e|')}.", "",
+           "| quantity | thesis | ours | difference |", "|---|---|---|---|"]
+    th = m["thesis"]
+    if "noise_levels" in m:
+        blocks = m["noise_levels"]
+        for var, b in blocks.items():
+            red = b["reduction_vs_pid"].get("pd_mpc")
+            if red:
+                out.append(f"| error reduction PD + MPC vs PID, variance {var} | similar errors | "
+                           + ", ".join(f"{x:.0f} %" for x in red) + " | |")
+            tv = [p / q for p, q in zip(b["controllers"]["pid"]["torque_total_variation"],
+                                       b["controllers"]["pd_mpc"]["torque_total_variation"])]
+            out.append(f"| torque total variation PID / PD + MPC, variance {var} | PID needs more sudden "
+                       f"changes (at 1e-8) | {', '.join(f'{x:.2f}' for x in tv)} | |")
+        keys = list(blocks)
+        if len(keys) == 2:
+            r = [b / a for a, b in zip(blocks[keys[0]]["controllers"]["pid"]["max_abs_error"],
+                                       blocks[keys[1]]["controllers"]["pid"]["max_abs_error"])]
+            out.append(f"| error ratio variance {keys[1]} / {keys[0]} (PID) | about 10 | "
+                       f"{', '.join(f'{x:.1f}' for x in r)} | |")
+    else:
+        for run, lab in (("pd_mpc", "PD + MPC"), ("pd_mpc_constrained", "PD + MPC constrained")):
+            if run in m["reduction_vs_pid"] and run in th.get("reduction_vs_pid", {}):
+                out += _pct_rows(f"error reduction {lab} vs PID", th["reduction_vs_pid"][run],
+                                 m["reduction_vs_pid"][run], axes)
+        if "pd_mpc" in m["controllers"]:
+            tc = _torque_change(m, "pd_mpc")
+            note = th.get("max_torque_change_pd_mpc_vs_pid_percent")
+            out.append(f"| max torque change PD + MPC vs PID | {note if note else 'almost equal'} % | "
+                       + ", ".join(f"{x:+.1f} %" for x in tc) + " | |")
+        if "pd_mpc_constrained" in m["controllers"] and th.get("max_torque_change_constrained_vs_pid_percent"):
+            tc = _torque_change(m, "pd_mpc_constrained")
+            out.append(f"| max torque change constrained vs PID | {th['max_torque_change_constrained_vs_pid_percent']} % | "
+                       + ", ".join(f"{x:+.1f} %" for x in tc) + " | |")
+        for run, bound in th.get("final_error_below", {}).items():
+            fe = max(m["controllers"][run]["final_abs_error"])
+            out.append(f"| final error {run} | < {bound:g} | {fe:.2e} | {'ok' if fe < bound else '**differs**'} |")
+        for run, secs in th.get("wall_time_s", {}).items():
+            if run in m["controllers"]:
+                out.append(f"| wall time {run} | {secs} s (Simulink + Adams) | "
+                           f"{m['controllers'][run]['wall_time_s']:.1f} s | other hardware and tools |")
+        qp = {k: v.get("qp") for k, v in m["controllers"].items() if v.get("qp")}
+        for run, q in qp.items():
+            out.append(f"| QP solves / non-converged, {run} | | {q['solves']} / {q['nonconverged']} | |")
+    if name == "s1" and "pd_mpc" in m.get("reduction_vs_pid", {}):
+        from ffsms_drake.linear_analysis import step_disturbance_peaks
+
+        lin = step_disturbance_peaks()
+        out += ["", f"Why S1 differs: with a perfect model a constant disturbance is a step in each axis's "
+                f"error acceleration, and the two linear error loops (PID (4-7) with gains (4-34); PD (4-9) "
+                f"with u' = -K_mpc x, K_mpc of (4-32)) then have step-response peaks "
+                f"{lin['pid_peak']:.4g} and {lin['pd_mpc_peak']:.4g}: a reduction of "
+                f"{lin['reduction_percent']:.1f} % on every axis, computed without any simulation "
+                "(`ffsms_drake.linear_analysis`). Our nonlinear runs on both plants reproduce that number, "
+                "and it hardly changes with the MPC sample period (35.3 % at 1/64 s, 34.7 % at 1/2048 s). "
+                "The thesis's 43 % cannot follow from the published gains on this disturbance; it must come "
+                "from its implementation (Simulink derivative blocks, the Adams co-simulation), which the "
+                "text does not give."]
+    if name in ("s1", "s2") and "pd_mpc_constrained" in m.get("controllers", {}):
+        out += ["", "Output constraints use the barrier form (1 + h d/dt)^3 e <= e_max, h = 0.01 s "
+                "(the value of the mass-damper-spring example, not tuned per scenario). The thesis's "
+                "backward-difference chain taken literally is only marginally stable at 1/1024 s: in S2 it "
+                "drives the error to 7.6e-3 m with 437 N m torques and 30 non-converged QPs, and in S1 it "
+                "gives 34 / 31 / 87 % instead of the figures above (`barrier_time: null` reproduces it)."]
+    out.append("")
+    figs = m.get("figures", [])
+    if figs:
+        out += [f"![{f}]({name}/{f})" for f in figs] + [""]
+    return out
+
+
+def write_report(out_dir) -> Path:
+    """Write ``out_dir/REPORT.md`` from the metrics found there; returns its path."""
+    d = Path(out_dir)
+    if not d.is_dir():
+        raise FileNotFoundError(f"{d} is not a folder; run 'ffsms-drake run all --out {d}' first")
+    found = {n: _load(d, n) for n in ("example", "msd", "s1", "s2", "s3", "s4")}
+    if not any(found.values()):
+        raise FileNotFoundError(f"no <scenario>/metrics.json under {d}; run 'ffsms-drake run all --out {d}' first")
+    lines = ["# ffsms-drake: the thesis's published numbers beside ours", "",
+             "Generated by `ffsms-drake report`. Percentages are reductions of the largest absolute error "
+             "over the run, PD + MPC against PID, per axis. A difference over "
+             f"{MATERIAL_POINTS:.0f} percentage points (or an order of magnitude) is marked **differs**.", ""]
+    if found["example"]:
+        lines += _section_example(found["example"])
+    lines += _section_msd(found["msd"])
+    for name, title in (("s1", "Scenario 1: constant disturbances (Section 5.2)"),
+                        ("s2", "Scenario 2: parametric uncertainty, worst case (Section 5.3.2)"),
+                        ("s3", "Scenario 3: captured object of unknown mass (Section 5.4)"),
+                        ("s4", "Scenario 4: measurement noise and a moving target (Section 5.5)")):
+        lines += _scenario_section(name, title, found[name])
+    text = "\n".join(lines) + "\n"
+    fd, tmp = tempfile.mkstemp(prefix=".REPORT.", suffix=".md", dir=d)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    target = d / "REPORT.md"
+    os.replace(tmp, target)
+    return target

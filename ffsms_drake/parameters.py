@@ -9,7 +9,6 @@ bodies have their CM on the line through their joints (Figure 2-1).
 
 import dataclasses
 import math
-import typing
 
 from ffsms_drake.config import ConfigError, load_config
 

@@ -3,7 +3,8 @@
 Prints the median wall time of N runs (simulation only, diagram build excluded)
 and the number of derivative evaluations.
 
-    python benchmarks/bench_closed_loop.py [--repeats 5] [--scenario example]
+    python benchmarks/bench_closed_loop.py [--repeats 5] [--scenario example|s1|s2|s3|s4|every]
+    python benchmarks/bench_closed_loop.py --run-all [--repeats 3]   # 'ffsms-drake run all', end to end
 """
 
 from __future__ import annotations
@@ -40,17 +41,48 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scenario", default="example")
+    ap.add_argument("--run-all", action="store_true", help="time 'ffsms-drake run all' instead")
     args = ap.parse_args(argv)
-    sc = load_scenario(args.scenario)
+    if args.run_all:
+        return bench_run_all(args.repeats)
+    names = ["example", "s1", "s2", "s3", "s4"] if args.scenario == "every" else [args.scenario]
+    for name in names:
+        bench_scenario(name, args.repeats)
+
+
+def bench_run_all(repeats):
+    import contextlib
+    import io
+    import tempfile
+
+    from ffsms_drake.cli import main as cli
+
+    ts = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as d:
+            t = time.perf_counter()
+            with contextlib.redirect_stdout(io.StringIO()):
+                cli(["run", "all", "--out", d + "/r"])
+            ts.append(time.perf_counter() - t)
+    ts = np.array(ts)
+    print(f"ffsms-drake run all: median {np.median(ts):.1f} s (min {ts.min():.1f}, max {ts.max():.1f}, "
+          f"{repeats} runs, figures and files included)")
+
+
+def bench_scenario(name, repeats):
+    sc = load_scenario(name)
     print(f"scenario {sc.name}: {sc.base.t_final} s, integrator {sc.base.simulator.integration_scheme}, "
           f"max step {sc.base.simulator.max_step_size:.6g} s, error control {sc.base.simulator.use_error_control}")
     print(f"{'plant':10s} {'controller':22s} {'median s':>9s} {'min':>7s} {'max':>7s} {'derivs':>7s}")
+    levels = sc.noise_levels or [None]
     for plant in ("analytic", "multibody"):
         for run in sc.controllers:
-            cfg = sc.run_config(run, plant=plant)
-            res = [time_run(cfg) for _ in range(args.repeats)]
-            ts = np.array([r[0] for r in res])
-            print(f"{plant:10s} {run:22s} {np.median(ts):9.3f} {ts.min():7.3f} {ts.max():7.3f} {res[0][1]:7d}")
+            for var in levels:
+                cfg = sc.run_config(run, plant=plant, noise_variance=var)
+                label = run if var is None else f"{run}@{var:g}"
+                res = [time_run(cfg) for _ in range(repeats)]
+                ts = np.array([r[0] for r in res])
+                print(f"{plant:10s} {label:22s} {np.median(ts):9.3f} {ts.min():7.3f} {ts.max():7.3f} {res[0][1]:7d}")
 
 
 if __name__ == "__main__":

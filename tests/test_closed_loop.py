@@ -85,3 +85,22 @@ def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match="trajectory.start: .*unreachable"):
         simulate(ClosedLoopConfig(trajectory=TrajectoryConfig(space="cartesian", start=[9.0, 0.0, 0.0],
                                                               end=[-2.0, 1.8, 170.0])))
+
+
+def test_mpc_outputs_zero_for_zero_error():
+    from pydrake.systems.analysis import Simulator
+
+    from ffsms_drake.control_laws import ControlGains
+    from ffsms_drake.diagrams.closed_loop import error_model_design
+    from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
+
+    g = ControlGains.pd()
+    mpc = LaguerreMPCController([error_model_design(g.kp[0], g.kd[0])] * 3)
+    ctx = mpc.CreateDefaultContext()
+    mpc.GetInputPort("x_m").FixValue(ctx, np.zeros(6))
+    sim = Simulator(mpc, ctx)
+    sim.AdvanceTo(0.5)
+    assert np.all(mpc.GetOutputPort("u").Eval(ctx) == 0.0)
+    mpc.GetInputPort("x_m").FixValue(ctx, [1e-3, 0, 0, 0, 0, 0])  # a non-zero error moves u
+    sim.AdvanceTo(0.51)
+    assert mpc.GetOutputPort("u").Eval(ctx)[0] != 0.0

@@ -44,7 +44,8 @@ class ControlGains:
 
     @property
     def has_integral(self) -> bool:
-        return any(k != 0.0 for k in self.ki)
+        """Whether any K_I is non-zero (the controller then carries int e as state)."""
+        return self.ki != (0.0, 0.0, 0.0)
 
     @classmethod
     def pd(cls, omega_n: float = OMEGA_N, zeta: float = ZETA) -> "ControlGains":

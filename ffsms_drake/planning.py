@@ -64,3 +64,22 @@ class QuinticTrajectory:
             return p, v, a
         p_f, v_f, _ = self.evaluate(self.t_f)
         return p_f + v_f * (t - self.t_f), v_f, np.zeros_like(v_f)
+
+    def to_piecewise_polynomial(self, t_end: float = 1e4):
+        """The same trajectory as a Drake PiecewisePolynomial on [0, t_end].
+
+        Two pieces: the quintic on [0, t_f] and the constant-velocity line on
+        [t_f, t_end]. (Drake's TrajectorySource holds the value at t_end beyond
+        it, with zero derivatives; t_end defaults to 10^4 s.)
+        """
+        from pydrake.polynomial import Polynomial
+        from pydrake.trajectories import PiecewisePolynomial
+
+        if not t_end > self.t_f:
+            raise ValueError(f"t_end must exceed t_f = {self.t_f}, got {t_end!r}")
+        c = self.coefficients
+        p_f, v_f, _ = self.evaluate(self.t_f)
+        quintic = np.array([[Polynomial(c[:, i].copy())] for i in range(self.num_axes)])
+        # each piece is a polynomial in the time since its own start
+        line = np.array([[Polynomial(np.array([p_f[i], v_f[i]]))] for i in range(self.num_axes)])
+        return PiecewisePolynomial([quintic, line], [0.0, self.t_f, float(t_end)])

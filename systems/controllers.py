@@ -55,37 +55,33 @@ class _ModelBasedController(LeafSystem):
     def _tracked(self, y):
         raise NotImplementedError
 
-    def _measured(self, context):
+    def _inputs(self, context):
+        """(desired, measured), refusing non-finite measurements with a clear error."""
         y = self.measured_port.Eval(context)
-        if not np.all(np.isfinite(y)):
+        if not np.isfinite(y).all():
             raise FloatingPointError(
                 f"{self.get_name() or type(self).__name__}: non-finite measured signals at "
                 f"t = {context.get_time():.6f} s: {np.array2string(y, precision=4)}")
-        return y
-
-    def _error(self, context):
-        d = self.desired_port.Eval(context)
-        x, xdot = self._tracked(self._measured(context))
-        return d, x, xdot, np.concatenate([d[0:3] - x, d[3:6] - xdot])
+        return self.desired_port.Eval(context), y
 
     def _calc_error(self, context, output):
-        output.SetFromVector(self._error(context)[3])
+        d, y = self._inputs(context)
+        x, xdot = self._tracked(y)
+        output.SetFromVector(np.concatenate([d[0:3] - x, d[3:6] - xdot]))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         if not self.gains.has_integral:
             return
-        d, x, _, _ = self._error(context)
-        derivatives.get_mutable_vector().SetFromVector(d[0:3] - x)  # d/dt int e = e
+        d, y = self._inputs(context)
+        derivatives.get_mutable_vector().SetFromVector(d[0:3] - self._tracked(y)[0])  # d/dt int e = e
 
-    def _a_cmd(self, context):
-        d, x, xdot, _ = self._error(context)
-        integral = context.get_continuous_state_vector().CopyToVector() if self.gains.has_integral else None
-        u = self.u_mpc_port.Eval(context) if self.use_mpc else None
-        a = d[6:9] + self._kd * (d[3:6] - xdot) + self._kp * (d[0:3] - x)  # see commanded_acceleration
-        if integral is not None:
-            a += self._ki * integral
-        if u is not None:
-            a += u
+    def _a_cmd(self, context, d, x, xdot):
+        """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC): ``commanded_acceleration`` inlined."""
+        a = d[6:9] + self._kd * (d[3:6] - xdot) + self._kp * (d[0:3] - x)
+        if self.gains.has_integral:
+            a += self._ki * context.get_continuous_state_vector().CopyToVector()
+        if self.use_mpc:
+            a += self.u_mpc_port.Eval(context)
         return a
 
     def set_initial_integral(self, context, value):
@@ -131,9 +127,10 @@ class JointSpaceController(_ModelBasedController):
         return y[Q], y[QDOT]
 
     def _calc_tau(self, context, output):
-        y = self._measured(context)
-        a = self._a_cmd(context)
-        output.SetFromVector(joint_space_torque(self.model_params, y[Q], y[QDOT], a, self.h_cm))
+        d, y = self._inputs(context)
+        q, qdot = y[Q], y[QDOT]
+        a = self._a_cmd(context, d, q, qdot)
+        output.SetFromVector(joint_space_torque(self.model_params, q, qdot, a, self.h_cm))
 
 
 class CartesianController(_ModelBasedController):
@@ -179,7 +176,7 @@ class CartesianController(_ModelBasedController):
         return y[X], y[XDOT]
 
     def _calc_tau(self, context, output):
-        y = self._measured(context)
+        d, y = self._inputs(context)
         terms = cartesian_terms(self.model_params, y[Q], y[QDOT], y[THETA0], y[THETA0DOT])
         if not abs(terms.det_J_star) >= self.singularity_threshold:
             q = np.degrees(y[Q])
@@ -189,5 +186,5 @@ class CartesianController(_ModelBasedController):
                 f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
                 f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
             )
-        a = self._a_cmd(context)
+        a = self._a_cmd(context, d, y[X], y[XDOT])
         output.SetFromVector(cartesian_torque(terms, a, y[XDOT]))

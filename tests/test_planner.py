@@ -52,3 +52,15 @@ def test_planner_system_ports_and_values():
     assert np.allclose(y[0:3], np.radians([32.5, 90, -10]))
     assert np.allclose(y[3:6], 15 / 8 * np.radians([-25, -40, -100]) / 6)
     assert np.allclose(y[6:9], 0.0, atol=1e-12)
+
+
+def test_planner_system_continues_after_tf():
+    tr = QuinticTrajectory.from_boundary(6.0, [-2.3, 1.85, 0.0], [-2.0, 1.8, 0.1], vf=[0.0492, -0.0087, 0.0])
+    sys = QuinticPlanner(tr)
+    ctx = sys.CreateDefaultContext()
+    for t in (0.0, 2.5, 6.0, 7.0, 30.0):
+        ctx.SetTime(t)
+        p, v, a = tr.evaluate(t)
+        assert np.allclose(sys.GetOutputPort("desired").Eval(ctx), np.concatenate([p, v, a]), atol=1e-12)
+    with pytest.raises(ValueError, match="t_end must exceed t_f"):
+        QuinticPlanner(tr, t_end=5.0)

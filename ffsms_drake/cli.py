@@ -17,6 +17,7 @@ _COMMAND_MODULES = (
     "ffsms_drake.cli_mpc",
     "ffsms_drake.cli_run",
     "ffsms_drake.cli_report",
+    "ffsms_drake.cli_workspace",
 )
 
 

@@ -32,15 +32,15 @@ def available() -> dict:
     return out
 
 
-def _run_one(name, out_dir, *, plant, t_final, force):
+def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
     if name.endswith((".yaml", ".yml")):  # a user's scenario file
         from ffsms_drake.scenarios import chapter5
 
-        return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final)
+        return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
     module = importlib.import_module(available()[name])
-    if name == "msd":  # the Chapter 3 example has no FFSMS plant or horizon to choose
+    if name == "msd":  # the Chapter 3 example has no FFSMS plant, horizon or animation
         return module.run(out_dir, force=force)
-    return module.run(out_dir, plant=plant, force=force, t_final=t_final)
+    return module.run(out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
 
 
 def run(args) -> int:
@@ -63,7 +63,8 @@ def run(args) -> int:
     results = {}
     for name in todo:
         target = out / name if args.scenario == "all" else out
-        results[name] = m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force)
+        results[name] = m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force,
+                                     animate=args.animate)
         if not args.json:
             print(f"{name}: wrote {target}")
             for run_name, c in m.get("controllers", {}).items():
@@ -84,4 +85,6 @@ def register(subparsers) -> None:
     p.add_argument("--t-final", type=float, default=None, help="shorter horizon, s (for quick checks)")
     p.add_argument("--force", action="store_true", help="replace an existing result folder")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--animate", action="store_true",
+                   help="also write animation.html (a Meshcat replay playable offline) and top-view snapshots")
     p.set_defaults(func=run)

@@ -116,7 +116,7 @@ def _summary(results):
     return {"controllers": m, "reduction_vs_pid": reductions_vs(m)}
 
 
-def run(name, out_dir, *, plant=None, force=False, t_final=None) -> dict:
+def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dict:
     """Run scenario ``name`` (s1..s4, or a path to a scenario YAML file) and write its
     results folder; returns the metrics. A user scenario gets the generic figures
     (motion, det J*, errors and torques of all runs)."""
@@ -160,6 +160,11 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None) -> dict:
         metrics["error_measure"] = "max over the run of |desired - actual| per axis (true plant output)"
         metrics["thesis"] = THESIS.get(name, {})
         metrics["figures"] = names
+        if animate:
+            from ffsms_drake.scenarios.animation import write_animation
+
+            pick = next((k for k in results if k.startswith("pd_mpc")), next(iter(results)))
+            metrics["animation"] = write_animation(tmp, scenario, results[pick], pick)
         write_json(tmp / "metrics.json", metrics)
         write_timeseries(tmp / "timeseries.npz", results)
     return metrics

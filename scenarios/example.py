@@ -66,7 +66,7 @@ def write_figures(out, scenario, results) -> list:
     return names
 
 
-def run(out_dir, *, plant=None, force=False, t_final=None) -> dict:
+def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dict:
     """Run the example and write metrics.json, timeseries.npz and the figures into ``out_dir``."""
     scenario = load_scenario("example")
     scenario.validate(plant=plant, t_final=t_final)
@@ -83,6 +83,10 @@ def run(out_dir, *, plant=None, force=False, t_final=None) -> dict:
             "thesis": THESIS,
         }
         metrics["figures"] = write_figures(tmp, scenario, results)
+        if animate:
+            from ffsms_drake.scenarios.animation import write_animation
+
+            metrics["animation"] = write_animation(tmp, scenario, results["pd_mpc"], "pd_mpc")
         write_json(tmp / "metrics.json", metrics)
         write_timeseries(tmp / "timeseries.npz", results)
     return metrics

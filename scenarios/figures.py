@@ -7,7 +7,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Wedge  # noqa: E402
 
 from ffsms_drake.barycentric import barycentric_lengths  # noqa: E402
 from ffsms_drake.workspace import workspace  # noqa: E402
@@ -49,15 +48,19 @@ def link3_barycenter_path(params, measured):
 
 
 def draw_workspace(ax, params, ws=None):
-    """Shade the PDW annuli and outline the reach (Figure 2-3 (b))."""
+    """Shade the PDW annuli and the PIW (Figure 2-3 (b)) and outline the reach.
+
+    Bands are drawn as opaque discs from the outside in, so each radius
+    interval shows its own colour without alpha blending.
+    """
     ws = ws or workspace(params)
-    for k, (lo, hi) in enumerate(ws.pdw):
-        ax.add_patch(Wedge((0, 0), hi, 0, 360, width=hi - lo, color="tab:red", alpha=0.15,
-                           label="PDW" if k == 0 else None))
-    for k, (lo, hi) in enumerate(ws.piw_intervals()):
-        ax.add_patch(Wedge((0, 0), hi, 0, 360, width=hi - lo, color="tab:green", alpha=0.12,
-                           label="PIW" if k == 0 else None))
-    ax.add_patch(plt.Circle((0, 0), ws.reach[1], fill=False, ls="--", lw=0.8, color="k"))
+    bands = [(hi, lo, "PDW", "#f4cccc") for lo, hi in ws.pdw] + [
+        (hi, lo, "PIW", "#d9ead3") for lo, hi in ws.piw_intervals()]
+    seen = set()
+    for hi, _lo, kind, color in sorted(bands, reverse=True):
+        ax.add_patch(plt.Circle((0, 0), hi, color=color, zorder=0, label=None if kind in seen else kind))
+        seen.add(kind)
+    ax.add_patch(plt.Circle((0, 0), ws.reach[1], fill=False, ls="--", lw=0.8, color="k", zorder=1))
 
 
 def motion_figure(params, result, title, n_snapshots=4):
@@ -158,4 +161,52 @@ def single_panel(t, series, ylabel, title):
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    return fig
+
+
+def singular_curves_figure(params, n=1441):
+    """Figure 2-3 (a): the curves q2(q1) of Eq. (2-42) on which det J* = 0."""
+    from ffsms_drake.workspace import singular_q2
+
+    q1 = np.linspace(0.0, 2 * np.pi, n)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for k, branch in enumerate(singular_q2(params, q1)):
+        b = np.mod(branch, 2 * np.pi)
+        jumps = np.flatnonzero(np.abs(np.diff(b)) > np.pi) + 1  # break the line where it wraps
+        for j, (seg_q1, seg_b) in enumerate(zip(np.split(q1, jumps), np.split(b, jumps))):
+            ax.plot(np.degrees(seg_q1), np.degrees(seg_b), "-", color=("tab:red", "tab:blue")[k], lw=1.5,
+                    label=f"branch {k + 1} of Eq. (2-42)" if j == 0 else None)
+    ax.set_xlim(0, 360)
+    ax.set_ylim(0, 360)
+    ax.set_xlabel("q1 (deg)")
+    ax.set_ylabel("q2 (deg)")
+    ax.set_title("Figure 2-3 (a): dynamic singularities, j* = 0")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def workspace_figure(params, barycenter_path=None, ws=None):
+    """Figure 2-3 (b): PIW and PDW of the link-3 barycenter, optionally with a run's path."""
+    ws = ws or workspace(params)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    draw_workspace(ax, params, ws)
+    for lo, hi in ws.pdw:
+        for r in (lo, hi):
+            ax.add_patch(plt.Circle((0, 0), r, fill=False, lw=0.8, color="tab:red"))
+    if barycenter_path is not None:
+        ax.plot(barycenter_path[:, 0], barycenter_path[:, 1], "-", color="tab:purple", lw=1.5,
+                label="link-3 barycenter path")
+        ax.plot(barycenter_path[0, 0], barycenter_path[0, 1], "o", color="tab:purple", ms=5)
+    ax.plot(0, 0, "k+", ms=10, label="system CM")
+    lim = ws.reach[1] * 1.1
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ann = ", ".join(f"[{lo:.3f}, {hi:.3f}]" for lo, hi in ws.pdw)
+    ax.set_title(f"Figure 2-3 (b): workspace; PDW radii {ann} m", fontsize=10)
+    ax.legend(fontsize=8, loc="lower left")
+    ax.grid(alpha=0.3)
     return fig

@@ -148,6 +148,17 @@ def _scenario_section(name, title, m):
                 "drives the error to 7.6e-3 m with 437 N m torques and 30 non-converged QPs, and in S1 it "
                 "gives 34 / 31 / 87 % instead of the figures above (`barrier_time: null` reproduces it)."]
     out.append("")
+    out += _media(name, m)
+    return out
+
+
+def _media(name, m):
+    """Replay link, snapshots and figures of one scenario folder."""
+    out = []
+    anim = m.get("animation", [])
+    if "animation.html" in anim:
+        out += [f"Replay (Meshcat, plays offline): [{name}/animation.html]({name}/animation.html)", ""]
+        out += [f"![{f}]({name}/{f})" for f in anim if f.startswith("snapshot_")] + [""]
     figs = m.get("figures", [])
     if figs:
         out += [f"![{f}]({name}/{f})" for f in figs] + [""]
@@ -167,7 +178,7 @@ def write_report(out_dir) -> Path:
              "over the run, PD + MPC against PID, per axis. A difference over "
              f"{MATERIAL_POINTS:.0f} percentage points (or an order of magnitude) is marked **differs**.", ""]
     if found["example"]:
-        lines += _section_example(found["example"])
+        lines += _section_example(found["example"]) + _media("example", found["example"])
     lines += _section_msd(found["msd"])
     for name, title in (("s1", "Scenario 1: constant disturbances (Section 5.2)"),
                         ("s2", "Scenario 2: parametric uncertainty, worst case (Section 5.3.2)"),
@@ -175,9 +186,61 @@ def write_report(out_dir) -> Path:
                         ("s4", "Scenario 4: measurement noise and a moving target (Section 5.5)")):
         lines += _scenario_section(name, title, found[name])
     text = "\n".join(lines) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=".REPORT.", suffix=".md", dir=d)
+    target = d / "REPORT.md"
+    _write_atomic(target, text)
+    _write_atomic(d / "index.html", markdown_to_html(text, title="ffsms-drake report"))
+    return target
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     with os.fdopen(fd, "w") as f:
         f.write(text)
-    target = d / "REPORT.md"
-    os.replace(tmp, target)
-    return target
+    os.replace(tmp, path)
+
+
+def _inline(text: str) -> str:
+    import html
+    import re
+
+    t = html.escape(text, quote=False)
+    t = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", r'<img alt="\1" src="\2">', t)
+    t = re.sub(r"\[([^\]]+)\]\(([^)]+)\)", r'<a href="\2">\1</a>', t)
+    t = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", t)
+    t = re.sub(r"`([^`]+)`", r"<code>\1</code>", t)
+    return t
+
+
+def markdown_to_html(text: str, title: str = "report") -> str:
+    """HTML for the subset of Markdown the report uses (headings, tables, images, links)."""
+    out = [f"<!doctype html><html><head><meta charset='utf-8'><title>{title}</title><style>"
+           "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:3px 8px}"
+           "img{max-width:100%;display:block;margin:1em 0}code{background:#f3f3f3}</style></head><body>"]
+    table = []
+
+    def flush():
+        if table:
+            rows = [r for r in table if not set(r.replace("|", "").strip()) <= set("-: ")]
+            out.append("<table>")
+            for k, r in enumerate(rows):
+                cells = [c.strip() for c in r.strip().strip("|").split("|")]
+                tag = "th" if k == 0 else "td"
+                out.append("<tr>" + "".join(f"<{tag}>{_inline(c)}</{tag}>" for c in cells) + "</tr>")
+            out.append("</table>")
+            table.clear()
+
+    for line in text.splitlines():
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush()
+        if line.startswith("## "):
+            out.append(f"<h2>{_inline(line[3:])}</h2>")
+        elif line.startswith("# "):
+            out.append(f"<h1>{_inline(line[2:])}</h1>")
+        elif line.strip():
+            out.append(f"<p>{_inline(line)}</p>")
+    flush()
+    out.append("</body></html>")
+    return "\n".join(out) + "\n"

@@ -14,6 +14,9 @@ base:
   noise_seed: 2026
   t_final: 6.0
 noise_levels: [1.0e-10, 1.0e-8]
+target:                              # Table 5-6, drawn in the replay
+  position: [-2.30, 1.85]            # m at t = 0
+  velocity: [0.0492, -0.0087]        # m/s
 controllers:
   pid: {kind: pid}
   pd_mpc: {kind: pd_mpc, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}

@@ -10,6 +10,7 @@ __future__ import annotations`` here (pydrake's typed loader reads the types).
 
 import copy
 import dataclasses
+import typing
 from pathlib import Path
 
 from ffsms_drake.config import ConfigError, load_config
@@ -17,6 +18,14 @@ from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.config import ClosedLoopConfig, ControllerConfig
 
 SCENARIO_DIR = Path(__file__).resolve().parent
+
+
+@dataclasses.dataclass
+class TargetConfig:
+    """A target moving at constant velocity in the plane (Table 5-6); drawn in replays only."""
+
+    position: list[float] = dataclasses.field(default_factory=lambda: [-2.30, 1.85])  # m at t = 0
+    velocity: list[float] = dataclasses.field(default_factory=lambda: [0.0492, -0.0087])  # m/s
 
 
 @dataclasses.dataclass
@@ -29,6 +38,7 @@ class ScenarioConfig:
     controllers: dict[str, ControllerConfig] = dataclasses.field(default_factory=dict)
     # If given, every run is repeated once per measurement-noise variance (Scenario 4).
     noise_levels: list[float] = dataclasses.field(default_factory=list)
+    target: typing.Optional[TargetConfig] = None
 
     def run_config(self, run: str, *, plant=None, t_final=None, noise_variance=None) -> ClosedLoopConfig:
         """The full configuration of run ``run`` (optionally another plant or horizon)."""

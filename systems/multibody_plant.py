@@ -32,7 +32,7 @@ def _planar_inertia(mass: float, Izz: float) -> SpatialInertia:
     )
 
 
-def add_ffsms_to_plant(plant: MultibodyPlant, params: FFSMSParameters):
+def add_ffsms_to_plant(plant: MultibodyPlant, params: FFSMSParameters, *, captured_object: bool = False):
     """Add the base, three links, joints, actuators and visuals to ``plant``.
 
     Body frames sit at each body's CM with x along the body (Figure 2-1):
@@ -61,12 +61,17 @@ def add_ffsms_to_plant(plant: MultibodyPlant, params: FFSMSParameters):
         plant.AddJointActuator(f"tau{i}", joint)
         joints.append(joint)
     ee = plant.AddFrame(FixedOffsetFrame("E", bodies[3].body_frame(), RigidTransform([params.r[3], 0, 0])))
-    _register_visuals(plant, params, bodies)
+    _register_visuals(plant, params, bodies, captured_object)
     return {"bodies": bodies, "base_joint": base_joint, "joints": joints, "ee_frame": ee}
 
 
-def _register_visuals(plant, params, bodies):
-    """Boxes for the base and links, discs at the joints, a sphere at the end-effector."""
+_OBJECT_COLOR = np.array([0.30, 0.55, 0.85, 0.9])
+
+
+def _register_visuals(plant, params, bodies, captured_object=False):
+    """Boxes for the base and links, discs at the joints, a sphere at the end-effector and,
+    for a captured object merged into link 3 (Eqs. (5-18)-(5-20)), a cube at its CM (which
+    ``with_captured_object`` makes the end-effector point, r3 = r3')."""
     if not plant.geometry_source_is_registered():
         return
     side = 2.0 * params.r[0] / 1.25  # a square base whose joint-1 mount sits near its edge
@@ -85,6 +90,10 @@ def _register_visuals(plant, params, bodies):
     plant.RegisterVisualGeometry(
         bodies[3], RigidTransform([params.r[3], 0, ARM_PLANE_Z]), Sphere(0.07), "end_effector", _EE_COLOR
     )
+    if captured_object:
+        plant.RegisterVisualGeometry(
+            bodies[3], RigidTransform([params.r[3], 0, ARM_PLANE_Z]), Box(0.5, 0.5, 0.3), "captured_object",
+            _OBJECT_COLOR)
 
 
 class _MultibodyMeasurement(LeafSystem):
@@ -151,9 +160,10 @@ class MultibodyFFSMSPlant(Diagram):
     Args:
         params: the true plant parameters.
         h_cm: angular momentum set by :meth:`set_initial_state`, kg m^2/s.
+        captured_object: draw a captured object at the end of link 3 (visual only).
     """
 
-    def __init__(self, params: FFSMSParameters, h_cm: float = 0.0):
+    def __init__(self, params: FFSMSParameters, h_cm: float = 0.0, *, captured_object: bool = False):
         super().__init__()
         if not isinstance(params, FFSMSParameters):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
@@ -163,7 +173,7 @@ class MultibodyFFSMSPlant(Diagram):
         plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step=0.0))
         scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
         plant.RegisterAsSourceForSceneGraph(scene_graph)
-        self.handles = add_ffsms_to_plant(plant, params)
+        self.handles = add_ffsms_to_plant(plant, params, captured_object=captured_object)
         plant.mutable_gravity_field().set_gravity_vector(np.zeros(3))
         plant.Finalize()
         builder.Connect(plant.get_geometry_pose_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))

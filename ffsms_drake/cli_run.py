@@ -33,6 +33,7 @@ def available() -> dict:
 
 
 def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
+    animate = "2d" if animate == "2d" else bool(animate)
     if name.endswith((".yaml", ".yml")):  # a user's scenario file
         from ffsms_drake.scenarios import chapter5
 
@@ -52,8 +53,10 @@ def run(args) -> int:
         raise UsageError(f"unknown scenario {args.scenario!r}; choose from: {', '.join(names)}, all")
     if args.t_final is not None and not args.t_final > 0:
         raise UsageError(f"--t-final must be > 0, got {args.t_final}")
-    if args.scenario == "msd" and (args.plant is not None or args.t_final is not None):
-        raise UsageError("msd takes neither --plant nor --t-final")
+    if args.scenario == "msd" and (args.plant is not None or args.t_final is not None or args.animate):
+        raise UsageError("msd takes neither --plant, --t-final nor --animate")
+    if args.top_view and not args.animate:
+        raise UsageError("--top-view goes with --animate")
     out = Path(args.out)
     todo = list(names) if args.scenario == "all" else [args.scenario]
     if args.scenario == "all" and not args.force:
@@ -63,8 +66,9 @@ def run(args) -> int:
     results = {}
     for name in todo:
         target = out / name if args.scenario == "all" else out
+        animate = ("2d" if args.top_view else True) if args.animate else False
         results[name] = m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force,
-                                     animate=args.animate)
+                                     animate=animate)
         if not args.json:
             print(f"{name}: wrote {target}")
             for run_name, c in m.get("controllers", {}).items():
@@ -87,4 +91,6 @@ def register(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--animate", action="store_true",
                    help="also write animation.html (a Meshcat replay playable offline) and top-view snapshots")
+    p.add_argument("--top-view", action="store_true",
+                   help="with --animate: Meshcat's 2-D render mode (orthographic view from above)")
     p.set_defaults(func=run)

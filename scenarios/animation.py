@@ -37,7 +37,7 @@ def snapshot_figure(params, t, measured, time, title):
                  "q": [float(v) for v in y[0:3]], "theta0": float(y[6])}
 
 
-def write_animation(out, scenario, result, run_name: str) -> list:
+def write_animation(out, scenario, result, run_name: str, *, mode_2d: bool = False) -> list:
     """Write ``animation.html``, ``snapshot_t*.png`` and ``snapshots.json`` for one run.
 
     Returns the file names written. The snapshots are drawn from the same logged
@@ -48,7 +48,7 @@ def write_animation(out, scenario, result, run_name: str) -> list:
     if getattr(scenario, "target", None) is not None:
         target = (scenario.target.position, scenario.target.velocity)
     html = replay_html(params, result.t, result.measured, target=target,
-                       captured_object=scenario.base.plant_params.captured_object is not None)
+                       captured_object=scenario.base.plant_params.captured_object is not None, mode_2d=mode_2d)
     (out / "animation.html").write_text(html)
     names, snaps = ["animation.html"], []
     for ts in SNAPSHOT_TIMES:

@@ -164,7 +164,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) 
             from ffsms_drake.scenarios.animation import write_animation
 
             pick = next((k for k in results if k.startswith("pd_mpc")), next(iter(results)))
-            metrics["animation"] = write_animation(tmp, scenario, results[pick], pick)
+            metrics["animation"] = write_animation(tmp, scenario, results[pick], pick, mode_2d=animate == "2d")
         write_json(tmp / "metrics.json", metrics)
         write_timeseries(tmp / "timeseries.npz", results)
     return metrics

@@ -86,7 +86,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dic
         if animate:
             from ffsms_drake.scenarios.animation import write_animation
 
-            metrics["animation"] = write_animation(tmp, scenario, results["pd_mpc"], "pd_mpc")
+            metrics["animation"] = write_animation(tmp, scenario, results["pd_mpc"], "pd_mpc", mode_2d=animate == "2d")
         write_json(tmp / "metrics.json", metrics)
         write_timeseries(tmp / "timeseries.npz", results)
     return metrics

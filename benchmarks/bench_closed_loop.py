@@ -27,7 +27,7 @@ from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
 def time_run(cfg):
     diagram, h = cl.build_closed_loop(cfg)
     sim = Simulator(diagram)
-    ApplySimulatorConfig(cfg.simulator, sim)
+    ApplySimulatorConfig(cfg.simulator_config(), sim)
     ctx = sim.get_mutable_context()
     q0, qd0, th0 = cl.initial_configuration(cfg, h["plant_params"])
     h["plant"].set_initial_state(h["plant"].GetMyMutableContextFromRoot(ctx), q0, qd0, th0)
@@ -71,9 +71,8 @@ def bench_run_all(repeats):
 
 def bench_scenario(name, repeats):
     sc = load_scenario(name)
-    print(f"scenario {sc.name}: {sc.base.t_final} s, integrator {sc.base.simulator.integration_scheme}, "
-          f"max step {sc.base.simulator.max_step_size:.6g} s, error control {sc.base.simulator.use_error_control}")
-    print(f"{'plant':10s} {'controller':22s} {'median s':>9s} {'min':>7s} {'max':>7s} {'derivs':>7s}")
+    print(f"scenario {sc.name}: {sc.base.t_final} s simulated; integrator per run (see auto_simulator)")
+    print(f"{'plant':10s} {'controller':22s} {'median s':>9s} {'min':>7s} {'max':>7s} {'derivs':>7s}  integrator")
     levels = sc.noise_levels or [None]
     for plant in ("analytic", "multibody"):
         for run in sc.controllers:
@@ -81,8 +80,12 @@ def bench_scenario(name, repeats):
                 cfg = sc.run_config(run, plant=plant, noise_variance=var)
                 label = run if var is None else f"{run}@{var:g}"
                 res = [time_run(cfg) for _ in range(repeats)]
+                sc_ = cfg.simulator_config()
+                integ = (f"{sc_.integration_scheme}, {'accuracy %g' % sc_.accuracy if sc_.use_error_control else 'fixed'}"
+                         f" step <= {sc_.max_step_size:.4g} s")
                 ts = np.array([r[0] for r in res])
-                print(f"{plant:10s} {label:22s} {np.median(ts):9.3f} {ts.min():7.3f} {ts.max():7.3f} {res[0][1]:7d}")
+                print(f"{plant:10s} {label:22s} {np.median(ts):9.3f} {ts.min():7.3f} {ts.max():7.3f} {res[0][1]:7d}"
+                      f"  {integ}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ import time
 import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.primitives import LogVectorOutput
 
 from ffsms_drake.config import ConfigError
@@ -87,6 +87,14 @@ def initial_configuration(cfg: ClosedLoopConfig, plant_params):
     return q0, qd0, th0
 
 
+def _log(port, builder, period):
+    """A VectorLogSink on ``port``: every integrator step (period None) or periodic."""
+    if period is None:
+        return LogVectorOutput(port, builder, publish_triggers={TriggerType.kForced, TriggerType.kPerStep},
+                               publish_period=0.0)
+    return LogVectorOutput(port, builder, period)
+
+
 def build_closed_loop(cfg: ClosedLoopConfig):
     """Wire the closed loop of ``cfg``. Returns (diagram, handles).
 
@@ -144,16 +152,16 @@ def build_closed_loop(cfg: ClosedLoopConfig):
             "mpc", LaguerreMPCController(designs, dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
         builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
-        h["log_u_mpc"] = LogVectorOutput(mpc.GetOutputPort("u"), builder, cfg.publish_period)
-        h["log_qp_stats"] = LogVectorOutput(mpc.GetOutputPort("qp_stats"), builder, cfg.publish_period)
+        h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, cfg.publish_period)
+        h["log_qp_stats"] = _log(mpc.GetOutputPort("qp_stats"), builder, cfg.publish_period)
 
     period = cfg.publish_period
-    h["log_desired"] = LogVectorOutput(planner.GetOutputPort("desired"), builder, period)
-    h["log_measured"] = LogVectorOutput(plant.GetOutputPort("measured"), builder, period)
-    h["log_measured_used"] = LogVectorOutput(measured, builder, period) if h["noise"] else None
-    h["log_tau"] = LogVectorOutput(tau, builder, period)
-    h["log_tau_applied"] = LogVectorOutput(tau_applied, builder, period) if h["disturbance"] else None
-    h["log_error"] = LogVectorOutput(ctrl.GetOutputPort("error"), builder, period)
+    h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, period)
+    h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, period)
+    h["log_measured_used"] = _log(measured, builder, period) if h["noise"] else None
+    h["log_tau"] = _log(tau, builder, period)
+    h["log_tau_applied"] = _log(tau_applied, builder, period) if h["disturbance"] else None
+    h["log_error"] = _log(ctrl.GetOutputPort("error"), builder, period)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{cfg.name}")
     h["plant_params"], h["model_params"], h["gains"] = plant_params, model_params, gains
@@ -203,7 +211,7 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None) -> ClosedLoopResul
     diagram, h = build_closed_loop(config)
     t_start = time.perf_counter()
     sim = Simulator(diagram)
-    ApplySimulatorConfig(config.simulator, sim)
+    ApplySimulatorConfig(config.simulator_config(), sim)
     ctx = sim.get_mutable_context()
     if h["noise"] is not None:
         diagram.SetRandomContext(ctx, RandomGenerator(int(config.noise_seed)))

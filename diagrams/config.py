@@ -134,16 +134,28 @@ class ControllerConfig:
     singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
 
 
-def _default_simulator():
-    """RK3 with a fixed step equal to the MPC period (1/1024 s).
+def auto_simulator(cfg) -> SimulatorConfig:
+    """The integrator used when a configuration leaves ``simulator`` unset.
 
-    Every step ends at an MPC sample anyway; on the Scenario 1 loop this
-    deviates from an RK5 run at accuracy 1e-13 by 9e-11 m at most (errors
-    there are ~1e-4 m), while error-controlled RK3 at 1e-8 costs 50 % more
-    and RK2 deviates by 8e-8. Override per scenario through ``simulator``.
+    * A loop with sampled parts (the MPC, or measurement noise) steps at their
+      period anyway: RK3 with that fixed step (1/1024 s by default). On the
+      Scenario 1 loop this deviates from RK5 at accuracy 1e-13 by 9e-11 m at
+      most (errors there are ~1e-4 m); error-controlled RK3 at 1e-8 costs 50 %
+      more and RK2 deviates by 8e-8 m.
+    * A purely continuous loop (PD, PID): RK5 with error control at accuracy
+      1e-10, steps up to 1/64 s. On the Scenario 1 PID run it reproduces the
+      fixed-step maximum errors to 7e-6 relative with 4x fewer evaluations.
     """
-    return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10, max_step_size=1.0 / 1024.0,
-                           use_error_control=False)
+    periods = []
+    if cfg.controller.kind == "pd_mpc":
+        periods.append(cfg.controller.mpc.dt)
+    if cfg.noise_variance > 0:
+        periods.append(cfg.noise_sampling_interval)
+    if periods:
+        return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
+                               max_step_size=min(periods), use_error_control=False)
+    return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=1.0 / 64.0,
+                           use_error_control=True)
 
 
 @dataclasses.dataclass
@@ -161,8 +173,15 @@ class ClosedLoopConfig:
     noise_seed: int = 0
     noise_sampling_interval: float = 1.0 / 1024.0
     t_final: float = 6.0
-    publish_period: float = 1.0 / 1024.0
-    simulator: SimulatorConfig = dataclasses.field(default_factory=_default_simulator)
+    # Logging: null logs every integrator step (uniform 1/1024 s in sampled loops, the
+    # error-controlled steps otherwise); a period > 0 logs periodically, which also
+    # forces the integrator to stop at every logging time.
+    publish_period: Optional[float] = None
+    simulator: Optional[SimulatorConfig] = None  # null: see auto_simulator
+
+    def simulator_config(self) -> SimulatorConfig:
+        """``simulator`` or, when unset, :func:`auto_simulator`."""
+        return self.simulator if self.simulator is not None else auto_simulator(self)
 
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field (before anything runs)."""
@@ -224,8 +243,8 @@ class ClosedLoopConfig:
             bad("noise_sampling_interval", f"must be > 0, got {self.noise_sampling_interval}")
         if not (self.t_final > 0 and math.isfinite(self.t_final)):
             bad("t_final", f"must be a finite number > 0, got {self.t_final}")
-        if not self.publish_period > 0:
-            bad("publish_period", f"must be > 0, got {self.publish_period}")
+        if self.publish_period is not None and not self.publish_period > 0:
+            bad("publish_period", f"must be > 0 or null, got {self.publish_period}")
         self.plant_params.build("plant_params")
         self.model_params.build("model_params")
 

@@ -16,7 +16,7 @@ def run_metrics(t, error, tau, *, wall_time_s=None, qp_stats=None) -> dict:
     """Metrics of one run.
 
     Args:
-        t: sample times (n,), s, uniformly spaced.
+        t: sample times (n,), s (uniform, or the integrator's steps).
         error: (n, 6) [e, e'] (position and rate errors).
         tau: (n, 3) commanded joint torques, N m.
         wall_time_s: wall time of the simulation.
@@ -32,7 +32,7 @@ def run_metrics(t, error, tau, *, wall_time_s=None, qp_stats=None) -> dict:
     m = {
         "max_abs_error": np.abs(e).max(axis=0).tolist(),
         "final_abs_error": np.abs(e[-1]).tolist(),
-        "rms_error": np.sqrt(np.mean(e**2, axis=0)).tolist(),
+        "rms_error": _rms(t, e),
         "max_abs_velocity_error": np.abs(ed).max(axis=0).tolist(),
         "max_abs_torque": np.abs(tau).max(axis=0).tolist(),
         "torque_total_variation": np.abs(dtau).sum(axis=0).tolist(),
@@ -43,6 +43,15 @@ def run_metrics(t, error, tau, *, wall_time_s=None, qp_stats=None) -> dict:
     if qp_stats is not None:
         m["qp"] = {k: int(v) for k, v in zip(QP_FIELDS, qp_stats)}
     return m
+
+
+def _rms(t, e) -> list:
+    """Time-weighted RMS (trapezoidal), valid for non-uniform samples (error-controlled steps)."""
+    if len(t) < 2 or t[-1] <= t[0]:
+        return np.sqrt(np.mean(e**2, axis=0)).tolist()
+    sq = e**2
+    integral = np.sum(0.5 * (sq[1:] + sq[:-1]) * np.diff(t)[:, None], axis=0)
+    return np.sqrt(integral / (t[-1] - t[0])).tolist()
 
 
 def reduction_percent(ours, reference) -> list:

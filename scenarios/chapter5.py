@@ -62,20 +62,20 @@ def _draw(kind, fid, results, runs, space, title_suffix=""):
                                    f"Figure {num}: actual and desired end-effector trajectories{title_suffix}",
                                    {"desired": {"ls": "--"}})
     if kind == "errors":
-        return figures.three_panel(r0.t, {r: results[r].error[:, 0:3] for r in runs}, labels, elabels,
+        return figures.three_panel(r0.t, {r: (results[r].t, results[r].error[:, 0:3]) for r in runs}, labels, elabels,
                                    f"Figure {num}: errors{title_suffix}")
     if kind == "torques":
-        return figures.three_panel(r0.t, {r: results[r].tau for r in runs}, figures.JOINT_LABELS,
+        return figures.three_panel(r0.t, {r: (results[r].t, results[r].tau) for r in runs}, figures.JOINT_LABELS,
                                    ["tau (N m)"] * 3, f"Figure {num}: joint torques{title_suffix}")
     if kind == "velocities":
         series = {"desired": r0.desired[:, 3:6]}
-        series.update({r: results[r].measured[:, 11:14] for r in runs})
+        series.update({r: (results[r].t, results[r].measured[:, 11:14]) for r in runs})
         return figures.three_panel(r0.t, series, figures.CART_LABELS, ["x_E' (m/s)", "y_E' (m/s)", "theta_E' (rad/s)"],
                                    f"Figure {num}: end-effector velocities{title_suffix}", {"desired": {"ls": "--"}})
     if kind == "errors6":
         lab = list(figures.CART_LABELS) + ["horizontal velocity", "vertical velocity", "angular velocity"]
         yl = ["e_x (m)", "e_y (m)", "e_theta (rad)", "e_x' (m/s)", "e_y' (m/s)", "e_theta' (rad/s)"]
-        return figures.grid_panels(r0.t, {r: results[r].error for r in runs}, lab, yl,
+        return figures.grid_panels(r0.t, {r: (results[r].t, results[r].error) for r in runs}, lab, yl,
                                    f"Figure {num}: errors{title_suffix}")
     raise ValueError(kind)
 
@@ -89,7 +89,7 @@ def _common_figures(out, name, scenario, results, put):
     put(figures.motion_figure(params, first, f"Figure {fid.replace('_', '-')}: motion of the FFSMS, PIW and PDW"),
         f"fig_{fid}_motion.png")
     if space == "cartesian":
-        dets = {r: np.array([det_generalized_jacobian(model, q) for q in res.measured[:, 0:3]])
+        dets = {r: (res.t, np.array([det_generalized_jacobian(model, q) for q in res.measured[:, 0:3]]))
                 for r, res in results.items()}
         put(figures.single_panel(first.t, dets, "det J* (m^2)", "Figure 5-5: det J* (Eq. 2-38) along the path"),
             "fig_5_5_det_J.png")

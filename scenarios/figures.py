@@ -91,18 +91,25 @@ def motion_figure(params, result, title, n_snapshots=4):
     return fig
 
 
+def _xy(t, data):
+    """(t, data) of a series given as an array on the shared ``t`` or as its own (t, array)."""
+    return data if isinstance(data, tuple) else (t, data)
+
+
 def three_panel(t, series, labels, ylabel_units, title, styles=None):
     """Three stacked panels (one per axis), several labelled series each.
 
     Args:
-        series: dict label -> (n, 3) array.
+        series: dict label -> (n, 3) array on ``t``, or -> (t_i, (n_i, 3) array) for a
+            series with its own times (runs logged at their integrator steps).
         ylabel_units: per-axis y-labels.
     """
     fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     for k, ax in enumerate(axes):
         for name, data in series.items():
             st = (styles or {}).get(name, {})
-            ax.plot(t, data[:, k], label=name, lw=1.1, **st)
+            ts, ys = _xy(t, data)
+            ax.plot(ts, ys[:, k], label=name, lw=1.1, **st)
         ax.set_ylabel(ylabel_units[k])
         ax.set_title(f"({'abc'[k]}) {labels[k]}", fontsize=9, loc="left")
         ax.grid(alpha=0.3)
@@ -139,7 +146,8 @@ def grid_panels(t, series, labels, ylabels, title, ncols=2, styles=None):
     for k in range(n):
         ax = axes[k]
         for name, data in series.items():
-            ax.plot(t, data[:, k], label=name, lw=1.0, **(styles or {}).get(name, {}))
+            ts, ys = _xy(t, data)
+            ax.plot(ts, ys[:, k], label=name, lw=1.0, **(styles or {}).get(name, {}))
         ax.set_ylabel(ylabels[k])
         ax.set_title(f"({'abcdefghi'[k]}) {labels[k]}", fontsize=9, loc="left")
         ax.grid(alpha=0.3)
@@ -155,7 +163,7 @@ def single_panel(t, series, ylabel, title):
     """One panel, several series."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for name, data in series.items():
-        ax.plot(t, data, label=name, lw=1.1)
+        ax.plot(*_xy(t, data), label=name, lw=1.1)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)

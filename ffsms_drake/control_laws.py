@@ -84,16 +84,28 @@ def joint_space_torque(params: FFSMSParameters, q, qdot, a_cmd, h_cm: float = 0.
 class CartesianTerms:
     """Model quantities of the transpose-Jacobian law at one measured state.
 
-    J = R0(theta0) J* (4-13), J' its time derivative, det J* (2-38), H and C*
-    (2-57) of the controller's model (C* through dH, see ``coriolis_times``).
+    J = R0(theta0) J* (4-13), its inverse and time derivative, det J* (2-38),
+    H and, through dH, C* (2-57) of the controller's model (``coriolis_times``).
     """
 
     J: np.ndarray
+    J_inv: np.ndarray
     J_dot: np.ndarray
     det_J_star: float
     H: np.ndarray
     dH: np.ndarray  # dH/dq_k, for C*(q, q') products
     qdot: np.ndarray
+
+
+def _inv3(M):
+    """(M^-1, det M) of a 3x3 matrix by its adjugate (scalars: faster than LAPACK at this size)."""
+    (a, b, c), (d, e, f), (g, h, i) = M.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    adj = np.array([[A, c * h - b * i, b * f - c * e],
+                    [B, a * i - c * g, c * d - a * f],
+                    [C, b * g - a * h, a * e - b * d]])
+    return adj / det, det
 
 
 def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
@@ -105,10 +117,12 @@ def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
     terms = reduced_terms(params, q, core)
     Js, Js_dot = jacobian_star_and_dot(params, q, qdot, core)
     R = rotation(theta0)
+    Js_inv, det = _inv3(Js)  # det J = det J* since det R0 = 1
     return CartesianTerms(
         J=R @ Js,
+        J_inv=Js_inv @ R.T,
         J_dot=rotation_dot(theta0, theta0dot) @ Js + R @ Js_dot,
-        det_J_star=float(np.linalg.det(Js)),
+        det_J_star=det,
         H=terms[0],
         dH=terms[1],
         qdot=qdot,
@@ -119,9 +133,9 @@ def cartesian_torque(terms: CartesianTerms, a_cmd, xdot):
     """tau = J^T f with f = H_x a_cmd + C_x* x', Eqs. (4-19)-(4-20).
 
     With H_x = J^-T H J^-1 and C_x* = J^-T (C* - H J^-1 J') J^-1 this is
-    tau = H J^-1 (a_cmd - J' J^-1 x') + C* J^-1 x', evaluated with two
-    solves against J instead of forming J^-1 and J^-T.
+    tau = H J^-1 (a_cmd - J' J^-1 x') + C* J^-1 x', evaluated with J^-1 once
+    instead of forming H_x, C_x* and J^-T.
     """
-    qdot_hat = np.linalg.solve(terms.J, xdot)  # J^-1 x', Eq. (4-15)
-    qddot_cmd = np.linalg.solve(terms.J, a_cmd - terms.J_dot @ qdot_hat)  # Eq. (4-17)
+    qdot_hat = terms.J_inv @ xdot  # J^-1 x', Eq. (4-15)
+    qddot_cmd = terms.J_inv @ (a_cmd - terms.J_dot @ qdot_hat)  # Eq. (4-17)
     return terms.H @ qddot_cmd + coriolis_times(terms.dH, terms.qdot, qdot_hat)

@@ -7,6 +7,8 @@ which is the inertial origin under zero linear momentum (Eq. (2-8)).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ffsms_drake.barycentric import abcd, end_effector_lengths, inertia_coefficients
@@ -165,24 +167,41 @@ def jacobian(params: FFSMSParameters, q, theta0: float) -> np.ndarray:
 def jacobian_star_and_dot(params: FFSMSParameters, q, qdot, core=None):
     """(J*, dJ*/dt) at (q, q'), analytic: dJ*/dt = sum_k dJ*/dq_k q_k' (no finite differences).
 
+    Floats only (the hot path of the Cartesian controller, written in scalars:
+    the columns of [0j11, 0J12] are suffix sums of e_i (-sin psi_i, cos psi_i)).
+    ``generalized_jacobian`` is the array form that AutoDiffXd can differentiate.
+
     Args:
         core: optional precomputed ``generalized_inertia_and_derivatives(params, q)``.
     """
     q = _as_q(q)
     qdot = _as_q(qdot, "qdot")
     Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, q)
-    e, psi, B, cvec = _jacobian_parts(params, q)
-    D, Dq = Hs[0, 0], Hs[0, 1:]
+    e0, e1, e2, e3 = end_effector_lengths(params).tolist()
+    q1, q2, q3 = q.tolist()
+    u1, u2, u3 = qdot.tolist()
+    p1, p2, p3 = q1, q1 + q2, q1 + q2 + q3
+    w1, w2, w3 = u1, u1 + u2, u1 + u2 + u3  # body rates relative to the base
+    c1, c2, c3 = e1 * math.cos(p1), e2 * math.cos(p2), e3 * math.cos(p3)
+    s1, s2, s3 = e1 * math.sin(p1), e2 * math.sin(p2), e3 * math.sin(p3)
+    cs3, ss3 = c3, s3
+    cs2, ss2 = c2 + cs3, s2 + ss3
+    cs1, ss1 = c1 + cs2, s1 + ss2
+    cs0, ss0 = e0 + cs1, ss1  # psi_0 = 0
+    # time derivatives of the suffix sums: d(cs_k)/dt = -sum_{i>=k} s_i w_i, d(ss_k)/dt = sum c_i w_i
+    dcs3, dss3 = -s3 * w3, c3 * w3
+    dcs2, dss2 = dcs3 - s2 * w2, dss3 + c2 * w2
+    dcs1, dss1 = dcs2 - s1 * w1, dss2 + c1 * w1
+    D = float(Hs[0, 0])
+    Dq = Hs[0, 1:]
     w = Dq / D
+    D_dot = float(qdot @ dHs[:, 0, 0])
+    w_dot = (qdot @ dHs[:, 0, 1:]) / D - w * (D_dot / D)
+    B = np.array([[-ss1, -ss2, -ss3], [cs1, cs2, cs3], [1.0, 1.0, 1.0]])  # [0J12; 0j22], Eq. (2-20)-(2-21)
+    cvec = np.array([-ss0, cs0, 1.0])  # [0j11; 1]
+    dB = np.array([[-dss1, -dss2, -dss3], [dcs1, dcs2, dcs3], [0.0, 0.0, 0.0]])
+    dc = np.array([-dss1, dcs1, 0.0])  # psi_0 = 0: the base term adds nothing to the rates
     J_star = B - np.outer(cvec, w)  # Eq. (2-37)
-    psi_dot = qdot @ _IND  # body rates relative to the base
-    Gc = np.vstack([-e * np.cos(psi), -e * np.sin(psi)])  # d^2(position)/d(psi_i)^2
-    dGS = (Gc * psi_dot[None, :]) @ _S
-    D_dot = qdot @ dHs[:, 0, 0]
-    Dq_dot = qdot @ dHs[:, 0, 1:]
-    w_dot = Dq_dot / D - Dq * (D_dot / D**2)
-    dB = np.vstack([dGS[:, 1:], np.zeros((1, 3))])
-    dc = np.array([dGS[0, 0], dGS[1, 0], 0.0])
     return J_star, dB - np.outer(dc, w) - np.outer(cvec, w_dot)
 
 

@@ -47,15 +47,19 @@ def _section_example(m):
     for run, lab in (("pd_mpc", "PD + MPC"), ("pid", "PID")):
         ours = max(m["controllers"][run]["max_abs_error"])
         t = th["max_abs_joint_error_rad"][run]
+        ratio = t / ours
+        flag = " **differs**" if not 0.1 <= ratio <= 10 else ""
         out.append(f"| max joint error, {lab} | about {t:.0e} rad | {ours:.2e} rad | "
-                   f"ours {t / ours:.0f}x smaller **differs** |")
+                   f"thesis / ours = {ratio:.2g}{flag} |")
     K = m["mpc_design"]["K_mpc"]
     out.append(f"| K_mpc (4-32) | {th['K_mpc']} | [{K[0]:.2f}, {K[1]:.3f}, {K[2]:.2f}] | "
                f"{max(abs(a / b - 1) for a, b in zip(K, th['K_mpc'])) * 100:.3f} % |")
     out.append(f"| p | {th['p']} | {m['mpc_design']['p']:.4f} | {m['mpc_design']['p'] - th['p']:+.1e} |")
     out += ["", "With a perfect model and no disturbance the model-based laws cancel the dynamics exactly, "
             "so the tracking error is pure numerical error: ours is that of Drake's integrator on two exact "
-            "plants (1e-11 rad); the thesis attributes its 1e-8 to the Adams model's accuracy.", ""]
+            "plants (RK5 at accuracy 1e-10 for the continuous PID loop, RK3 at 1/1024 s for the sampled "
+            "PD + MPC loop); the thesis attributes its 1e-8 to the Adams model's accuracy. Both are far "
+            "below the effects the scenarios measure.", ""]
     return out
 
 

@@ -197,7 +197,7 @@ class ClosedLoopResult:
         return self.measured[:, 0:3] if self.config.trajectory.space == "joint" else self.measured[:, 8:11]
 
 
-def simulate(config: ClosedLoopConfig, *, initial_state=None) -> ClosedLoopResult:
+def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None) -> ClosedLoopResult:
     """Build and run ``config`` to ``config.t_final``; return the logs.
 
     The simulator's integrator and accuracy come from ``config.simulator``
@@ -207,11 +207,15 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None) -> ClosedLoopResul
         config: the run.
         initial_state: optional (q0, qdot0, theta0) in rad, rad/s, rad
             overriding the planned start (e.g. to start off the trajectory).
+        on_simulator: optional callable given the Simulator after its
+            configuration, before it runs (e.g. to set a monitor).
     """
     diagram, h = build_closed_loop(config)
     t_start = time.perf_counter()
     sim = Simulator(diagram)
     ApplySimulatorConfig(config.simulator_config(), sim)
+    if on_simulator is not None:
+        on_simulator(sim)
     ctx = sim.get_mutable_context()
     if h["noise"] is not None:
         diagram.SetRandomContext(ctx, RandomGenerator(int(config.noise_seed)))

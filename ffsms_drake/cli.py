@@ -18,6 +18,7 @@ _COMMAND_MODULES = (
     "ffsms_drake.cli_run",
     "ffsms_drake.cli_report",
     "ffsms_drake.cli_workspace",
+    "ffsms_drake.cli_montecarlo",
 )
 
 

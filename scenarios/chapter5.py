@@ -95,17 +95,18 @@ def _common_figures(out, name, scenario, results, put):
             "fig_5_5_det_J.png")
 
 
-def check_scenario(scenario, plant=None, t_final=None):
+def check_scenario(scenario, plant=None, t_final=None, *, runs=None):
     """Refuse, before anything is written, a scenario whose start is unreachable or whose
     planned Cartesian path meets a dynamic singularity (ConfigError naming the cause)."""
     scenario.validate(plant=plant, t_final=t_final)
-    base = scenario.run_config(next(iter(scenario.controllers)), plant=plant, t_final=t_final)
+    base = scenario.run_config(next(iter(runs or scenario.controllers)), plant=plant, t_final=t_final)
     params = base.plant_params.build("plant_params")
     q0, _, th0 = initial_configuration(base, params)
     if base.trajectory.space == "cartesian":
         thr = min(c.singularity_threshold for c in scenario.controllers.values())
         try:
-            return predict_cartesian_path(params, trajectory_of(base), q0, th0, base.t_final, threshold=thr)
+            horizon = max(base.t_final, base.trajectory.t_f)  # the whole plan, even for a short run
+            return predict_cartesian_path(params, trajectory_of(base), q0, th0, horizon, threshold=thr)
         except InfeasiblePathError as e:
             raise ConfigError(f"trajectory: {e}") from e
     return None

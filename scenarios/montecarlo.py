@@ -1,0 +1,379 @@
+"""Monte-Carlo over parametric uncertainty (Section 5.3.1): sweep, storage, re-runs.
+
+Each sample draws the Eq. (5-15) factors from its own seeded generator
+(``ffsms_drake.sampling``), applies them to the plant (as in 5.3.1) or to the
+controller's model (as in 5.3.2), and runs PID and PD + MPC on the Table 5-2
+trajectory (Scenario 1 without its disturbance), on the analytic plant by
+default. Results go to ``DIR/montecarlo.sqlite``, one row per sample committed
+as soon as it finishes, so a killed sweep loses only the samples in flight and
+``resume`` runs only the missing ones. Samples run in separate processes; any
+failure of one sample (an exception, a ``SystemExit`` from inside Drake, a
+crashed worker) is stored as that sample's failure and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import math
+import multiprocessing
+import sqlite3
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+RUNS = ("pid", "pd_mpc")
+PERTURB_SIDES = ("plant", "model")
+DB_NAME = "montecarlo.sqlite"
+
+
+class SweepConfigError(ValueError):
+    """The sweep's options are invalid or do not match an existing database."""
+
+
+# ---------------------------------------------------------------------------
+# One sample (runs in a worker process)
+# ---------------------------------------------------------------------------
+
+
+def sample_config(task: dict):
+    """The two ClosedLoopConfigs (pid, pd_mpc) and the sampled parameters of ``task``."""
+    from ffsms_drake.parameters import FFSMSParameters
+    from ffsms_drake.sampling import apply_factors, sample_factors
+    from ffsms_drake.scenarios.scenario import load_scenario
+
+    factors = sample_factors(task["seed"], task["id"])
+    params = apply_factors(FFSMSParameters.nominal(), factors)
+    sc = load_scenario("s1")
+    sc.base.disturbance = [0.0, 0.0, 0.0]  # Section 5.3: parametric uncertainty only
+    spec = sc.base.plant_params if task["perturb"] == "plant" else sc.base.model_params
+    spec.params.m, spec.params.I, spec.params.l, spec.params.r = (list(params.m), list(params.I),
+                                                                  list(params.l), list(params.r))
+    if task.get("fault") == "singular":  # testing aid: a path through a dynamic singularity
+        sc.base.trajectory.end = [-3.5, 2.5, 150.0]
+    cfgs = {run: sc.run_config(run, plant=task["plant"], t_final=task.get("t_final")) for run in RUNS}
+    return sc, cfgs, factors, params
+
+
+def _fault_hook(kind):
+    """Testing aids that make a sample fail from inside the simulation in a given way."""
+    if kind == "integrator":
+        def hook(sim):
+            integ = sim.get_mutable_integrator()
+            integ.set_fixed_step_mode(False)
+            integ.set_target_accuracy(1e-14)
+            integ.set_requested_minimum_step_size(1e-3)
+            integ.set_throw_on_minimum_step_size_violation(True)
+        return hook
+    if kind == "system_exit":
+        from pydrake.systems.framework import EventStatus
+
+        def hook(sim):
+            def monitor(ctx):
+                if ctx.get_time() > 0.05:
+                    raise SystemExit("fault injected: SystemExit from a Drake monitor")
+                return EventStatus.Succeeded()
+            sim.set_monitor(monitor)
+        return hook
+    if kind == "nan":
+        def hook(sim):
+            from pydrake.systems.framework import EventStatus
+
+            def monitor(ctx):
+                if ctx.get_time() > 0.05:
+                    x = ctx.get_continuous_state_vector().CopyToVector()
+                    x[:] = np.nan
+                    ctx.SetContinuousState(x)
+                return EventStatus.Succeeded()
+            sim.set_monitor(monitor)
+        return hook
+    return None
+
+
+def run_sample(task: dict) -> dict:
+    """Simulate one sample; never raises: failures are returned as the row's status.
+
+    Args:
+        task: {"id", "seed", "perturb", "plant", "t_final", optional "fault"}.
+
+    Returns:
+        a row dict: id, seed, factors, params, status ("ok"/"failed"), error,
+        wall_time_s and metrics {run: metrics as in metrics.json}.
+    """
+    t0 = time.perf_counter()
+    row = {"id": int(task["id"]), "seed": int(task["seed"]), "status": "failed", "error": None,
+           "factors": None, "params": None, "metrics": None}
+    try:
+        from ffsms_drake.diagrams.closed_loop import simulate
+        from ffsms_drake.metrics import run_metrics
+
+        from ffsms_drake.scenarios.chapter5 import check_scenario
+
+        sc, cfgs, factors, params = sample_config(task)
+        row["factors"] = [float(x) for x in factors]
+        row["params"] = params.as_dict()
+        check_scenario(sc, task["plant"], task.get("t_final"), runs=RUNS)  # reachability, singular paths
+        hook = _fault_hook(task.get("fault"))
+        metrics = {}
+        for run, cfg in cfgs.items():
+            r = simulate(cfg, on_simulator=hook)
+            m = run_metrics(r.t, r.error, r.tau, qp_stats=r.qp_stats)
+            if not all(math.isfinite(v) for k in ("max_abs_error", "max_abs_torque") for v in m[k]):
+                raise FloatingPointError(f"{run}: non-finite metrics {m['max_abs_error']}")
+            metrics[run] = m
+        row["metrics"] = metrics
+        row["status"] = "ok"
+    except BaseException as e:  # noqa: BLE001 - SystemExit from pydrake must not end the sweep
+        tb = traceback.format_exception_only(type(e), e)
+        row["error"] = "".join(tb).strip()
+    row["wall_time_s"] = time.perf_counter() - t0
+    return row
+
+
+# ---------------------------------------------------------------------------
+# Storage
+# ---------------------------------------------------------------------------
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    con = sqlite3.connect(str(path), timeout=30)
+    con.execute("PRAGMA journal_mode=WAL")
+    con.execute("PRAGMA synchronous=FULL")
+    con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+    con.execute("""CREATE TABLE IF NOT EXISTS samples (
+        id INTEGER PRIMARY KEY, seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT,
+        factors TEXT, params TEXT, metrics TEXT, wall_time_s REAL)""")
+    return con
+
+
+def _store(con, row) -> None:
+    con.execute("INSERT OR REPLACE INTO samples VALUES (?, ?, ?, ?, ?, ?, ?, ?)", (
+        row["id"], row["seed"], row["status"], row["error"],
+        json.dumps(row["factors"]), json.dumps(row["params"]), json.dumps(row["metrics"]), row["wall_time_s"]))
+    con.commit()
+
+
+def load_rows(db_path) -> list:
+    """All stored sample rows (dicts with decoded JSON), ordered by id."""
+    con = sqlite3.connect(str(db_path))
+    try:
+        cur = con.execute("SELECT id, seed, status, error, factors, params, metrics, wall_time_s FROM samples ORDER BY id")
+        keys = ("id", "seed", "status", "error", "factors", "params", "metrics", "wall_time_s")
+        rows = []
+        for rec in cur.fetchall():
+            r = dict(zip(keys, rec))
+            for k in ("factors", "params", "metrics"):
+                r[k] = json.loads(r[k]) if r[k] is not None else None
+            rows.append(r)
+        return rows
+    finally:
+        con.close()
+
+
+def load_meta(db_path) -> dict:
+    con = sqlite3.connect(str(db_path))
+    try:
+        return {k: json.loads(v) for k, v in con.execute("SELECT key, value FROM meta")}
+    finally:
+        con.close()
+
+
+# ---------------------------------------------------------------------------
+# The sweep
+# ---------------------------------------------------------------------------
+
+
+class _Progress:
+    """A progress bar with ETA on a terminal, plain lines otherwise."""
+
+    def __init__(self, total, stream=None):
+        self.total, self.done, self.failed = total, 0, 0
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.t0 = time.perf_counter()
+
+    def update(self, row):
+        self.done += 1
+        self.failed += row["status"] != "ok"
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * (self.total - self.done)
+        if self.tty:
+            n = int(30 * self.done / max(1, self.total))
+            self.stream.write(f"\r[{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total} samples, "
+                              f"{self.failed} failed, {self.done / el:.2f}/s, ETA {eta:5.0f} s ")
+            if self.done == self.total:
+                self.stream.write("\n")
+        else:
+            state = "ok" if row["status"] == "ok" else f"FAILED: {row['error'].splitlines()[-1][:120]}"
+            self.stream.write(f"sample {row['id']}: {state} ({row['wall_time_s']:.2f} s); "
+                              f"{self.done}/{self.total} done, ETA {eta:.0f} s\n")
+        self.stream.flush()
+
+
+def _local_pool(workers):
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _run_local(tasks, workers, on_row):
+    """Run tasks in a process pool; a crashed worker costs only its sample(s)."""
+    pending = {t["id"]: t for t in tasks}
+    attempts = {t["id"]: 0 for t in tasks}
+    while pending:
+        pool = _local_pool(workers)
+        broken = False
+        try:
+            futures = {pool.submit(run_sample, t): i for i, t in pending.items()}
+            for fut in cf.as_completed(futures):
+                i = futures[fut]
+                try:
+                    row = fut.result()
+                except cf.process.BrokenProcessPool:
+                    broken = True
+                    break
+                pending.pop(i)
+                on_row(row)
+        finally:
+            pool.shutdown(wait=not broken, cancel_futures=True)
+        if broken:  # retry what was left once; a sample that breaks a pool twice is failed
+            for i in list(pending):
+                attempts[i] += 1
+                if attempts[i] >= 2:
+                    t = pending.pop(i)
+                    on_row({"id": i, "seed": t["seed"], "status": "failed", "factors": None, "params": None,
+                            "metrics": None, "wall_time_s": 0.0,
+                            "error": "worker process died while running this sample"})
+
+
+def _run_dask(tasks, scheduler, on_row):
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError as e:  # pragma: no cover - depends on the installation
+        raise SweepConfigError("--scheduler needs Dask: pip install 'ffsms-drake[dask]'") from e
+    cluster = None
+    if scheduler.startswith("local:"):
+        n = int(scheduler.split(":", 1)[1])
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        futures = [client.submit(run_sample, t, key=f"ffsms-sample-{t['seed']}-{t['id']}", pure=False)
+                   for t in tasks]
+        for fut in as_completed(futures):
+            on_row(fut.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=False, force=False,
+          plant="analytic", perturb="plant", t_final=None, faults=None, progress_stream=None) -> dict:
+    """Run (or resume) a sweep into ``out_dir``; returns a summary {ok, failed, total, wall_time_s}.
+
+    Args:
+        samples: number of samples (ids 0 .. samples-1).
+        seed: sweep seed; sample i uses the generator seeded with [seed, i].
+        workers: local processes (default: one per core); ignored with ``scheduler``.
+        scheduler: a Dask scheduler address, or "local:N" for a LocalCluster of N workers.
+        resume: run only the samples missing from an existing database of the same sweep.
+        force: start over, deleting an existing database.
+        plant: "analytic" (default) or "multibody".
+        perturb: "plant" (Section 5.3.1) or "model" (the controller's parameters, as in 5.3.2).
+        t_final: shorter horizon for quick checks (default the full 6 s).
+        faults: {id: kind} testing aid ("integrator", "system_exit", "nan", "singular").
+
+    Raises:
+        SweepConfigError: bad options, or a database of another sweep without --force.
+    """
+    if not (isinstance(samples, int) and samples >= 1):
+        raise SweepConfigError(f"--samples must be a positive integer, got {samples!r}")
+    if perturb not in PERTURB_SIDES:
+        raise SweepConfigError(f"perturb must be one of {', '.join(PERTURB_SIDES)}, got {perturb!r}")
+    if plant not in ("analytic", "multibody"):
+        raise SweepConfigError(f"--plant must be analytic or multibody, got {plant!r}")
+    if t_final is not None and not t_final > 0:
+        raise SweepConfigError(f"--t-final must be > 0, got {t_final}")
+    workers = workers or multiprocessing.cpu_count()
+    if workers < 1:
+        raise SweepConfigError(f"--workers must be >= 1, got {workers}")
+    out = Path(out_dir)
+    db = out / DB_NAME
+    meta = {"schema": SCHEMA_VERSION, "samples": samples, "seed": int(seed), "plant": plant,
+            "perturb": perturb, "t_final": t_final}
+    if db.exists() and not resume:
+        if not force:
+            raise SweepConfigError(f"{db} exists; pass --resume to continue it or --force to start over")
+        for p in out.glob(DB_NAME + "*"):
+            p.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+    con = _connect(db)
+    try:
+        stored = {k: json.loads(v) for k, v in con.execute("SELECT key, value FROM meta")}
+        if stored and stored != meta:
+            diff = {k: (stored.get(k), meta[k]) for k in meta if stored.get(k) != meta[k]}
+            raise SweepConfigError(f"{db} holds another sweep (stored vs requested: {diff}); use --force")
+        for k, v in meta.items():
+            con.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (k, json.dumps(v)))
+        con.commit()
+        done = {i for (i,) in con.execute("SELECT id FROM samples")}
+        tasks = [{"id": i, "seed": int(seed), "perturb": perturb, "plant": plant, "t_final": t_final,
+                  **({"fault": faults[i]} if faults and i in faults else {})}
+                 for i in range(samples) if i not in done]
+        prog = _Progress(len(tasks), progress_stream)
+        t0 = time.perf_counter()
+
+        def on_row(row):
+            _store(con, row)
+            prog.update(row)
+
+        if tasks:
+            if scheduler:
+                _run_dask(tasks, scheduler, on_row)
+            else:
+                _run_local(tasks, workers, on_row)
+        counts = dict(con.execute("SELECT status, COUNT(*) FROM samples GROUP BY status").fetchall())
+    finally:
+        con.close()
+    return {"ok": counts.get("ok", 0), "failed": counts.get("failed", 0), "total": samples,
+            "ran": len(tasks), "wall_time_s": time.perf_counter() - t0}
+
+
+def rerun_sample(out_dir, sample_id: int) -> dict:
+    """Re-run one stored sample alone from its id and seed; returns the fresh row."""
+    meta = load_meta(Path(out_dir) / DB_NAME)
+    task = {"id": int(sample_id), "seed": meta["seed"], "perturb": meta["perturb"], "plant": meta["plant"],
+            "t_final": meta["t_final"]}
+    return run_sample(task)
+
+
+def export_csv(out_dir, path=None) -> Path:
+    """Write the sample table as CSV (one row per sample, factors and per-run metrics flattened)."""
+    import csv
+
+    from ffsms_drake.sampling import FACTOR_NAMES
+
+    out = Path(out_dir)
+    rows = load_rows(out / DB_NAME)
+    path = Path(path) if path else out / "samples.csv"
+    keys = ("max_abs_error", "final_abs_error", "rms_error", "max_abs_torque")
+    header = ["id", "seed", "status", "error", "wall_time_s"] + [f"factor_{n}" for n in FACTOR_NAMES]
+    header += [f"{run}_{k}_{ax}" for run in RUNS for k in keys for ax in ("x", "y", "theta")]
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for r in rows:
+            line = [r["id"], r["seed"], r["status"], (r["error"] or "").replace("\n", " "), r["wall_time_s"]]
+            line += r["factors"] or [""] * len(FACTOR_NAMES)
+            for run in RUNS:
+                for k in keys:
+                    line += (r["metrics"][run][k] if r["metrics"] else ["", "", ""])
+            w.writerow(line)
+    tmp.replace(path)
+    return path

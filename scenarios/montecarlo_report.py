@@ -1,0 +1,156 @@
+"""Analysis of a Monte-Carlo sweep: Table 5-3, Figures 5-11 and 5-12, a REPORT.md section."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ffsms_drake.sampling import FACTOR_NAMES
+from ffsms_drake.scenarios import figures
+from ffsms_drake.scenarios.montecarlo import DB_NAME, RUNS, export_csv, load_meta, load_rows
+from ffsms_drake.sensitivity import partial_correlation, pearson, standardized_regression
+
+AXES = ("x", "y", "theta")
+THESIS_TABLE_5_3 = {
+    "max_error": {"pid": [7.919e-5, 7.176e-5, 18e-4], "pd_mpc": [3.925e-5, 3.645e-5, 8.818e-4]},
+    "params_at_max": {  # columns x, y, theta of Table 5-3
+        "x": {"m": [540.9, 39.81, 41.80, 20.98], "r": [1.384, 1.019, 1.046, 0.2576], "l": [1.042, 0.993, 0.244]},
+        "y": {"m": [595.1, 38.65, 41.51, 20.77], "r": [1.376, 0.9631, 1.046, 0.2534], "l": [0.9611, 1.037, 0.2552]},
+        "theta": {"m": [510.7, 38.61, 40.82, 20.93], "r": [1.364, 1.016, 1.042, 0.2511], "l": [0.9631, 1.049, 0.2405]},
+    },
+    "note": "Section 5.3.1, 200 samples, Matlab Sensitivity Analysis; the unit of the theta error is not given",
+}
+
+
+def _ok(rows):
+    return [r for r in rows if r["status"] == "ok"]
+
+
+def table_5_3(rows) -> dict:
+    """Largest max-abs error per run and axis over the samples, and the sample that produced it."""
+    ok = _ok(rows)
+    out = {}
+    for run in RUNS:
+        E = np.array([r["metrics"][run]["max_abs_error"] for r in ok])
+        out[run] = []
+        for k, ax in enumerate(AXES):
+            i = int(np.argmax(E[:, k]))
+            out[run].append({"axis": ax, "max_error": float(E[i, k]), "sample": ok[i]["id"],
+                             "params": ok[i]["params"]})
+    return out
+
+
+def sensitivities(rows) -> dict:
+    """{run: {axis: {measure: [one per factor]}}} of the sampled factors against each max error."""
+    ok = _ok(rows)
+    X = np.array([r["factors"] for r in ok])
+    out = {}
+    for run in RUNS:
+        E = np.array([r["metrics"][run]["max_abs_error"] for r in ok])
+        out[run] = {ax: {"pearson": pearson(X, E[:, k]).tolist(),
+                         "partial": partial_correlation(X, E[:, k]).tolist(),
+                         "src": standardized_regression(X, E[:, k]).tolist()}
+                    for k, ax in enumerate(AXES)}
+    return out
+
+
+def _fig_5_11(rows):
+    import matplotlib.pyplot as plt
+
+    ok = _ok(rows)
+    ids = [r["id"] for r in ok]
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), sharex=True)
+    for a, run in enumerate(RUNS):
+        E = np.array([r["metrics"][run]["max_abs_error"] for r in ok])
+        for k, ax in enumerate(AXES):
+            axx = axes[a, k]
+            axx.plot(ids, E[:, k], ".", ms=4)
+            axx.set_title(f"({'abcdef'[3 * a + k]}) {run}: max |e_{ax}|", fontsize=9, loc="left")
+            axx.set_ylabel("m" if ax != "theta" else "rad")
+            axx.grid(alpha=0.3)
+    for axx in axes[1]:
+        axx.set_xlabel("sample")
+    fig.suptitle(f"Figure 5-11: errors of all {len(ok)} samples")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_5_12(sens, run):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.8), sharey=True)
+    order = np.argsort(np.abs(sens[run]["x"]["src"]))
+    y = np.arange(len(FACTOR_NAMES))
+    for k, ax in enumerate(AXES):
+        s = sens[run][ax]
+        axx = axes[k]
+        for j, (meas, lab) in enumerate((("pearson", "correlation"), ("partial", "partial correlation"),
+                                         ("src", "standardized regression"))):
+            axx.barh(y + (j - 1) * 0.27, np.asarray(s[meas])[order], height=0.26, label=lab)
+        axx.set_yticks(y)
+        axx.set_yticklabels([FACTOR_NAMES[i] for i in order])
+        axx.axvline(0, color="k", lw=0.8)
+        axx.set_title(f"({'abc'[k]}) max |e_{ax}|", fontsize=9, loc="left")
+        axx.set_xlim(-1.05, 1.05)
+        axx.grid(alpha=0.3, axis="x")
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"Figure 5-12: parameter influence on the errors, {run}")
+    fig.tight_layout()
+    return fig
+
+
+def write_report(out_dir) -> Path:
+    """Analyse ``out_dir/montecarlo.sqlite``: figures, table, CSV, analysis.json, REPORT.md section."""
+    out = Path(out_dir)
+    db = out / DB_NAME
+    if not db.is_file():
+        raise FileNotFoundError(f"{db} does not exist; run 'ffsms-drake montecarlo --out {out}' first")
+    rows, meta = load_rows(db), load_meta(db)
+    ok = _ok(rows)
+    export_csv(out)
+    analysis = {"meta": meta, "samples": len(rows), "ok": len(ok), "failed": len(rows) - len(ok),
+                "failures": [{"id": r["id"], "error": r["error"]} for r in rows if r["status"] != "ok"]}
+    lines = ["## Monte-Carlo over parametric uncertainty (Section 5.3.1)", "",
+             f"{len(rows)} samples (seed {meta.get('seed')}, {meta.get('perturb')} perturbed per Eq. (5-15), "
+             f"{meta.get('plant')} plant, horizon {meta.get('t_final') or 6.0} s): {len(ok)} ok, "
+             f"{len(rows) - len(ok)} failed. Error measure: the largest |error| of each run.", ""]
+    if len(ok) >= len(FACTOR_NAMES) + 2:
+        tab, sens = table_5_3(rows), sensitivities(rows)
+        analysis["table_5_3"], analysis["sensitivity"] = tab, sens
+        figures.save(_fig_5_11(rows), out / "fig_5_11_errors.png")
+        for run in RUNS:
+            figures.save(_fig_5_12(sens, run), out / f"fig_5_12_sensitivity_{run}.png")
+        lines += ["| Table 5-3 | thesis x | ours x | thesis y | ours y | thesis theta | ours theta (rad) |",
+                  "|---|---|---|---|---|---|---|"]
+        for run, lab in (("pid", "max PID"), ("pd_mpc", "max PD + MPC")):
+            th = THESIS_TABLE_5_3["max_error"][run]
+            cells = []
+            for k in range(3):
+                cells += [f"{th[k]:.4g}", f"{tab[run][k]['max_error']:.4g}"]
+            lines.append(f"| {lab} | " + " | ".join(cells) + " |")
+        for key, unit in (("m", "kg"), ("r", "m"), ("l", "m")):
+            cells = []
+            for k, ax in enumerate(AXES):
+                ours = tab["pid"][k]["params"][key]
+                cells += [str(THESIS_TABLE_5_3["params_at_max"][ax][key]), "[" + ", ".join(f"{v:.4g}" for v in ours) + "]"]
+            lines.append(f"| {key} at the PID maximum ({unit}) | " + " | ".join(cells) + " |")
+        red = [100 * (1 - tab["pd_mpc"][k]["max_error"] / tab["pid"][k]["max_error"]) for k in range(3)]
+        thred = [100 * (1 - a / b) for a, b in zip(THESIS_TABLE_5_3["max_error"]["pd_mpc"],
+                                                    THESIS_TABLE_5_3["max_error"]["pid"])]
+        lines += ["", f"Worst-case reduction PD + MPC vs PID: thesis {', '.join(f'{x:.0f} %' for x in thred)}; "
+                  f"ours {', '.join(f'{x:.0f} %' for x in red)}.", "",
+                  "![Figure 5-11](fig_5_11_errors.png)", "",
+                  "![Figure 5-12, PID](fig_5_12_sensitivity_pid.png)", "",
+                  "![Figure 5-12, PD + MPC](fig_5_12_sensitivity_pd_mpc.png)", ""]
+    else:
+        lines += [f"_too few successful samples ({len(ok)}) for the table and the sensitivity analysis_", ""]
+    if analysis["failures"]:
+        lines += ["Failed samples:", ""] + [f"- {f['id']}: {f['error'].splitlines()[-1]}" for f in analysis["failures"]] + [""]
+    (out / "analysis.json").write_text(json.dumps(analysis, indent=2) + "\n")
+    target = out / "REPORT.md"
+    tmp = out / ".REPORT.md.tmp"
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(target)
+    return target

@@ -53,3 +53,22 @@ def factor_values(params: FFSMSParameters) -> dict:
     for name, kind, i, _, _ in FACTORS:
         out[name] = getattr(params, kind)[i]
     return out
+
+
+def sobol_problem() -> dict:
+    """SALib's problem definition for the factors of Eq. (5-15)."""
+    return {"num_vars": len(FACTORS), "names": list(FACTOR_NAMES),
+            "bounds": [[f[3], f[4]] for f in FACTORS]}
+
+
+def saltelli_factors(seed: int, n_base: int) -> np.ndarray:
+    """Saltelli's design for variance-based (Sobol) indices: n_base (2 k + 2) rows of factors.
+
+    SALib's scrambled Sobol sequence, seeded, so every worker rebuilds the same
+    matrix. n_base should be a power of 2.
+    """
+    from SALib.sample import sobol as sobol_sample
+
+    if not (isinstance(n_base, int) and n_base >= 2 and n_base & (n_base - 1) == 0):
+        raise ValueError(f"the Sobol base sample count must be a power of 2 >= 2, got {n_base!r}")
+    return sobol_sample.sample(sobol_problem(), n_base, calc_second_order=True, seed=int(seed))

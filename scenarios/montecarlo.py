@@ -43,10 +43,13 @@ class SweepConfigError(ValueError):
 def sample_config(task: dict):
     """The two ClosedLoopConfigs (pid, pd_mpc) and the sampled parameters of ``task``."""
     from ffsms_drake.parameters import FFSMSParameters
-    from ffsms_drake.sampling import apply_factors, sample_factors
+    from ffsms_drake.sampling import apply_factors, saltelli_factors, sample_factors
     from ffsms_drake.scenarios.scenario import load_scenario
 
-    factors = sample_factors(task["seed"], task["id"])
+    if task.get("method", "random") == "sobol":
+        factors = saltelli_factors(task["seed"], task["n_base"])[task["id"]]
+    else:
+        factors = sample_factors(task["seed"], task["id"])
     params = apply_factors(FFSMSParameters.nominal(), factors)
     sc = load_scenario("s1")
     sc.base.disturbance = [0.0, 0.0, 0.0]  # Section 5.3: parametric uncertainty only
@@ -262,10 +265,16 @@ def _run_dask(tasks, scheduler, on_row):
     else:
         client = Client(scheduler)
     try:
-        futures = [client.submit(run_sample, t, key=f"ffsms-sample-{t['seed']}-{t['id']}", pure=False)
-                   for t in tasks]
-        for fut in as_completed(futures):
-            on_row(fut.result())
+        futures = {client.submit(run_sample, t, key=f"ffsms-sample-{t['seed']}-{t['id']}", pure=False): t
+                   for t in tasks}
+        for fut in as_completed(list(futures)):
+            t = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the sample's worker died
+                row = {"id": t["id"], "seed": t["seed"], "status": "failed", "factors": None, "params": None,
+                       "metrics": None, "wall_time_s": 0.0, "error": f"Dask: {type(e).__name__}: {e}"}
+            on_row(row)
     finally:
         client.close()
         if cluster is not None:
@@ -273,7 +282,8 @@ def _run_dask(tasks, scheduler, on_row):
 
 
 def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=False, force=False,
-          plant="analytic", perturb="plant", t_final=None, faults=None, progress_stream=None) -> dict:
+          plant="analytic", perturb="plant", t_final=None, method="random", faults=None,
+          progress_stream=None) -> dict:
     """Run (or resume) a sweep into ``out_dir``; returns a summary {ok, failed, total, wall_time_s}.
 
     Args:
@@ -286,6 +296,9 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         plant: "analytic" (default) or "multibody".
         perturb: "plant" (Section 5.3.1) or "model" (the controller's parameters, as in 5.3.2).
         t_final: shorter horizon for quick checks (default the full 6 s).
+        method: "random" (uniform samples, Section 5.3.1) or "sobol": Saltelli's design with
+            ``samples`` base points (a power of 2), i.e. samples (2 k + 2) simulations, for
+            variance-based Sobol indices.
         faults: {id: kind} testing aid ("integrator", "system_exit", "nan", "singular").
 
     Raises:
@@ -293,6 +306,15 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
     """
     if not (isinstance(samples, int) and samples >= 1):
         raise SweepConfigError(f"--samples must be a positive integer, got {samples!r}")
+    if method not in ("random", "sobol"):
+        raise SweepConfigError(f"--method must be random or sobol, got {method!r}")
+    n_base = None
+    if method == "sobol":
+        if samples < 2 or samples & (samples - 1):
+            raise SweepConfigError(f"--method sobol needs --samples a power of 2 (base points), got {samples}")
+        from ffsms_drake.sampling import FACTORS
+
+        n_base, samples = samples, samples * (2 * len(FACTORS) + 2)
     if perturb not in PERTURB_SIDES:
         raise SweepConfigError(f"perturb must be one of {', '.join(PERTURB_SIDES)}, got {perturb!r}")
     if plant not in ("analytic", "multibody"):
@@ -305,7 +327,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
     out = Path(out_dir)
     db = out / DB_NAME
     meta = {"schema": SCHEMA_VERSION, "samples": samples, "seed": int(seed), "plant": plant,
-            "perturb": perturb, "t_final": t_final}
+            "perturb": perturb, "t_final": t_final, "method": method, "n_base": n_base}
     if db.exists() and not resume:
         if not force:
             raise SweepConfigError(f"{db} exists; pass --resume to continue it or --force to start over")
@@ -323,6 +345,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         con.commit()
         done = {i for (i,) in con.execute("SELECT id FROM samples")}
         tasks = [{"id": i, "seed": int(seed), "perturb": perturb, "plant": plant, "t_final": t_final,
+                  "method": method, "n_base": n_base,
                   **({"fault": faults[i]} if faults and i in faults else {})}
                  for i in range(samples) if i not in done]
         prog = _Progress(len(tasks), progress_stream)
@@ -348,7 +371,7 @@ def rerun_sample(out_dir, sample_id: int) -> dict:
     """Re-run one stored sample alone from its id and seed; returns the fresh row."""
     meta = load_meta(Path(out_dir) / DB_NAME)
     task = {"id": int(sample_id), "seed": meta["seed"], "perturb": meta["perturb"], "plant": meta["plant"],
-            "t_final": meta["t_final"]}
+            "t_final": meta["t_final"], "method": meta.get("method", "random"), "n_base": meta.get("n_base")}
     return run_sample(task)
 
 

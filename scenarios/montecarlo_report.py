@@ -56,6 +56,44 @@ def sensitivities(rows) -> dict:
     return out
 
 
+def sobol_indices(rows, meta) -> dict:
+    """First-order and total Sobol indices (SALib) of each factor for each run and axis."""
+    from SALib.analyze import sobol as sobol_analyze
+
+    from ffsms_drake.sampling import sobol_problem
+
+    by_id = {r["id"]: r for r in rows}
+    if any(by_id.get(i, {}).get("status") != "ok" for i in range(meta["samples"])):
+        raise ValueError("Sobol indices need every sample of the Saltelli design to have succeeded")
+    out = {}
+    for run in RUNS:
+        E = np.array([by_id[i]["metrics"][run]["max_abs_error"] for i in range(meta["samples"])])
+        out[run] = {}
+        for k, ax in enumerate(AXES):
+            S = sobol_analyze.analyze(sobol_problem(), E[:, k], calc_second_order=True, seed=int(meta["seed"]))
+            out[run][ax] = {key: np.asarray(S[key]).tolist() for key in ("S1", "S1_conf", "ST", "ST_conf")}
+    return out
+
+
+def _fig_sobol(sob, run):
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.5), sharey=True)
+    y = np.arange(len(FACTOR_NAMES))
+    for k, ax in enumerate(AXES):
+        s = sob[run][ax]
+        axes[k].barh(y - 0.2, s["S1"], 0.4, xerr=s["S1_conf"], label="first order S1")
+        axes[k].barh(y + 0.2, s["ST"], 0.4, xerr=s["ST_conf"], label="total ST")
+        axes[k].set_yticks(y)
+        axes[k].set_yticklabels(FACTOR_NAMES)
+        axes[k].set_title(f"({'abc'[k]}) max |e_{ax}|", fontsize=9, loc="left")
+        axes[k].grid(alpha=0.3, axis="x")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"Sobol indices of the errors, {run} (SALib, Saltelli design)")
+    fig.tight_layout()
+    return fig
+
+
 def _fig_5_11(rows):
     import matplotlib.pyplot as plt
 
@@ -144,6 +182,22 @@ def write_report(out_dir) -> Path:
                   "![Figure 5-11](fig_5_11_errors.png)", "",
                   "![Figure 5-12, PID](fig_5_12_sensitivity_pid.png)", "",
                   "![Figure 5-12, PD + MPC](fig_5_12_sensitivity_pd_mpc.png)", ""]
+        if meta.get("method") == "sobol":
+            try:
+                sob = sobol_indices(rows, meta)
+            except ValueError as e:
+                lines += [f"_Sobol indices not computed: {e}_", ""]
+            else:
+                analysis["sobol"] = sob
+                lines += ["Variance-based sensitivity (Sobol, beyond the thesis), total index ST of the three "
+                          "most influential factors per error:", ""]
+                for run in RUNS:
+                    figures.save(_fig_sobol(sob, run), out / f"fig_sobol_{run}.png")
+                    for ax in AXES:
+                        st = np.asarray(sob[run][ax]["ST"])
+                        top = np.argsort(st)[::-1][:3]
+                        lines.append(f"- {run}, {ax}: " + ", ".join(f"{FACTOR_NAMES[i]} {st[i]:.2f}" for i in top))
+                    lines += ["", f"![Sobol indices, {run}](fig_sobol_{run}.png)", ""]
     else:
         lines += [f"_too few successful samples ({len(ok)}) for the table and the sensitivity analysis_", ""]
     if analysis["failures"]:

@@ -61,12 +61,15 @@ def test_sensitivity_recovers_a_known_linear_model():
     assert pc[0] > 0.99 and pc[1] < -0.99 and abs(pc[2]) < 0.1
 
 
-def test_one_vs_two_workers_identical_and_rerun_exact(tmp_path):
+def test_one_vs_two_workers_vs_dask_identical_and_rerun_exact(tmp_path):
     a = mc.sweep(tmp_path / "w1", samples=4, seed=5, workers=1, t_final=T)
     b = mc.sweep(tmp_path / "w2", samples=4, seed=5, workers=2, t_final=T)
-    assert a["ok"] == b["ok"] == 4
+    pytest.importorskip("dask.distributed")
+    c = mc.sweep(tmp_path / "dask", samples=4, seed=5, scheduler="local:2", t_final=T)  # LocalCluster, loopback
+    assert a["ok"] == b["ok"] == c["ok"] == 4
     ca, cb = _content(tmp_path / "w1" / mc.DB_NAME), _content(tmp_path / "w2" / mc.DB_NAME)
     _assert_same(ca, cb)
+    _assert_same(ca, _content(tmp_path / "dask" / mc.DB_NAME))
     row = mc.rerun_sample(tmp_path / "w2", 2)
     assert row["metrics"] == cb[2][3]  # re-run alone from its id and seed: the very same numbers
     csv = mc.export_csv(tmp_path / "w2").read_text().splitlines()
@@ -131,3 +134,25 @@ def test_cli_exit_status(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(mc, "sweep", lambda *a, **k: {"ok": 0, "failed": 3, "total": 3, "ran": 3, "wall_time_s": 0.1})
     monkeypatch.setattr("ffsms_drake.scenarios.montecarlo_report.write_report", lambda out: out)
     assert main(["montecarlo", "--samples", "3", "--out", str(tmp_path / "y")]) == 1  # every sample failed
+
+
+def test_sobol_sweep_and_report(tmp_path):
+    pytest.importorskip("SALib")
+    s = mc.sweep(tmp_path / "s", samples=2, seed=1, workers=2, t_final=0.2, method="sobol")
+    assert s["total"] == 2 * (2 * len(FACTORS) + 2) and s["ok"] == s["total"]
+    text = write_report(tmp_path / "s").read_text()
+    assert "Sobol" in text and (tmp_path / "s" / "fig_sobol_pid.png").stat().st_size > 0
+    with pytest.raises(mc.SweepConfigError, match="power of 2"):
+        mc.sweep(tmp_path / "bad", samples=3, method="sobol")
+
+
+def test_sobol_indices_of_a_known_additive_model():
+    pytest.importorskip("SALib")
+    from SALib.analyze import sobol as sobol_analyze
+    from SALib.sample import sobol as sobol_sample
+
+    problem = {"num_vars": 3, "names": ["a", "b", "c"], "bounds": [[0, 1]] * 3}
+    X = sobol_sample.sample(problem, 1024, seed=0)
+    y = 2 * X[:, 0] - X[:, 1]
+    S = sobol_analyze.analyze(problem, y, seed=0)
+    assert np.allclose(S["S1"], [0.8, 0.2, 0.0], atol=0.03) and np.allclose(S["ST"], [0.8, 0.2, 0.0], atol=0.03)

@@ -60,11 +60,11 @@ class ControlGains:
         return cls(kp=(kp,) * 3, kd=(kd,) * 3, ki=(ki,) * 3)
 
 
-def commanded_acceleration(gains: ControlGains, desired, x, xdot, integral=None, u_mpc=None):
+def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
     """x_d'' + K_D (x_d' - x') + K_P (x_d - x) [+ K_I int e] [+ u_MPC].
 
     The bracket of Eqs. (4-3)/(4-6)/(4-8) and (4-20)/(4-23)/(4-25).
-    ``desired`` is [x_d, x_d', x_d''] (9).
+    ``desired`` is [x_d, x_d', x_d''] (9); ``gains`` has kp, kd, ki (tuples or arrays).
     """
     a = desired[6:9] + np.multiply(gains.kd, desired[3:6] - xdot) + np.multiply(gains.kp, desired[0:3] - x)
     if integral is not None:

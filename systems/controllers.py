@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import collections
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -9,6 +11,7 @@ from ffsms_drake.control_laws import (
     ControlGains,
     cartesian_terms,
     cartesian_torque,
+    commanded_acceleration,
     joint_space_torque,
 )
 from ffsms_drake.parameters import FFSMSParameters
@@ -19,6 +22,9 @@ from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 # falls from 1 to 0.2 within 0.2 s while the torques grow to 1e4-1e5 N m; at
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
+
+
+_GainArrays = collections.namedtuple("_GainArrays", "kp kd ki")
 
 
 class DynamicSingularityError(RuntimeError):
@@ -36,7 +42,9 @@ class _ModelBasedController(LeafSystem):
             raise TypeError(f"gains must be ControlGains, got {type(gains).__name__}")
         self.model_params = model_params
         self.gains = gains
-        self._kp, self._kd, self._ki = (np.array(g) for g in (gains.kp, gains.kd, gains.ki))
+        # arrays once, not tuples converted at every evaluation
+        self._gain_arrays = _GainArrays(*(np.array(g) for g in (gains.kp, gains.kd, gains.ki)))
+        self._has_integral = gains.has_integral
         self.use_mpc = bool(use_mpc)
         self.space = space
         self.desired_port = self.DeclareVectorInputPort("desired", 9)
@@ -70,19 +78,16 @@ class _ModelBasedController(LeafSystem):
         output.SetFromVector(np.concatenate([d[0:3] - x, d[3:6] - xdot]))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        if not self.gains.has_integral:
+        if not self._has_integral:
             return
         d, y = self._inputs(context)
         derivatives.get_mutable_vector().SetFromVector(d[0:3] - self._tracked(y)[0])  # d/dt int e = e
 
     def _a_cmd(self, context, d, x, xdot):
-        """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC): ``commanded_acceleration`` inlined."""
-        a = d[6:9] + self._kd * (d[3:6] - xdot) + self._kp * (d[0:3] - x)
-        if self.gains.has_integral:
-            a += self._ki * context.get_continuous_state_vector().CopyToVector()
-        if self.use_mpc:
-            a += self.u_mpc_port.Eval(context)
-        return a
+        """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC), Eqs. (4-3)-(4-8), (4-20)-(4-25)."""
+        integral = context.get_continuous_state_vector().CopyToVector() if self._has_integral else None
+        u = self.u_mpc_port.Eval(context) if self.use_mpc else None
+        return commanded_acceleration(self._gain_arrays, d, x, xdot, integral, u)
 
     def set_initial_integral(self, context, value):
         """Set the integral-of-error state (default zero)."""

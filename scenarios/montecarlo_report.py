@@ -160,25 +160,29 @@ def write_report(out_dir) -> Path:
         figures.save(_fig_5_11(rows), out / "fig_5_11_errors.png")
         for run in RUNS:
             figures.save(_fig_5_12(sens, run), out / f"fig_5_12_sensitivity_{run}.png")
-        lines += ["| Table 5-3 | thesis x | ours x | thesis y | ours y | thesis theta | ours theta (rad) |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["| Table 5-3 | thesis x (m) | ours x (m) | thesis y (m) | ours y (m) | thesis theta (unit not given) "
+                  "| ours theta (rad) | ours theta (deg) |",
+                  "|---|---|---|---|---|---|---|---|"]
         for run, lab in (("pid", "max PID"), ("pd_mpc", "max PD + MPC")):
             th = THESIS_TABLE_5_3["max_error"][run]
             cells = []
             for k in range(3):
                 cells += [f"{th[k]:.4g}", f"{tab[run][k]['max_error']:.4g}"]
+            cells.append(f"{np.degrees(tab[run][2]['max_error']):.4g}")
             lines.append(f"| {lab} | " + " | ".join(cells) + " |")
         for key, unit in (("m", "kg"), ("r", "m"), ("l", "m")):
             cells = []
             for k, ax in enumerate(AXES):
                 ours = tab["pid"][k]["params"][key]
                 cells += [str(THESIS_TABLE_5_3["params_at_max"][ax][key]), "[" + ", ".join(f"{v:.4g}" for v in ours) + "]"]
-            lines.append(f"| {key} at the PID maximum ({unit}) | " + " | ".join(cells) + " |")
+            lines.append(f"| {key} at the PID maximum ({unit}) | " + " | ".join(cells) + " | |")
         red = [100 * (1 - tab["pd_mpc"][k]["max_error"] / tab["pid"][k]["max_error"]) for k in range(3)]
         thred = [100 * (1 - a / b) for a, b in zip(THESIS_TABLE_5_3["max_error"]["pd_mpc"],
                                                     THESIS_TABLE_5_3["max_error"]["pid"])]
         lines += ["", f"Worst-case reduction PD + MPC vs PID: thesis {', '.join(f'{x:.0f} %' for x in thred)}; "
-                  f"ours {', '.join(f'{x:.0f} %' for x in red)}.", "",
+                  f"ours {', '.join(f'{x:.0f} %' for x in red)}. The thesis's theta column matches ours "
+                  "read in degrees (its unit is not printed); the parameter sets at the maxima are those "
+                  "of other random samples, so they are not expected to coincide.", "",
                   "![Figure 5-11](fig_5_11_errors.png)", "",
                   "![Figure 5-12, PID](fig_5_12_sensitivity_pid.png)", "",
                   "![Figure 5-12, PD + MPC](fig_5_12_sensitivity_pd_mpc.png)", ""]

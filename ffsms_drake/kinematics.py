@@ -17,8 +17,6 @@ from ffsms_drake.parameters import FFSMSParameters
 
 # S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
 _S = np.tril(np.ones((4, 4)))
-# _IND[k-1, i] = d(psi_i)/d(q_k): body i's angle contains q_k when i >= k.
-_IND = (np.arange(4)[None, :] >= np.arange(1, 4)[:, None]).astype(float)
 
 
 class UnreachablePoseError(ValueError):

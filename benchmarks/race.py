@@ -1,0 +1,245 @@
+"""The race: our Drake diagrams against a plain SciPy ``solve_ivp`` script of the same closed loop.
+
+The SciPy side uses the same model functions (``state_rates`` or the MultibodyPlant's own
+derivatives), the same control laws (``joint_space_torque``, ``cartesian_terms`` /
+``cartesian_torque``) and the same sampled MPC (the very ``LaguerreMPCController``, updated by
+hand at every sample, with ``solve_ivp`` restarted on each sample interval). Runs alternate,
+ours then SciPy, and the script prints medians, the ratio ours / SciPy, the number of
+derivative evaluations, and the accuracy of each against a reference run (ours, RK5 at accuracy
+1e-13): the largest deviation of the tracked coordinates on a common 1/64 s grid.
+
+    python benchmarks/race.py [--repeats 5] [--cases example:pid,s1:pd_mpc,...] [--plants analytic,multibody]
+    python benchmarks/race.py --work-precision [--cases example:pid]
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from pydrake.systems.analysis import SimulatorConfig  # noqa: E402
+
+from ffsms_drake.control_laws import cartesian_terms, cartesian_torque, commanded_acceleration, joint_space_torque  # noqa: E402
+from ffsms_drake.diagrams import closed_loop as cl  # noqa: E402
+from ffsms_drake.dynamics import state_rates  # noqa: E402
+from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
+from ffsms_drake.signals import measured_from_state  # noqa: E402
+from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant  # noqa: E402
+
+GRID = 1.0 / 64.0
+CASES = ("example:pid", "example:pd_mpc", "s1:pid", "s1:pd_mpc", "s1:pd_mpc_constrained")
+
+
+def _config(case, plant):
+    name, run = case.split(":")
+    cfg = load_scenario(name).run_config(run, plant=plant)
+    return cfg
+
+
+class _Plant:
+    """The plant as plain functions of a state vector, for the SciPy script."""
+
+    def __init__(self, kind, params):
+        self.kind, self.params = kind, params
+        if kind == "multibody":
+            self.sys = MultibodyFFSMSPlant(params)
+            self.mbp = self.sys.plant
+            self.ctx = self.mbp.CreateDefaultContext()
+            self.port = self.mbp.get_actuation_input_port()
+            h = self.sys.handles
+            self.iq = [j.position_start() for j in h["joints"]]
+            nq = self.mbp.num_positions()
+            self.iqd = [nq + j.velocity_start() for j in h["joints"]]
+            self.ith, self.ithd = h["base_joint"].position_start() + 2, nq + h["base_joint"].velocity_start() + 2
+            self.ee = h["ee_frame"]
+            self.n = self.mbp.num_multibody_states()
+        else:
+            self.n = 7  # theta0, q, q'
+
+    def initial(self, q0, qd0, th0):
+        if self.kind == "multibody":
+            dctx = self.sys.CreateDefaultContext()
+            self.sys.set_initial_state(dctx, q0, qd0, th0)
+            return self.sys.plant_context(dctx).get_continuous_state_vector().CopyToVector()
+        return np.concatenate([[th0], q0, qd0])
+
+    def measured(self, x):
+        if self.kind == "analytic":
+            return measured_from_state(self.params, x[0], x[1:4], x[4:7])
+        self.mbp.SetPositionsAndVelocities(self.ctx, x)
+        X, V = self.ee.CalcPoseInWorld(self.ctx), self.ee.CalcSpatialVelocityInWorld(self.ctx)
+        q, qd = x[self.iq], x[self.iqd]
+        p, v = X.translation(), V.translational()
+        return np.concatenate([q, qd, [x[self.ith], x[self.ithd]], [p[0], p[1], x[self.ith] + q.sum()],
+                               [v[0], v[1], V.rotational()[2]]])
+
+    def rates(self, x, tau):
+        if self.kind == "analytic":
+            th0d, qdd = state_rates(self.params, x[1:4], x[4:7], tau)
+            return np.concatenate([[th0d], x[4:7], qdd])
+        self.mbp.SetPositionsAndVelocities(self.ctx, x)
+        self.port.FixValue(self.ctx, tau)
+        return self.mbp.EvalTimeDerivatives(self.ctx).CopyToVector()
+
+
+def scipy_run(cfg, rtol=1e-10, atol=1e-12):
+    """The closed loop of ``cfg`` integrated by solve_ivp; returns (t_grid, tracked, nfev, wall)."""
+    t0 = time.perf_counter()
+    plant_p, model_p = cfg.plant_params.build("p"), cfg.model_params.build("m")
+    traj, gains = cl.trajectory_of(cfg), cl.gains_of(cfg)
+    plant = _Plant(cfg.plant, plant_p)
+    joint = cfg.trajectory.space == "joint"
+    d = np.asarray(cfg.disturbance, float)
+    integral = gains.has_integral
+    q0, qd0, th0 = cl.initial_configuration(cfg, plant_p)
+    x0 = plant.initial(q0, qd0, th0)
+    if integral:
+        x0 = np.concatenate([x0, np.zeros(3)])
+    n = plant.n
+    u_mpc = np.zeros(3)
+    nfev = 0
+
+    def tracked(y):
+        return (y[0:3], y[3:6]) if joint else (y[8:11], y[11:14])
+
+    def rhs(t, x):
+        nonlocal nfev
+        nfev += 1
+        y = plant.measured(x[:n])
+        p, v, a = traj.evaluate(t)
+        xx, xd = tracked(y)
+        z = x[n:] if integral else None
+        acc = commanded_acceleration(gains, np.concatenate([p, v, a]), xx, xd, z,
+                                     u_mpc if cfg.controller.kind == "pd_mpc" else None)
+        if joint:
+            tau = joint_space_torque(model_p, y[0:3], y[3:6], acc)
+        else:
+            tau = cartesian_torque(cartesian_terms(model_p, y[0:3], y[3:6], y[6], y[7]), acc, y[11:14])
+        dx = plant.rates(x[:n], tau + d)
+        return np.concatenate([dx, p - xx]) if integral else dx
+
+    T = cfg.t_final
+    grid = np.arange(0.0, T + 1e-12, GRID)
+    if cfg.controller.kind != "pd_mpc":
+        sol = solve_ivp(rhs, (0.0, T), x0, method="RK45", rtol=rtol, atol=atol, t_eval=grid)
+        Y = sol.y.T
+    else:
+        m = cfg.controller.mpc
+        design = cl.error_model_design(gains.kp[0], gains.kd[0], N=m.N, Tp=m.Tp, R=m.R, p=m.p)
+        from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
+
+        mpc = LaguerreMPCController([design] * 3, dt=m.dt, schedule=cl.schedule_of(cfg), solver=m.solver)
+        mctx = mpc.CreateDefaultContext()
+        x = x0.copy()
+        ks = int(round(T / m.dt))
+        per_grid = int(round(GRID / m.dt))
+        Y = [x.copy()]
+        for k in range(ks):
+            tk = k * m.dt
+            y = plant.measured(x[:n])
+            p, v, _ = traj.evaluate(tk)
+            xx, xd = tracked(y)
+            mctx.SetTime(tk)
+            mpc.GetInputPort("x_m").FixValue(mctx, np.concatenate([p - xx, v - xd]))
+            mctx.SetDiscreteState(mpc.EvalUniquePeriodicDiscreteUpdate(mctx))
+            u_mpc = mpc.GetOutputPort("u").Eval(mctx).copy()
+            sol = solve_ivp(rhs, (tk, tk + m.dt), x, method="RK45", rtol=rtol, atol=atol)
+            x = sol.y[:, -1]
+            if (k + 1) % per_grid == 0:
+                Y.append(x.copy())
+        Y = np.array(Y)
+    out = np.array([tracked(plant.measured(x[:n]))[0] for x in Y])
+    return grid, out, nfev, time.perf_counter() - t0
+
+
+def ours_run(cfg, simulator=None):
+    """Our diagram on the same grid; returns (t_grid, tracked, derivative evaluations, wall)."""
+    cfg = copy.deepcopy(cfg)
+    if simulator is not None:
+        cfg.simulator = simulator
+    if cfg.controller.kind != "pd_mpc":
+        cfg.publish_period = GRID  # log on the grid (the steps are <= 1/64 s anyway)
+    counts = {}
+    r = cl.simulate(cfg, on_simulator=lambda sim: counts.setdefault("sim", sim))
+    nfev = counts["sim"].get_integrator().get_num_derivative_evaluations()
+    grid = np.arange(0.0, cfg.t_final + 1e-12, GRID)
+    idx = np.searchsorted(r.t, grid - 1e-12)
+    return grid, r.tracked[idx], nfev, r.wall_time_s
+
+
+def reference(cfg):
+    sampled = cfg.controller.kind == "pd_mpc"
+    sim = SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-13, use_error_control=True,
+                          max_step_size=cfg.controller.mpc.dt if sampled else GRID)
+    return ours_run(cfg, sim)[1]
+
+
+def race(cases, plants, repeats):
+    print(f"{'case':26s} {'plant':10s} {'ours s':>8s} {'scipy s':>8s} {'ratio':>6s} {'ours nfev':>9s} "
+          f"{'scipy nfev':>10s} {'ours err':>9s} {'scipy err':>9s}")
+    for case in cases:
+        for plant in plants:
+            cfg = _config(case, plant)
+            ref = reference(cfg)
+            to, ts, eo, es = [], [], None, None
+            for _ in range(repeats):
+                _, yo, no, wo = ours_run(cfg)
+                _, ys, ns, ws = scipy_run(cfg)
+                to.append(wo)
+                ts.append(ws)
+                eo, es = np.abs(yo - ref).max(), np.abs(ys - ref).max()
+            mo, ms = statistics.median(to), statistics.median(ts)
+            print(f"{case:26s} {plant:10s} {mo:8.3f} {ms:8.3f} {mo / ms:6.2f} {no:9d} {ns:10d} {eo:9.1e} {es:9.1e}",
+                  flush=True)
+
+
+def work_precision(cases, plants):
+    print(f"{'case':26s} {'plant':10s} {'method':34s} {'wall s':>7s} {'nfev':>7s} {'max err':>9s}")
+    for case in cases:
+        for plant in plants:
+            cfg = _config(case, plant)
+            ref = reference(cfg)
+            sampled = cfg.controller.kind == "pd_mpc"
+            ours = ([("RK2 fixed 1/1024", SimulatorConfig(integration_scheme="runge_kutta2", max_step_size=1 / 1024,
+                                                          use_error_control=False)),
+                     ("RK3 fixed 1/1024 (default)", None)]
+                    + [(f"RK5 accuracy {a:g}", SimulatorConfig(integration_scheme="runge_kutta5", accuracy=a,
+                                                               max_step_size=1 / 1024)) for a in (1e-8, 1e-10)]
+                    if sampled else
+                    [(f"RK5 accuracy {a:g}", SimulatorConfig(integration_scheme="runge_kutta5", accuracy=a,
+                                                             max_step_size=GRID)) for a in (1e-6, 1e-8, 1e-10, 1e-12)])
+            for label, sim in ours:
+                _, y, n, w = ours_run(cfg, sim)
+                print(f"{case:26s} {plant:10s} {'ours ' + label:34s} {w:7.3f} {n:7d} {np.abs(y - ref).max():9.1e}",
+                      flush=True)
+            for rtol in (1e-6, 1e-8, 1e-10, 1e-12):
+                _, y, n, w = scipy_run(cfg, rtol=rtol, atol=rtol * 1e-2)
+                print(f"{case:26s} {plant:10s} {f'scipy RK45 rtol {rtol:g}':34s} {w:7.3f} {n:7d} "
+                      f"{np.abs(y - ref).max():9.1e}", flush=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--plants", default="analytic,multibody")
+    ap.add_argument("--work-precision", action="store_true")
+    args = ap.parse_args(argv)
+    cases, plants = args.cases.split(","), args.plants.split(",")
+    if args.work_precision:
+        work_precision(cases, plants)
+    else:
+        race(cases, plants, args.repeats)
+
+
+if __name__ == "__main__":
+    main()

@@ -28,10 +28,13 @@ class UsageError(ValueError):
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every registered sub-command."""
+    from ffsms_drake import __version__
+
     parser = argparse.ArgumentParser(
         prog="ffsms-drake",
         description="Free-floating space manipulator simulation and MPC on Drake.",
     )
+    parser.add_argument("--version", action="version", version=f"ffsms-drake {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in _COMMAND_MODULES:
         try:

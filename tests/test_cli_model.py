@@ -52,3 +52,14 @@ def test_console_entry_point_exit_status():
     r = subprocess.run([sys.executable, "-m", "ffsms_drake.cli", "model", "--q", "1", "2"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--q" in r.stderr
+
+
+def test_version_and_help(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and "ffsms-drake 0.1.0" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    for cmd in ("model", "mpc-design", "run", "report", "workspace", "montecarlo"):
+        assert cmd in out

@@ -128,3 +128,17 @@ def test_j_star_does_not_depend_on_q3(nominal, rng):
 def test_bad_q_shape(nominal):
     with pytest.raises(ValueError, match="q must have 3 entries"):
         generalized_jacobian(nominal, [0.1, 0.2])
+
+
+def test_measured_signals_equal_the_kinematics_functions(rng):
+    from ffsms_drake.kinematics import base_rate
+    from ffsms_drake.signals import measured_from_state
+
+    for _ in range(30):
+        p = random_parameters(rng)
+        q, qd, th0, h = rng.uniform(-3, 3, 3), rng.normal(size=3), rng.uniform(-3, 3), rng.normal()
+        y = measured_from_state(p, th0, q, qd, h)
+        assert np.allclose(y[:6], np.concatenate([q, qd])) and y[6] == th0
+        assert y[7] == pytest.approx(base_rate(p, q, qd, h), abs=1e-12)
+        assert np.allclose(y[8:11], end_effector_pose(p, q, th0), atol=1e-12)
+        assert np.allclose(y[11:14], end_effector_velocity(p, q, qd, th0, h), atol=1e-12)

@@ -134,10 +134,9 @@ def bias_terms(params: FFSMSParameters, q, qdot, h_cm: float = 0.0, core=None):
     D, Dq = Hs[0, 0], Hs[0, 1:]
     th0dot = (h_cm - Dq @ qdot) / D  # Eq. (2-28)
     v = np.array([th0dot, qdot[0], qdot[1], qdot[2]])
-    Hs_dot = (qdot @ dHs.reshape(3, 16)).reshape(4, 4)
-    grad = (dHs @ v) @ v  # v^T dH*/dq_k v, k = 1..3
-    bstar = Hs_dot @ v
-    bstar[1:] -= 0.5 * grad
+    G = dHs @ v  # G[k] = dH*/dq_k v
+    bstar = qdot @ G  # H*' v = sum_k q_k' dH*/dq_k v
+    bstar[1:] -= 0.5 * (G @ v)  # v^T dH*/dq_k v, k = 1..3
     b = bstar[1:] - Dq * (bstar[0] / D)
     H = Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
     return H, b, th0dot

@@ -33,21 +33,24 @@ def _maps(params: FFSMSParameters):
         E = np.zeros((4, 4))
         E[i, j] = E[j, i] = alpha[i, j]
         Pc[:, p] = (S.T @ E @ S).ravel()
-    return h0, Pc
+    # PcM[p, k*16 + j] = Pc[j, p] M[p, k]: the derivative map, so dH* costs one product
+    PcM = (Pc.T[:, None, :] * M_DELTA[:, :, None]).reshape(len(PAIRS), 48)
+    return h0, Pc, PcM
 
 
 def generalized_inertia_and_derivatives(params: FFSMSParameters, q):
     """(H*, dH*) at q: H* (4x4, kg m^2) of Eq. (2-48) in [theta0, q1, q2, q3] and
     dH*[k] = dH*/dq_k (3x4x4)."""
-    h0, Pc = _maps(params)
+    h0, Pc, PcM = _maps(params)
     delta = M_DELTA @ q
     Hs = (h0 + Pc @ np.cos(delta)).reshape(4, 4)
-    dHs = -(Pc @ (np.sin(delta)[:, None] * M_DELTA)).T.reshape(3, 4, 4)
+    # dH*/dq_k = -sum_p Pc[:, p] sin(delta_p) M[p, k]: one contraction with the precomputed Pc M
+    dHs = -(np.sin(delta) @ PcM).reshape(3, 4, 4)
     return Hs, dHs
 
 
 def generalized_inertia_row0(params: FFSMSParameters, q):
     """(0D, 0Dq): the first row of H*, i.e. the momentum terms of Eq. (2-29), kg m^2."""
-    h0, Pc = _maps(params)
+    h0, Pc, _ = _maps(params)
     row = h0[:4] + Pc[:4] @ np.cos(M_DELTA @ q)
     return row[0], row[1:]

@@ -62,6 +62,29 @@ def sample_config(task: dict):
     return sc, cfgs, factors, params
 
 
+def _after(t_fault, action):
+    """A simulator hook installing a monitor that calls ``action(context)`` once t > t_fault."""
+    from pydrake.systems.framework import EventStatus
+
+    def hook(sim):
+        def monitor(ctx):
+            if ctx.get_time() > t_fault:
+                action(ctx)
+            return EventStatus.Succeeded()
+        sim.set_monitor(monitor)
+    return hook
+
+
+def _raise_system_exit(ctx):
+    raise SystemExit("fault injected: SystemExit from a Drake monitor")
+
+
+def _poison_state(ctx):
+    x = ctx.get_continuous_state_vector().CopyToVector()
+    x[:] = np.nan
+    ctx.SetContinuousState(x)
+
+
 def _fault_hook(kind):
     """Testing aids that make a sample fail from inside the simulation in a given way."""
     if kind == "integrator":
@@ -73,27 +96,9 @@ def _fault_hook(kind):
             integ.set_throw_on_minimum_step_size_violation(True)
         return hook
     if kind == "system_exit":
-        from pydrake.systems.framework import EventStatus
-
-        def hook(sim):
-            def monitor(ctx):
-                if ctx.get_time() > 0.05:
-                    raise SystemExit("fault injected: SystemExit from a Drake monitor")
-                return EventStatus.Succeeded()
-            sim.set_monitor(monitor)
-        return hook
+        return _after(0.05, _raise_system_exit)
     if kind == "nan":
-        def hook(sim):
-            from pydrake.systems.framework import EventStatus
-
-            def monitor(ctx):
-                if ctx.get_time() > 0.05:
-                    x = ctx.get_continuous_state_vector().CopyToVector()
-                    x[:] = np.nan
-                    ctx.SetContinuousState(x)
-                return EventStatus.Succeeded()
-            sim.set_monitor(monitor)
-        return hook
+        return _after(0.05, _poison_state)
     return None
 
 

@@ -144,10 +144,11 @@ def build_closed_loop(cfg: ClosedLoopConfig):
     h["mpc"] = None
     if use_mpc:
         m = c.mpc
-        design = error_model_design(gains.kp[0], gains.kd[0], N=m.N, Tp=m.Tp, R=m.R, p=m.p)
-        designs = [design if (gains.kp[i], gains.kd[i]) == (gains.kp[0], gains.kd[0])
-                   else error_model_design(gains.kp[i], gains.kd[i], N=m.N, Tp=m.Tp, R=m.R, p=m.p)
-                   for i in range(3)]
+        by_gains = {}  # one design per distinct (K_P, K_D): the axes usually share it
+        for kp_kd in zip(gains.kp, gains.kd):
+            if kp_kd not in by_gains:
+                by_gains[kp_kd] = error_model_design(*kp_kd, N=m.N, Tp=m.Tp, R=m.R, p=m.p)
+        designs = [by_gains[kp_kd] for kp_kd in zip(gains.kp, gains.kd)]
         mpc = h["mpc"] = builder.AddNamedSystem(
             "mpc", LaguerreMPCController(designs, dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
         builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))

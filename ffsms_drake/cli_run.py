@@ -33,7 +33,6 @@ def available() -> dict:
 
 
 def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
-    animate = "2d" if animate == "2d" else bool(animate)
     if name.endswith((".yaml", ".yml")):  # a user's scenario file
         from ffsms_drake.scenarios import chapter5
 

@@ -18,16 +18,11 @@ from ffsms_drake.kinematics import _as_q
 from ffsms_drake.parameters import FFSMSParameters
 
 
-def _H_star_and_derivatives(params: FFSMSParameters, q):
-    """H* (4x4) of Eq. (2-48) and dH*/dq_k (3x4x4)."""
-    return generalized_inertia_and_derivatives(params, q)
-
-
 def reduced_terms(params: FFSMSParameters, q, core=None):
     """(H, dH, D, Dq, dD, dDq) at q: H (3x3) of Eq. (2-57), dH[k] = dH/dq_k (3x3x3),
     0D (scalar) and 0Dq (3,) of Eq. (2-29) with their q-derivatives dD (3,) and
     dDq[k] = d0Dq/dq_k (3x3). ``core`` may pass a precomputed (H*, dH*)."""
-    Hs, dHs = core if core is not None else _H_star_and_derivatives(params, _as_q(q))
+    Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, _as_q(q))
     D, Dq, Dqq = Hs[0, 0], Hs[0, 1:], Hs[1:, 1:]
     dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
     H = Dqq - np.outer(Dq, Dq) / D  # Eq. (2-57)
@@ -41,7 +36,7 @@ def reduced_terms(params: FFSMSParameters, q, core=None):
 
 def mass_matrix(params: FFSMSParameters, q) -> np.ndarray:
     """H(q) = 0Dqq - 0Dq^T 0D^-1 0Dq, Eq. (2-57), kg m^2."""
-    Hs, _ = _H_star_and_derivatives(params, _as_q(q))
+    Hs, _ = generalized_inertia_and_derivatives(params, _as_q(q))
     D, Dq = Hs[0, 0], Hs[0, 1:]
     return Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
 
@@ -69,20 +64,20 @@ def coriolis_from_terms(terms, qdot, h_cm: float = 0.0) -> np.ndarray:
     return C
 
 
+def _g_h(terms, h_cm: float) -> np.ndarray:
+    """g_h = (h_CM^2 / 2) d(1/0D)/dq of Eq. (2-56) from ``reduced_terms`` output."""
+    _, _, D, _, dD, _ = terms
+    return -0.5 * h_cm**2 * dD / D**2
+
+
 def coriolis_matrix(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> np.ndarray:
     """C*(q, q', h_CM) = C + C_h of Eq. (2-57), kg m^2 / s; q'^T (H' - 2C*) q' = 0."""
-    qdot = _as_q(qdot, "qdot")
-    H, dH, D, Dq, dD, dDq = reduced_terms(params, q)
-    C = _christoffel_C(dH, qdot)
-    if h_cm != 0.0:
-        C = C + _gyroscopic(D, Dq, dD, dDq, h_cm)
-    return C
+    return coriolis_from_terms(reduced_terms(params, q), _as_q(qdot, "qdot"), h_cm)
 
 
 def momentum_gradient_term(params: FFSMSParameters, q, h_cm: float = 0.0) -> np.ndarray:
     """g_h(q, h_CM) = (h_CM^2 / 2) d(1/0D)/dq of Eq. (2-56), N m."""
-    _, _, D, _, dD, _ = reduced_terms(params, q)
-    return -0.5 * h_cm**2 * dD / D**2
+    return _g_h(reduced_terms(params, q), h_cm)
 
 
 def mass_matrix_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
@@ -91,26 +86,22 @@ def mass_matrix_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
     return np.einsum("kij,k->ij", dH, _as_q(qdot, "qdot"))
 
 
+def _reference_bias(terms, qdot, h_cm):
+    """C* q' + g_h from the Christoffel form (the reference that ``bias_terms`` is tested against)."""
+    return coriolis_from_terms(terms, qdot, h_cm) @ qdot + _g_h(terms, h_cm)
+
+
 def inverse_dynamics(params: FFSMSParameters, q, qdot, qddot, h_cm: float = 0.0) -> np.ndarray:
     """tau = H q'' + C* q' + g_h, Eq. (2-56), N m."""
-    H, dH, D, Dq, dD, dDq = reduced_terms(params, q)
-    qdot = _as_q(qdot, "qdot")
-    C = _christoffel_C(dH, qdot)
-    g = np.zeros(3)
-    if h_cm != 0.0:
-        C = C + _gyroscopic(D, Dq, dD, dDq, h_cm)
-        g = -0.5 * h_cm**2 * dD / D**2
-    return H @ _as_q(qddot, "qddot") + C @ qdot + g
+    terms = reduced_terms(params, q)
+    return terms[0] @ _as_q(qddot, "qddot") + _reference_bias(terms, _as_q(qdot, "qdot"), h_cm)
 
 
 def forward_dynamics(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0) -> np.ndarray:
     """q'' = H^-1 (tau - C* q' - g_h), Eq. (2-56), rad/s^2."""
-    H, dH, D, Dq, dD, dDq = reduced_terms(params, q)
-    qdot = _as_q(qdot, "qdot")
-    rhs = np.asarray(tau, dtype=float) - _christoffel_C(dH, qdot) @ qdot
-    if h_cm != 0.0:
-        rhs = rhs - _gyroscopic(D, Dq, dD, dDq, h_cm) @ qdot + 0.5 * h_cm**2 * dD / D**2
-    return np.linalg.solve(H, rhs)
+    terms = reduced_terms(params, q)
+    rhs = np.asarray(tau, dtype=float) - _reference_bias(terms, _as_q(qdot, "qdot"), h_cm)
+    return np.linalg.solve(terms[0], rhs)
 
 
 def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:

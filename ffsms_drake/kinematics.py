@@ -228,23 +228,35 @@ def end_effector_velocity(params: FFSMSParameters, q, qdot, theta0: float, h_cm:
     return end_effector_state(params, q, qdot, theta0, h_cm)[1]
 
 
-def end_effector_state(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
-    """(pose, velocity, theta0') in one pass: Eqs. (2-9), (2-20)-(2-21) and (2-28).
+def end_effector_scalars(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
+    """(x_E, y_E, theta_E, x_E', y_E', theta_E', theta0') as floats: Eqs. (2-9), (2-20)-(2-21), (2-28).
 
-    Written with suffix sums of e_i (cos psi_i, sin psi_i), which are the
-    columns of [0j11, 0J12] (the hot path of the analytic plant's output).
+    Written in scalars with suffix sums of e_i (cos psi_i, sin psi_i), the
+    columns of [0j11, 0J12]: this runs at every stage of the analytic plant.
     """
     q = _as_q(q)
     qdot = _as_q(qdot, "qdot")
-    e = end_effector_lengths(params)
-    psi = np.array([0.0, q[0], q[0] + q[1], q[0] + q[1] + q[2]])
-    cs = (e * np.cos(psi))[::-1].cumsum()[::-1]  # cs[k] = sum_{i>=k} e_i cos psi_i
-    ss = (e * np.sin(psi))[::-1].cumsum()[::-1]
+    e0, e1, e2, e3 = end_effector_lengths(params).tolist()
+    q1, q2, q3 = q.tolist()
+    u1, u2, u3 = qdot.tolist()
+    p2 = q1 + q2
+    p3 = p2 + q3
+    c1, c2, c3 = e1 * math.cos(q1), e2 * math.cos(p2), e3 * math.cos(p3)
+    s1, s2, s3 = e1 * math.sin(q1), e2 * math.sin(p2), e3 * math.sin(p3)
+    cs3, ss3 = c3, s3
+    cs2, ss2 = c2 + cs3, s2 + ss3
+    cs1, ss1 = c1 + cs2, s1 + ss2
+    cs0, ss0 = e0 + cs1, ss1
     D, Dq = generalized_inertia_row0(params, q)
-    th0dot = (h_cm - Dq @ qdot) / D  # Eq. (2-28)
-    w = np.array([th0dot, qdot[0], qdot[1], qdot[2]])
-    vx, vy = -ss @ w, cs @ w  # base-frame velocity, Eq. (2-20)
-    c0, s0 = np.cos(theta0), np.sin(theta0)
-    pose = np.array([c0 * cs[0] - s0 * ss[0], s0 * cs[0] + c0 * ss[0], theta0 + psi[3]])  # Eq. (2-9)
-    vel = np.array([c0 * vx - s0 * vy, s0 * vx + c0 * vy, th0dot + qdot[0] + qdot[1] + qdot[2]])
-    return pose, vel, th0dot
+    th0d = (h_cm - float(Dq @ qdot)) / float(D)  # Eq. (2-28)
+    vx = -(ss0 * th0d + ss1 * u1 + ss2 * u2 + ss3 * u3)  # base-frame velocity, Eq. (2-20)
+    vy = cs0 * th0d + cs1 * u1 + cs2 * u2 + cs3 * u3
+    c, s = math.cos(theta0), math.sin(theta0)
+    return (c * cs0 - s * ss0, s * cs0 + c * ss0, theta0 + p3,  # Eq. (2-9)
+            c * vx - s * vy, s * vx + c * vy, th0d + u1 + u2 + u3, th0d)  # Eq. (2-21)
+
+
+def end_effector_state(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
+    """(pose, velocity, theta0') of the end-effector: see :func:`end_effector_scalars`."""
+    v = end_effector_scalars(params, q, qdot, theta0, h_cm)
+    return np.array(v[0:3]), np.array(v[3:6]), v[6]

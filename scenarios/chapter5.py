@@ -80,7 +80,7 @@ def _draw(kind, fid, results, runs, space, title_suffix=""):
     raise ValueError(kind)
 
 
-def _common_figures(out, name, scenario, results, put):
+def _common_figures(name, scenario, results, put):
     params = scenario.base.plant_params.build("plant_params")
     model = scenario.base.model_params.build("model_params")
     first = results.get("pd_mpc") or next(iter(results.values()))
@@ -146,13 +146,13 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) 
                 for fid, kind in _S4_FIGURES.get(var, []):
                     put(_draw(kind, fid, res, runs, space, f", noise variance {key}"), f"fig_{fid}_{kind}_{key}.png")
                 if var == scenario.noise_levels[0]:
-                    _common_figures(tmp, name, scenario, res, put)
+                    _common_figures(name, scenario, res, put)
             metrics["noise_levels"] = blocks
             results = all_results
         else:
             results = run_scenario(scenario, plant=plant, t_final=t_final)
             metrics.update(_summary(results))
-            _common_figures(tmp, name, scenario, results, put)
+            _common_figures(name, scenario, results, put)
             generic = [("errors", "errors", tuple(results)), ("torques", "torques", tuple(results))]
             for fid, kind, runs in _FIGURES.get(name, generic):
                 if all(r in results for r in runs):

@@ -11,11 +11,12 @@ import dataclasses
 
 import numpy as np
 
-from ffsms_drake.dynamics import bias_terms, coriolis_times, reduced_terms
+from ffsms_drake.dynamics import coriolis_times, reduced_terms
 from ffsms_drake.inertia import generalized_inertia_and_derivatives
 from ffsms_drake.kinematics import jacobian_star_and_dot, rotation, rotation_dot
 from ffsms_drake.mpc import pd_gains, pid_gains
 from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.reduced_model import reduced_model
 
 OMEGA_N = 7.532  # rad/s, Sections 4.5.3-4.5.4
 ZETA = 0.7
@@ -76,8 +77,9 @@ def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
 
 def joint_space_torque(params: FFSMSParameters, q, qdot, a_cmd, h_cm: float = 0.0):
     """tau = H^ a_cmd + C^* q' + g^_h, Eqs. (4-3), (4-6), (4-8)."""
-    H, b, _ = bias_terms(params, q, qdot, h_cm)
-    return H @ a_cmd + b
+    a = np.asarray(a_cmd, dtype=float).reshape(3).tolist()
+    return np.array(reduced_model(params).joint_torque(np.asarray(q, float).tolist(),
+                                                       np.asarray(qdot, float).tolist(), a, float(h_cm)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,7 +117,7 @@ def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
     """
     core = generalized_inertia_and_derivatives(params, q)
     terms = reduced_terms(params, q, core)
-    Js, Js_dot = jacobian_star_and_dot(params, q, qdot, core)
+    Js, Js_dot = jacobian_star_and_dot(params, q, qdot)
     R = rotation(theta0)
     Js_inv, det = _inv3(Js)  # det J = det J* since det R0 = 1
     return CartesianTerms(

@@ -16,6 +16,7 @@ import numpy as np
 from ffsms_drake.inertia import generalized_inertia_and_derivatives
 from ffsms_drake.kinematics import _as_q
 from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.reduced_model import reduced_model
 
 
 def reduced_terms(params: FFSMSParameters, q, core=None):
@@ -111,32 +112,26 @@ def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float
     return float(0.5 * qdot @ H @ qdot + 0.5 * h_cm**2 / D)
 
 
-def bias_terms(params: FFSMSParameters, q, qdot, h_cm: float = 0.0, core=None):
-    """(H, b, theta0') with b = C*(q, q', h) q' + g_h(q, h), from one evaluation of H*.
+def bias_terms(params: FFSMSParameters, q, qdot, h_cm: float = 0.0):
+    """(H, b, theta0') with b = C*(q, q', h) q' + g_h(q, h), Eqs. (2-28), (2-56), (2-57).
 
-    The hot path of the plant and the joint-space controller. It applies the
-    Routh reduction of Section 2.4 numerically: with v = [theta0', q'] and
-    theta0' = (h - 0Dq q') / 0D (Eq. (2-28)), the full Euler-Lagrange bias
-    b* = H*' v - 1/2 [0; v^T dH*/dq_k v] of T = 1/2 v^T H* v reduces to
-    b = b*_q - 0Dq^T b*_0 / 0D, which is C* q' + g_h of Eq. (2-56), C_h and
-    g_h included (tests check it against the Christoffel form of C*).
+    Floats; evaluated by :class:`ffsms_drake.reduced_model.ReducedModel` (the
+    Euler-Lagrange bias in absolute body angles, reduced by the conserved
+    momentum). The tests check it against the Christoffel form of C* with C_h
+    and g_h (``coriolis_from_terms``).
     """
-    Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, q)
-    D, Dq = Hs[0, 0], Hs[0, 1:]
-    th0dot = (h_cm - Dq @ qdot) / D  # Eq. (2-28)
-    v = np.array([th0dot, qdot[0], qdot[1], qdot[2]])
-    G = dHs @ v  # G[k] = dH*/dq_k v
-    bstar = qdot @ G  # H*' v = sum_k q_k' dH*/dq_k v
-    bstar[1:] -= 0.5 * (G @ v)  # v^T dH*/dq_k v, k = 1..3
-    b = bstar[1:] - Dq * (bstar[0] / D)
-    H = Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
-    return H, b, th0dot
+    (H11, H12, H13, H22, H23, H33), b, th0dot = reduced_model(params).bias(
+        _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), float(h_cm))
+    H = np.array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
+    return H, np.array(b), th0dot
 
 
 def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
     """(theta0', q'') of Eqs. (2-28) and (2-56): q'' = H^-1 (tau - C* q' - g_h)."""
-    H, b, th0dot = bias_terms(params, q, qdot, h_cm)
-    return th0dot, np.linalg.solve(H, np.asarray(tau, dtype=float) - b)
+    tau = np.asarray(tau, dtype=float).reshape(3).tolist()
+    th0dot, *qddot = reduced_model(params).rates(
+        _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), tau, float(h_cm))
+    return th0dot, np.array(qddot)
 
 
 def coriolis_times(dH: np.ndarray, qdot, v) -> np.ndarray:

@@ -7,13 +7,13 @@ which is the inertial origin under zero linear momentum (Eq. (2-8)).
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from ffsms_drake.barycentric import abcd, end_effector_lengths, inertia_coefficients
 from ffsms_drake.inertia import generalized_inertia_and_derivatives, generalized_inertia_row0
 from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.reduced_model import reduced_model
 
 # S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
 _S = np.tril(np.ones((4, 4)))
@@ -162,45 +162,14 @@ def jacobian(params: FFSMSParameters, q, theta0: float) -> np.ndarray:
     return rotation(theta0) @ generalized_jacobian(params, q)
 
 
-def jacobian_star_and_dot(params: FFSMSParameters, q, qdot, core=None):
+def jacobian_star_and_dot(params: FFSMSParameters, q, qdot):
     """(J*, dJ*/dt) at (q, q'), analytic: dJ*/dt = sum_k dJ*/dq_k q_k' (no finite differences).
 
-    Floats only (the hot path of the Cartesian controller, written in scalars:
-    the columns of [0j11, 0J12] are suffix sums of e_i (-sin psi_i, cos psi_i)).
+    Floats only, evaluated in scalars by ``ReducedModel.jacobian_star_and_dot``;
     ``generalized_jacobian`` is the array form that AutoDiffXd can differentiate.
-
-    Args:
-        core: optional precomputed ``generalized_inertia_and_derivatives(params, q)``.
     """
-    q = _as_q(q)
-    qdot = _as_q(qdot, "qdot")
-    Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, q)
-    e0, e1, e2, e3 = end_effector_lengths(params).tolist()
-    q1, q2, q3 = q.tolist()
-    u1, u2, u3 = qdot.tolist()
-    p1, p2, p3 = q1, q1 + q2, q1 + q2 + q3
-    w1, w2, w3 = u1, u1 + u2, u1 + u2 + u3  # body rates relative to the base
-    c1, c2, c3 = e1 * math.cos(p1), e2 * math.cos(p2), e3 * math.cos(p3)
-    s1, s2, s3 = e1 * math.sin(p1), e2 * math.sin(p2), e3 * math.sin(p3)
-    cs3, ss3 = c3, s3
-    cs2, ss2 = c2 + cs3, s2 + ss3
-    cs1, ss1 = c1 + cs2, s1 + ss2
-    cs0, ss0 = e0 + cs1, ss1  # psi_0 = 0
-    # time derivatives of the suffix sums: d(cs_k)/dt = -sum_{i>=k} s_i w_i, d(ss_k)/dt = sum c_i w_i
-    dcs3, dss3 = -s3 * w3, c3 * w3
-    dcs2, dss2 = dcs3 - s2 * w2, dss3 + c2 * w2
-    dcs1, dss1 = dcs2 - s1 * w1, dss2 + c1 * w1
-    D = float(Hs[0, 0])
-    Dq = Hs[0, 1:]
-    w = Dq / D
-    D_dot = float(qdot @ dHs[:, 0, 0])
-    w_dot = (qdot @ dHs[:, 0, 1:]) / D - w * (D_dot / D)
-    B = np.array([[-ss1, -ss2, -ss3], [cs1, cs2, cs3], [1.0, 1.0, 1.0]])  # [0J12; 0j22], Eq. (2-20)-(2-21)
-    cvec = np.array([-ss0, cs0, 1.0])  # [0j11; 1]
-    dB = np.array([[-dss1, -dss2, -dss3], [dcs1, dcs2, dcs3], [0.0, 0.0, 0.0]])
-    dc = np.array([-dss1, dcs1, 0.0])  # psi_0 = 0: the base term adds nothing to the rates
-    J_star = B - np.outer(cvec, w)  # Eq. (2-37)
-    return J_star, dB - np.outer(dc, w) - np.outer(cvec, w_dot)
+    Js, Jd, _ = reduced_model(params).jacobian_star_and_dot(_as_q(q).tolist(), _as_q(qdot, "qdot").tolist())
+    return np.array(Js).reshape(3, 3), np.array(Jd).reshape(3, 3)
 
 
 def generalized_jacobian_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
@@ -231,29 +200,10 @@ def end_effector_velocity(params: FFSMSParameters, q, qdot, theta0: float, h_cm:
 def end_effector_scalars(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
     """(x_E, y_E, theta_E, x_E', y_E', theta_E', theta0') as floats: Eqs. (2-9), (2-20)-(2-21), (2-28).
 
-    Written in scalars with suffix sums of e_i (cos psi_i, sin psi_i), the
-    columns of [0j11, 0J12]: this runs at every stage of the analytic plant.
+    The end-effector part of ``ReducedModel.measured``.
     """
-    q = _as_q(q)
-    qdot = _as_q(qdot, "qdot")
-    e0, e1, e2, e3 = end_effector_lengths(params).tolist()
-    q1, q2, q3 = q.tolist()
-    u1, u2, u3 = qdot.tolist()
-    p2 = q1 + q2
-    p3 = p2 + q3
-    c1, c2, c3 = e1 * math.cos(q1), e2 * math.cos(p2), e3 * math.cos(p3)
-    s1, s2, s3 = e1 * math.sin(q1), e2 * math.sin(p2), e3 * math.sin(p3)
-    cs3, ss3 = c3, s3
-    cs2, ss2 = c2 + cs3, s2 + ss3
-    cs1, ss1 = c1 + cs2, s1 + ss2
-    cs0, ss0 = e0 + cs1, ss1
-    D, Dq = generalized_inertia_row0(params, q)
-    th0d = (h_cm - float(Dq @ qdot)) / float(D)  # Eq. (2-28)
-    vx = -(ss0 * th0d + ss1 * u1 + ss2 * u2 + ss3 * u3)  # base-frame velocity, Eq. (2-20)
-    vy = cs0 * th0d + cs1 * u1 + cs2 * u2 + cs3 * u3
-    c, s = math.cos(theta0), math.sin(theta0)
-    return (c * cs0 - s * ss0, s * cs0 + c * ss0, theta0 + p3,  # Eq. (2-9)
-            c * vx - s * vy, s * vx + c * vy, th0d + u1 + u2 + u3, th0d)  # Eq. (2-21)
+    y = reduced_model(params).measured(float(theta0), _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), float(h_cm))
+    return (*y[8:14], y[7])
 
 
 def end_effector_state(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):

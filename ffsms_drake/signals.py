@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.containers import namedview
 
-from ffsms_drake.kinematics import end_effector_scalars
+from ffsms_drake.reduced_model import reduced_model
 
 MEASURED_NAMES = (
     "q1", "q2", "q3",
@@ -35,7 +35,5 @@ XDOT = slice(11, 14)
 
 def measured_from_state(params, theta0, q, qdot, h_cm=0.0) -> np.ndarray:
     """The 14 measured signals computed from the model (used by the analytic plant)."""
-    q1, q2, q3 = np.asarray(q, dtype=float).tolist()
-    u1, u2, u3 = np.asarray(qdot, dtype=float).tolist()
-    xE, yE, thE, vx, vy, wE, th0d = end_effector_scalars(params, q, qdot, theta0, h_cm)
-    return np.array([q1, q2, q3, u1, u2, u3, theta0, th0d, xE, yE, thE, vx, vy, wE])
+    return np.array(reduced_model(params).measured(
+        float(theta0), np.asarray(q, dtype=float).tolist(), np.asarray(qdot, dtype=float).tolist(), float(h_cm)))

@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.dynamics import state_rates
-from ffsms_drake.kinematics import base_rate
 from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.signals import measured_from_state
+from ffsms_drake.reduced_model import ReducedModel
 
 
 class AnalyticFFSMSPlant(LeafSystem):
@@ -44,6 +42,8 @@ class AnalyticFFSMSPlant(LeafSystem):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
         self.params = params
         self.h_cm = float(h_cm)
+        # scalar evaluator: the measured output and the derivatives at one stage share its work
+        self._model = ReducedModel(params)
         self.DeclareContinuousState(7)
         self.tau_port = self.DeclareVectorInputPort("tau", 3)
         self.DeclareVectorOutputPort(
@@ -63,17 +63,17 @@ class AnalyticFFSMSPlant(LeafSystem):
         context.SetContinuousState(x)
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        x = context.get_continuous_state_vector().CopyToVector()
-        q, qdot = x[1:4], x[4:7]
-        tau = self.tau_port.Eval(context)
-        th0dot, qddot = state_rates(self.params, q, qdot, tau, self.h_cm)  # Eqs. (2-28), (2-56)
-        derivatives.get_mutable_vector().SetFromVector(np.concatenate([[th0dot], qdot, qddot]))
+        x = context.get_continuous_state_vector().CopyToVector().tolist()
+        qdot = x[4:7]
+        tau = self.tau_port.Eval(context).tolist()
+        th0dot, a1, a2, a3 = self._model.rates(x[1:4], qdot, tau, self.h_cm)  # Eqs. (2-28), (2-56)
+        derivatives.get_mutable_vector().SetFromVector(np.array([th0dot, *qdot, a1, a2, a3]))
 
     def _calc_measured(self, context, output):
-        x = context.get_continuous_state_vector().CopyToVector()
-        output.SetFromVector(measured_from_state(self.params, x[0], x[1:4], x[4:7], self.h_cm))
+        x = context.get_continuous_state_vector().CopyToVector().tolist()
+        output.SetFromVector(np.array(self._model.measured(x[0], x[1:4], x[4:7], self.h_cm)))
 
     def _calc_state(self, context, output):
-        x = context.get_continuous_state_vector().CopyToVector()
-        th0dot = base_rate(self.params, x[1:4], x[4:7], self.h_cm)
-        output.SetFromVector(np.concatenate([x[:4], [th0dot], x[4:7]]))
+        x = context.get_continuous_state_vector().CopyToVector().tolist()
+        th0dot = self._model.bias(x[1:4], x[4:7], self.h_cm)[2]  # Eq. (2-28)
+        output.SetFromVector(np.array([*x[:4], th0dot, *x[4:7]]))

@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-import collections
+import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.control_laws import (
-    ControlGains,
-    cartesian_terms,
-    cartesian_torque,
-    commanded_acceleration,
-    joint_space_torque,
-)
+from ffsms_drake.control_laws import ControlGains
 from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.reduced_model import ReducedModel
 from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
@@ -22,9 +17,6 @@ from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 # falls from 1 to 0.2 within 0.2 s while the torques grow to 1e4-1e5 N m; at
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
-
-
-_GainArrays = collections.namedtuple("_GainArrays", "kp kd ki")
 
 
 class DynamicSingularityError(RuntimeError):
@@ -42,8 +34,7 @@ class _ModelBasedController(LeafSystem):
             raise TypeError(f"gains must be ControlGains, got {type(gains).__name__}")
         self.model_params = model_params
         self.gains = gains
-        # arrays once, not tuples converted at every evaluation
-        self._gain_arrays = _GainArrays(*(np.array(g) for g in (gains.kp, gains.kd, gains.ki)))
+        self._model = ReducedModel(model_params)  # scalar hot path of the model terms
         self._has_integral = gains.has_integral
         self.use_mpc = bool(use_mpc)
         self.space = space
@@ -64,30 +55,43 @@ class _ModelBasedController(LeafSystem):
         raise NotImplementedError
 
     def _inputs(self, context):
-        """(desired, measured), refusing non-finite measurements with a clear error."""
-        y = self.measured_port.Eval(context)
-        if not np.isfinite(y).all():
-            raise FloatingPointError(
-                f"{self.get_name() or type(self).__name__}: non-finite measured signals at "
-                f"t = {context.get_time():.6f} s: {np.array2string(y, precision=4)}")
-        return self.desired_port.Eval(context), y
+        """(desired, measured) as lists, refusing non-finite measurements with a clear error."""
+        y = self.measured_port.Eval(context).tolist()
+        if not math.isfinite(sum(y)):  # one NaN or inf makes the sum non-finite
+            if not all(math.isfinite(v) for v in y):
+                raise FloatingPointError(
+                    f"{self.get_name() or type(self).__name__}: non-finite measured signals at "
+                    f"t = {context.get_time():.6f} s: {np.array2string(np.array(y), precision=4)}")
+        return self.desired_port.Eval(context).tolist(), y
 
     def _calc_error(self, context, output):
         d, y = self._inputs(context)
         x, xdot = self._tracked(y)
-        output.SetFromVector(np.concatenate([d[0:3] - x, d[3:6] - xdot]))
+        output.SetFromVector(np.array([d[0] - x[0], d[1] - x[1], d[2] - x[2],
+                                       d[3] - xdot[0], d[4] - xdot[1], d[5] - xdot[2]]))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         if not self._has_integral:
             return
         d, y = self._inputs(context)
-        derivatives.get_mutable_vector().SetFromVector(d[0:3] - self._tracked(y)[0])  # d/dt int e = e
+        x = self._tracked(y)[0]
+        derivatives.get_mutable_vector().SetFromVector(
+            np.array([d[0] - x[0], d[1] - x[1], d[2] - x[2]]))  # d/dt int e = e
 
     def _a_cmd(self, context, d, x, xdot):
         """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC), Eqs. (4-3)-(4-8), (4-20)-(4-25)."""
-        integral = context.get_continuous_state_vector().CopyToVector() if self._has_integral else None
-        u = self.u_mpc_port.Eval(context) if self.use_mpc else None
-        return commanded_acceleration(self._gain_arrays, d, x, xdot, integral, u)
+        (kp1, kp2, kp3), (kd1, kd2, kd3) = self.gains.kp, self.gains.kd
+        a1 = d[6] + kd1 * (d[3] - xdot[0]) + kp1 * (d[0] - x[0])
+        a2 = d[7] + kd2 * (d[4] - xdot[1]) + kp2 * (d[1] - x[1])
+        a3 = d[8] + kd3 * (d[5] - xdot[2]) + kp3 * (d[2] - x[2])
+        if self._has_integral:
+            ki1, ki2, ki3 = self.gains.ki
+            z1, z2, z3 = context.get_continuous_state_vector().CopyToVector().tolist()
+            a1, a2, a3 = a1 + ki1 * z1, a2 + ki2 * z2, a3 + ki3 * z3
+        if self.use_mpc:
+            u1, u2, u3 = self.u_mpc_port.Eval(context).tolist()
+            a1, a2, a3 = a1 + u1, a2 + u2, a3 + u3
+        return a1, a2, a3
 
     def set_initial_integral(self, context, value):
         """Set the integral-of-error state (default zero)."""
@@ -135,7 +139,7 @@ class JointSpaceController(_ModelBasedController):
         d, y = self._inputs(context)
         q, qdot = y[Q], y[QDOT]
         a = self._a_cmd(context, d, q, qdot)
-        output.SetFromVector(joint_space_torque(self.model_params, q, qdot, a, self.h_cm))
+        output.SetFromVector(np.array(self._model.joint_torque(q, qdot, a, self.h_cm)))  # Eq. (4-3)
 
 
 class CartesianController(_ModelBasedController):
@@ -182,14 +186,17 @@ class CartesianController(_ModelBasedController):
 
     def _calc_tau(self, context, output):
         d, y = self._inputs(context)
-        terms = cartesian_terms(self.model_params, y[Q], y[QDOT], y[THETA0], y[THETA0DOT])
-        if not abs(terms.det_J_star) >= self.singularity_threshold:
+        q, qdot = y[Q], y[QDOT]
+        jac = self._model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
+        if not abs(jac[2]) >= self.singularity_threshold:
             q = np.degrees(y[Q])
             raise DynamicSingularityError(
                 f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
-                f"{abs(terms.det_J_star):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
+                f"{abs(jac[2]):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
                 f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
                 f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
             )
-        a = self._a_cmd(context, d, y[X], y[XDOT])
-        output.SetFromVector(cartesian_torque(terms, a, y[XDOT]))
+        xdot = y[XDOT]
+        a = self._a_cmd(context, d, y[X], xdot)
+        tau = self._model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)
+        output.SetFromVector(np.array(tau))

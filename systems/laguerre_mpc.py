@@ -125,7 +125,7 @@ class LaguerreMPCController(LeafSystem):
         self._dt = dt
         self._schedule = schedule
         self._on_qp = on_qp
-        self._K = [np.array(d.K[0]) for d in designs]
+        self._K = [tuple(float(k) for k in d.K[0]) for d in designs]  # (e', e'', e) gains, Eq. (3-30)
         if solver == "hildreth":
             tol, max_iter = float(hildreth_tol), int(hildreth_max_iter)
             self._solvers = [
@@ -170,41 +170,45 @@ class LaguerreMPCController(LeafSystem):
     def _update(self, context, discrete_state):
         m, dt = self._m, self._dt
         t = context.get_time()
-        xm = np.asarray(self._x_port.Eval(context), dtype=float)
-        u_prev = context.get_discrete_state(self._u_index).value()
-        mem = context.get_discrete_state(self._mem_index).value()
-        stats = context.get_discrete_state(self._stats_index).value().copy()
+        xm = self._x_port.Eval(context).tolist()
+        u_prev = context.get_discrete_state(self._u_index).value().tolist()
+        mem = context.get_discrete_state(self._mem_index).value().tolist()
         e, ed = xm[:m], xm[m:]
         started = mem[3 * m] > 0.5
-        e_p, ed_p, edd_p = mem[:m], mem[m : 2 * m], mem[2 * m : 3 * m]
-        edd = (ed - ed_p) / dt if started else np.zeros(m)
+        edd = [(ed[j] - mem[m + j]) / dt for j in range(m)] if started else [0.0] * m
         active = self._schedule.active(t) if self._schedule is not None else None
+        constrained = active is not None and (active.input or active.output)
+        # qp_stats changes only in constrained samples: the update starts from the current state
+        stats = context.get_discrete_state(self._stats_index).value().copy() if constrained else None
+        fallbacks = 0
 
-        u_new = np.empty(m)
+        u_new = [0.0] * m
         for j in range(m):
-            x = np.array([ed[j], edd[j], e[j]])
-            udot = -(self._K[j] @ x)  # Eq. (3-30), unconstrained
-            if active is not None and (active.input or active.output):
-                x_prev = np.array([ed_p[j], edd_p[j], e_p[j]]) if started else x
-                udot, fell_back = self._constrained_udot(
-                    t, j, x, x_prev, u_prev[j], udot, active, stats
-                )
-            else:
-                fell_back = False
+            k0, k1, k2 = self._K[j]
+            udot = -(k0 * ed[j] + k1 * edd[j] + k2 * e[j])  # Eq. (3-30), unconstrained
+            fell_back = False
+            if constrained:
+                x = np.array([ed[j], edd[j], e[j]])
+                x_prev = np.array([mem[m + j], mem[2 * m + j], mem[j]]) if started else x
+                udot, fell_back = self._constrained_udot(t, j, x, x_prev, u_prev[j], udot, active, stats)
             uj = u_prev[j] + dt * udot  # Eq. (3-32)
-            if self._u_lo is not None and (fell_back or active.input):
+            if self._u_lo is not None and (fell_back or (constrained and active.input)):
                 uj = min(max(uj, self._u_lo[j]), self._u_hi[j])
             if not math.isfinite(uj):
                 uj = u_prev[j]
                 fell_back = True
             if fell_back:
-                stats[4] += 1
+                fallbacks += 1
             u_new[j] = uj
 
-        discrete_state.get_mutable_vector(self._u_index).SetFromVector(u_new)
-        memory = np.concatenate([e, ed, edd, [1.0]])
-        discrete_state.get_mutable_vector(self._mem_index).SetFromVector(memory)
-        discrete_state.get_mutable_vector(self._stats_index).SetFromVector(stats)
+        discrete_state.get_mutable_vector(self._u_index).SetFromVector(np.array(u_new))
+        discrete_state.get_mutable_vector(self._mem_index).SetFromVector(np.array([*e, *ed, *edd, 1.0]))
+        if fallbacks:
+            if stats is None:
+                stats = context.get_discrete_state(self._stats_index).value().copy()
+            stats[4] += fallbacks
+        if stats is not None:
+            discrete_state.get_mutable_vector(self._stats_index).SetFromVector(stats)
 
     def _constrained_udot(self, t, j, x, x_prev, u_prev_j, udot_unc, active, stats):
         """u' on axis j with the active families; returns (u', fell_back)."""

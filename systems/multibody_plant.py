@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 from pydrake.geometry import Box, Cylinder, SceneGraph, Sphere
 from pydrake.math import RigidTransform
@@ -111,6 +113,8 @@ class _MultibodyMeasurement(LeafSystem):
         nq = plant.num_positions()
         self._iv = [nq + base.velocity_start() + k for k in range(3)]
         self._iqd = [nq + j.velocity_start() for j in handles["joints"]]
+        # q1..q3, q1'..q3', theta0, theta0' out of the multibody state
+        self._pick = operator.itemgetter(*self._iq, *self._iqd, self._ix[2], self._iv[2])
         n = plant.num_multibody_states()
         self.x_port = self.DeclareVectorInputPort("multibody_state", n)
         self.DeclareVectorOutputPort("measured", BasicVector(14), self._calc_measured)
@@ -119,22 +123,18 @@ class _MultibodyMeasurement(LeafSystem):
     def _calc_measured(self, context, output):
         x = self.x_port.Eval(context)
         self._plant.SetPositionsAndVelocities(self._context, x)
-        X_WE = self._ee.CalcPoseInWorld(self._context)
-        V_WE = self._ee.CalcSpatialVelocityInWorld(self._context)
-        q, qd = x[self._iq], x[self._iqd]
-        th0, th0d = x[self._ix[2]], x[self._iv[2]]
-        p, v = X_WE.translation(), V_WE.translational()
-        output.SetFromVector(np.concatenate([
-            q, qd, [th0, th0d],
-            [p[0], p[1], th0 + q.sum()],  # theta_E from the joint angles, so it keeps its winding
-            [v[0], v[1], V_WE.rotational()[2]],
+        p = self._ee.CalcPoseInWorld(self._context).translation().tolist()
+        V_WE = self._ee.CalcSpatialVelocityInWorld(self._context).get_coeffs().tolist()  # [w; v]
+        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(x.tolist())
+        output.SetFromVector(np.array([
+            q1, q2, q3, u1, u2, u3, th0, th0d,
+            p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles, so it keeps its winding
+            V_WE[3], V_WE[4], V_WE[2],
         ]))
 
     def _calc_state(self, context, output):
-        x = self.x_port.Eval(context)
-        output.SetFromVector(np.concatenate([
-            [x[self._ix[2]]], x[self._iq], [x[self._iv[2]]], x[self._iqd]
-        ]))
+        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())
+        output.SetFromVector(np.array([th0, q1, q2, q3, th0d, u1, u2, u3]))
 
 
 class MultibodyFFSMSPlant(Diagram):

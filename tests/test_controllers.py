@@ -115,3 +115,28 @@ def test_non_finite_measurement_is_reported(nominal):
     _fix(c, ctx, np.zeros(9), y)
     with pytest.raises(FloatingPointError, match="non-finite measured signals at t = 0.000000 s"):
         c.GetOutputPort("tau").Eval(ctx)
+
+
+def test_cartesian_law_hand_computed_with_inconsistent_rates(rng):
+    """Eq. (4-20) literally, tau = J^T (H_x a + C_x* x'), with x' not equal to J q' (noisy cameras)."""
+    for _ in range(10):
+        p = random_parameters(rng)
+        q = np.radians([45, 110, 40]) + rng.normal(scale=0.3, size=3)
+        qd, th0 = rng.normal(size=3), rng.uniform(-1, 1)
+        y = measured_from_state(p, th0, q, qd)
+        y[11:14] += rng.normal(scale=0.1, size=3)  # measured x' off J q'
+        d = rng.normal(size=9)
+        for gains, use_mpc in ((ControlGains.pd(), False), (ControlGains.pd(), True)):
+            u = rng.normal(size=3)
+            c = CartesianController(p, gains, use_mpc)
+            ctx = c.CreateDefaultContext()
+            _fix(c, ctx, d, y, u if use_mpc else None)
+            a = d[6:9] + np.array(gains.kd) * (d[3:6] - y[11:14]) + np.array(gains.kp) * (d[0:3] - y[8:11])
+            if use_mpc:
+                a = a + u
+            J, Jd = jacobian(p, q, th0), jacobian_dot(p, q, qd, th0, y[7])
+            H, C = mass_matrix(p, q), coriolis_matrix(p, q, qd)
+            Ji = np.linalg.inv(J)
+            Hx, Cx = Ji.T @ H @ Ji, Ji.T @ (C - H @ Ji @ Jd) @ Ji  # Eq. (4-19)
+            assert np.allclose(c.GetOutputPort("tau").Eval(ctx), J.T @ (Hx @ a + Cx @ y[11:14]),
+                               rtol=1e-9, atol=1e-8)

@@ -1,0 +1,323 @@
+"""The reduced dynamics of one parameter set, in scalars: the hot path of plants and controllers.
+
+In the absolute body angles psi_i (psi_0 = theta0, psi_i = theta0 + q1 + ... + qi)
+the kinetic energy is T = 1/2 sum_ij alpha_ij cos(psi_i - psi_j) w_i w_j, w_i = psi_i'
+(Eqs. (2-46), (2-30)). Its Euler-Lagrange equations are
+
+    sum_j alpha_ij [cos(psi_i - psi_j) w_j' + sin(psi_i - psi_j) w_j^2] = Q_i,
+
+a bias of one sine per pair (the Christoffel matrix of this form is
+alpha_ij sin(psi_i - psi_j) w_j). With w = S [theta0', q'] (S lower-triangular
+ones) the [theta0, q] form is H* = S^T A S (2-48) and b* = S^T n. The base row is
+conservation of h_CM (theta0 is cyclic), so eliminating theta0'' gives
+
+    H = H*_qq - 0Dq 0Dq^T / 0D                      Eq. (2-57)
+    b = b*_q - 0Dq b*_0 / 0D = C*(q, q') q' + g_h   Eq. (2-56)
+    theta0' = (h_CM - 0Dq q') / 0D                  Eq. (2-28)
+
+the same quantities as ``dynamics.reduced_terms`` and ``dynamics.bias_terms``
+(tests compare them to 1e-12), at a few hundred float operations instead of a
+dozen small-array calls. Floats only: the array forms in ``dynamics``,
+``inertia`` and ``kinematics`` are the ones that take AutoDiffXd or symbolic.
+
+One evaluation serves every output at the same (q, q'): the plant asks for its
+measured signals and then for its derivatives at each integrator stage, so the
+model memoizes the last state it saw.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+from ffsms_drake.barycentric import end_effector_lengths, inertia_coefficients
+from ffsms_drake.parameters import FFSMSParameters
+
+
+class _Core:
+    """Trigonometry and H* row sums at one (q, q', h_CM)."""
+
+    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "trig", "w")
+
+    def __init__(self, key, H, b, th0d, D, Dq, trig, w):
+        self.key, self.H, self.b, self.th0d, self.D, self.Dq, self.trig, self.w = key, H, b, th0d, D, Dq, trig, w
+
+
+class ReducedModel:
+    """H, C* q' + g_h, theta0', end-effector kinematics and the control laws, for one parameter set.
+
+    Args:
+        params: the parameter set (the plant's, or a controller's "hat" model).
+
+    Every method takes and returns floats (tuples); q in rad, q' in rad/s,
+    torques in N m, lengths in m.
+    """
+
+    __slots__ = ("params", "_a", "_e", "_last")
+
+    def __init__(self, params: FFSMSParameters):
+        if not isinstance(params, FFSMSParameters):
+            raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
+        self.params = params
+        self._a = tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params))
+        self._e = tuple(float(v) for v in end_effector_lengths(params))  # (a, b, c, d), Eq. (2-10)
+        self._last = None
+
+    def _core(self, q1, q2, q3, u1, u2, u3, h):
+        key = (q1, q2, q3, u1, u2, u3, h)
+        last = self._last
+        if last is not None and last.key == key:
+            return last
+        (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = self._a
+        # d_ij = psi_j - psi_i for i < j: sums of joint angles, free of theta0
+        d02 = q1 + q2
+        d13 = q2 + q3
+        d03 = d02 + q3
+        c01, c02, c03, c12, c13, c23 = (math.cos(q1), math.cos(d02), math.cos(d03),
+                                        math.cos(q2), math.cos(d13), math.cos(q3))
+        s01, s02, s03, s12, s13, s23 = (math.sin(q1), math.sin(d02), math.sin(d03),
+                                        math.sin(q2), math.sin(d13), math.sin(q3))
+        m01, m02, m03 = a01 * c01, a02 * c02, a03 * c03  # A_ij = alpha_ij cos(psi_i - psi_j)
+        m12, m13, m23 = a12 * c12, a13 * c13, a23 * c23
+        D, D1, D2, D3, H11, H12, H13, H22, H23, H33 = _star_sums(
+            a00, a11, a22, a33, m01, m02, m03, m12, m13, m23)
+        th0d = (h - (D1 * u1 + D2 * u2 + D3 * u3)) / D  # Eq. (2-28)
+        w0 = th0d
+        w1 = w0 + u1
+        w2 = w1 + u2
+        w3 = w2 + u3
+        as01, as02, as03 = a01 * s01, a02 * s02, a03 * s03
+        as12, as13, as23 = a12 * s12, a13 * s13, a23 * s23
+        # n_i = sum_j alpha_ij sin(psi_i - psi_j) w_j^2
+        v0, v1, v2, v3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
+        n0 = -(as01 * v1 + as02 * v2 + as03 * v3)
+        n1 = as01 * v0 - as12 * v2 - as13 * v3
+        n2 = as02 * v0 + as12 * v1 - as23 * v3
+        n3 = as03 * v0 + as13 * v1 + as23 * v2
+        bs3 = n3
+        bs2 = n2 + bs3
+        bs1 = n1 + bs2
+        bs0 = n0 + bs1  # b* = S^T n
+        k = bs0 / D
+        g1, g2, g3 = D1 / D, D2 / D, D3 / D
+        c = _Core(key,
+                   (H11 - D1 * g1, H12 - D1 * g2, H13 - D1 * g3,
+                    H22 - D2 * g2, H23 - D2 * g3, H33 - D3 * g3),  # Eq. (2-57)
+                   (bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k),  # Eq. (2-56): C* q' + g_h
+                   th0d, D, (D1, D2, D3),
+                   (c01, c02, c03, c12, c13, c23, s01, s02, s03, s12, s13, s23),
+                   (w0, w1, w2, w3))
+        self._last = c
+        return c
+
+    def bias(self, q, qdot, h_cm: float = 0.0):
+        """(H as (H11, H12, H13, H22, H23, H33), b = C* q' + g_h, theta0'), Eqs. (2-28), (2-56), (2-57)."""
+        c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm)
+        return c.H, c.b, c.th0d
+
+    def rates(self, q, qdot, tau, h_cm: float = 0.0):
+        """(theta0', q1'', q2'', q3''): q'' = H^-1 (tau - C* q' - g_h), Eq. (2-56)."""
+        c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm)
+        b1, b2, b3 = c.b
+        return (c.th0d, *_solve_sym3(c.H, tau[0] - b1, tau[1] - b2, tau[2] - b3))
+
+    def joint_torque(self, q, qdot, a_cmd, h_cm: float = 0.0):
+        """tau = H a_cmd + C* q' + g_h, Eqs. (4-3), (4-6), (4-8)."""
+        c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm)
+        H11, H12, H13, H22, H23, H33 = c.H
+        b1, b2, b3 = c.b
+        x, y, z = a_cmd[0], a_cmd[1], a_cmd[2]
+        return (H11 * x + H12 * y + H13 * z + b1,
+                H12 * x + H22 * y + H23 * z + b2,
+                H13 * x + H23 * y + H33 * z + b3)
+
+    def measured(self, theta0, q, qdot, h_cm: float = 0.0):
+        """The 14 measured signals of Section 4.4 (layout ``signals.MEASURED_NAMES``), a list.
+
+        End-effector pose (2-9) and rates (2-20)-(2-21) from the system CM,
+        with theta0' from Eq. (2-28).
+        """
+        q1, q2, q3 = q[0], q[1], q[2]
+        u1, u2, u3 = qdot[0], qdot[1], qdot[2]
+        c = self._core(q1, q2, q3, u1, u2, u3, h_cm)
+        cs0, ss0, cs1, ss1, cs2, ss2, cs3, ss3 = self._suffix(q1, q2, q3)
+        th0d = c.th0d
+        vx = -(ss0 * th0d + ss1 * u1 + ss2 * u2 + ss3 * u3)  # base-frame velocity, Eq. (2-20)
+        vy = cs0 * th0d + cs1 * u1 + cs2 * u2 + cs3 * u3
+        ct, st = math.cos(theta0), math.sin(theta0)
+        return [q1, q2, q3, u1, u2, u3, theta0, th0d,
+                ct * cs0 - st * ss0, st * cs0 + ct * ss0, theta0 + q1 + q2 + q3,  # Eq. (2-9)
+                ct * vx - st * vy, st * vx + ct * vy, th0d + u1 + u2 + u3]  # Eq. (2-21)
+
+    def _suffix(self, q1, q2, q3):
+        """Suffix sums sum_{i>=k} e_i (cos psi_i, sin psi_i) in the base frame (psi_0 = 0)."""
+        e0, e1, e2, e3 = self._e
+        p2 = q1 + q2
+        p3 = p2 + q3
+        cs3, ss3 = e3 * math.cos(p3), e3 * math.sin(p3)
+        cs2, ss2 = e2 * math.cos(p2) + cs3, e2 * math.sin(p2) + ss3
+        cs1, ss1 = e1 * math.cos(q1) + cs2, e1 * math.sin(q1) + ss2
+        return e0 + cs1, ss1, cs1, ss1, cs2, ss2, cs3, ss3
+
+    def jacobian_star_and_dot(self, q, qdot):
+        """(J*, J*', det J*) as row-major 9-tuples and a float, Eqs. (2-37), (2-38).
+
+        J* = B - c w^T with B = [0J12; 0j22], c = [0j11; 1] and w = 0Dq / 0D
+        (theta0' = -w q' for h_CM = 0); J*' differentiates each factor along q'.
+        """
+        q1, q2, q3 = q[0], q[1], q[2]
+        u1, u2, u3 = qdot[0], qdot[1], qdot[2]
+        c = self._core(q1, q2, q3, u1, u2, u3, 0.0)
+        cs0, ss0, cs1, ss1, cs2, ss2, cs3, ss3 = self._suffix(q1, q2, q3)
+        # rates relative to the base: d(cs_k)/dt = -sum_{i>=k} s_i r_i, d(ss_k)/dt = sum c_i r_i
+        r1, r2, r3 = u1, u1 + u2, u1 + u2 + u3
+        s3, c3 = ss3, cs3
+        s2, c2 = ss2 - ss3, cs2 - cs3
+        s1, c1 = ss1 - ss2, cs1 - cs2
+        dcs3, dss3 = -s3 * r3, c3 * r3
+        dcs2, dss2 = dcs3 - s2 * r2, dss3 + c2 * r2
+        dcs1, dss1 = dcs2 - s1 * r1, dss2 + c1 * r1
+        D = c.D
+        D1, D2, D3 = c.Dq
+        w1, w2, w3 = D1 / D, D2 / D, D3 / D
+        Dd, D1d, D2d, D3d = self._row0_rates(c)
+        wd1, wd2, wd3 = (D1d - w1 * Dd) / D, (D2d - w2 * Dd) / D, (D3d - w3 * Dd) / D
+        Js = (-ss1 + ss0 * w1, -ss2 + ss0 * w2, -ss3 + ss0 * w3,
+              cs1 - cs0 * w1, cs2 - cs0 * w2, cs3 - cs0 * w3,
+              1.0 - w1, 1.0 - w2, 1.0 - w3)
+        # d/dt of cvec = [-ss0, cs0, 1]: ss0 = ss1 and cs0 = e0 + cs1
+        Jd = (-dss1 + dss1 * w1 + ss0 * wd1, -dss2 + dss1 * w2 + ss0 * wd2, -dss3 + dss1 * w3 + ss0 * wd3,
+              dcs1 - dcs1 * w1 - cs0 * wd1, dcs2 - dcs1 * w2 - cs0 * wd2, dcs3 - dcs1 * w3 - cs0 * wd3,
+              -wd1, -wd2, -wd3)
+        det = (Js[0] * (Js[4] * Js[8] - Js[5] * Js[7]) - Js[1] * (Js[3] * Js[8] - Js[5] * Js[6])
+               + Js[2] * (Js[3] * Js[7] - Js[4] * Js[6]))
+        return Js, Jd, det
+
+    def coriolis_times(self, q, qdot, v):
+        """C*(q, q') v for h_CM = 0: the Christoffel form of H (2-57) applied to any v.
+
+        The Christoffel symbols are symmetric in their last two indices, so
+        C*(q, u) v = 1/4 [b(u + v) - b(u - v)] with b(u) = C*(q, u) u, the bias
+        at h_CM = 0, which costs no more trigonometry than one bias.
+        """
+        c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0)
+        u1, u2, u3 = qdot[0], qdot[1], qdot[2]
+        v1, v2, v3 = v[0], v[1], v[2]
+        p1, p2, p3 = self._bias_h0(c, u1 + v1, u2 + v2, u3 + v3)
+        m1, m2, m3 = self._bias_h0(c, u1 - v1, u2 - v2, u3 - v3)
+        return 0.25 * (p1 - m1), 0.25 * (p2 - m2), 0.25 * (p3 - m3)
+
+    def _bias_h0(self, c, u1, u2, u3):
+        """C*(q, u) u at h_CM = 0 from the trigonometry of ``c`` (same steps as ``_core``)."""
+        (_, a01, a02, a03), (_, _, a12, a13), (_, _, _, a23), _ = self._a
+        _, _, _, _, _, _, s01, s02, s03, s12, s13, s23 = c.trig
+        D = c.D
+        D1, D2, D3 = c.Dq
+        w0 = -(D1 * u1 + D2 * u2 + D3 * u3) / D  # Eq. (2-28), h_CM = 0
+        w1 = w0 + u1
+        w2 = w1 + u2
+        w3 = w2 + u3
+        v0, v1, v2, v3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
+        as01, as02, as03 = a01 * s01, a02 * s02, a03 * s03
+        as12, as13, as23 = a12 * s12, a13 * s13, a23 * s23
+        bs3 = as03 * v0 + as13 * v1 + as23 * v2
+        bs2 = as02 * v0 + as12 * v1 - as23 * v3 + bs3
+        bs1 = as01 * v0 - as12 * v2 - as13 * v3 + bs2
+        bs0 = -(as01 * v1 + as02 * v2 + as03 * v3) + bs1
+        k = bs0 / D
+        return bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k
+
+    def cartesian_torque(self, jac, q, qdot, theta0, theta0dot, a_cmd, xdot):
+        """tau = J^T [H_x a_cmd + C_x* x'] of Eqs. (4-19)-(4-20), for h_CM = 0 (Section 4.3.1).
+
+        With J = R0 J* (4-13), H_x = J^-T H J^-1 and C_x* = J^-T (C* - H J^-1 J') J^-1
+        this is tau = H J^-1 (a_cmd - J' w) + C* w with w = J^-1 x' (4-15), and
+        J^-1 = J*^-1 R0^T, R0^T R0' = theta0' [[0, -1, 0], [1, 0, 0], [0, 0, 0]].
+
+        Args:
+            jac: ``jacobian_star_and_dot(q, qdot)``; its det J* must be non-zero.
+        """
+        Js, Jd, det = jac
+        ct, st = math.cos(theta0), math.sin(theta0)
+        x, y, z = xdot[0], xdot[1], xdot[2]
+        xb, yb = ct * x + st * y, -st * x + ct * y  # R0^T x'
+        w1, w2, w3 = _solve3(Js, det, xb, yb, z)  # Eq. (4-15)
+        ax, ay, az = a_cmd[0], a_cmd[1], a_cmd[2]
+        # R0^T (a - R0' J* w - R0 J*' w) with J* w = R0^T x'
+        r1 = ct * ax + st * ay + theta0dot * yb - (Jd[0] * w1 + Jd[1] * w2 + Jd[2] * w3)
+        r2 = -st * ax + ct * ay - theta0dot * xb - (Jd[3] * w1 + Jd[4] * w2 + Jd[5] * w3)
+        r3 = az - (Jd[6] * w1 + Jd[7] * w2 + Jd[8] * w3)
+        qdd = _solve3(Js, det, r1, r2, r3)  # Eq. (4-17)
+        H11, H12, H13, H22, H23, H33 = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0).H
+        c1, c2, c3 = self.coriolis_times(q, qdot, (w1, w2, w3))
+        x1, x2, x3 = qdd
+        return (H11 * x1 + H12 * x2 + H13 * x3 + c1,
+                H12 * x1 + H22 * x2 + H23 * x3 + c2,
+                H13 * x1 + H23 * x2 + H33 * x3 + c3)
+
+    def _row0_rates(self, c):
+        """d/dt of 0D and 0Dq along q': A_ij' = alpha_ij sin(d_ij) (w_i - w_j) for d_ij = psi_j - psi_i."""
+        (_, a01, a02, a03), (_, _, a12, a13), (_, _, _, a23), _ = self._a
+        _, _, _, _, _, _, s01, s02, s03, s12, s13, s23 = c.trig
+        w0, w1, w2, w3 = c.w
+        # A_ij = alpha_ij cos(d_ij): A_ij' = -alpha_ij sin(d_ij) d_ij', d_ij' = w_j - w_i
+        m01 = -a01 * s01 * (w1 - w0)
+        m02 = -a02 * s02 * (w2 - w0)
+        m03 = -a03 * s03 * (w3 - w0)
+        m12 = -a12 * s12 * (w2 - w1)
+        m13 = -a13 * s13 * (w3 - w1)
+        m23 = -a23 * s23 * (w3 - w2)
+        D, D1, D2, D3 = _star_sums(0.0, 0.0, 0.0, 0.0, m01, m02, m03, m12, m13, m23)[:4]
+        return D, D1, D2, D3
+
+
+def _star_sums(a00, a11, a22, a33, m01, m02, m03, m12, m13, m23):
+    """(H*_00, H*_01, H*_02, H*_03, H*_11, H*_12, H*_13, H*_22, H*_23, H*_33) of H* = S^T A S (2-48).
+
+    H*_kl = sum_{j >= l} P_k[j] with P_k[j] = sum_{i >= k} A_ij, for the
+    symmetric A with diagonal a_ii and off-diagonal m_ij.
+    """
+    p3 = (m03, m13, m23, a33)
+    p2 = (p3[0] + m02, p3[1] + m12, p3[2] + a22, p3[3] + m23)
+    p1 = (p2[0] + m01, p2[1] + a11, p2[2] + m12, p2[3] + m13)
+    p0 = (p1[0] + a00, p1[1] + m01, p1[2] + m02, p1[3] + m03)
+    H33 = p3[3]
+    H23 = p2[3]
+    H22 = p2[2] + H23
+    H13 = p1[3]
+    H12 = p1[2] + H13
+    H11 = p1[1] + H12
+    D3 = p0[3]
+    D2 = p0[2] + D3
+    D1 = p0[1] + D2
+    D = p0[0] + D1
+    return D, D1, D2, D3, H11, H12, H13, H22, H23, H33
+
+
+def _solve3(M, det, r1, r2, r3):
+    """x with M x = r for a row-major 3x3 M of determinant det, by the adjugate."""
+    a, b, c, d, e, f, g, h, i = M
+    return (((e * i - f * h) * r1 + (c * h - b * i) * r2 + (b * f - c * e) * r3) / det,
+            ((f * g - d * i) * r1 + (a * i - c * g) * r2 + (c * d - a * f) * r3) / det,
+            ((d * h - e * g) * r1 + (b * g - a * h) * r2 + (a * e - b * d) * r3) / det)
+
+
+def _solve_sym3(H, r1, r2, r3):
+    """x with H x = r for symmetric H = (H11, H12, H13, H22, H23, H33), by the adjugate."""
+    a, b, c, e, f, i = H
+    A = e * i - f * f
+    B = c * f - b * i
+    C = b * f - c * e
+    det = a * A + b * B + c * C
+    E = a * i - c * c
+    F = b * c - a * f
+    I_ = a * e - b * b
+    return ((A * r1 + B * r2 + C * r3) / det,
+            (B * r1 + E * r2 + F * r3) / det,
+            (C * r1 + F * r2 + I_ * r3) / det)
+
+
+@functools.lru_cache(maxsize=256)
+def reduced_model(params: FFSMSParameters) -> ReducedModel:
+    """The shared :class:`ReducedModel` of ``params`` (for the functional API)."""
+    return ReducedModel(params)

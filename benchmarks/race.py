@@ -1,12 +1,16 @@
 """The race: our Drake diagrams against a plain SciPy ``solve_ivp`` script of the same closed loop.
 
-The SciPy side uses the same model functions (``state_rates`` or the MultibodyPlant's own
-derivatives), the same control laws (``joint_space_torque``, ``cartesian_terms`` /
-``cartesian_torque``) and the same sampled MPC (the very ``LaguerreMPCController``, updated by
-hand at every sample, with ``solve_ivp`` restarted on each sample interval). Runs alternate,
-ours then SciPy, and the script prints medians, the ratio ours / SciPy, the number of
-derivative evaluations, and the accuracy of each against a reference run (ours, RK5 at accuracy
-1e-13): the largest deviation of the tracked coordinates on a common 1/64 s grid.
+The SciPy side uses the same model functions as our systems (``ReducedModel.rates`` and
+``measured``, or the MultibodyPlant's own derivatives and kinematics), the same control laws
+(``ReducedModel.joint_torque``, ``jacobian_star_and_dot`` / ``cartesian_torque``, the PD/PID
+bracket in scalars), the desired trajectory by Horner's rule, and the same sampled MPC (the very
+``LaguerreMPCController``, updated by hand at every sample, with ``solve_ivp`` restarted on each
+sample interval). Runs alternate, ours then SciPy, and the script prints medians, the ratio
+ours / SciPy, the number of derivative evaluations, and the accuracy of each against a
+reference run (ours, RK5 at accuracy 1e-13): the largest deviation of the tracked coordinates
+on a common 1/64 s grid. Continuous loops are read on that grid from each integrator's dense
+output (solve_ivp's ``t_eval``, Drake's ``StartDenseIntegration``), so neither is forced to
+stop at the grid points; sampled loops step on the 1/1024 s samples anyway.
 
     python benchmarks/race.py [--repeats 5] [--cases example:pid,s1:pd_mpc,...] [--plants analytic,multibody]
     python benchmarks/race.py --work-precision [--cases example:pid]
@@ -28,11 +32,9 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 from pydrake.systems.analysis import SimulatorConfig  # noqa: E402
 
-from ffsms_drake.control_laws import cartesian_terms, cartesian_torque, commanded_acceleration, joint_space_torque  # noqa: E402
 from ffsms_drake.diagrams import closed_loop as cl  # noqa: E402
-from ffsms_drake.dynamics import state_rates  # noqa: E402
+from ffsms_drake.reduced_model import ReducedModel  # noqa: E402
 from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
-from ffsms_drake.signals import measured_from_state  # noqa: E402
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant  # noqa: E402
 
 GRID = 1.0 / 64.0
@@ -64,6 +66,7 @@ class _Plant:
             self.n = self.mbp.num_multibody_states()
         else:
             self.n = 7  # theta0, q, q'
+            self.model = ReducedModel(params)
 
     def initial(self, q0, qd0, th0):
         if self.kind == "multibody":
@@ -73,22 +76,47 @@ class _Plant:
         return np.concatenate([[th0], q0, qd0])
 
     def measured(self, x):
+        """The 14 measured signals (a list) from the state ``x`` (an array)."""
         if self.kind == "analytic":
-            return measured_from_state(self.params, x[0], x[1:4], x[4:7])
+            xl = x.tolist()
+            return self.model.measured(xl[0], xl[1:4], xl[4:7])
         self.mbp.SetPositionsAndVelocities(self.ctx, x)
-        X, V = self.ee.CalcPoseInWorld(self.ctx), self.ee.CalcSpatialVelocityInWorld(self.ctx)
-        q, qd = x[self.iq], x[self.iqd]
-        p, v = X.translation(), V.translational()
-        return np.concatenate([q, qd, [x[self.ith], x[self.ithd]], [p[0], p[1], x[self.ith] + q.sum()],
-                               [v[0], v[1], V.rotational()[2]]])
+        p = self.ee.CalcPoseInWorld(self.ctx).translation().tolist()
+        V = self.ee.CalcSpatialVelocityInWorld(self.ctx).get_coeffs().tolist()
+        xl = x.tolist()
+        q, qd = [xl[i] for i in self.iq], [xl[i] for i in self.iqd]
+        th0 = xl[self.ith]
+        return [*q, *qd, th0, xl[self.ithd], p[0], p[1], th0 + q[0] + q[1] + q[2], V[3], V[4], V[2]]
 
     def rates(self, x, tau):
+        """dx/dt (an array) under the joint torques ``tau`` (a list)."""
         if self.kind == "analytic":
-            th0d, qdd = state_rates(self.params, x[1:4], x[4:7], tau)
-            return np.concatenate([[th0d], x[4:7], qdd])
+            xl = x.tolist()
+            th0d, a1, a2, a3 = self.model.rates(xl[1:4], xl[4:7], tau)
+            return np.array([th0d, *xl[4:7], a1, a2, a3])
         self.mbp.SetPositionsAndVelocities(self.ctx, x)
         self.port.FixValue(self.ctx, tau)
         return self.mbp.EvalTimeDerivatives(self.ctx).CopyToVector()
+
+
+def _desired(traj):
+    """t -> [p, v, a] (9 floats) of the quintic planner by Horner's rule, moving on after t_f."""
+    c = traj.coefficients.T.tolist()  # per axis, lowest order first
+    t_f = traj.t_f
+
+    def at(t):
+        out = [0.0] * 9
+        tt = min(max(t, 0.0), t_f)
+        for i, (c0, c1, c2, c3, c4, c5) in enumerate(c):
+            p = c0 + tt * (c1 + tt * (c2 + tt * (c3 + tt * (c4 + tt * c5))))
+            v = c1 + tt * (2 * c2 + tt * (3 * c3 + tt * (4 * c4 + tt * 5 * c5)))
+            a = 2 * c2 + tt * (6 * c3 + tt * (12 * c4 + tt * 20 * c5))
+            if t > t_f:
+                p, a = p + v * (t - t_f), 0.0
+            out[i], out[3 + i], out[6 + i] = p, v, a
+        return out
+
+    return at
 
 
 def scipy_run(cfg, rtol=1e-10, atol=1e-12):
@@ -96,16 +124,19 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     t0 = time.perf_counter()
     plant_p, model_p = cfg.plant_params.build("p"), cfg.model_params.build("m")
     traj, gains = cl.trajectory_of(cfg), cl.gains_of(cfg)
+    desired = _desired(traj)
     plant = _Plant(cfg.plant, plant_p)
+    model = ReducedModel(model_p)
     joint = cfg.trajectory.space == "joint"
-    d = np.asarray(cfg.disturbance, float)
+    d1, d2, d3 = (float(v) for v in cfg.disturbance)
     integral = gains.has_integral
+    (kp1, kp2, kp3), (kd1, kd2, kd3), (ki1, ki2, ki3) = gains.kp, gains.kd, gains.ki
     q0, qd0, th0 = cl.initial_configuration(cfg, plant_p)
     x0 = plant.initial(q0, qd0, th0)
     if integral:
         x0 = np.concatenate([x0, np.zeros(3)])
     n = plant.n
-    u_mpc = np.zeros(3)
+    u_mpc = [0.0, 0.0, 0.0]
     nfev = 0
 
     def tracked(y):
@@ -115,17 +146,23 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
         nonlocal nfev
         nfev += 1
         y = plant.measured(x[:n])
-        p, v, a = traj.evaluate(t)
+        dd = desired(t)
         xx, xd = tracked(y)
-        z = x[n:] if integral else None
-        acc = commanded_acceleration(gains, np.concatenate([p, v, a]), xx, xd, z,
-                                     u_mpc if cfg.controller.kind == "pd_mpc" else None)
+        e1, e2, e3 = dd[0] - xx[0], dd[1] - xx[1], dd[2] - xx[2]
+        a1 = dd[6] + kd1 * (dd[3] - xd[0]) + kp1 * e1 + u_mpc[0]
+        a2 = dd[7] + kd2 * (dd[4] - xd[1]) + kp2 * e2 + u_mpc[1]
+        a3 = dd[8] + kd3 * (dd[5] - xd[2]) + kp3 * e3 + u_mpc[2]
+        if integral:
+            z1, z2, z3 = x[n:].tolist()
+            a1, a2, a3 = a1 + ki1 * z1, a2 + ki2 * z2, a3 + ki3 * z3
+        q, qd = y[0:3], y[3:6]
         if joint:
-            tau = joint_space_torque(model_p, y[0:3], y[3:6], acc)
+            t1, t2, t3 = model.joint_torque(q, qd, (a1, a2, a3))
         else:
-            tau = cartesian_torque(cartesian_terms(model_p, y[0:3], y[3:6], y[6], y[7]), acc, y[11:14])
-        dx = plant.rates(x[:n], tau + d)
-        return np.concatenate([dx, p - xx]) if integral else dx
+            jac = model.jacobian_star_and_dot(q, qd)
+            t1, t2, t3 = model.cartesian_torque(jac, q, qd, y[6], y[7], (a1, a2, a3), xd)
+        dx = plant.rates(x[:n], [t1 + d1, t2 + d2, t3 + d3])
+        return np.concatenate([dx, [e1, e2, e3]]) if integral else dx
 
     T = cfg.t_final
     grid = np.arange(0.0, T + 1e-12, GRID)
@@ -146,12 +183,13 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
         for k in range(ks):
             tk = k * m.dt
             y = plant.measured(x[:n])
-            p, v, _ = traj.evaluate(tk)
+            dd = desired(tk)
             xx, xd = tracked(y)
             mctx.SetTime(tk)
-            mpc.GetInputPort("x_m").FixValue(mctx, np.concatenate([p - xx, v - xd]))
+            mpc.GetInputPort("x_m").FixValue(mctx, np.array(
+                [dd[0] - xx[0], dd[1] - xx[1], dd[2] - xx[2], dd[3] - xd[0], dd[4] - xd[1], dd[5] - xd[2]]))
             mctx.SetDiscreteState(mpc.EvalUniquePeriodicDiscreteUpdate(mctx))
-            u_mpc = mpc.GetOutputPort("u").Eval(mctx).copy()
+            u_mpc = mpc.GetOutputPort("u").Eval(mctx).tolist()
             sol = solve_ivp(rhs, (tk, tk + m.dt), x, method="RK45", rtol=rtol, atol=atol)
             x = sol.y[:, -1]
             if (k + 1) % per_grid == 0:
@@ -161,26 +199,55 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     return grid, out, nfev, time.perf_counter() - t0
 
 
-def ours_run(cfg, simulator=None):
-    """Our diagram on the same grid; returns (t_grid, tracked, derivative evaluations, wall)."""
+def ours_run(cfg, simulator=None, exact_grid=False):
+    """Our diagram on the same grid; returns (t_grid, tracked, derivative evaluations, wall).
+
+    Sampled loops log every (1/1024 s) step, which includes the grid. Continuous loops log
+    every step as usual and are read on the grid from the integrator's dense output, unless
+    ``exact_grid`` (the reference run), which stops the integrator at every grid point instead.
+    """
     cfg = copy.deepcopy(cfg)
     if simulator is not None:
         cfg.simulator = simulator
-    if cfg.controller.kind != "pd_mpc":
-        cfg.publish_period = GRID  # log on the grid (the steps are <= 1/64 s anyway)
-    counts = {}
-    r = cl.simulate(cfg, on_simulator=lambda sim: counts.setdefault("sim", sim))
-    nfev = counts["sim"].get_integrator().get_num_derivative_evaluations()
+    sampled = cfg.controller.kind == "pd_mpc"
+    dense_output = not (sampled or exact_grid)
+    if exact_grid and not sampled:
+        cfg.publish_period = GRID
+    box = {}
+
+    def hook(sim):
+        box["sim"] = sim
+        if dense_output:
+            integ = sim.get_mutable_integrator()
+            integ.Initialize()
+            integ.StartDenseIntegration()
+
+    r = cl.simulate(cfg, on_simulator=hook)
+    sim = box["sim"]
+    nfev = sim.get_integrator().get_num_derivative_evaluations()
     grid = np.arange(0.0, cfg.t_final + 1e-12, GRID)
-    idx = np.searchsorted(r.t, grid - 1e-12)
-    return grid, r.tracked[idx], nfev, r.wall_time_s
+    if not dense_output:
+        idx = np.searchsorted(r.t, grid - 1e-12)
+        return grid, r.tracked[idx], nfev, r.wall_time_s
+    dense = sim.get_mutable_integrator().StopDenseIntegration()
+    diagram = sim.get_system()
+    ctx = diagram.CreateDefaultContext()
+    plant = diagram.GetSubsystemByName("plant")
+    port = plant.GetOutputPort("measured")
+    cols = slice(0, 3) if cfg.trajectory.space == "joint" else slice(8, 11)
+    out = []
+    for t in grid:
+        ctx.SetTime(t)
+        ctx.SetContinuousState(dense.value(min(t, dense.end_time())).ravel())
+        out.append(port.Eval(plant.GetMyContextFromRoot(ctx))[cols])
+    return grid, np.array(out), nfev, r.wall_time_s
 
 
 def reference(cfg):
     sampled = cfg.controller.kind == "pd_mpc"
     sim = SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-13, use_error_control=True,
                           max_step_size=cfg.controller.mpc.dt if sampled else GRID)
-    return ours_run(cfg, sim)[1]
+    return ours_run(cfg, sim, exact_grid=True)[1]
 
 
 def race(cases, plants, repeats):

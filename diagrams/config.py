@@ -142,9 +142,13 @@ def auto_simulator(cfg) -> SimulatorConfig:
       Scenario 1 loop this deviates from RK5 at accuracy 1e-13 by 9e-11 m at
       most (errors there are ~1e-4 m); error-controlled RK3 at 1e-8 costs 50 %
       more and RK2 deviates by 8e-8 m.
-    * A purely continuous loop (PD, PID): RK5 with error control at accuracy
-      1e-10, steps up to 1/64 s. On the Scenario 1 PID run it reproduces the
-      fixed-step maximum errors to 7e-6 relative with 4x fewer evaluations.
+    * A purely continuous loop (PD, PID): RK5 with a fixed step of 1/128 s. On
+      the Section 4.5 and Scenario 1 PID runs it deviates from RK5 at accuracy
+      1e-13 by 5e-12 and 6e-12 (tracked coordinates, 1/64 s grid) with 5376
+      evaluations; Drake's error-controlled RK5 at accuracy 1e-10 spends more
+      (5900-6200) for 3e-10 to 8e-10, and needs accuracy 1e-12 (14500
+      evaluations) to reach 1e-11 (``benchmarks/race.py --work-precision``).
+      Set ``simulator`` for error control (an unusual, fast-changing loop).
     """
     periods = []
     if cfg.controller.kind == "pd_mpc":
@@ -154,8 +158,8 @@ def auto_simulator(cfg) -> SimulatorConfig:
     if periods:
         return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
                                max_step_size=min(periods), use_error_control=False)
-    return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=1.0 / 64.0,
-                           use_error_control=True)
+    return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=1.0 / 128.0,
+                           use_error_control=False)
 
 
 @dataclasses.dataclass

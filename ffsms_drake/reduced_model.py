@@ -196,34 +196,31 @@ class ReducedModel:
     def coriolis_times(self, q, qdot, v):
         """C*(q, q') v for h_CM = 0: the Christoffel form of H (2-57) applied to any v.
 
-        The Christoffel symbols are symmetric in their last two indices, so
-        C*(q, u) v = 1/4 [b(u + v) - b(u - v)] with b(u) = C*(q, u) u, the bias
-        at h_CM = 0, which costs no more trigonometry than one bias.
+        The bias is the quadratic form b(u) = C*(q, u) u, and Christoffel symbols
+        are symmetric in their last two indices, so C*(q, u) v is its polar
+        bilinear form: in absolute rates, n_i = sum_j alpha_ij sin(psi_i - psi_j)
+        w_j(u) w_j(v) with w(u) = S [theta0'(u), u] and theta0'(u) = -0Dq u / 0D,
+        then reduced by the base row as the bias is.
         """
         c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0)
-        u1, u2, u3 = qdot[0], qdot[1], qdot[2]
-        v1, v2, v3 = v[0], v[1], v[2]
-        p1, p2, p3 = self._bias_h0(c, u1 + v1, u2 + v2, u3 + v3)
-        m1, m2, m3 = self._bias_h0(c, u1 - v1, u2 - v2, u3 - v3)
-        return 0.25 * (p1 - m1), 0.25 * (p2 - m2), 0.25 * (p3 - m3)
-
-    def _bias_h0(self, c, u1, u2, u3):
-        """C*(q, u) u at h_CM = 0 from the trigonometry of ``c`` (same steps as ``_core``)."""
         (_, a01, a02, a03), (_, _, a12, a13), (_, _, _, a23), _ = self._a
         _, _, _, _, _, _, s01, s02, s03, s12, s13, s23 = c.trig
         D = c.D
         D1, D2, D3 = c.Dq
-        w0 = -(D1 * u1 + D2 * u2 + D3 * u3) / D  # Eq. (2-28), h_CM = 0
-        w1 = w0 + u1
-        w2 = w1 + u2
-        w3 = w2 + u3
-        v0, v1, v2, v3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
+        u1, u2, u3 = qdot[0], qdot[1], qdot[2]
+        v1, v2, v3 = v[0], v[1], v[2]
+        x0 = -(D1 * u1 + D2 * u2 + D3 * u3) / D  # Eq. (2-28), h_CM = 0
+        y0 = -(D1 * v1 + D2 * v2 + D3 * v3) / D
+        x1, y1 = x0 + u1, y0 + v1
+        x2, y2 = x1 + u2, y1 + v2
+        x3, y3 = x2 + u3, y2 + v3
+        p0, p1, p2, p3 = x0 * y0, x1 * y1, x2 * y2, x3 * y3
         as01, as02, as03 = a01 * s01, a02 * s02, a03 * s03
         as12, as13, as23 = a12 * s12, a13 * s13, a23 * s23
-        bs3 = as03 * v0 + as13 * v1 + as23 * v2
-        bs2 = as02 * v0 + as12 * v1 - as23 * v3 + bs3
-        bs1 = as01 * v0 - as12 * v2 - as13 * v3 + bs2
-        bs0 = -(as01 * v1 + as02 * v2 + as03 * v3) + bs1
+        bs3 = as03 * p0 + as13 * p1 + as23 * p2
+        bs2 = as02 * p0 + as12 * p1 - as23 * p3 + bs3
+        bs1 = as01 * p0 - as12 * p2 - as13 * p3 + bs2
+        bs0 = -(as01 * p1 + as02 * p2 + as03 * p3) + bs1
         k = bs0 / D
         return bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k
 

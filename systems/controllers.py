@@ -1,11 +1,18 @@
-"""Model-based PD, PID and PD + MPC controllers in joint and Cartesian space (Chapter 4)."""
+"""Model-based PD, PID and PD + MPC controllers in joint and Cartesian space (Chapter 4).
+
+Each controller is a small Diagram: the tracking error (a Drake Multiplexer and
+MatrixGain), for PID its integral (a Drake Integrator), all evaluated in C++, and
+the model-based torque law, a LeafSystem that evaluates H^, C^* (and J, J' in
+Cartesian space) of the controller's own model at every integrator stage.
+"""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Multiplexer
 
 from ffsms_drake.control_laws import ControlGains
 from ffsms_drake.parameters import FFSMSParameters
@@ -18,15 +25,73 @@ from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
 
+_SPACES = ("joint", "cartesian")
+
 
 class DynamicSingularityError(RuntimeError):
     """The Cartesian controller met a dynamic singularity (|det J*| too small)."""
 
 
-class _ModelBasedController(LeafSystem):
-    """Shared ports and state of the model-based controllers."""
+def tracking_error_matrix(space: str) -> np.ndarray:
+    """D (6 x 23) with [e; e'] = D [desired (9); measured (14)], e = x_d - x.
 
-    def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool, space: str):
+    Joint space tracks q, q' (measured 0:6); Cartesian space the end-effector
+    pose and rates (measured 8:14), Section 4.4.
+    """
+    if space not in _SPACES:
+        raise ValueError(f"space must be one of {_SPACES}, got {space!r}")
+    pos, vel = (Q, QDOT) if space == "joint" else (X, XDOT)
+    D = np.zeros((6, 23))
+    for i in range(3):
+        D[i, i] = D[3 + i, 3 + i] = 1.0
+        D[i, 9 + pos.start + i] = D[3 + i, 9 + vel.start + i] = -1.0
+    return D
+
+
+class TrackingError(Diagram):
+    """e = x_d - x and e' = x_d' - x' from the desired and the measured signals, in C++.
+
+    .. pydrake_system::
+
+        name: TrackingError
+        input_ports:
+        - desired
+        - measured
+        output_ports:
+        - error
+        - position_error
+
+    - ``desired`` (9): x_d, x_d', x_d'' (the planner's output).
+    - ``measured`` (14): the sensor vector of Section 4.4.
+    - ``error`` (6): [e, e'] (rad and rad/s in joint space; m, m, rad and rates in Cartesian space).
+    - ``position_error`` (3): e alone (for the PID integral).
+
+    A Multiplexer and a MatrixGain (:func:`tracking_error_matrix`); no state.
+
+    Args:
+        space: "joint" or "cartesian".
+    """
+
+    def __init__(self, space: str):
+        super().__init__()
+        builder = DiagramBuilder()
+        mux = builder.AddNamedSystem("stack", Multiplexer([9, 14]))
+        gain = builder.AddNamedSystem("difference", MatrixGain(tracking_error_matrix(space)))
+        split = builder.AddNamedSystem("split", Demultiplexer([3, 3]))
+        builder.Connect(mux.get_output_port(0), gain.get_input_port())
+        builder.Connect(gain.get_output_port(), split.get_input_port(0))
+        builder.ExportInput(mux.get_input_port(0), "desired")
+        builder.ExportInput(mux.get_input_port(1), "measured")
+        builder.ExportOutput(gain.get_output_port(), "error")
+        builder.ExportOutput(split.get_output_port(0), "position_error")
+        builder.BuildInto(self)
+        self.set_name(f"tracking_error_{space}")
+
+
+class _TorqueLaw(LeafSystem):
+    """Shared ports of the model-based torque laws: stateless, evaluated in continuous time."""
+
+    def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool):
         super().__init__()
         if not isinstance(model_params, FFSMSParameters):
             raise TypeError(f"model_params must be FFSMSParameters, got {type(model_params).__name__}")
@@ -37,22 +102,12 @@ class _ModelBasedController(LeafSystem):
         self._model = ReducedModel(model_params)  # scalar hot path of the model terms
         self._has_integral = gains.has_integral
         self.use_mpc = bool(use_mpc)
-        self.space = space
         self.desired_port = self.DeclareVectorInputPort("desired", 9)
         self.measured_port = self.DeclareVectorInputPort("measured", 14)
+        self.integral_port = self.DeclareVectorInputPort("integral", 3) if self._has_integral else None
         self.u_mpc_port = self.DeclareVectorInputPort("u_mpc", 3) if self.use_mpc else None
-        inputs = {self.input_port_ticket(self.desired_port.get_index()),
-                  self.input_port_ticket(self.measured_port.get_index())}
-        if gains.has_integral:
-            self.DeclareContinuousState(3)  # integral of the position error
-        tau_deps = set(inputs) | {self.all_state_ticket()}
-        if self.use_mpc:
-            tau_deps.add(self.input_port_ticket(self.u_mpc_port.get_index()))
-        self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau, prerequisites_of_calc=tau_deps)
-        self.DeclareVectorOutputPort("error", BasicVector(6), self._calc_error, prerequisites_of_calc=inputs)
-
-    def _tracked(self, y):
-        raise NotImplementedError
+        self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
 
     def _inputs(self, context):
         """(desired, measured) as lists, refusing non-finite measurements with a clear error."""
@@ -64,20 +119,6 @@ class _ModelBasedController(LeafSystem):
                     f"t = {context.get_time():.6f} s: {np.array2string(np.array(y), precision=4)}")
         return self.desired_port.Eval(context).tolist(), y
 
-    def _calc_error(self, context, output):
-        d, y = self._inputs(context)
-        x, xdot = self._tracked(y)
-        output.SetFromVector(np.array([d[0] - x[0], d[1] - x[1], d[2] - x[2],
-                                       d[3] - xdot[0], d[4] - xdot[1], d[5] - xdot[2]]))
-
-    def DoCalcTimeDerivatives(self, context, derivatives):
-        if not self._has_integral:
-            return
-        d, y = self._inputs(context)
-        x = self._tracked(y)[0]
-        derivatives.get_mutable_vector().SetFromVector(
-            np.array([d[0] - x[0], d[1] - x[1], d[2] - x[2]]))  # d/dt int e = e
-
     def _a_cmd(self, context, d, x, xdot):
         """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC), Eqs. (4-3)-(4-8), (4-20)-(4-25)."""
         (kp1, kp2, kp3), (kd1, kd2, kd3) = self.gains.kp, self.gains.kd
@@ -86,16 +127,113 @@ class _ModelBasedController(LeafSystem):
         a3 = d[8] + kd3 * (d[5] - xdot[2]) + kp3 * (d[2] - x[2])
         if self._has_integral:
             ki1, ki2, ki3 = self.gains.ki
-            z1, z2, z3 = context.get_continuous_state_vector().CopyToVector().tolist()
+            z1, z2, z3 = self.integral_port.Eval(context).tolist()
             a1, a2, a3 = a1 + ki1 * z1, a2 + ki2 * z2, a3 + ki3 * z3
         if self.use_mpc:
             u1, u2, u3 = self.u_mpc_port.Eval(context).tolist()
             a1, a2, a3 = a1 + u1, a2 + u2, a3 + u3
         return a1, a2, a3
 
+
+class JointSpaceTorqueLaw(_TorqueLaw):
+    """tau = H^(q) a_cmd + C^*(q, q') q' + g^_h, Eqs. (4-3), (4-6), (4-8).
+
+    .. pydrake_system::
+
+        name: JointSpaceTorqueLaw
+        input_ports:
+        - desired
+        - measured
+        - integral (only with K_I)
+        - u_mpc (only with use_mpc)
+        output_ports:
+        - tau
+
+    ``integral`` (3): int e dt (rad s); other ports as :class:`JointSpaceController`. No state.
+    """
+
+    def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
+        self.h_cm = float(h_cm)
+        super().__init__(model_params, gains, use_mpc)
+
+    def _calc_tau(self, context, output):
+        d, y = self._inputs(context)
+        q, qdot = y[Q], y[QDOT]
+        a = self._a_cmd(context, d, q, qdot)
+        output.SetFromVector(np.array(self._model.joint_torque(q, qdot, a, self.h_cm)))  # Eq. (4-3)
+
+
+class CartesianTorqueLaw(_TorqueLaw):
+    """tau = J^T [H_x^ a_cmd + C_x^* x'], Eqs. (4-19), (4-20), (4-23), (4-25).
+
+    .. pydrake_system::
+
+        name: CartesianTorqueLaw
+        input_ports:
+        - desired
+        - measured
+        - integral (only with K_I)
+        - u_mpc (only with use_mpc)
+        output_ports:
+        - tau
+
+    Ports and the singularity stop as :class:`CartesianController`. No state.
+    """
+
+    def __init__(self, model_params, gains, use_mpc=False,
+                 singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
+        if not (singularity_threshold > 0 and np.isfinite(singularity_threshold)):
+            raise ValueError(f"singularity_threshold must be a finite number > 0, got {singularity_threshold!r}")
+        self.singularity_threshold = float(singularity_threshold)
+        super().__init__(model_params, gains, use_mpc)
+
+    def _calc_tau(self, context, output):
+        d, y = self._inputs(context)
+        q, qdot = y[Q], y[QDOT]
+        jac = self._model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
+        if not abs(jac[2]) >= self.singularity_threshold:
+            qd = np.degrees(q)
+            raise DynamicSingularityError(
+                f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
+                f"{abs(jac[2]):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
+                f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
+                f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
+            )
+        xdot = y[XDOT]
+        a = self._a_cmd(context, d, y[X], xdot)
+        tau = self._model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)
+        output.SetFromVector(np.array(tau))
+
+
+class _ModelBasedController(Diagram):
+    """Tracking error, optional integral and the torque law, with the ports of a controller."""
+
+    def __init__(self, law: _TorqueLaw, space: str):
+        super().__init__()
+        self.law = law
+        self.model_params, self.gains, self.use_mpc, self.space = law.model_params, law.gains, law.use_mpc, space
+        builder = DiagramBuilder()
+        builder.AddNamedSystem("law", law)
+        err = builder.AddNamedSystem("tracking_error", TrackingError(space))
+        for name in ("desired", "measured"):
+            builder.ConnectInput(builder.ExportInput(law.GetInputPort(name), name), err.GetInputPort(name))
+        self._integrator = None
+        if law.gains.has_integral:
+            self._integrator = builder.AddNamedSystem("integral", Integrator(3))  # d/dt int e = e
+            builder.Connect(err.GetOutputPort("position_error"), self._integrator.get_input_port())
+            builder.Connect(self._integrator.get_output_port(), law.GetInputPort("integral"))
+        if law.use_mpc:
+            builder.ExportInput(law.GetInputPort("u_mpc"), "u_mpc")
+        builder.ExportOutput(law.GetOutputPort("tau"), "tau")
+        builder.ExportOutput(err.GetOutputPort("error"), "error")
+        builder.BuildInto(self)
+
     def set_initial_integral(self, context, value):
-        """Set the integral-of-error state (default zero)."""
-        context.SetContinuousState(np.asarray(value, float))
+        """Set int e (3) in this controller's ``context`` (default zero); PID only."""
+        if self._integrator is None:
+            raise ValueError("this controller has no integral term (all K_I are zero)")
+        sub = self.GetMutableSubsystemContext(self._integrator, context)
+        self._integrator.set_integral_value(sub, np.asarray(value, float))
 
 
 class JointSpaceController(_ModelBasedController):
@@ -120,6 +258,8 @@ class JointSpaceController(_ModelBasedController):
 
     Continuous state: int e (3, rad s) when any K_I is non-zero (PID), else none.
     Evaluated in continuous time (no zero-order hold), as the thesis's Simulink model.
+    Internally: :class:`TrackingError` and a Drake Integrator (C++) and
+    :class:`JointSpaceTorqueLaw`.
 
     Args:
         model_params: the controller's model ("hat") parameters, not the plant's.
@@ -129,17 +269,9 @@ class JointSpaceController(_ModelBasedController):
     """
 
     def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
-        self.h_cm = float(h_cm)
-        super().__init__(model_params, gains, use_mpc, "joint")
-
-    def _tracked(self, y):
-        return y[Q], y[QDOT]
-
-    def _calc_tau(self, context, output):
-        d, y = self._inputs(context)
-        q, qdot = y[Q], y[QDOT]
-        a = self._a_cmd(context, d, q, qdot)
-        output.SetFromVector(np.array(self._model.joint_torque(q, qdot, a, self.h_cm)))  # Eq. (4-3)
+        law = JointSpaceTorqueLaw(model_params, gains, use_mpc, h_cm)
+        self.h_cm = law.h_cm
+        super().__init__(law, "joint")
 
 
 class CartesianController(_ModelBasedController):
@@ -162,6 +294,7 @@ class CartesianController(_ModelBasedController):
     - ``tau`` (3): tau = J^T [H_x^ a_cmd + C_x^* x'], N m, with H_x, C_x* of (4-19).
     - ``error`` (6): e_x = x_d - x and e_x' (m, m, rad and rates).
 
+    Continuous state: int e_x (3) for PID, else none.
     Near a dynamic singularity (|det J*| < ``singularity_threshold``, m^2) the
     torque calculation raises :class:`DynamicSingularityError` with the time and
     configuration, which stops the simulation, instead of returning torques that
@@ -176,27 +309,6 @@ class CartesianController(_ModelBasedController):
 
     def __init__(self, model_params, gains, use_mpc=False,
                  singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
-        if not (singularity_threshold > 0 and np.isfinite(singularity_threshold)):
-            raise ValueError(f"singularity_threshold must be a finite number > 0, got {singularity_threshold!r}")
-        self.singularity_threshold = float(singularity_threshold)
-        super().__init__(model_params, gains, use_mpc, "cartesian")
-
-    def _tracked(self, y):
-        return y[X], y[XDOT]
-
-    def _calc_tau(self, context, output):
-        d, y = self._inputs(context)
-        q, qdot = y[Q], y[QDOT]
-        jac = self._model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
-        if not abs(jac[2]) >= self.singularity_threshold:
-            q = np.degrees(y[Q])
-            raise DynamicSingularityError(
-                f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
-                f"{abs(jac[2]):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
-                f"q = ({q[0]:.3f}, {q[1]:.3f}, {q[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
-                f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
-            )
-        xdot = y[XDOT]
-        a = self._a_cmd(context, d, y[X], xdot)
-        tau = self._model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)
-        output.SetFromVector(np.array(tau))
+        law = CartesianTorqueLaw(model_params, gains, use_mpc, singularity_threshold)
+        self.singularity_threshold = law.singularity_threshold
+        super().__init__(law, "cartesian")

@@ -140,3 +140,26 @@ def test_cartesian_law_hand_computed_with_inconsistent_rates(rng):
             Hx, Cx = Ji.T @ H @ Ji, Ji.T @ (C - H @ Ji @ Jd) @ Ji  # Eq. (4-19)
             assert np.allclose(c.GetOutputPort("tau").Eval(ctx), J.T @ (Hx @ a + Cx @ y[11:14]),
                                rtol=1e-9, atol=1e-8)
+
+
+@pytest.mark.parametrize("space, pos, vel", [("joint", slice(0, 3), slice(3, 6)), ("cartesian", slice(8, 11), slice(11, 14))])
+def test_tracking_error_system(rng, space, pos, vel):
+    from ffsms_drake.systems.controllers import TrackingError
+
+    s = TrackingError(space)
+    ctx = s.CreateDefaultContext()
+    assert ctx.num_total_states() == 0
+    d, y = rng.normal(size=9), rng.normal(size=14)
+    s.GetInputPort("desired").FixValue(ctx, d)
+    s.GetInputPort("measured").FixValue(ctx, y)
+    e = s.GetOutputPort("error").Eval(ctx)
+    assert np.array_equal(e, np.concatenate([d[0:3] - y[pos], d[3:6] - y[vel]]))  # exact: a - b, no rounding
+    assert np.array_equal(s.GetOutputPort("position_error").Eval(ctx), e[:3])
+    with pytest.raises(ValueError, match="space must be one of"):
+        TrackingError("polar")
+
+
+def test_set_initial_integral_needs_an_integral_term(nominal):
+    with pytest.raises(ValueError, match="no integral term"):
+        c = JointSpaceController(nominal, ControlGains.pd())
+        c.set_initial_integral(c.CreateDefaultContext(), [1.0, 2.0, 3.0])

@@ -2,8 +2,8 @@
 
 The SciPy side uses the same model functions as our systems (``ReducedModel.rates`` and
 ``measured``, or the MultibodyPlant's own derivatives and kinematics), the same control laws
-(``ReducedModel.joint_torque``, ``jacobian_star_and_dot`` / ``cartesian_torque``, the PD/PID
-bracket in scalars), the desired trajectory by Horner's rule, and the same sampled MPC (the very
+(``ReducedModel.joint_torque``, ``jacobian_star_and_dot`` / ``cartesian_torque``,
+``commanded_acceleration``), the desired trajectory by Horner's rule, and the same sampled MPC (the very
 ``LaguerreMPCController``, updated by hand at every sample, with ``solve_ivp`` restarted on each
 sample interval). Runs alternate, ours then SciPy, and the script prints medians, the ratio
 ours / SciPy, the number of derivative evaluations, and the accuracy of each against a
@@ -32,6 +32,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 from pydrake.systems.analysis import SimulatorConfig  # noqa: E402
 
+from ffsms_drake.control_laws import commanded_acceleration  # noqa: E402
 from ffsms_drake.diagrams import closed_loop as cl  # noqa: E402
 from ffsms_drake.reduced_model import ReducedModel  # noqa: E402
 from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
@@ -130,7 +131,7 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     joint = cfg.trajectory.space == "joint"
     d1, d2, d3 = (float(v) for v in cfg.disturbance)
     integral = gains.has_integral
-    (kp1, kp2, kp3), (kd1, kd2, kd3), (ki1, ki2, ki3) = gains.kp, gains.kd, gains.ki
+    mpc_on = cfg.controller.kind == "pd_mpc"
     q0, qd0, th0 = cl.initial_configuration(cfg, plant_p)
     x0 = plant.initial(q0, qd0, th0)
     if integral:
@@ -148,21 +149,16 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
         y = plant.measured(x[:n])
         dd = desired(t)
         xx, xd = tracked(y)
-        e1, e2, e3 = dd[0] - xx[0], dd[1] - xx[1], dd[2] - xx[2]
-        a1 = dd[6] + kd1 * (dd[3] - xd[0]) + kp1 * e1 + u_mpc[0]
-        a2 = dd[7] + kd2 * (dd[4] - xd[1]) + kp2 * e2 + u_mpc[1]
-        a3 = dd[8] + kd3 * (dd[5] - xd[2]) + kp3 * e3 + u_mpc[2]
-        if integral:
-            z1, z2, z3 = x[n:].tolist()
-            a1, a2, a3 = a1 + ki1 * z1, a2 + ki2 * z2, a3 + ki3 * z3
+        z = x[n:].tolist() if integral else None
+        a = commanded_acceleration(gains, dd, xx, xd, z, u_mpc if mpc_on else None)
         q, qd = y[0:3], y[3:6]
         if joint:
-            t1, t2, t3 = model.joint_torque(q, qd, (a1, a2, a3))
+            t1, t2, t3 = model.joint_torque(q, qd, a)
         else:
             jac = model.jacobian_star_and_dot(q, qd)
-            t1, t2, t3 = model.cartesian_torque(jac, q, qd, y[6], y[7], (a1, a2, a3), xd)
+            t1, t2, t3 = model.cartesian_torque(jac, q, qd, y[6], y[7], a, xd)
         dx = plant.rates(x[:n], [t1 + d1, t2 + d2, t3 + d3])
-        return np.concatenate([dx, [e1, e2, e3]]) if integral else dx
+        return np.concatenate([dx, [dd[0] - xx[0], dd[1] - xx[1], dd[2] - xx[2]]]) if integral else dx
 
     T = cfg.t_final
     grid = np.arange(0.0, T + 1e-12, GRID)

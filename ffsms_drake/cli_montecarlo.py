@@ -12,7 +12,7 @@ def run(args) -> int:
     try:
         s = sweep(args.out, samples=args.samples, seed=args.seed, workers=args.workers,
                   scheduler=args.scheduler, resume=args.resume, force=args.force, plant=args.plant,
-                  perturb=args.perturb, t_final=args.t_final, method=args.method)
+                  perturb=args.perturb, t_final=args.t_final, method=args.method, chunk=args.chunk)
     except SweepConfigError as e:
         raise UsageError(str(e)) from e
     print(f"montecarlo: {s['ok']} ok, {s['failed']} failed of {s['total']} ({s['ran']} run now in "
@@ -53,6 +53,9 @@ def register(subparsers) -> None:
     p.add_argument("--method", choices=("random", "sobol"), default="random",
                    help="random: uniform samples (thesis); sobol: Saltelli design of --samples base points "
                         "(a power of 2; runs samples x 24 simulations) for Sobol indices")
+    p.add_argument("--chunk", type=int, default=None,
+                   help="samples per ensemble chunk at most (default 100); changes no result, only speed "
+                        "and how much a kill loses")
     p.set_defaults(func=run)
     r = subparsers.add_parser("montecarlo-report", help="analyse a sweep: Table 5-3, Figures 5-11 and 5-12")
     r.add_argument("out", help="the sweep's folder")

@@ -62,17 +62,24 @@ class ControlGains:
 
 
 def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
-    """x_d'' + K_D (x_d' - x') + K_P (x_d - x) [+ K_I int e] [+ u_MPC].
+    """x_d'' + K_D (x_d' - x') + K_P (x_d - x) [+ K_I int e] [+ u_MPC], per axis: a 3-tuple.
 
     The bracket of Eqs. (4-3)/(4-6)/(4-8) and (4-20)/(4-23)/(4-25).
-    ``desired`` is [x_d, x_d', x_d''] (9); ``gains`` has kp, kd, ki (tuples or arrays).
+    ``desired`` is [x_d, x_d', x_d''] (9 entries); ``x``, ``xdot``, ``integral``
+    and ``u_mpc`` have 3. Entries may be floats or arrays (one value per
+    ensemble member): the operations are elementwise, in this fixed order.
     """
-    a = desired[6:9] + np.multiply(gains.kd, desired[3:6] - xdot) + np.multiply(gains.kp, desired[0:3] - x)
+    (kp1, kp2, kp3), (kd1, kd2, kd3) = gains.kp, gains.kd
+    d = desired
+    a1 = d[6] + kd1 * (d[3] - xdot[0]) + kp1 * (d[0] - x[0])
+    a2 = d[7] + kd2 * (d[4] - xdot[1]) + kp2 * (d[1] - x[1])
+    a3 = d[8] + kd3 * (d[5] - xdot[2]) + kp3 * (d[2] - x[2])
     if integral is not None:
-        a = a + np.multiply(gains.ki, integral)
+        ki1, ki2, ki3 = gains.ki
+        a1, a2, a3 = a1 + ki1 * integral[0], a2 + ki2 * integral[1], a3 + ki3 * integral[2]
     if u_mpc is not None:
-        a = a + u_mpc
-    return a
+        a1, a2, a3 = a1 + u_mpc[0], a2 + u_mpc[1], a3 + u_mpc[2]
+    return a1, a2, a3
 
 
 def joint_space_torque(params: FFSMSParameters, q, qdot, a_cmd, h_cm: float = 0.0):

@@ -17,8 +17,11 @@ conservation of h_CM (theta0 is cyclic), so eliminating theta0'' gives
 
 the same quantities as ``dynamics.reduced_terms`` and ``dynamics.bias_terms``
 (tests compare them to 1e-12), at a few hundred float operations instead of a
-dozen small-array calls. Floats only: the array forms in ``dynamics``,
-``inertia`` and ``kinematics`` are the ones that take AutoDiffXd or symbolic.
+dozen small-array calls. The same code runs on NumPy arrays, one entry per
+member of an ensemble (``ReducedModel.stack``): every operation is elementwise
+and in the same order, so each member's numbers are bit for bit those of a
+float evaluation. The array forms in ``dynamics``, ``inertia`` and
+``kinematics`` are the ones that take AutoDiffXd or symbolic.
 
 One evaluation serves every output at the same (q, q'): the plant asks for its
 measured signals and then for its derivatives at each integrator stage, so the
@@ -30,8 +33,21 @@ from __future__ import annotations
 import functools
 import math
 
+import numpy as np
+
 from ffsms_drake.barycentric import end_effector_lengths, inertia_coefficients
 from ffsms_drake.parameters import FFSMSParameters
+
+
+def _trig(x):
+    """(cos, sin) for x: math's on floats, NumPy's (elementwise, the same values) on arrays."""
+    return (np.cos, np.sin) if isinstance(x, np.ndarray) else (math.cos, math.sin)
+
+
+def _same_key(a, b) -> bool:
+    if isinstance(a[0], np.ndarray):
+        return all(np.array_equal(x, y) for x, y in zip(a, b))
+    return a == b
 
 
 class _Core:
@@ -50,7 +66,8 @@ class ReducedModel:
         params: the parameter set (the plant's, or a controller's "hat" model).
 
     Every method takes and returns floats (tuples); q in rad, q' in rad/s,
-    torques in N m, lengths in m.
+    torques in N m, lengths in m. A model from :meth:`stack` takes arrays of
+    one entry per member instead, and returns arrays.
     """
 
     __slots__ = ("params", "_a", "_e", "_last")
@@ -63,20 +80,33 @@ class ReducedModel:
         self._e = tuple(float(v) for v in end_effector_lengths(params))  # (a, b, c, d), Eq. (2-10)
         self._last = None
 
+    @classmethod
+    def stack(cls, params_list) -> "ReducedModel":
+        """One model for an ensemble: parameter set k drives entry k of every array argument."""
+        params_list = tuple(params_list)
+        if not params_list or not all(isinstance(p, FFSMSParameters) for p in params_list):
+            raise TypeError("params_list must be a non-empty sequence of FFSMSParameters")
+        m = cls(params_list[0])
+        m.params = params_list
+        alpha = np.array([inertia_coefficients(p) for p in params_list])  # (N, 4, 4)
+        e = np.array([end_effector_lengths(p) for p in params_list])  # (N, 4)
+        m._a = tuple(tuple(alpha[:, i, j].copy() for j in range(4)) for i in range(4))
+        m._e = tuple(e[:, k].copy() for k in range(4))
+        return m
+
     def _core(self, q1, q2, q3, u1, u2, u3, h):
         key = (q1, q2, q3, u1, u2, u3, h)
         last = self._last
-        if last is not None and last.key == key:
+        if last is not None and _same_key(last.key, key):
             return last
         (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = self._a
         # d_ij = psi_j - psi_i for i < j: sums of joint angles, free of theta0
         d02 = q1 + q2
         d13 = q2 + q3
         d03 = d02 + q3
-        c01, c02, c03, c12, c13, c23 = (math.cos(q1), math.cos(d02), math.cos(d03),
-                                        math.cos(q2), math.cos(d13), math.cos(q3))
-        s01, s02, s03, s12, s13, s23 = (math.sin(q1), math.sin(d02), math.sin(d03),
-                                        math.sin(q2), math.sin(d13), math.sin(q3))
+        cos, sin = _trig(q1)
+        c01, c02, c03, c12, c13, c23 = cos(q1), cos(d02), cos(d03), cos(q2), cos(d13), cos(q3)
+        s01, s02, s03, s12, s13, s23 = sin(q1), sin(d02), sin(d03), sin(q2), sin(d13), sin(q3)
         m01, m02, m03 = a01 * c01, a02 * c02, a03 * c03  # A_ij = alpha_ij cos(psi_i - psi_j)
         m12, m13, m23 = a12 * c12, a13 * c13, a23 * c23
         D, D1, D2, D3, H11, H12, H13, H22, H23, H33 = _star_sums(
@@ -144,7 +174,8 @@ class ReducedModel:
         th0d = c.th0d
         vx = -(ss0 * th0d + ss1 * u1 + ss2 * u2 + ss3 * u3)  # base-frame velocity, Eq. (2-20)
         vy = cs0 * th0d + cs1 * u1 + cs2 * u2 + cs3 * u3
-        ct, st = math.cos(theta0), math.sin(theta0)
+        cos, sin = _trig(theta0)
+        ct, st = cos(theta0), sin(theta0)
         return [q1, q2, q3, u1, u2, u3, theta0, th0d,
                 ct * cs0 - st * ss0, st * cs0 + ct * ss0, theta0 + q1 + q2 + q3,  # Eq. (2-9)
                 ct * vx - st * vy, st * vx + ct * vy, th0d + u1 + u2 + u3]  # Eq. (2-21)
@@ -154,9 +185,10 @@ class ReducedModel:
         e0, e1, e2, e3 = self._e
         p2 = q1 + q2
         p3 = p2 + q3
-        cs3, ss3 = e3 * math.cos(p3), e3 * math.sin(p3)
-        cs2, ss2 = e2 * math.cos(p2) + cs3, e2 * math.sin(p2) + ss3
-        cs1, ss1 = e1 * math.cos(q1) + cs2, e1 * math.sin(q1) + ss2
+        cos, sin = _trig(q1)
+        cs3, ss3 = e3 * cos(p3), e3 * sin(p3)
+        cs2, ss2 = e2 * cos(p2) + cs3, e2 * sin(p2) + ss3
+        cs1, ss1 = e1 * cos(q1) + cs2, e1 * sin(q1) + ss2
         return e0 + cs1, ss1, cs1, ss1, cs2, ss2, cs3, ss3
 
     def jacobian_star_and_dot(self, q, qdot):
@@ -235,7 +267,8 @@ class ReducedModel:
             jac: ``jacobian_star_and_dot(q, qdot)``; its det J* must be non-zero.
         """
         Js, Jd, det = jac
-        ct, st = math.cos(theta0), math.sin(theta0)
+        cos, sin = _trig(theta0)
+        ct, st = cos(theta0), sin(theta0)
         x, y, z = xdot[0], xdot[1], xdot[2]
         xb, yb = ct * x + st * y, -st * x + ct * y  # R0^T x'
         w1, w2, w3 = _solve3(Js, det, xb, yb, z)  # Eq. (4-15)

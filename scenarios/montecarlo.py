@@ -5,10 +5,15 @@ Each sample draws the Eq. (5-15) factors from its own seeded generator
 controller's model (as in 5.3.2), and runs PID and PD + MPC on the Table 5-2
 trajectory (Scenario 1 without its disturbance), on the analytic plant by
 default. Results go to ``DIR/montecarlo.sqlite``, one row per sample committed
-as soon as it finishes, so a killed sweep loses only the samples in flight and
-``resume`` runs only the missing ones. Samples run in separate processes; any
-failure of one sample (an exception, a ``SystemExit`` from inside Drake, a
-crashed worker) is stored as that sample's failure and the sweep goes on.
+as soon as its chunk finishes, so a killed sweep loses only the chunks in
+flight and ``resume`` runs only the missing samples. Chunks run in separate
+processes; on the analytic plant each chunk runs as one ensemble per controller
+(``diagrams.ensemble``), whose members' numbers are bit for bit those of the
+samples run alone, so neither the chunking nor the number of workers changes a
+result. Any failure inside a chunk (an exception, a ``SystemExit`` from inside
+Drake) makes it run again one sample at a time, so each failure is stored as
+that sample's failure with its message and the sweep goes on; a crashed worker
+costs its chunk a retry one sample at a time.
 """
 
 from __future__ import annotations
@@ -29,6 +34,9 @@ SCHEMA_VERSION = 1
 RUNS = ("pid", "pd_mpc")
 PERTURB_SIDES = ("plant", "model")
 DB_NAME = "montecarlo.sqlite"
+# Samples per ensemble at most: the cost of one ensemble evaluation hardly grows with its
+# size up to here (numbers in benchmarks/bench_montecarlo.py), its logs take ~1 MB per sample.
+DEFAULT_CHUNK = 100
 
 
 class SweepConfigError(ValueError):
@@ -113,12 +121,9 @@ def run_sample(task: dict) -> dict:
         wall_time_s and metrics {run: metrics as in metrics.json}.
     """
     t0 = time.perf_counter()
-    row = {"id": int(task["id"]), "seed": int(task["seed"]), "status": "failed", "error": None,
-           "factors": None, "params": None, "metrics": None}
+    row = _base_row(task)
     try:
         from ffsms_drake.diagrams.closed_loop import simulate
-        from ffsms_drake.metrics import run_metrics
-
         from ffsms_drake.scenarios.chapter5 import check_scenario
 
         sc, cfgs, factors, params = sample_config(task)
@@ -128,11 +133,7 @@ def run_sample(task: dict) -> dict:
         hook = _fault_hook(task.get("fault"))
         metrics = {}
         for run, cfg in cfgs.items():
-            r = simulate(cfg, on_simulator=hook)
-            m = run_metrics(r.t, r.error, r.tau, qp_stats=r.qp_stats)
-            if not all(math.isfinite(v) for k in ("max_abs_error", "max_abs_torque") for v in m[k]):
-                raise FloatingPointError(f"{run}: non-finite metrics {m['max_abs_error']}")
-            metrics[run] = m
+            metrics[run] = _checked_metrics(run, simulate(cfg, on_simulator=hook))
         row["metrics"] = metrics
         row["status"] = "ok"
     except BaseException as e:  # noqa: BLE001 - SystemExit from pydrake must not end the sweep
@@ -140,6 +141,85 @@ def run_sample(task: dict) -> dict:
         row["error"] = "".join(tb).strip()
     row["wall_time_s"] = time.perf_counter() - t0
     return row
+
+
+def _base_row(task):
+    return {"id": int(task["id"]), "seed": int(task["seed"]), "status": "failed", "error": None,
+            "factors": None, "params": None, "metrics": None}
+
+
+def _checked_metrics(run, r):
+    from ffsms_drake.metrics import run_metrics
+
+    m = run_metrics(r.t, r.error, r.tau, qp_stats=r.qp_stats)
+    if not all(math.isfinite(v) for k in ("max_abs_error", "max_abs_torque") for v in m[k]):
+        raise FloatingPointError(f"{run}: non-finite metrics {m['max_abs_error']}")
+    return m
+
+
+def run_chunk(tasks: list) -> list:
+    """Simulate a chunk of samples; never raises. Returns their rows (as :func:`run_sample`).
+
+    Samples on the analytic plant without a fault run as one ensemble per
+    controller, which gives each the very numbers it gets alone; if anything
+    in the ensemble fails, those samples run again one at a time so the
+    failure lands on its own sample. The others (the MultibodyPlant, the
+    testing faults) run alone. ``wall_time_s`` of an ensemble's row is its
+    share of the chunk's time.
+    """
+    alone = [t for t in tasks if t.get("fault") or t["plant"] != "analytic"]
+    group = [t for t in tasks if not (t.get("fault") or t["plant"] != "analytic")]
+    rows = [run_sample(t) for t in alone]
+    if len(group) == 1:
+        rows.append(run_sample(group[0]))
+    elif group:
+        rows += _run_ensemble(group)
+    return sorted(rows, key=lambda r: r["id"])
+
+
+def _run_ensemble(tasks):
+    from ffsms_drake.diagrams.ensemble import simulate_ensemble
+    from ffsms_drake.scenarios.chapter5 import check_scenario
+
+    t0 = time.perf_counter()
+    rows, members = [], []
+    for task in tasks:
+        row = _base_row(task)
+        try:
+            sc, cfgs, factors, params = sample_config(task)
+            row["factors"] = [float(x) for x in factors]
+            row["params"] = params.as_dict()
+            check_scenario(sc, task["plant"], task.get("t_final"), runs=RUNS)
+            members.append((task, row, cfgs))
+        except Exception as e:  # noqa: BLE001 - stored as this sample's failure
+            row["error"] = "".join(traceback.format_exception_only(type(e), e)).strip()
+            row["wall_time_s"] = 0.0
+            rows.append(row)
+    if not members:
+        return rows
+    try:
+        metrics = [{} for _ in members]
+        for run in RUNS:
+            results = simulate_ensemble([cfgs[run] for _, _, cfgs in members])
+            for i, r in enumerate(results):
+                metrics[i][run] = _checked_metrics(run, r)
+    except (Exception, SystemExit):  # isolate the failure: one sample at a time
+        return rows + [run_sample(task) for task, _, _ in members]
+    share = (time.perf_counter() - t0) / len(members)
+    for (_, row, _), m in zip(members, metrics):
+        row.update(metrics=m, status="ok", wall_time_s=share)
+        rows.append(row)
+    return rows
+
+
+def chunks_of(tasks: list, workers: int, max_size: int | None = None) -> list:
+    """Consecutive chunks of ``tasks``: an equal share per worker, at most ``max_size``
+    (default ``DEFAULT_CHUNK``) each."""
+    max_size = DEFAULT_CHUNK if max_size is None else max_size
+    if not (isinstance(max_size, int) and max_size >= 1):
+        raise SweepConfigError(f"--chunk must be a positive integer, got {max_size!r}")
+    size = max(1, min(max_size, math.ceil(len(tasks) / max(1, workers))))
+    return [tasks[k:k + size] for k in range(0, len(tasks), size)]
 
 
 # ---------------------------------------------------------------------------
@@ -226,37 +306,47 @@ def _local_pool(workers):
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
-def _run_local(tasks, workers, on_row):
-    """Run tasks in a process pool; a crashed worker costs only its sample(s)."""
-    pending = {t["id"]: t for t in tasks}
-    attempts = {t["id"]: 0 for t in tasks}
+def _failed_row(t, message):
+    return {"id": t["id"], "seed": t["seed"], "status": "failed", "factors": None, "params": None,
+            "metrics": None, "wall_time_s": 0.0, "error": message}
+
+
+def _run_local(chunks, workers, on_row):
+    """Run chunks in a process pool; a crashed worker costs only its chunk, which is
+    retried one sample at a time (a sample that breaks a pool twice is failed)."""
+    pending = {k: c for k, c in enumerate(chunks)}
+    attempts = {k: 0 for k in pending}
     while pending:
         pool = _local_pool(workers)
         broken = False
         try:
-            futures = {pool.submit(run_sample, t): i for i, t in pending.items()}
+            futures = {pool.submit(run_chunk, c): k for k, c in pending.items()}
             for fut in cf.as_completed(futures):
-                i = futures[fut]
+                k = futures[fut]
                 try:
-                    row = fut.result()
+                    rows = fut.result()
                 except cf.process.BrokenProcessPool:
                     broken = True
                     break
-                pending.pop(i)
-                on_row(row)
+                pending.pop(k)
+                for row in rows:
+                    on_row(row)
         finally:
             pool.shutdown(wait=not broken, cancel_futures=True)
-        if broken:  # retry what was left once; a sample that breaks a pool twice is failed
-            for i in list(pending):
-                attempts[i] += 1
-                if attempts[i] >= 2:
-                    t = pending.pop(i)
-                    on_row({"id": i, "seed": t["seed"], "status": "failed", "factors": None, "params": None,
-                            "metrics": None, "wall_time_s": 0.0,
-                            "error": "worker process died while running this sample"})
+        if broken:
+            for k in list(pending):
+                chunk = pending.pop(k)
+                if len(chunk) > 1:  # split: the sample that kills its worker should fail alone
+                    for t in chunk:
+                        key = ("single", t["id"])
+                        pending[key], attempts[key] = [t], 1
+                elif attempts[k] + 1 >= 2:
+                    on_row(_failed_row(chunk[0], "worker process died while running this sample"))
+                else:
+                    pending[k], attempts[k] = chunk, attempts[k] + 1
 
 
-def _run_dask(tasks, scheduler, on_row):
+def _run_dask(tasks, scheduler, on_row, chunk=None):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as e:  # pragma: no cover - depends on the installation
@@ -270,16 +360,18 @@ def _run_dask(tasks, scheduler, on_row):
     else:
         client = Client(scheduler)
     try:
-        futures = {client.submit(run_sample, t, key=f"ffsms-sample-{t['seed']}-{t['id']}", pure=False): t
-                   for t in tasks}
+        n_workers = max(1, len(client.nthreads()))
+        futures = {client.submit(run_chunk, c, key=f"ffsms-chunk-{c[0]['seed']}-{c[0]['id']}-{len(c)}",
+                                 pure=False): c
+                   for c in chunks_of(tasks, n_workers, chunk)}
         for fut in as_completed(list(futures)):
-            t = futures[fut]
+            c = futures[fut]
             try:
-                row = fut.result()
-            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the sample's worker died
-                row = {"id": t["id"], "seed": t["seed"], "status": "failed", "factors": None, "params": None,
-                       "metrics": None, "wall_time_s": 0.0, "error": f"Dask: {type(e).__name__}: {e}"}
-            on_row(row)
+                rows = fut.result()
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the chunk's worker died
+                rows = [_failed_row(t, f"Dask: {type(e).__name__}: {e}") for t in c]
+            for row in rows:
+                on_row(row)
     finally:
         client.close()
         if cluster is not None:
@@ -288,7 +380,7 @@ def _run_dask(tasks, scheduler, on_row):
 
 def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=False, force=False,
           plant="analytic", perturb="plant", t_final=None, method="random", faults=None,
-          progress_stream=None) -> dict:
+          chunk=None, progress_stream=None) -> dict:
     """Run (or resume) a sweep into ``out_dir``; returns a summary {ok, failed, total, wall_time_s}.
 
     Args:
@@ -305,6 +397,9 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             ``samples`` base points (a power of 2), i.e. samples (2 k + 2) simulations, for
             variance-based Sobol indices.
         faults: {id: kind} testing aid ("integrator", "system_exit", "nan", "singular").
+        chunk: samples per chunk at most (default ``DEFAULT_CHUNK``); chunks are an
+            equal share per worker below that. It changes no result, only the speed
+            and how much a kill loses.
 
     Raises:
         SweepConfigError: bad options, or a database of another sweep without --force.
@@ -326,6 +421,8 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         raise SweepConfigError(f"--plant must be analytic or multibody, got {plant!r}")
     if t_final is not None and not t_final > 0:
         raise SweepConfigError(f"--t-final must be > 0, got {t_final}")
+    if chunk is not None and not (isinstance(chunk, int) and chunk >= 1):
+        raise SweepConfigError(f"--chunk must be a positive integer, got {chunk!r}")
     workers = workers or multiprocessing.cpu_count()
     if workers < 1:
         raise SweepConfigError(f"--workers must be >= 1, got {workers}")
@@ -362,9 +459,9 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
 
         if tasks:
             if scheduler:
-                _run_dask(tasks, scheduler, on_row)
+                _run_dask(tasks, scheduler, on_row, chunk)
             else:
-                _run_local(tasks, workers, on_row)
+                _run_local(chunks_of(tasks, workers, chunk), workers, on_row)
         counts = dict(con.execute("SELECT status, COUNT(*) FROM samples GROUP BY status").fetchall())
     finally:
         con.close()

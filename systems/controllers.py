@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Multiplexer
 
-from ffsms_drake.control_laws import ControlGains
+from ffsms_drake.control_laws import ControlGains, commanded_acceleration
 from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.reduced_model import ReducedModel
 from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
@@ -121,18 +121,9 @@ class _TorqueLaw(LeafSystem):
 
     def _a_cmd(self, context, d, x, xdot):
         """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC), Eqs. (4-3)-(4-8), (4-20)-(4-25)."""
-        (kp1, kp2, kp3), (kd1, kd2, kd3) = self.gains.kp, self.gains.kd
-        a1 = d[6] + kd1 * (d[3] - xdot[0]) + kp1 * (d[0] - x[0])
-        a2 = d[7] + kd2 * (d[4] - xdot[1]) + kp2 * (d[1] - x[1])
-        a3 = d[8] + kd3 * (d[5] - xdot[2]) + kp3 * (d[2] - x[2])
-        if self._has_integral:
-            ki1, ki2, ki3 = self.gains.ki
-            z1, z2, z3 = self.integral_port.Eval(context).tolist()
-            a1, a2, a3 = a1 + ki1 * z1, a2 + ki2 * z2, a3 + ki3 * z3
-        if self.use_mpc:
-            u1, u2, u3 = self.u_mpc_port.Eval(context).tolist()
-            a1, a2, a3 = a1 + u1, a2 + u2, a3 + u3
-        return a1, a2, a3
+        z = self.integral_port.Eval(context).tolist() if self._has_integral else None
+        u = self.u_mpc_port.Eval(context).tolist() if self.use_mpc else None
+        return commanded_acceleration(self.gains, d, x, xdot, z, u)
 
 
 class JointSpaceTorqueLaw(_TorqueLaw):

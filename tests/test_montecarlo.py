@@ -81,7 +81,7 @@ def test_resume_after_sigkill(tmp_path):
     mc.sweep(full, samples=8, seed=3, workers=2, t_final=T)
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "ffsms_drake.cli", "montecarlo", "--samples", "8", "--seed", "3",
-           "--out", str(out), "--workers", "1", "--t-final", str(T)]
+           "--out", str(out), "--workers", "1", "--t-final", str(T), "--chunk", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     db = out / mc.DB_NAME
     deadline = time.time() + 120

@@ -1,0 +1,195 @@
+"""Ensemble closed loops: N runs of one configuration that differ only in their parameters.
+
+``simulate_ensemble(configs)`` wires the members into one diagram of the
+ensemble systems (``ffsms_drake.systems.ensemble``), runs it once and returns
+one :class:`ClosedLoopResult` per member, the same numbers ``simulate(config)``
+gives for that member alone (bit for bit with the fixed-step integrators that
+``auto_simulator`` chooses; the tests check it). The Monte-Carlo uses it for
+its chunks of samples.
+
+Supported: the analytic plant, PD, PID and unconstrained PD + MPC, no
+measurement noise, a fixed-step integrator; members may differ in
+``plant_params``, ``model_params`` and ``name`` only. Anything else is refused
+with :class:`EnsembleError` naming the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Integrator
+
+from ffsms_drake.config import ConfigError
+from ffsms_drake.diagrams.closed_loop import (
+    ClosedLoopResult,
+    _log,
+    error_model_design,
+    gains_of,
+    initial_configuration,
+    schedule_of,
+    trajectory_of,
+)
+from ffsms_drake.diagrams.config import ClosedLoopConfig
+from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.systems.disturbance import TorqueDisturbance
+from ffsms_drake.systems.ensemble import (
+    EnsembleAnalyticPlant,
+    EnsembleLaguerreMPC,
+    EnsembleTorqueLaw,
+    EnsembleTrackingError,
+)
+from ffsms_drake.systems.planner import QuinticPlanner
+
+_FREE_FIELDS = ("name", "plant_params", "model_params")
+
+
+class EnsembleError(ConfigError):
+    """The configurations cannot run as one ensemble (the message names why)."""
+
+
+def _comparable(cfg: ClosedLoopConfig):
+    c = copy.deepcopy(cfg)
+    for f in _FREE_FIELDS:
+        setattr(c, f, None)
+    c.simulator = repr(cfg.simulator_config())
+    return c
+
+
+def check_ensemble(configs) -> None:
+    """Raise EnsembleError unless ``configs`` can run as one ensemble (see the module docstring)."""
+    configs = list(configs)
+    if not configs:
+        raise EnsembleError("configs: an ensemble needs at least one configuration")
+    for i, cfg in enumerate(configs):
+        if not isinstance(cfg, ClosedLoopConfig):
+            raise EnsembleError(f"configs[{i}] must be a ClosedLoopConfig, got {type(cfg).__name__}")
+        cfg.validate()
+    c0 = configs[0]
+    if c0.plant != "analytic":
+        raise EnsembleError(f"plant: ensembles run on the analytic plant, got {c0.plant!r}")
+    if c0.noise_variance > 0:
+        raise EnsembleError("noise_variance: ensembles run without measurement noise")
+    if c0.controller.kind == "pd_mpc" and schedule_of(c0) is not None:
+        raise EnsembleError("controller.mpc.constraints: ensembles run the unconstrained MPC only")
+    if c0.simulator_config().use_error_control:
+        raise EnsembleError("simulator: ensembles need a fixed-step integrator (error control would couple "
+                            "the members' steps)")
+    ref = _comparable(c0)
+    for i, cfg in enumerate(configs[1:], start=1):
+        other = _comparable(cfg)
+        if other != ref:
+            diff = [k for k in vars(ref) if getattr(ref, k) != getattr(other, k)]
+            raise EnsembleError(f"configs[{i}] differs from configs[0] in {', '.join(diff)}; members may differ "
+                                f"only in {', '.join(_FREE_FIELDS)}")
+
+
+def build_ensemble_loop(configs):
+    """Wire the ensemble of ``configs``. Returns (diagram, handles).
+
+    handles: "plant", "planner", "law", "tracking_error", "mpc" (or None),
+    "plant_params" and "model_params" (lists), "gains", "n", and the loggers
+    "log_desired", "log_measured", "log_tau", "log_u_mpc", "log_qp_stats".
+    """
+    configs = list(configs)
+    check_ensemble(configs)
+    c0 = configs[0]
+    n = len(configs)
+    plant_params = [c.plant_params.build(f"configs[{i}].plant_params") for i, c in enumerate(configs)]
+    model_params = [c.model_params.build(f"configs[{i}].model_params") for i, c in enumerate(configs)]
+    model = (ReducedModel(model_params[0]) if all(p == model_params[0] for p in model_params)
+             else ReducedModel.stack(model_params))
+    gains = gains_of(c0)
+    use_mpc = c0.controller.kind == "pd_mpc"
+    space = c0.trajectory.space
+    builder = DiagramBuilder()
+    h = {"n": n, "plant_params": plant_params, "model_params": model_params, "gains": gains}
+    plant = h["plant"] = builder.AddNamedSystem("plant", EnsembleAnalyticPlant(plant_params))
+    planner = h["planner"] = builder.AddNamedSystem("planner", QuinticPlanner(trajectory_of(c0)))
+    law = h["law"] = builder.AddNamedSystem("law", EnsembleTorqueLaw(
+        model, n, gains, use_mpc, space, c0.controller.singularity_threshold))
+    err = h["tracking_error"] = builder.AddNamedSystem("tracking_error", EnsembleTrackingError(space, n))
+    for name in ("desired",):
+        builder.Connect(planner.GetOutputPort(name), law.GetInputPort(name))
+        builder.Connect(planner.GetOutputPort(name), err.GetInputPort(name))
+    builder.Connect(plant.GetOutputPort("measured"), law.GetInputPort("measured"))
+    builder.Connect(plant.GetOutputPort("measured"), err.GetInputPort("measured"))
+    if gains.has_integral:
+        integral = builder.AddNamedSystem("integral", Integrator(3 * n))  # d/dt int e = e
+        builder.Connect(err.GetOutputPort("position_error"), integral.get_input_port())
+        builder.Connect(integral.get_output_port(), law.GetInputPort("integral"))
+    tau = law.GetOutputPort("tau")
+    if np.any(np.asarray(c0.disturbance) != 0):
+        dist = builder.AddNamedSystem("disturbance", TorqueDisturbance(np.repeat(c0.disturbance, n)))
+        builder.Connect(tau, dist.GetInputPort("tau"))
+        builder.Connect(dist.GetOutputPort("tau_total"), plant.GetInputPort("tau"))
+    else:
+        builder.Connect(tau, plant.GetInputPort("tau"))
+    h["mpc"] = None
+    if use_mpc:
+        m = c0.controller.mpc
+        by_gains = {}
+        for kp_kd in zip(gains.kp, gains.kd):
+            if kp_kd not in by_gains:
+                by_gains[kp_kd] = error_model_design(*kp_kd, N=m.N, Tp=m.Tp, R=m.R, p=m.p)
+        mpc = h["mpc"] = builder.AddNamedSystem(
+            "mpc", EnsembleLaguerreMPC([by_gains[k] for k in zip(gains.kp, gains.kd)], n, dt=m.dt))
+        builder.Connect(err.GetOutputPort("error"), mpc.GetInputPort("x_m"))
+        builder.Connect(mpc.GetOutputPort("u"), law.GetInputPort("u_mpc"))
+        h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, c0.publish_period)
+        h["log_qp_stats"] = _log(mpc.GetOutputPort("qp_stats"), builder, c0.publish_period)
+    h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, c0.publish_period)
+    h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, c0.publish_period)
+    h["log_tau"] = _log(tau, builder, c0.publish_period)
+    diagram = builder.Build()
+    diagram.set_name(f"ensemble_{c0.name}_x{n}")
+    return diagram, h
+
+
+def simulate_ensemble(configs) -> list:
+    """Run the ensemble of ``configs`` once; one :class:`ClosedLoopResult` per member.
+
+    Each member starts on its own planned start (inverse kinematics with its
+    own plant parameters in Cartesian space). ``wall_time_s`` of each result is
+    the ensemble's wall time divided by the number of members.
+    """
+    configs = list(configs)
+    diagram, h = build_ensemble_loop(configs)
+    n = h["n"]
+    starts = [initial_configuration(c, p) for c, p in zip(configs, h["plant_params"])]
+    t_start = time.perf_counter()
+    sim = Simulator(diagram)
+    ApplySimulatorConfig(configs[0].simulator_config(), sim)
+    ctx = sim.get_mutable_context()
+    plant = h["plant"]
+    plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), [s[0] for s in starts],
+                            [s[1] for s in starts], [s[2] for s in starts])
+    sim.Initialize()
+    sim.AdvanceTo(configs[0].t_final)
+    wall = (time.perf_counter() - t_start) / n
+
+    def data(name):
+        lg = h.get(name)
+        return None if lg is None else lg.FindLog(ctx).data().T.copy()
+
+    t = h["log_desired"].FindLog(ctx).sample_times().copy()
+    desired, measured, tau = data("log_desired"), data("log_measured"), data("log_tau")
+    u_mpc, qp = data("log_u_mpc"), data("log_qp_stats")
+    space = configs[0].trajectory.space
+    results = []
+    for i, cfg in enumerate(configs):
+        y = measured[:, i::n]  # the 14 signals of member i
+        tau_i = tau[:, i::n]
+        x, xd = (y[:, 0:3], y[:, 3:6]) if space == "joint" else (y[:, 8:11], y[:, 11:14])
+        error = np.hstack([desired[:, 0:3] - x, desired[:, 3:6] - xd])
+        tau_applied = tau_i + np.asarray(cfg.disturbance, float) if np.any(np.asarray(cfg.disturbance) != 0) \
+            else tau_i
+        results.append(ClosedLoopResult(
+            config=cfg, t=t, desired=desired, measured=y, measured_used=y, tau=tau_i, tau_applied=tau_applied,
+            error=error, error_seen=error, u_mpc=None if u_mpc is None else u_mpc[:, i::n],
+            qp_stats=None if qp is None else qp[-1], wall_time_s=wall, q0=np.asarray(starts[i][0]),
+        ))
+    return results

@@ -1,0 +1,278 @@
+"""Ensembles: N closed loops that differ only in their parameters, as one set of Drake systems.
+
+A Monte-Carlo over parameters runs the same loop hundreds of times; evaluating N
+members per Python call instead of one divides the interpreter's share of the
+work by about N. Every vector port and state here holds N members per signal,
+signal-major: entry ``k * N + i`` is signal k of member i. The arithmetic is
+:class:`ffsms_drake.reduced_model.ReducedModel` on arrays, elementwise and in
+the order of the single-member systems, so with a fixed-step integrator each
+member's trajectory is bit for bit the one its own closed loop
+(``diagrams.closed_loop``) produces; the tests check this.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ffsms_drake.control_laws import ControlGains, commanded_acceleration
+from ffsms_drake.mpc import LaguerreMPCDesign
+from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.systems.controllers import DEFAULT_SINGULARITY_THRESHOLD, DynamicSingularityError
+
+
+def _check_size(n: int) -> int:
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise ValueError(f"ensemble size must be an integer >= 1, got {n!r}")
+    return int(n)
+
+
+class EnsembleAnalyticPlant(LeafSystem):
+    """N analytic FFSMS plants (Eq. (2-56)), one parameter set each.
+
+    .. pydrake_system::
+
+        name: EnsembleAnalyticPlant
+        input_ports:
+        - tau
+        output_ports:
+        - measured
+
+    - ``tau`` (3N): joint torques, N m.
+    - ``measured`` (14N): the 14 signals of :class:`AnalyticFFSMSPlant` per member.
+
+    Continuous state (7N): theta0, q1..q3, q1'..q3' (rad, rad/s), signal-major.
+
+    Args:
+        params_list: the N true parameter sets.
+        h_cm: angular momentum about the CM, kg m^2/s, the same for all members.
+    """
+
+    def __init__(self, params_list, h_cm: float = 0.0):
+        super().__init__()
+        self.params_list = tuple(params_list)
+        self.n = _check_size(len(self.params_list))
+        self._model = ReducedModel.stack(self.params_list)
+        self.h_cm = float(h_cm)
+        self.DeclareContinuousState(7 * self.n)
+        self.tau_port = self.DeclareVectorInputPort("tau", 3 * self.n)
+        self.DeclareVectorOutputPort("measured", BasicVector(14 * self.n), self._calc_measured,
+                                     prerequisites_of_calc={self.all_state_ticket()})
+
+    def set_initial_state(self, context, q, qdot, theta0):
+        """q, qdot (N x 3, rad and rad/s) and theta0 (N, rad), one row per member."""
+        q, qdot = np.asarray(q, float).reshape(self.n, 3), np.asarray(qdot, float).reshape(self.n, 3)
+        theta0 = np.asarray(theta0, float).reshape(self.n)
+        context.SetContinuousState(np.concatenate([theta0, q.T.ravel(), qdot.T.ravel()]))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        x = context.get_continuous_state_vector().CopyToVector().reshape(7, self.n)
+        tau = self.tau_port.Eval(context).reshape(3, self.n)
+        th0d, a1, a2, a3 = self._model.rates([x[1], x[2], x[3]], [x[4], x[5], x[6]],
+                                             [tau[0], tau[1], tau[2]], self.h_cm)  # Eqs. (2-28), (2-56)
+        derivatives.get_mutable_vector().SetFromVector(np.concatenate([th0d, x[4:7].ravel(), a1, a2, a3]))
+
+    def _calc_measured(self, context, output):
+        x = context.get_continuous_state_vector().CopyToVector().reshape(7, self.n)
+        y = self._model.measured(x[0], [x[1], x[2], x[3]], [x[4], x[5], x[6]], self.h_cm)
+        output.SetFromVector(np.concatenate(y))
+
+
+def _tracked_rows(space: str):
+    """Row indices (into the 14 measured signals) of the tracked coordinates and their rates."""
+    if space == "joint":
+        return (0, 1, 2), (3, 4, 5)
+    if space == "cartesian":
+        return (8, 9, 10), (11, 12, 13)
+    raise ValueError(f"space must be 'joint' or 'cartesian', got {space!r}")
+
+
+class EnsembleTrackingError(LeafSystem):
+    """e = x_d - x, e' = x_d' - x' per member (the ensemble's :class:`TrackingError`).
+
+    .. pydrake_system::
+
+        name: EnsembleTrackingError
+        input_ports:
+        - desired
+        - measured
+        output_ports:
+        - error
+        - position_error
+
+    ``desired`` (9) is shared; ``measured`` (14N); ``error`` (6N); ``position_error`` (3N).
+    """
+
+    def __init__(self, space: str, n: int):
+        super().__init__()
+        self.n = _check_size(n)
+        self._pos, self._vel = _tracked_rows(space)
+        self.desired_port = self.DeclareVectorInputPort("desired", 9)
+        self.measured_port = self.DeclareVectorInputPort("measured", 14 * self.n)
+        self.DeclareVectorOutputPort("error", BasicVector(6 * self.n), self._calc_error)
+        self.DeclareVectorOutputPort("position_error", BasicVector(3 * self.n), self._calc_position_error)
+
+    def _difference(self, context, rows, offset):
+        d = self.desired_port.Eval(context)
+        y = self.measured_port.Eval(context).reshape(14, self.n)
+        return np.concatenate([d[offset + i] - y[r] for i, r in enumerate(rows)])
+
+    def _calc_error(self, context, output):
+        output.SetFromVector(np.concatenate([self._difference(context, self._pos, 0),
+                                             self._difference(context, self._vel, 3)]))
+
+    def _calc_position_error(self, context, output):
+        output.SetFromVector(self._difference(context, self._pos, 0))
+
+
+class EnsembleTorqueLaw(LeafSystem):
+    """The model-based torque laws of Chapter 4 for N members: joint space (4-3), (4-6), (4-8)
+    or Cartesian space (4-20), (4-23), (4-25).
+
+    .. pydrake_system::
+
+        name: EnsembleTorqueLaw
+        input_ports:
+        - desired
+        - measured
+        - integral (only with K_I)
+        - u_mpc (only with use_mpc)
+        output_ports:
+        - tau
+
+    ``desired`` (9) shared; ``measured`` (14N); ``integral`` and ``u_mpc`` (3N); ``tau`` (3N).
+    No state. A non-finite measurement raises FloatingPointError, and in Cartesian
+    space |det J*| below ``singularity_threshold`` raises DynamicSingularityError,
+    both naming the member, as the single-member laws do.
+
+    Args:
+        model: the controllers' model: ``ReducedModel(params)`` when all members
+            share it, ``ReducedModel.stack(params_list)`` when each has its own.
+        n: ensemble size.
+        gains: ControlGains, shared.
+        use_mpc: add ``u_mpc``.
+        space: "joint" or "cartesian".
+        singularity_threshold: m^2 (Cartesian).
+    """
+
+    def __init__(self, model: ReducedModel, n: int, gains: ControlGains, use_mpc: bool = False,
+                 space: str = "joint", singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
+        super().__init__()
+        if not isinstance(model, ReducedModel):
+            raise TypeError(f"model must be a ReducedModel, got {type(model).__name__}")
+        if not isinstance(gains, ControlGains):
+            raise TypeError(f"gains must be ControlGains, got {type(gains).__name__}")
+        self.n = _check_size(n)
+        if isinstance(model.params, tuple) and len(model.params) != self.n:
+            raise ValueError(f"model has {len(model.params)} parameter sets, the ensemble {self.n} members")
+        self._pos, self._vel = _tracked_rows(space)
+        self.space = space
+        self.gains = gains
+        self.use_mpc = bool(use_mpc)
+        self.singularity_threshold = float(singularity_threshold)
+        self._model = model
+        self.desired_port = self.DeclareVectorInputPort("desired", 9)
+        self.measured_port = self.DeclareVectorInputPort("measured", 14 * self.n)
+        self.integral_port = self.DeclareVectorInputPort("integral", 3 * self.n) if gains.has_integral else None
+        self.u_mpc_port = self.DeclareVectorInputPort("u_mpc", 3 * self.n) if self.use_mpc else None
+        self.DeclareVectorOutputPort("tau", BasicVector(3 * self.n), self._calc_tau,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _member_error(self, context, what, bad):
+        i = int(np.flatnonzero(bad)[0])
+        return f"ensemble member {i} of {self.n}: {what} at t = {context.get_time():.6f} s"
+
+    def _calc_tau(self, context, output):
+        n = self.n
+        d = self.desired_port.Eval(context).tolist()
+        y = self.measured_port.Eval(context).reshape(14, n)
+        finite = np.isfinite(y).all(axis=0)
+        if not finite.all():
+            raise FloatingPointError(self._member_error(context, "non-finite measured signals", ~finite))
+        q, qdot = [y[0], y[1], y[2]], [y[3], y[4], y[5]]
+        x, xdot = [y[r] for r in self._pos], [y[r] for r in self._vel]
+        z = self.integral_port.Eval(context).reshape(3, n) if self.integral_port is not None else None
+        u = self.u_mpc_port.Eval(context).reshape(3, n) if self.use_mpc else None
+        a = commanded_acceleration(self.gains, d, x, xdot, z, u)  # Eqs. (4-3)-(4-8), (4-20)-(4-25)
+        if self.space == "joint":
+            tau = self._model.joint_torque(q, qdot, a)  # Eq. (4-3)
+        else:
+            jac = self._model.jacobian_star_and_dot(q, qdot)  # Eqs. (2-37), (2-38)
+            ok = np.abs(jac[2]) >= self.singularity_threshold
+            if not ok.all():
+                raise DynamicSingularityError(self._member_error(
+                    context, f"dynamic singularity, |det J*| < {self.singularity_threshold:g} m^2", ~ok))
+            tau = self._model.cartesian_torque(jac, q, qdot, y[6], y[7], a, xdot)  # Eq. (4-20)
+        output.SetFromVector(np.concatenate([np.broadcast_to(t, (n,)) for t in tau]))
+
+
+class EnsembleLaguerreMPC(LeafSystem):
+    """The unconstrained Laguerre MPC of :class:`LaguerreMPCController` for N members.
+
+    .. pydrake_system::
+
+        name: EnsembleLaguerreMPC
+        input_ports:
+        - x_m
+        output_ports:
+        - u
+        - qp_stats
+
+    ``x_m`` (6N): [e (3N), e' (3N)], signal-major; ``u`` (3N): u_MPC, a discrete
+    state; ``qp_stats`` (5): all zero (no QP is solved unconstrained; the port
+    keeps the single-member layout). Every dt (from t = 0):
+    e'' = (e' - e'_prev) / dt (0 at the first sample), u' = -K x with
+    x = [e', e'', e] (3-30), u += dt u' (3-32). A non-finite u raises
+    FloatingPointError naming the member (the single-member controller holds it
+    and counts a fallback; run such a member alone to see that). Constraints
+    are not supported here: use the single-member systems.
+
+    Args:
+        designs: three LaguerreMPCDesign, one per axis, shared by the members.
+        n: ensemble size.
+        dt: sample period, s.
+    """
+
+    def __init__(self, designs, n: int, dt: float = 1.0 / 1024.0):
+        super().__init__()
+        designs = tuple(designs)
+        if len(designs) != 3 or not all(isinstance(d, LaguerreMPCDesign) for d in designs):
+            raise ValueError("designs must be three LaguerreMPCDesign (one per axis)")
+        self.n = _check_size(n)
+        self._dt = float(dt)
+        if not (np.isfinite(self._dt) and self._dt > 0):
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        self._K = [tuple(float(k) for k in d.K[0]) for d in designs]
+        self._x_port = self.DeclareVectorInputPort("x_m", 6 * self.n)
+        self._u_index = self.DeclareDiscreteState(3 * self.n)
+        self._mem_index = self.DeclareDiscreteState(9 * self.n + 1)  # e, e', e'' previous; started
+        self._stats_index = self.DeclareDiscreteState(5)
+        self.DeclareStateOutputPort("u", self._u_index)
+        self.DeclareStateOutputPort("qp_stats", self._stats_index)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self._dt, offset_sec=0.0, update=self._update)
+
+    def _update(self, context, discrete_state):
+        n, dt = self.n, self._dt
+        xm = self._x_port.Eval(context).reshape(6, n)
+        u_prev = context.get_discrete_state(self._u_index).value().reshape(3, n)
+        mem = context.get_discrete_state(self._mem_index).value()
+        started = mem[-1] > 0.5
+        ed_prev = mem[3 * n:6 * n].reshape(3, n)
+        u_new = np.empty((3, n))
+        edd_all = np.empty((3, n))
+        for j in range(3):
+            e, ed = xm[j], xm[3 + j]
+            edd = (ed - ed_prev[j]) / dt if started else np.zeros(n)
+            k0, k1, k2 = self._K[j]
+            udot = -(k0 * ed + k1 * edd + k2 * e)  # Eq. (3-30), as LaguerreMPCController
+            uj = u_prev[j] + dt * udot  # Eq. (3-32)
+            if not np.isfinite(uj).all():
+                i = int(np.flatnonzero(~np.isfinite(uj))[0])
+                raise FloatingPointError(f"ensemble member {i} of {n}: non-finite u_MPC at t = "
+                                         f"{context.get_time():.6f} s")
+            u_new[j] = uj
+            edd_all[j] = edd
+        discrete_state.get_mutable_vector(self._u_index).SetFromVector(u_new.ravel())
+        discrete_state.get_mutable_vector(self._mem_index).SetFromVector(
+            np.concatenate([xm[0:3].ravel(), xm[3:6].ravel(), edd_all.ravel(), [1.0]]))
+

@@ -170,7 +170,7 @@ class ReducedModel:
         q1, q2, q3 = q[0], q[1], q[2]
         u1, u2, u3 = qdot[0], qdot[1], qdot[2]
         c = self._core(q1, q2, q3, u1, u2, u3, h_cm)
-        cs0, ss0, cs1, ss1, cs2, ss2, cs3, ss3 = self._suffix(q1, q2, q3)
+        cs0, ss0, cs1, ss1, cs2, ss2, cs3, ss3 = self._suffix(c)
         th0d = c.th0d
         vx = -(ss0 * th0d + ss1 * u1 + ss2 * u2 + ss3 * u3)  # base-frame velocity, Eq. (2-20)
         vy = cs0 * th0d + cs1 * u1 + cs2 * u2 + cs3 * u3
@@ -180,15 +180,16 @@ class ReducedModel:
                 ct * cs0 - st * ss0, st * cs0 + ct * ss0, theta0 + q1 + q2 + q3,  # Eq. (2-9)
                 ct * vx - st * vy, st * vx + ct * vy, th0d + u1 + u2 + u3]  # Eq. (2-21)
 
-    def _suffix(self, q1, q2, q3):
-        """Suffix sums sum_{i>=k} e_i (cos psi_i, sin psi_i) in the base frame (psi_0 = 0)."""
+    def _suffix(self, c):
+        """Suffix sums sum_{i>=k} e_i (cos psi_i, sin psi_i) in the base frame (psi_0 = 0).
+
+        psi_i - psi_0 are the angles d_0i of ``c``, so their cosines and sines are reused.
+        """
         e0, e1, e2, e3 = self._e
-        p2 = q1 + q2
-        p3 = p2 + q3
-        cos, sin = _trig(q1)
-        cs3, ss3 = e3 * cos(p3), e3 * sin(p3)
-        cs2, ss2 = e2 * cos(p2) + cs3, e2 * sin(p2) + ss3
-        cs1, ss1 = e1 * cos(q1) + cs2, e1 * sin(q1) + ss2
+        c01, c02, c03, _, _, _, s01, s02, s03, _, _, _ = c.trig
+        cs3, ss3 = e3 * c03, e3 * s03
+        cs2, ss2 = e2 * c02 + cs3, e2 * s02 + ss3
+        cs1, ss1 = e1 * c01 + cs2, e1 * s01 + ss2
         return e0 + cs1, ss1, cs1, ss1, cs2, ss2, cs3, ss3
 
     def jacobian_star_and_dot(self, q, qdot):
@@ -200,12 +201,13 @@ class ReducedModel:
         q1, q2, q3 = q[0], q[1], q[2]
         u1, u2, u3 = qdot[0], qdot[1], qdot[2]
         c = self._core(q1, q2, q3, u1, u2, u3, 0.0)
-        cs0, ss0, cs1, ss1, cs2, ss2, cs3, ss3 = self._suffix(q1, q2, q3)
+        cs0, ss0, cs1, ss1, cs2, ss2, cs3, ss3 = self._suffix(c)
         # rates relative to the base: d(cs_k)/dt = -sum_{i>=k} s_i r_i, d(ss_k)/dt = sum c_i r_i
         r1, r2, r3 = u1, u1 + u2, u1 + u2 + u3
-        s3, c3 = ss3, cs3
-        s2, c2 = ss2 - ss3, cs2 - cs3
-        s1, c1 = ss1 - ss2, cs1 - cs2
+        e1, e2, e3 = self._e[1:]
+        c01, c02, c03, _, _, _, s01, s02, s03, _, _, _ = c.trig
+        c1, c2, c3 = e1 * c01, e2 * c02, e3 * c03  # e_i (cos, sin) psi_i, the suffix sums' terms
+        s1, s2, s3 = e1 * s01, e2 * s02, e3 * s03
         dcs3, dss3 = -s3 * r3, c3 * r3
         dcs2, dss2 = dcs3 - s2 * r2, dss3 + c2 * r2
         dcs1, dss1 = dcs2 - s1 * r1, dss2 + c1 * r1

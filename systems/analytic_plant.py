@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.reduced_model import reduced_model
 
 
 class AnalyticFFSMSPlant(LeafSystem):
@@ -42,8 +42,9 @@ class AnalyticFFSMSPlant(LeafSystem):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
         self.params = params
         self.h_cm = float(h_cm)
-        # scalar evaluator: the measured output and the derivatives at one stage share its work
-        self._model = ReducedModel(params)
+        # the shared scalar evaluator of these parameters: the measured output, the derivatives
+        # and a controller with the same (perfect) model share one evaluation per stage
+        self._model = reduced_model(params)
         self.DeclareContinuousState(7)
         self.tau_port = self.DeclareVectorInputPort("tau", 3)
         self.DeclareVectorOutputPort(

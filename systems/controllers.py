@@ -16,7 +16,7 @@ from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Mu
 
 from ffsms_drake.control_laws import ControlGains, commanded_acceleration
 from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.reduced_model import reduced_model
 from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
@@ -99,7 +99,9 @@ class _TorqueLaw(LeafSystem):
             raise TypeError(f"gains must be ControlGains, got {type(gains).__name__}")
         self.model_params = model_params
         self.gains = gains
-        self._model = ReducedModel(model_params)  # scalar hot path of the model terms
+        # shared per parameter set: with a perfect model the plant's evaluation at the same
+        # (q, q') is reused (the memo is keyed by the inputs, so it is never stale)
+        self._model = reduced_model(model_params)
         self._has_integral = gains.has_integral
         self.use_mpc = bool(use_mpc)
         self.desired_port = self.DeclareVectorInputPort("desired", 9)

@@ -10,7 +10,9 @@ its chunks of samples.
 Supported: the analytic plant, PD, PID and unconstrained PD + MPC, no
 measurement noise, a fixed-step integrator; members may differ in
 ``plant_params``, ``model_params`` and ``name`` only. Anything else is refused
-with :class:`EnsembleError` naming the field.
+with :class:`EnsembleError` naming the field. The bit-for-bit claim rests on
+NumPy's elementwise cos and sin returning what ``math`` returns, as they do on
+this project's platforms; ``tests/test_ensemble.py`` guards it.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from ffsms_drake.systems.ensemble import (
 from ffsms_drake.systems.planner import QuinticPlanner
 
 _FREE_FIELDS = ("name", "plant_params", "model_params")
+_EXPLICIT_SCHEMES = ("explicit_euler", "runge_kutta2", "runge_kutta3", "runge_kutta5")
 
 
 class EnsembleError(ConfigError):
@@ -75,9 +78,11 @@ def check_ensemble(configs) -> None:
         raise EnsembleError("noise_variance: ensembles run without measurement noise")
     if c0.controller.kind == "pd_mpc" and schedule_of(c0) is not None:
         raise EnsembleError("controller.mpc.constraints: ensembles run the unconstrained MPC only")
-    if c0.simulator_config().use_error_control:
-        raise EnsembleError("simulator: ensembles need a fixed-step integrator (error control would couple "
-                            "the members' steps)")
+    sim = c0.simulator_config()
+    if sim.use_error_control or sim.integration_scheme not in _EXPLICIT_SCHEMES:
+        raise EnsembleError(f"simulator: ensembles need a fixed-step explicit integrator ({', '.join(_EXPLICIT_SCHEMES)}"
+                            f"); error control or an implicit scheme's Newton test would couple the members, got "
+                            f"{sim.integration_scheme} with use_error_control={sim.use_error_control}")
     ref = _comparable(c0)
     for i, cfg in enumerate(configs[1:], start=1):
         other = _comparable(cfg)

@@ -50,6 +50,17 @@ def _same_key(a, b) -> bool:
     return a == b
 
 
+def _freeze(values):
+    """Read-only copies of the arrays in ``values`` (a memo must not alias its callers' arrays)."""
+    out = []
+    for v in values:
+        if isinstance(v, np.ndarray):
+            v = v.copy()
+            v.setflags(write=False)
+        out.append(v)
+    return tuple(out)
+
+
 class _Core:
     """Trigonometry and H* row sums at one (q, q', h_CM)."""
 
@@ -99,6 +110,7 @@ class ReducedModel:
         last = self._last
         if last is not None and _same_key(last.key, key):
             return last
+        array_mode = isinstance(q1, np.ndarray)
         (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = self._a
         # d_ij = psi_j - psi_i for i < j: sums of joint angles, free of theta0
         d02 = q1 + q2
@@ -130,13 +142,16 @@ class ReducedModel:
         bs0 = n0 + bs1  # b* = S^T n
         k = bs0 / D
         g1, g2, g3 = D1 / D, D2 / D, D3 / D
-        c = _Core(key,
-                   (H11 - D1 * g1, H12 - D1 * g2, H13 - D1 * g3,
-                    H22 - D2 * g2, H23 - D2 * g3, H33 - D3 * g3),  # Eq. (2-57)
-                   (bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k),  # Eq. (2-56): C* q' + g_h
-                   th0d, D, (D1, D2, D3),
-                   (c01, c02, c03, c12, c13, c23, s01, s02, s03, s12, s13, s23),
-                   (w0, w1, w2, w3))
+        parts = (key,
+                 (H11 - D1 * g1, H12 - D1 * g2, H13 - D1 * g3,
+                  H22 - D2 * g2, H23 - D2 * g3, H33 - D3 * g3),  # Eq. (2-57)
+                 (bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k),  # Eq. (2-56): C* q' + g_h
+                 th0d, D, (D1, D2, D3),
+                 (c01, c02, c03, c12, c13, c23, s01, s02, s03, s12, s13, s23),
+                 (w0, w1, w2, w3))
+        if array_mode:  # the memo keeps copies and hands out read-only arrays: no aliasing either way
+            parts = tuple(_freeze(p) if isinstance(p, tuple) else _freeze((p,))[0] for p in parts)
+        c = _Core(*parts)
         self._last = c
         return c
 

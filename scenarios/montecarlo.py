@@ -22,6 +22,7 @@ import concurrent.futures as cf
 import json
 import math
 import multiprocessing
+import os
 import sqlite3
 import sys
 import time
@@ -107,6 +108,8 @@ def _fault_hook(kind):
         return _after(0.05, _raise_system_exit)
     if kind == "nan":
         return _after(0.05, _poison_state)
+    if kind == "crash":  # the worker process dies (as on a segfault), no exception to catch
+        return _after(0.05, lambda ctx: os._exit(70))
     return None
 
 
@@ -311,39 +314,54 @@ def _failed_row(t, message):
             "metrics": None, "wall_time_s": 0.0, "error": message}
 
 
+def _pool_round(chunks, workers, on_row):
+    """Run ``chunks`` in one process pool and report their rows; returns the chunks left
+    unfinished (in submission order) when a worker died, else []."""
+    pool = _local_pool(workers)
+    futures = [pool.submit(run_chunk, c) for c in chunks]
+    reported = set()
+    broken = False
+    try:
+        for fut in cf.as_completed(futures):
+            try:
+                rows = fut.result()
+            except cf.process.BrokenProcessPool:
+                broken = True
+                break
+            reported.add(fut)
+            for row in rows:
+                on_row(row)
+    finally:
+        pool.shutdown(wait=not broken, cancel_futures=True)
+    left = []
+    for fut, chunk in zip(futures, chunks):  # chunks that finished before the break still count
+        if fut in reported:
+            continue
+        if fut.done() and not fut.cancelled() and fut.exception() is None:
+            for row in fut.result():
+                on_row(row)
+        else:
+            left.append(chunk)
+    return left
+
+
 def _run_local(chunks, workers, on_row):
-    """Run chunks in a process pool; a crashed worker costs only its chunk, which is
-    retried one sample at a time (a sample that breaks a pool twice is failed)."""
-    pending = {k: c for k, c in enumerate(chunks)}
-    attempts = {k: 0 for k in pending}
-    while pending:
-        pool = _local_pool(workers)
-        broken = False
-        try:
-            futures = {pool.submit(run_chunk, c): k for k, c in pending.items()}
-            for fut in cf.as_completed(futures):
-                k = futures[fut]
-                try:
-                    rows = fut.result()
-                except cf.process.BrokenProcessPool:
-                    broken = True
-                    break
-                pending.pop(k)
-                for row in rows:
-                    on_row(row)
-        finally:
-            pool.shutdown(wait=not broken, cancel_futures=True)
-        if broken:
-            for k in list(pending):
-                chunk = pending.pop(k)
-                if len(chunk) > 1:  # split: the sample that kills its worker should fail alone
-                    for t in chunk:
-                        key = ("single", t["id"])
-                        pending[key], attempts[key] = [t], 1
-                elif attempts[k] + 1 >= 2:
-                    on_row(_failed_row(chunk[0], "worker process died while running this sample"))
-                else:
-                    pending[k], attempts[k] = chunk, attempts[k] + 1
+    """Run chunks in a process pool. If a worker dies, what was left runs one sample at a
+    time in a single worker, so the next death points at its sample; a sample whose worker
+    dies twice is stored as failed and the others complete."""
+    left = _pool_round(chunks, workers, on_row)
+    queue = [[t] for c in left for t in c]
+    deaths = {}
+    while queue:
+        left = _pool_round(queue, 1, on_row)
+        if not left:
+            break
+        culprit = left[0][0]  # one worker runs its tasks in order: the first unfinished was running
+        deaths[culprit["id"]] = deaths.get(culprit["id"], 0) + 1
+        if deaths[culprit["id"]] >= 2:
+            on_row(_failed_row(culprit, "worker process died while running this sample"))
+            left = left[1:]
+        queue = left
 
 
 def _run_dask(tasks, scheduler, on_row, chunk=None):
@@ -361,14 +379,19 @@ def _run_dask(tasks, scheduler, on_row, chunk=None):
         client = Client(scheduler)
     try:
         n_workers = max(1, len(client.nthreads()))
-        futures = {client.submit(run_chunk, c, key=f"ffsms-chunk-{c[0]['seed']}-{c[0]['id']}-{len(c)}",
-                                 pure=False): c
-                   for c in chunks_of(tasks, n_workers, chunk)}
-        for fut in as_completed(list(futures)):
-            c = futures[fut]
+        futures = {client.submit(run_chunk, c, pure=False): c for c in chunks_of(tasks, n_workers, chunk)}
+        pending = as_completed(list(futures))
+        for fut in pending:
+            c = futures.pop(fut)
             try:
                 rows = fut.result()
             except Exception as e:  # noqa: BLE001 - e.g. KilledWorker: the chunk's worker died
+                if len(c) > 1:  # again one sample per task: only the sample that kills workers fails
+                    for t in c:
+                        single = client.submit(run_chunk, [t], pure=False)
+                        futures[single] = [t]
+                        pending.add(single)
+                    continue
                 rows = [_failed_row(t, f"Dask: {type(e).__name__}: {e}") for t in c]
             for row in rows:
                 on_row(row)
@@ -396,7 +419,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         method: "random" (uniform samples, Section 5.3.1) or "sobol": Saltelli's design with
             ``samples`` base points (a power of 2), i.e. samples (2 k + 2) simulations, for
             variance-based Sobol indices.
-        faults: {id: kind} testing aid ("integrator", "system_exit", "nan", "singular").
+        faults: {id: kind} testing aid ("integrator", "system_exit", "nan", "singular", "crash").
         chunk: samples per chunk at most (default ``DEFAULT_CHUNK``); chunks are an
             equal share per worker below that. It changes no result, only the speed
             and how much a kill loses.

@@ -4,6 +4,7 @@ import copy
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import SimulatorConfig
 
 from ffsms_drake.control_laws import ControlGains
 from ffsms_drake.diagrams.closed_loop import simulate
@@ -59,6 +60,10 @@ def test_refuses_what_it_cannot_run(rng):
     constrained = [load_scenario("s1").run_config("pd_mpc_constrained", plant="analytic")]
     with pytest.raises(EnsembleError, match="unconstrained MPC only"):
         check_ensemble(constrained)
+    for c in (implicit := copy.deepcopy(cfgs)):
+        c.simulator = SimulatorConfig(integration_scheme="implicit_euler", max_step_size=1e-3, use_error_control=False)
+    with pytest.raises(EnsembleError, match="fixed-step explicit integrator"):
+        check_ensemble(implicit)
     with pytest.raises(EnsembleError, match="at least one"):
         check_ensemble([])
 

@@ -156,3 +156,16 @@ def test_sobol_indices_of_a_known_additive_model():
     y = 2 * X[:, 0] - X[:, 1]
     S = sobol_analyze.analyze(problem, y, seed=0)
     assert np.allclose(S["S1"], [0.8, 0.2, 0.0], atol=0.03) and np.allclose(S["ST"], [0.8, 0.2, 0.0], atol=0.03)
+
+
+def test_a_crashed_worker_costs_only_its_sample(tmp_path):
+    """A sample whose process dies (no exception to catch) is failed alone; its chunk-mates complete."""
+    s = mc.sweep(tmp_path / "c", samples=6, seed=2, workers=2, t_final=T, faults={4: "crash"})
+    assert s["ok"] == 5 and s["failed"] == 1
+    rows = {r["id"]: r for r in mc.load_rows(tmp_path / "c" / mc.DB_NAME)}
+    assert "worker process died" in rows[4]["error"]
+    full = tmp_path / "ref"
+    mc.sweep(full, samples=6, seed=2, workers=1, t_final=T)
+    ref = _content(full / mc.DB_NAME)
+    got = _content(tmp_path / "c" / mc.DB_NAME)
+    _assert_same({i: v for i, v in got.items() if i != 4}, {i: v for i, v in ref.items() if i != 4})

@@ -62,3 +62,16 @@ def test_memo_never_returns_another_states_terms(rng):
             assert got == ReducedModel(p).rates(q.tolist(), qd.tolist(), tau.tolist(), h)
             assert shared.measured(0.2, q.tolist(), qd.tolist(), h) == ReducedModel(p).measured(
                 0.2, q.tolist(), qd.tolist(), h)
+
+
+def test_array_memo_does_not_alias_its_callers_arrays(nominal):
+    """An ensemble caller that changes its arrays in place must not get the old state's terms."""
+    m = ReducedModel.stack([nominal, nominal])
+    q, qd = np.full((3, 2), 0.3), np.zeros((3, 2))
+    before = m.bias(list(q), list(qd))[0][0].copy()
+    q += 0.5
+    after = m.bias(list(q), list(qd))[0][0]
+    assert np.array_equal(after, ReducedModel.stack([nominal, nominal]).bias(list(q), list(qd))[0][0])
+    assert not np.array_equal(after, before)
+    with pytest.raises(ValueError):  # what the memo hands out is read-only
+        m.bias(list(q), list(qd))[1][0][0] = 1.0

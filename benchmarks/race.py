@@ -278,8 +278,11 @@ def work_precision(cases, plants):
                     + [(f"RK5 accuracy {a:g}", SimulatorConfig(integration_scheme="runge_kutta5", accuracy=a,
                                                                max_step_size=1 / 1024)) for a in (1e-8, 1e-10)]
                     if sampled else
-                    [(f"RK5 accuracy {a:g}", SimulatorConfig(integration_scheme="runge_kutta5", accuracy=a,
-                                                             max_step_size=GRID)) for a in (1e-6, 1e-8, 1e-10, 1e-12)])
+                    [(f"RK5 fixed 1/{k}" + (" (default)" if k == 128 else ""),
+                      SimulatorConfig(integration_scheme="runge_kutta5", max_step_size=1.0 / k,
+                                      use_error_control=False)) for k in (64, 128, 256, 512)]
+                    + [(f"RK5 accuracy {a:g}", SimulatorConfig(integration_scheme="runge_kutta5", accuracy=a,
+                                                               max_step_size=GRID)) for a in (1e-8, 1e-10, 1e-12)])
             for label, sim in ours:
                 _, y, n, w = ours_run(cfg, sim)
                 print(f"{case:26s} {plant:10s} {'ours ' + label:34s} {w:7.3f} {n:7d} {np.abs(y - ref).max():9.1e}",

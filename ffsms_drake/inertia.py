@@ -1,12 +1,13 @@
-"""The generalized inertia H*(q) of Eq. (2-48) and its q-derivatives, evaluated fast.
+"""The generalized inertia H*(q) of Eq. (2-48) and its q-derivatives, as arrays.
 
 H* = S^T A S with A_ij = alpha_ij cos(psi_i - psi_j) (see ``barycentric``) and S
 the lower-triangular matrix of ones mapping [theta0', q'] to body rates. A is
 affine in the six cosines cos(psi_j - psi_i), i < j, so H* = h0 + Pc cos(delta)
 with constant h0 and Pc per parameter set; dH*/dq_k = -Pc (sin(delta) * M[:, k])
 with delta = M q. This keeps one evaluation at a handful of small array
-operations (it runs at every integrator stage) and works unchanged on
-AutoDiffXd or symbolic arrays.
+operations and works unchanged on AutoDiffXd or symbolic arrays (the
+reference forms and the derivatives of H build on it; the simulation's hot
+path is the scalar ``ffsms_drake.reduced_model``).
 """
 
 from __future__ import annotations

@@ -177,8 +177,8 @@ class ClosedLoopConfig:
     noise_seed: int = 0
     noise_sampling_interval: float = 1.0 / 1024.0
     t_final: float = 6.0
-    # Logging: null logs every integrator step (uniform 1/1024 s in sampled loops, the
-    # error-controlled steps otherwise); a period > 0 logs periodically, which also
+    # Logging: null logs every integrator step (by default uniform: 1/1024 s in sampled
+    # loops, 1/128 s in continuous ones); a period > 0 logs periodically, which also
     # forces the integrator to stop at every logging time.
     publish_period: Optional[float] = None
     simulator: Optional[SimulatorConfig] = None  # null: see auto_simulator

@@ -57,7 +57,7 @@ def _section_example(m):
     out.append(f"| p | {th['p']} | {m['mpc_design']['p']:.4f} | {m['mpc_design']['p'] - th['p']:+.1e} |")
     out += ["", "With a perfect model and no disturbance the model-based laws cancel the dynamics exactly, "
             "so the tracking error is pure numerical error: ours is that of Drake's integrator on two exact "
-            "plants (RK5 at accuracy 1e-10 for the continuous PID loop, RK3 at 1/1024 s for the sampled "
+            "plants (RK5 at fixed 1/128 s steps for the continuous PID loop, RK3 at 1/1024 s for the sampled "
             "PD + MPC loop); the thesis attributes its 1e-8 to the Adams model's accuracy. Both are far "
             "below the effects the scenarios measure.", ""]
     return out

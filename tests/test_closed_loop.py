@@ -39,12 +39,12 @@ def test_section_4_5_example_both_plants(kind):
         assert np.allclose(r.measured[-1, :3], np.radians([20, 70, -60]), atol=1e-6)
         assert np.abs(r.tau).max() > 5.0  # the arm really moved
     a, m = runs["analytic"], runs["multibody"]
-    # error-controlled runs (PID) log at their own steps: compare at t_final and the torque peaks
+    # compare at t_final and the torque peaks, and on the common grid of the fixed-step runs
     assert a.t[-1] == m.t[-1] == pytest.approx(6.0)
     assert np.abs(a.measured[-1] - m.measured[-1]).max() < 1e-8
     assert np.allclose(np.abs(a.tau).max(axis=0), np.abs(m.tau).max(axis=0), rtol=1e-6)
-    if a.t.shape == m.t.shape and np.array_equal(a.t, m.t):  # the sampled (MPC) loop: one grid
-        assert np.abs(a.measured - m.measured).max() < 1e-8
+    assert a.t.shape == m.t.shape and np.array_equal(a.t, m.t)  # fixed steps: one grid for both plants
+    assert np.abs(a.measured - m.measured).max() < 1e-8
 
 
 def test_empty_schedule_gives_unconstrained_torques():

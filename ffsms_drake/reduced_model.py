@@ -45,9 +45,8 @@ def _trig(x):
 
 
 def _same_key(a, b) -> bool:
-    if isinstance(a[0], np.ndarray):
-        return all(np.array_equal(x, y) for x, y in zip(a, b))
-    return a == b
+    """Equal memo keys of arrays (elementwise; NaN never equals)."""
+    return all(np.array_equal(x, y) for x, y in zip(a, b))
 
 
 def _freeze(values):
@@ -108,15 +107,15 @@ class ReducedModel:
     def _core(self, q1, q2, q3, u1, u2, u3, h):
         key = (q1, q2, q3, u1, u2, u3, h)
         last = self._last
-        if last is not None and _same_key(last.key, key):
-            return last
         array_mode = isinstance(q1, np.ndarray)
+        if last is not None and (_same_key(last.key, key) if array_mode else last.key == key):
+            return last
         (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = self._a
         # d_ij = psi_j - psi_i for i < j: sums of joint angles, free of theta0
         d02 = q1 + q2
         d13 = q2 + q3
         d03 = d02 + q3
-        cos, sin = _trig(q1)
+        cos, sin = (np.cos, np.sin) if array_mode else (math.cos, math.sin)
         c01, c02, c03, c12, c13, c23 = cos(q1), cos(d02), cos(d03), cos(q2), cos(d13), cos(q3)
         s01, s02, s03, s12, s13, s23 = sin(q1), sin(d02), sin(d03), sin(q2), sin(d13), sin(q3)
         m01, m02, m03 = a01 * c01, a02 * c02, a03 * c03  # A_ij = alpha_ij cos(psi_i - psi_j)

@@ -131,6 +131,9 @@ def test_cli_exit_status(tmp_path, monkeypatch, capsys):
     assert main(["montecarlo", "--samples", "0", "--out", str(tmp_path / "x")]) == 2
     assert "--samples must be a positive integer" in capsys.readouterr().err
     assert main(["montecarlo-report", str(tmp_path / "nothing")]) == 2
+    assert main(["montecarlo", "--samples", "4", "--chunk", "0", "--out", str(tmp_path / "z")]) == 2
+    assert "--chunk must be a positive integer" in capsys.readouterr().err
+    assert not (tmp_path / "z").exists()  # refused before anything is written
     monkeypatch.setattr(mc, "sweep", lambda *a, **k: {"ok": 0, "failed": 3, "total": 3, "ran": 3, "wall_time_s": 0.1})
     monkeypatch.setattr("ffsms_drake.scenarios.montecarlo_report.write_report", lambda out: out)
     assert main(["montecarlo", "--samples", "3", "--out", str(tmp_path / "y")]) == 1  # every sample failed

@@ -117,11 +117,9 @@ def build_ensemble_loop(configs):
     law = h["law"] = builder.AddNamedSystem("law", EnsembleTorqueLaw(
         model, n, gains, use_mpc, space, c0.controller.singularity_threshold))
     err = h["tracking_error"] = builder.AddNamedSystem("tracking_error", EnsembleTrackingError(space, n))
-    for name in ("desired",):
-        builder.Connect(planner.GetOutputPort(name), law.GetInputPort(name))
-        builder.Connect(planner.GetOutputPort(name), err.GetInputPort(name))
-    builder.Connect(plant.GetOutputPort("measured"), law.GetInputPort("measured"))
-    builder.Connect(plant.GetOutputPort("measured"), err.GetInputPort("measured"))
+    for consumer in (law, err):
+        builder.Connect(planner.GetOutputPort("desired"), consumer.GetInputPort("desired"))
+        builder.Connect(plant.GetOutputPort("measured"), consumer.GetInputPort("measured"))
     if gains.has_integral:
         integral = builder.AddNamedSystem("integral", Integrator(3 * n))  # d/dt int e = e
         builder.Connect(err.GetOutputPort("position_error"), integral.get_input_port())

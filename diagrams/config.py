@@ -134,6 +134,9 @@ class ControllerConfig:
     singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
 
 
+_OMEGA_N_REF = 7.532  # rad/s, the thesis's closed-loop bandwidth (Sections 4.5.3-4.5.4)
+
+
 def auto_simulator(cfg) -> SimulatorConfig:
     """The integrator used when a configuration leaves ``simulator`` unset.
 
@@ -148,7 +151,9 @@ def auto_simulator(cfg) -> SimulatorConfig:
       evaluations; Drake's error-controlled RK5 at accuracy 1e-10 spends more
       (5900-6200) for 3e-10 to 8e-10, and needs accuracy 1e-12 (14500
       evaluations) to reach 1e-11 (``benchmarks/race.py --work-precision``).
-      Set ``simulator`` for error control (an unusual, fast-changing loop).
+      A faster loop gets a proportionally shorter step: 1/128 s up to the
+      thesis's omega_n = 7.532 rad/s, halved for each doubling of omega_n
+      beyond it. Set ``simulator`` for error control (an unusual, fast-changing loop).
     """
     periods = []
     if cfg.controller.kind == "pd_mpc":
@@ -158,7 +163,10 @@ def auto_simulator(cfg) -> SimulatorConfig:
     if periods:
         return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
                                max_step_size=min(periods), use_error_control=False)
-    return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=1.0 / 128.0,
+    # the step scales with the loop's bandwidth (binary fractions keep the step times exact)
+    faster = max(1.0, cfg.controller.omega_n / _OMEGA_N_REF)
+    h = 1.0 / (128.0 * 2.0 ** math.ceil(math.log2(faster) - 1e-12))
+    return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=h,
                            use_error_control=False)
 
 

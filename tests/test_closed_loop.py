@@ -108,3 +108,20 @@ def test_mpc_outputs_zero_for_zero_error():
     mpc.GetInputPort("x_m").FixValue(ctx, [1e-3, 0, 0, 0, 0, 0])  # a non-zero error moves u
     sim.AdvanceTo(0.51)
     assert mpc.GetOutputPort("u").Eval(ctx)[0] != 0.0
+
+
+def test_auto_simulator_steps():
+    """Sampled loops step at their period with RK3; continuous ones use fixed-step RK5 whose
+    step shrinks with the loop's bandwidth (1/128 s at the thesis's omega_n)."""
+    from ffsms_drake.diagrams.config import ClosedLoopConfig, auto_simulator
+
+    cfg = ClosedLoopConfig()
+    s = auto_simulator(cfg)
+    assert (s.integration_scheme, s.max_step_size, s.use_error_control) == ("runge_kutta5", 1 / 128, False)
+    cfg.controller.omega_n = 4 * 7.532
+    assert auto_simulator(cfg).max_step_size == 1 / 512
+    cfg.controller.kind = "pd_mpc"
+    s = auto_simulator(cfg)
+    assert (s.integration_scheme, s.max_step_size) == ("runge_kutta3", cfg.controller.mpc.dt)
+    cfg.controller.kind, cfg.noise_variance, cfg.noise_sampling_interval = "pid", 1e-10, 1 / 2048
+    assert auto_simulator(cfg).max_step_size == 1 / 2048

@@ -1,8 +1,10 @@
 """Model-based PD / PID / PD + MPC control laws in joint and Cartesian space (Chapter 4).
 
-The laws are pure functions of the controller's own model parameters (the
-"hat" quantities) and the measured signals; the Drake systems in
-``ffsms_drake.systems.controllers`` wrap them.
+The gains (4-29)/(4-33) and the bracket ``commanded_acceleration`` are what
+the Drake systems in ``ffsms_drake.systems.controllers`` use, with the model
+terms of ``ffsms_drake.reduced_model``. ``cartesian_terms`` / ``cartesian_torque``
+are the array form of the Cartesian law (4-19)-(4-20), built on the Christoffel
+references of ``dynamics``, against which the tests check the systems.
 """
 
 from __future__ import annotations
@@ -12,11 +14,9 @@ import dataclasses
 import numpy as np
 
 from ffsms_drake.dynamics import coriolis_times, reduced_terms
-from ffsms_drake.inertia import generalized_inertia_and_derivatives
 from ffsms_drake.kinematics import jacobian_star_and_dot, rotation, rotation_dot
 from ffsms_drake.mpc import pd_gains, pid_gains
 from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import reduced_model
 
 OMEGA_N = 7.532  # rad/s, Sections 4.5.3-4.5.4
 ZETA = 0.7
@@ -82,13 +82,6 @@ def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
     return a1, a2, a3
 
 
-def joint_space_torque(params: FFSMSParameters, q, qdot, a_cmd, h_cm: float = 0.0):
-    """tau = H^ a_cmd + C^* q' + g^_h, Eqs. (4-3), (4-6), (4-8)."""
-    a = np.asarray(a_cmd, dtype=float).reshape(3).tolist()
-    return np.array(reduced_model(params).joint_torque(np.asarray(q, float).tolist(),
-                                                       np.asarray(qdot, float).tolist(), a, float(h_cm)))
-
-
 @dataclasses.dataclass(frozen=True)
 class CartesianTerms:
     """Model quantities of the transpose-Jacobian law at one measured state.
@@ -118,12 +111,11 @@ def _inv3(M):
 
 
 def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
-    """:class:`CartesianTerms` from one evaluation of H* and its derivatives.
+    """:class:`CartesianTerms` at a measured state (array form, the tests' reference).
 
     The Cartesian dynamics (4-18) are derived for h_CM = 0 (Section 4.3.1).
     """
-    core = generalized_inertia_and_derivatives(params, q)
-    terms = reduced_terms(params, q, core)
+    terms = reduced_terms(params, q)
     Js, Js_dot = jacobian_star_and_dot(params, q, qdot)
     R = rotation(theta0)
     Js_inv, det = _inv3(Js)  # det J = det J* since det R0 = 1

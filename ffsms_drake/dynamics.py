@@ -19,11 +19,11 @@ from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.reduced_model import reduced_model
 
 
-def reduced_terms(params: FFSMSParameters, q, core=None):
+def reduced_terms(params: FFSMSParameters, q):
     """(H, dH, D, Dq, dD, dDq) at q: H (3x3) of Eq. (2-57), dH[k] = dH/dq_k (3x3x3),
     0D (scalar) and 0Dq (3,) of Eq. (2-29) with their q-derivatives dD (3,) and
-    dDq[k] = d0Dq/dq_k (3x3). ``core`` may pass a precomputed (H*, dH*)."""
-    Hs, dHs = core if core is not None else generalized_inertia_and_derivatives(params, _as_q(q))
+    dDq[k] = d0Dq/dq_k (3x3)."""
+    Hs, dHs = generalized_inertia_and_derivatives(params, _as_q(q))
     D, Dq, Dqq = Hs[0, 0], Hs[0, 1:], Hs[1:, 1:]
     dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
     H = Dqq - np.outer(Dq, Dq) / D  # Eq. (2-57)
@@ -88,7 +88,7 @@ def mass_matrix_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
 
 
 def _reference_bias(terms, qdot, h_cm):
-    """C* q' + g_h from the Christoffel form (the reference that ``bias_terms`` is tested against)."""
+    """C* q' + g_h from the Christoffel form (the reference ``state_rates`` is tested against)."""
     return coriolis_from_terms(terms, qdot, h_cm) @ qdot + _g_h(terms, h_cm)
 
 
@@ -112,22 +112,14 @@ def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float
     return float(0.5 * qdot @ H @ qdot + 0.5 * h_cm**2 / D)
 
 
-def bias_terms(params: FFSMSParameters, q, qdot, h_cm: float = 0.0):
-    """(H, b, theta0') with b = C*(q, q', h) q' + g_h(q, h), Eqs. (2-28), (2-56), (2-57).
+def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
+    """(theta0', q'') of Eqs. (2-28) and (2-56): q'' = H^-1 (tau - C* q' - g_h).
 
     Floats; evaluated by :class:`ffsms_drake.reduced_model.ReducedModel` (the
     Euler-Lagrange bias in absolute body angles, reduced by the conserved
     momentum). The tests check it against the Christoffel form of C* with C_h
-    and g_h (``coriolis_from_terms``).
+    and g_h (``forward_dynamics``).
     """
-    (H11, H12, H13, H22, H23, H33), b, th0dot = reduced_model(params).bias(
-        _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), float(h_cm))
-    H = np.array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
-    return H, np.array(b), th0dot
-
-
-def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
-    """(theta0', q'') of Eqs. (2-28) and (2-56): q'' = H^-1 (tau - C* q' - g_h)."""
     tau = np.asarray(tau, dtype=float).reshape(3).tolist()
     th0dot, *qddot = reduced_model(params).rates(
         _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), tau, float(h_cm))

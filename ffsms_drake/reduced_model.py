@@ -15,8 +15,8 @@ conservation of h_CM (theta0 is cyclic), so eliminating theta0'' gives
     b = b*_q - 0Dq b*_0 / 0D = C*(q, q') q' + g_h   Eq. (2-56)
     theta0' = (h_CM - 0Dq q') / 0D                  Eq. (2-28)
 
-the same quantities as ``dynamics.reduced_terms`` and ``dynamics.bias_terms``
-(tests compare them to 1e-12), at a few hundred float operations instead of a
+the same quantities as the Christoffel forms of ``dynamics`` (``mass_matrix``,
+``coriolis_matrix``, ``forward_dynamics``; tests compare them to 1e-12), at a few hundred float operations instead of a
 dozen small-array calls. The same code runs on NumPy arrays, one entry per
 member of an ensemble (``ReducedModel.stack``): every operation is elementwise
 and in the same order, so each member's numbers are bit for bit those of a
@@ -49,8 +49,8 @@ def _same_key(a, b) -> bool:
     return all(np.array_equal(x, y) for x, y in zip(a, b))
 
 
-def _freeze(values):
-    """Read-only copies of the arrays in ``values`` (a memo must not alias its callers' arrays)."""
+def _frozen_copy(values):
+    """Read-only copies of the arrays in ``values`` (the memo key must not alias its callers' arrays)."""
     out = []
     for v in values:
         if isinstance(v, np.ndarray):
@@ -60,13 +60,23 @@ def _freeze(values):
     return tuple(out)
 
 
+def _read_only(value):
+    """``value`` (an array, or a tuple of them) made read-only in place: results the memo hands out."""
+    for v in value if isinstance(value, tuple) else (value,):
+        v.setflags(write=False)
+    return value
+
+
 class _Core:
     """Trigonometry and H* row sums at one (q, q', h_CM)."""
 
-    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "trig", "w")
+    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "g", "asin", "trig", "w")
 
-    def __init__(self, key, H, b, th0d, D, Dq, trig, w):
-        self.key, self.H, self.b, self.th0d, self.D, self.Dq, self.trig, self.w = key, H, b, th0d, D, Dq, trig, w
+    def __init__(self, key, H, b, th0d, D, Dq, g, asin, trig, w):
+        self.key, self.H, self.b, self.th0d, self.D, self.Dq = key, H, b, th0d, D, Dq
+        self.g = g  # 0Dq / 0D
+        self.asin = asin  # alpha_ij sin(d_ij) for the pairs 01, 02, 03, 12, 13, 23
+        self.trig, self.w = trig, w
 
 
 class ReducedModel:
@@ -115,7 +125,7 @@ class ReducedModel:
         d02 = q1 + q2
         d13 = q2 + q3
         d03 = d02 + q3
-        cos, sin = (np.cos, np.sin) if array_mode else (math.cos, math.sin)
+        cos, sin = _trig(q1)
         c01, c02, c03, c12, c13, c23 = cos(q1), cos(d02), cos(d03), cos(q2), cos(d13), cos(q3)
         s01, s02, s03, s12, s13, s23 = sin(q1), sin(d02), sin(d03), sin(q2), sin(d13), sin(q3)
         m01, m02, m03 = a01 * c01, a02 * c02, a03 * c03  # A_ij = alpha_ij cos(psi_i - psi_j)
@@ -127,29 +137,18 @@ class ReducedModel:
         w1 = w0 + u1
         w2 = w1 + u2
         w3 = w2 + u3
-        as01, as02, as03 = a01 * s01, a02 * s02, a03 * s03
-        as12, as13, as23 = a12 * s12, a13 * s13, a23 * s23
-        # n_i = sum_j alpha_ij sin(psi_i - psi_j) w_j^2
-        v0, v1, v2, v3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
-        n0 = -(as01 * v1 + as02 * v2 + as03 * v3)
-        n1 = as01 * v0 - as12 * v2 - as13 * v3
-        n2 = as02 * v0 + as12 * v1 - as23 * v3
-        n3 = as03 * v0 + as13 * v1 + as23 * v2
-        bs3 = n3
-        bs2 = n2 + bs3
-        bs1 = n1 + bs2
-        bs0 = n0 + bs1  # b* = S^T n
-        k = bs0 / D
+        asin = (a01 * s01, a02 * s02, a03 * s03, a12 * s12, a13 * s13, a23 * s23)
+        Dq = (D1, D2, D3)
         g1, g2, g3 = D1 / D, D2 / D, D3 / D
         parts = (key,
                  (H11 - D1 * g1, H12 - D1 * g2, H13 - D1 * g3,
                   H22 - D2 * g2, H23 - D2 * g3, H33 - D3 * g3),  # Eq. (2-57)
-                 (bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k),  # Eq. (2-56): C* q' + g_h
-                 th0d, D, (D1, D2, D3),
+                 _reduced_bias(asin, (w0 * w0, w1 * w1, w2 * w2, w3 * w3), D, Dq),  # Eq. (2-56): C* q' + g_h
+                 th0d, D, Dq, (g1, g2, g3), asin,
                  (c01, c02, c03, c12, c13, c23, s01, s02, s03, s12, s13, s23),
                  (w0, w1, w2, w3))
-        if array_mode:  # the memo keeps copies and hands out read-only arrays: no aliasing either way
-            parts = tuple(_freeze(p) if isinstance(p, tuple) else _freeze((p,))[0] for p in parts)
+        if array_mode:  # the memo copies its key and hands out read-only arrays: no aliasing either way
+            parts = (_frozen_copy(key), *(_read_only(p) for p in parts[1:]))
         c = _Core(*parts)
         self._last = c
         return c
@@ -226,8 +225,7 @@ class ReducedModel:
         dcs2, dss2 = dcs3 - s2 * r2, dss3 + c2 * r2
         dcs1, dss1 = dcs2 - s1 * r1, dss2 + c1 * r1
         D = c.D
-        D1, D2, D3 = c.Dq
-        w1, w2, w3 = D1 / D, D2 / D, D3 / D
+        w1, w2, w3 = c.g  # theta0' = -w q' at h_CM = 0
         Dd, D1d, D2d, D3d = self._row0_rates(c)
         wd1, wd2, wd3 = (D1d - w1 * Dd) / D, (D2d - w2 * Dd) / D, (D3d - w3 * Dd) / D
         Js = (-ss1 + ss0 * w1, -ss2 + ss0 * w2, -ss3 + ss0 * w3,
@@ -251,26 +249,14 @@ class ReducedModel:
         then reduced by the base row as the bias is.
         """
         c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0)
-        (_, a01, a02, a03), (_, _, a12, a13), (_, _, _, a23), _ = self._a
-        _, _, _, _, _, _, s01, s02, s03, s12, s13, s23 = c.trig
-        D = c.D
         D1, D2, D3 = c.Dq
-        u1, u2, u3 = qdot[0], qdot[1], qdot[2]
         v1, v2, v3 = v[0], v[1], v[2]
-        x0 = -(D1 * u1 + D2 * u2 + D3 * u3) / D  # Eq. (2-28), h_CM = 0
-        y0 = -(D1 * v1 + D2 * v2 + D3 * v3) / D
-        x1, y1 = x0 + u1, y0 + v1
-        x2, y2 = x1 + u2, y1 + v2
-        x3, y3 = x2 + u3, y2 + v3
-        p0, p1, p2, p3 = x0 * y0, x1 * y1, x2 * y2, x3 * y3
-        as01, as02, as03 = a01 * s01, a02 * s02, a03 * s03
-        as12, as13, as23 = a12 * s12, a13 * s13, a23 * s23
-        bs3 = as03 * p0 + as13 * p1 + as23 * p2
-        bs2 = as02 * p0 + as12 * p1 - as23 * p3 + bs3
-        bs1 = as01 * p0 - as12 * p2 - as13 * p3 + bs2
-        bs0 = -(as01 * p1 + as02 * p2 + as03 * p3) + bs1
-        k = bs0 / D
-        return bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k
+        x0, x1, x2, x3 = c.w  # w(q'), from the core at h_CM = 0
+        y0 = -(D1 * v1 + D2 * v2 + D3 * v3) / c.D  # Eq. (2-28), h_CM = 0
+        y1 = y0 + v1
+        y2 = y1 + v2
+        y3 = y2 + v3
+        return _reduced_bias(c.asin, (x0 * y0, x1 * y1, x2 * y2, x3 * y3), c.D, c.Dq)
 
     def cartesian_torque(self, jac, q, qdot, theta0, theta0dot, a_cmd, xdot):
         """tau = J^T [H_x a_cmd + C_x* x'] of Eqs. (4-19)-(4-20), for h_CM = 0 (Section 4.3.1).
@@ -303,18 +289,35 @@ class ReducedModel:
 
     def _row0_rates(self, c):
         """d/dt of 0D and 0Dq along q': A_ij' = alpha_ij sin(d_ij) (w_i - w_j) for d_ij = psi_j - psi_i."""
-        (_, a01, a02, a03), (_, _, a12, a13), (_, _, _, a23), _ = self._a
-        _, _, _, _, _, _, s01, s02, s03, s12, s13, s23 = c.trig
+        as01, as02, as03, as12, as13, as23 = c.asin
         w0, w1, w2, w3 = c.w
         # A_ij = alpha_ij cos(d_ij): A_ij' = -alpha_ij sin(d_ij) d_ij', d_ij' = w_j - w_i
-        m01 = -a01 * s01 * (w1 - w0)
-        m02 = -a02 * s02 * (w2 - w0)
-        m03 = -a03 * s03 * (w3 - w0)
-        m12 = -a12 * s12 * (w2 - w1)
-        m13 = -a13 * s13 * (w3 - w1)
-        m23 = -a23 * s23 * (w3 - w2)
+        m01 = -as01 * (w1 - w0)
+        m02 = -as02 * (w2 - w0)
+        m03 = -as03 * (w3 - w0)
+        m12 = -as12 * (w2 - w1)
+        m13 = -as13 * (w3 - w1)
+        m23 = -as23 * (w3 - w2)
         D, D1, D2, D3 = _star_sums(0.0, 0.0, 0.0, 0.0, m01, m02, m03, m12, m13, m23)[:4]
         return D, D1, D2, D3
+
+
+def _reduced_bias(asin, p, D, Dq):
+    """b*_q - 0Dq b*_0 / 0D with b* = S^T n and n_i = sum_j alpha_ij sin(psi_i - psi_j) p_j.
+
+    With p_j = w_j^2 this is the bias C* q' + g_h (Eq. (2-56)); with
+    p_j = w_j(u) w_j(v) its polar form C*(q, u) v. ``asin`` holds
+    alpha_ij sin(d_ij), d_ij = psi_j - psi_i, for i < j (so sin(psi_i - psi_j) = -sin d_ij).
+    """
+    as01, as02, as03, as12, as13, as23 = asin
+    p0, p1, p2, p3 = p
+    bs3 = as03 * p0 + as13 * p1 + as23 * p2
+    bs2 = as02 * p0 + as12 * p1 - as23 * p3 + bs3
+    bs1 = as01 * p0 - as12 * p2 - as13 * p3 + bs2
+    bs0 = -(as01 * p1 + as02 * p2 + as03 * p3) + bs1
+    k = bs0 / D
+    D1, D2, D3 = Dq
+    return bs1 - D1 * k, bs2 - D2 * k, bs3 - D3 * k
 
 
 def _star_sums(a00, a11, a22, a33, m01, m02, m03, m12, m13, m23):

@@ -47,14 +47,6 @@ def apply_factors(nominal: FFSMSParameters, factors) -> FFSMSParameters:
     return nominal.perturbed(m_scale=tuple(scale["m"]), l_scale=tuple(scale["l"]), r_scale=tuple(scale["r"]))
 
 
-def factor_values(params: FFSMSParameters) -> dict:
-    """The sampled quantities of a parameter set by name (kg, m), for tables and regressions."""
-    out = {}
-    for name, kind, i, _, _ in FACTORS:
-        out[name] = getattr(params, kind)[i]
-    return out
-
-
 def sobol_problem() -> dict:
     """SALib's problem definition for the factors of Eq. (5-15)."""
     return {"num_vars": len(FACTORS), "names": list(FACTOR_NAMES),

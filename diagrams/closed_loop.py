@@ -21,7 +21,7 @@ from ffsms_drake.control_laws import ControlGains
 from ffsms_drake.diagrams.config import ClosedLoopConfig
 from ffsms_drake.diagrams.plants import make_plant
 from ffsms_drake.kinematics import UnreachablePoseError, inverse_kinematics, jacobian
-from ffsms_drake.mpc import augment, design_laguerre_mpc, error_model
+from ffsms_drake.mpc import error_model_design
 from ffsms_drake.mpc_constraints import ConstraintSchedule, Limits, TimeWindow
 from ffsms_drake.planning import QuinticTrajectory
 from ffsms_drake.systems.controllers import CartesianController, JointSpaceController
@@ -29,12 +29,6 @@ from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 from ffsms_drake.systems.noise import MeasurementNoise
 from ffsms_drake.systems.planner import QuinticPlanner
-
-
-def error_model_design(kp: float, kd: float, *, N=10, Tp=6.0, R=1e-6, p=None):
-    """Laguerre MPC on the per-axis error model (4-10)-(4-11) with Q = C^T C (4-31)."""
-    A, B, C = augment(*error_model(kp, kd))
-    return design_laguerre_mpc(A, B, C.T @ C, R, p, N, Tp)
 
 
 def trajectory_of(cfg: ClosedLoopConfig) -> QuinticTrajectory:

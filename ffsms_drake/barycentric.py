@@ -38,7 +38,6 @@ def barycentric_lengths(params: FFSMSParameters) -> np.ndarray:
         L[i, i] = l_[i]
         L[i, i + 1 :] = l_[i] + r[i]
     s = L - (L[:, :4] @ m)[:, None] / m.sum()  # Eq. (2-3)-(2-5): measured from the system CM
-    s[:, 4] = L[:, 4] - (L[:, :4] @ m) / m.sum()
     s.setflags(write=False)
     return s
 

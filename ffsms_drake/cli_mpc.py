@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ffsms_drake.cli import UsageError
+from ffsms_drake.control_laws import OMEGA_N, ZETA
 from ffsms_drake.mpc import (
     augment,
     design_laguerre_mpc,
@@ -71,9 +72,9 @@ def _run_design(args) -> int:
             raise UsageError("--kp and --kd must be given together")
         kp, kd = _finite("--kp", args.kp), _finite("--kd", args.kd)
     else:
-        omega_n = _finite("--omega-n", 7.532 if args.omega_n is None else args.omega_n,
+        omega_n = _finite("--omega-n", OMEGA_N if args.omega_n is None else args.omega_n,
                           positive=True)
-        zeta = _finite("--zeta", 0.7 if args.zeta is None else args.zeta, positive=True)
+        zeta = _finite("--zeta", ZETA if args.zeta is None else args.zeta, positive=True)
         kp, kd = pd_gains(omega_n, zeta)  # Eq. (4-29)
     if args.N < 1:
         raise UsageError(f"--N must be >= 1, got {args.N}")

@@ -11,12 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from ffsms_drake.barycentric import abcd, end_effector_lengths, inertia_coefficients
-from ffsms_drake.inertia import generalized_inertia_and_derivatives, generalized_inertia_row0
+from ffsms_drake.inertia import S, generalized_inertia_and_derivatives, generalized_inertia_row0
 from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.reduced_model import reduced_model
 
-# S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
-_S = np.tril(np.ones((4, 4)))
+# inertia.S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
 
 
 class UnreachablePoseError(ValueError):
@@ -121,20 +120,20 @@ def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
 
 
 def _jacobian_parts(params, q):
-    """Pieces shared by J* and its derivative: e, psi, B=[J12; j22], c=[j11; 1], D, Dq."""
+    """B = [0J12; 0j22] and c = [0j11; 1] of Eqs. (2-20)-(2-21), the pieces of J* (2-37)."""
     e = end_effector_lengths(params)
     psi = body_angles(q)
     G = np.vstack([-e * np.sin(psi), e * np.cos(psi)])  # d(position)/d(psi_i)
-    GS = G @ _S  # columns: [j11, J12] of Eq. (2-20)
+    GS = G @ S  # columns: [j11, J12] of Eq. (2-20)
     B = np.vstack([GS[:, 1:], np.ones((1, 3))])  # [0J12; 0j22], Eq. (2-20)-(2-21)
     cvec = np.array([GS[0, 0], GS[1, 0], 1.0])  # [0j11; 1]
-    return e, psi, B, cvec
+    return B, cvec
 
 
 def generalized_jacobian(params: FFSMSParameters, q) -> np.ndarray:
     """J*(q) of Eq. (2-37), 3 x 3: end-effector rates in the base frame = J* q' (h_CM = 0)."""
     q = _as_q(q)
-    _, _, B, cvec = _jacobian_parts(params, q)
+    B, cvec = _jacobian_parts(params, q)
     D, Dq = momentum_terms(params, q)
     return B - np.outer(cvec, Dq) / D  # Eq. (2-37)
 

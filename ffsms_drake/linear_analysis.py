@@ -16,7 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
-from ffsms_drake.control_laws import ControlGains
+from ffsms_drake.control_laws import OMEGA_N, ZETA, ControlGains
+from ffsms_drake.mpc import error_model_design
 
 
 def _step_response(A, b, c, t_end, dt):
@@ -32,13 +33,12 @@ def _step_response(A, b, c, t_end, dt):
     return np.array(ys)
 
 
-def step_disturbance_peaks(omega_n=7.532, zeta=0.7, *, design=None, t_end=4.0, dt=1e-4) -> dict:
+def step_disturbance_peaks(omega_n=OMEGA_N, zeta=ZETA, *, design=None, t_end=4.0, dt=1e-4) -> dict:
     """Peak |e| of the PID and PD + MPC error loops for a unit step w, and the reduction in percent.
 
     Args:
         design: the LaguerreMPCDesign of the error model (default: N = 10, Tp = 6 s, R = 1e-6).
     """
-    from ffsms_drake.diagrams.closed_loop import error_model_design
 
     pid, pd = ControlGains.pid(omega_n, zeta), ControlGains.pd(omega_n, zeta)
     kp, kd, ki = pid.kp[0], pid.kd[0], pid.ki[0]

@@ -103,6 +103,13 @@ def augment(A_m, B_m, C_m):
     return A, B, C
 
 
+
+def error_model_design(kp: float, kd: float, *, N=10, Tp=6.0, R=1e-6, p=None):
+    """Laguerre MPC on the per-axis error model (4-10)-(4-11) with Q = C^T C (4-31)."""
+    A, B, C = augment(*error_model(kp, kd))
+    return design_laguerre_mpc(A, B, C.T @ C, R, p, N, Tp)
+
+
 def pd_gains(omega_n: float, zeta: float):
     """PD gains of Eq. (4-29): K_P = omega_n^2 (1/s^2), K_D = 2 zeta omega_n (1/s).
 

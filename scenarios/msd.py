@@ -25,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LinearSystem, LogVectorOutput
 
 from ffsms_drake.io import atomic_output_dir
-from ffsms_drake.mpc import augment, design_laguerre_mpc, dominant_lqr_pole
+from ffsms_drake.mpc import augment, design_laguerre_mpc
 from ffsms_drake.mpc_constraints import ConstraintSchedule, Limits
 from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS, LaguerreMPCController
 
@@ -88,8 +88,7 @@ def mpc_design(cfg: MsdConfig):
     """The Laguerre MPC design of Section 3.4 on the model of Eq. (3-54), Q = C^T C."""
     A, B, C = augment(*plant_model(cfg))  # Eq. (3-54)
     Q = C.T @ C  # Eq. (3-55)
-    p = cfg.p if cfg.p is not None else dominant_lqr_pole(A, B, Q, cfg.R)
-    return design_laguerre_mpc(A, B, Q, cfg.R, p, cfg.N, cfg.Tp)
+    return design_laguerre_mpc(A, B, Q, cfg.R, cfg.p, cfg.N, cfg.Tp)  # p = None: the dominant LQR pole
 
 
 def schedule(cfg: MsdConfig) -> ConstraintSchedule:

@@ -11,15 +11,12 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ffsms_drake.checks import positive
+
 
 def _check(p, N):
     """Validate (p, N) and return them as (float, int)."""
-    try:
-        p = float(p)
-    except (TypeError, ValueError):
-        raise ValueError(f"p must be a positive number, got {p!r}") from None
-    if not np.isfinite(p) or p <= 0.0:
-        raise ValueError(f"p must be positive and finite, got {p!r}")
+    p = positive("p", p)
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
         raise ValueError(f"N must be an integer >= 1, got {N!r}")
     return p, int(N)

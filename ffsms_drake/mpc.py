@@ -34,6 +34,7 @@ import scipy.linalg
 from pydrake.systems.controllers import LinearQuadraticRegulator
 
 from ffsms_drake import laguerre
+from ffsms_drake.checks import positive
 
 __all__ = [
     "LaguerreMPCDesign",
@@ -85,13 +86,8 @@ def augment(A_m, B_m, C_m):
     Returns:
         (A, B, C) with shapes (n1+q, n1+q), (n1+q, m), (q, n1+q).
     """
-    A_m = _matrix("A_m", A_m)
+    A_m, B_m = _check_AB(A_m, B_m, "A_m", "B_m")
     n1 = A_m.shape[0]
-    if A_m.shape != (n1, n1):
-        raise ValueError(f"A_m must be square, got shape {A_m.shape}")
-    B_m = _matrix("B_m", B_m, column=True)
-    if B_m.shape[0] != n1:
-        raise ValueError(f"B_m must have {n1} rows, got shape {B_m.shape}")
     C_m = _matrix("C_m", C_m, row=True)
     if C_m.shape[1] != n1:
         raise ValueError(f"C_m must have {n1} columns, got shape {C_m.shape}")
@@ -117,7 +113,7 @@ def pd_gains(omega_n: float, zeta: float):
         omega_n: natural frequency (rad/s), > 0.
         zeta: damping ratio, > 0.
     """
-    omega_n, zeta = _positive("omega_n", omega_n), _positive("zeta", zeta)
+    omega_n, zeta = positive("omega_n", omega_n), positive("zeta", zeta)
     return omega_n**2, 2.0 * zeta * omega_n  # Eq. (4-29)
 
 
@@ -128,7 +124,7 @@ def pid_gains(omega_n: float, zeta: float):
     K_D = (2 zeta + 1) omega_n (1/s): the characteristic polynomial
     (s + omega_n)(s^2 + 2 zeta omega_n s + omega_n^2).
     """
-    omega_n, zeta = _positive("omega_n", omega_n), _positive("zeta", zeta)
+    omega_n, zeta = positive("omega_n", omega_n), positive("zeta", zeta)
     # Eq. (4-33)
     return (1.0 + 2.0 * zeta) * omega_n**2, omega_n**3, (2.0 * zeta + 1.0) * omega_n
 
@@ -265,7 +261,7 @@ def design_laguerre_mpc(A, B, Q, R, p, N, Tp) -> LaguerreMPCDesign:
     A, B, Q = _check_ABQ(A, B, Q)
     n, m = B.shape
     r = _R_diag(R, m)
-    Tp = _positive("Tp", Tp)
+    Tp = positive("Tp", Tp)
     if p is None:
         p = dominant_lqr_pole(A, B, Q, np.diag(r))
     p_t = _per_input("p", p, m, float)
@@ -361,14 +357,21 @@ def _matrix(name, v, *, column=False, row=False) -> np.ndarray:
     return a
 
 
-def _check_ABQ(A, B, Q):
-    A = _matrix("A", A)
+def _check_AB(A, B, a_name="A", b_name="B"):
+    """(A, B) as float arrays: A square, B with as many rows (a vector B is one column)."""
+    A = _matrix(a_name, A)
     n = A.shape[0]
     if A.shape != (n, n):
-        raise ValueError(f"A must be square, got shape {A.shape}")
-    B = _matrix("B", B, column=True)
+        raise ValueError(f"{a_name} must be square, got shape {A.shape}")
+    B = _matrix(b_name, B, column=True)
     if B.shape[0] != n:
-        raise ValueError(f"B must have {n} rows like A, got shape {B.shape}")
+        raise ValueError(f"{b_name} must have {n} rows like {a_name}, got shape {B.shape}")
+    return A, B
+
+
+def _check_ABQ(A, B, Q):
+    A, B = _check_AB(A, B)
+    n = A.shape[0]
     Q = _matrix("Q", Q)
     if Q.shape != (n, n):
         raise ValueError(f"Q must have shape ({n}, {n}), got {Q.shape}")
@@ -418,16 +421,6 @@ def _R_matrix(R, m) -> np.ndarray:
             raise ValueError("R must be positive definite")
         return a
     return np.diag(_R_diag(a, m))
-
-
-def _positive(name, v) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {v!r}") from None
-    if not np.isfinite(f) or f <= 0:
-        raise ValueError(f"{name} must be positive and finite, got {v!r}")
-    return f
 
 
 def _per_input(name, v, m, kind) -> tuple:

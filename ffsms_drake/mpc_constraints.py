@@ -68,6 +68,7 @@ from typing import Callable
 
 import numpy as np
 
+from ffsms_drake.checks import positive
 from ffsms_drake.qp import QPResult
 
 __all__ = [
@@ -126,7 +127,7 @@ def input_amplitude_constraints(L0, dt, u_prev, u_min, u_max):
     """
     L0 = np.atleast_2d(np.asarray(L0, dtype=float))
     m = L0.shape[0]
-    dt = _positive_dt(dt)
+    dt = positive("dt", dt)
     u_prev = _vec("u_prev", u_prev, m)
     u_min = _vec("u_min", u_min, m)
     u_max = _vec("u_max", u_max, m)
@@ -154,7 +155,7 @@ def derivative_bounds(lower, upper, previous, dt):
     previous = np.asarray(previous, dtype=float).reshape(-1)
     steps = np.broadcast_to(np.asarray(dt, dtype=float), previous.shape)
     for h in steps:
-        _positive_dt(h)
+        positive("dt", h)
     lo, hi = float(lower), float(upper)
     if lo > hi:
         raise ValueError("lower must be <= upper")
@@ -213,9 +214,9 @@ def error_output_constraints(design, x, x_prev, dt, e_min, e_max, *, barrier_tim
         raise ValueError("x and x_prev must have shape (3,)")
     if barrier_time is None:
         # the chain e -> e' -> e'' -> e''' from the previous samples, step dt
-        start, steps = [x_prev[2], x_prev[0], x_prev[1]], _positive_dt(dt)
+        start, steps = [x_prev[2], x_prev[0], x_prev[1]], positive("dt", dt)
     else:
-        h = _positive_dt(barrier_time)
+        h = positive("barrier_time", barrier_time)
         start, steps = [x[2], x[0], x[1]], [3.0 * h, h, h / 3.0]
     lo, hi = derivative_bounds(e_min, e_max, start, steps)
     return state_rate_constraints(design.A, design.B, design.L0, x, 1, lo[2], hi[2])
@@ -237,13 +238,6 @@ def check_error_design(design):
         raise ValueError(
             "design must be a single-input model on x = [e', e'', e] with u' in the e'' row"
         )
-
-
-def _positive_dt(dt) -> float:
-    dt = float(dt)
-    if not math.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be positive, got {dt!r}")
-    return dt
 
 
 # ---------------------------------------------------------------------------
@@ -338,10 +332,7 @@ class ConstraintSchedule:
 
     def __post_init__(self):
         if self.barrier_time is not None:
-            h = float(self.barrier_time)
-            if not math.isfinite(h) or h <= 0:
-                raise ValueError(f"barrier_time must be positive or None, got {self.barrier_time!r}")
-            object.__setattr__(self, "barrier_time", h)
+            object.__setattr__(self, "barrier_time", positive("barrier_time", self.barrier_time))
         for name in ("input_limits", "output_limits"):
             v = getattr(self, name)
             if v is not None and not isinstance(v, Limits):

@@ -8,6 +8,7 @@ from typing import Callable, Sequence
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from ffsms_drake.checks import positive
 from ffsms_drake.mpc import LaguerreMPCDesign
 from ffsms_drake.mpc_constraints import (
     ConstraintSchedule,
@@ -106,9 +107,7 @@ class LaguerreMPCController(LeafSystem):
         for d in designs:
             check_error_design(d)
         m = len(designs)
-        dt = float(dt)
-        if not math.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt must be positive, got {dt!r}")
+        dt = positive("dt", dt)
         if schedule is not None:
             if not isinstance(schedule, ConstraintSchedule):
                 raise ValueError("schedule must be a ConstraintSchedule or None")
@@ -243,10 +242,6 @@ class LaguerreMPCController(LeafSystem):
                 self._on_qp(t, j, E, f, A, b, r)
                 return r
 
-        if in_cons is not None and not in_cons[0].shape[0]:
-            in_cons = None
-        if out_cons is not None and not out_cons[0].shape[0]:
-            out_cons = None
         outcome = solve_with_input_priority(d.Omega, f, in_cons, out_cons, solve)
         for r in outcome.solves:
             _count(stats, r)

@@ -10,18 +10,14 @@ and the number of derivative evaluations.
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(__file__))
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator  # noqa: E402
-
-from ffsms_drake.diagrams import closed_loop as cl  # noqa: E402
-from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
+from ffsms_drake.diagrams import closed_loop as cl
+from ffsms_drake.scenarios.scenario import load_scenario
 
 
 def time_run(cfg):

@@ -20,23 +20,20 @@ from __future__ import annotations
 
 import argparse
 import copy
-import os
 import statistics
-import sys
 import time
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, os.path.dirname(__file__))
+from pydrake.systems.analysis import SimulatorConfig
 
-from pydrake.systems.analysis import SimulatorConfig  # noqa: E402
-
-from ffsms_drake.control_laws import commanded_acceleration  # noqa: E402
-from ffsms_drake.diagrams import closed_loop as cl  # noqa: E402
-from ffsms_drake.reduced_model import ReducedModel  # noqa: E402
-from ffsms_drake.scenarios.scenario import load_scenario  # noqa: E402
-from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant  # noqa: E402
+from ffsms_drake.control_laws import commanded_acceleration
+from ffsms_drake.diagrams import closed_loop as cl
+from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.scenarios.scenario import load_scenario
+from ffsms_drake.signals import tracked_slices
+from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
 
 GRID = 1.0 / 64.0
 CASES = ("example:pid", "example:pd_mpc", "s1:pid", "s1:pd_mpc", "s1:pd_mpc_constrained")
@@ -58,12 +55,6 @@ class _Plant:
             self.mbp = self.sys.plant
             self.ctx = self.mbp.CreateDefaultContext()
             self.port = self.mbp.get_actuation_input_port()
-            h = self.sys.handles
-            self.iq = [j.position_start() for j in h["joints"]]
-            nq = self.mbp.num_positions()
-            self.iqd = [nq + j.velocity_start() for j in h["joints"]]
-            self.ith, self.ithd = h["base_joint"].position_start() + 2, nq + h["base_joint"].velocity_start() + 2
-            self.ee = h["ee_frame"]
             self.n = self.mbp.num_multibody_states()
         else:
             self.n = 7  # theta0, q, q'
@@ -81,13 +72,7 @@ class _Plant:
         if self.kind == "analytic":
             xl = x.tolist()
             return self.model.measured(xl[0], xl[1:4], xl[4:7])
-        self.mbp.SetPositionsAndVelocities(self.ctx, x)
-        p = self.ee.CalcPoseInWorld(self.ctx).translation().tolist()
-        V = self.ee.CalcSpatialVelocityInWorld(self.ctx).get_coeffs().tolist()
-        xl = x.tolist()
-        q, qd = [xl[i] for i in self.iq], [xl[i] for i in self.iqd]
-        th0 = xl[self.ith]
-        return [*q, *qd, th0, xl[self.ithd], p[0], p[1], th0 + q[0] + q[1] + q[2], V[3], V[4], V[2]]
+        return self.sys.measurement.measured_of(x)  # the diagram's own measurement, called directly
 
     def rates(self, x, tau):
         """dx/dt (an array) under the joint torques ``tau`` (a list)."""
@@ -140,8 +125,10 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     u_mpc = [0.0, 0.0, 0.0]
     nfev = 0
 
+    pos, vel = tracked_slices(cfg.trajectory.space)
+
     def tracked(y):
-        return (y[0:3], y[3:6]) if joint else (y[8:11], y[11:14])
+        return y[pos], y[vel]
 
     def rhs(t, x):
         nonlocal nfev
@@ -167,10 +154,10 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
         Y = sol.y.T
     else:
         m = cfg.controller.mpc
-        design = cl.error_model_design(gains.kp[0], gains.kd[0], N=m.N, Tp=m.Tp, R=m.R, p=m.p)
+
         from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 
-        mpc = LaguerreMPCController([design] * 3, dt=m.dt, schedule=cl.schedule_of(cfg), solver=m.solver)
+        mpc = LaguerreMPCController(cl.mpc_designs(gains, m), dt=m.dt, schedule=cl.schedule_of(cfg), solver=m.solver)
         mctx = mpc.CreateDefaultContext()
         x = x0.copy()
         ks = int(round(T / m.dt))
@@ -230,7 +217,7 @@ def ours_run(cfg, simulator=None, exact_grid=False):
     ctx = diagram.CreateDefaultContext()
     plant = diagram.GetSubsystemByName("plant")
     port = plant.GetOutputPort("measured")
-    cols = slice(0, 3) if cfg.trajectory.space == "joint" else slice(8, 11)
+    cols = tracked_slices(cfg.trajectory.space)[0]
     out = []
     for t in grid:
         ctx.SetTime(t)

@@ -24,11 +24,28 @@ from ffsms_drake.kinematics import UnreachablePoseError, inverse_kinematics, jac
 from ffsms_drake.mpc import error_model_design
 from ffsms_drake.mpc_constraints import ConstraintSchedule, Limits, TimeWindow
 from ffsms_drake.planning import QuinticTrajectory
+from ffsms_drake.signals import tracked_slices, tracking_error
 from ffsms_drake.systems.controllers import CartesianController, JointSpaceController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 from ffsms_drake.systems.noise import MeasurementNoise
 from ffsms_drake.systems.planner import QuinticPlanner
+
+
+def mpc_designs(gains: ControlGains, mpc_cfg) -> list:
+    """One error-model design per axis (4-10)-(4-11), computed once per distinct (K_P, K_D):
+    the axes usually share one."""
+    by_gains = {}
+    for kp_kd in zip(gains.kp, gains.kd):
+        if kp_kd not in by_gains:
+            by_gains[kp_kd] = error_model_design(*kp_kd, N=mpc_cfg.N, Tp=mpc_cfg.Tp, R=mpc_cfg.R, p=mpc_cfg.p)
+    return [by_gains[kp_kd] for kp_kd in zip(gains.kp, gains.kd)]
+
+
+def logged(handles, context, name):
+    """The log of ``handles[name]`` (samples x signals), or None when that logger is absent."""
+    lg = handles.get(name)
+    return None if lg is None else lg.FindLog(context).data().T.copy()
 
 
 def trajectory_of(cfg: ClosedLoopConfig) -> QuinticTrajectory:
@@ -138,13 +155,8 @@ def build_closed_loop(cfg: ClosedLoopConfig):
     h["mpc"] = None
     if use_mpc:
         m = c.mpc
-        by_gains = {}  # one design per distinct (K_P, K_D): the axes usually share it
-        for kp_kd in zip(gains.kp, gains.kd):
-            if kp_kd not in by_gains:
-                by_gains[kp_kd] = error_model_design(*kp_kd, N=m.N, Tp=m.Tp, R=m.R, p=m.p)
-        designs = [by_gains[kp_kd] for kp_kd in zip(gains.kp, gains.kd)]
-        mpc = h["mpc"] = builder.AddNamedSystem(
-            "mpc", LaguerreMPCController(designs, dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
+        mpc = h["mpc"] = builder.AddNamedSystem("mpc", LaguerreMPCController(
+            mpc_designs(gains, m), dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
         builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
         h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, cfg.publish_period)
@@ -189,7 +201,7 @@ class ClosedLoopResult:
     @property
     def tracked(self) -> np.ndarray:
         """The tracked coordinates (joint angles or end-effector pose), (n, 3)."""
-        return self.measured[:, 0:3] if self.config.trajectory.space == "joint" else self.measured[:, 8:11]
+        return self.measured[:, tracked_slices(self.config.trajectory.space)[0]]
 
 
 def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None) -> ClosedLoopResult:
@@ -226,22 +238,17 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None)
     wall = time.perf_counter() - t_start
 
     def data(name):
-        lg = h.get(name)
-        return None if lg is None else lg.FindLog(ctx).data().T.copy()
+        return logged(h, ctx, name)
 
     t = h["log_desired"].FindLog(ctx).sample_times().copy()
     desired, measured = data("log_desired"), data("log_measured")
-    if config.trajectory.space == "joint":
-        x, xd = measured[:, 0:3], measured[:, 3:6]
-    else:
-        x, xd = measured[:, 8:11], measured[:, 11:14]
     qp = data("log_qp_stats")
     tau = data("log_tau")
     return ClosedLoopResult(
         config=config, t=t, desired=desired, measured=measured,
         measured_used=data("log_measured_used") if h["noise"] else measured,
         tau=tau, tau_applied=data("log_tau_applied") if h["disturbance"] else tau,
-        error=np.hstack([desired[:, 0:3] - x, desired[:, 3:6] - xd]),
+        error=tracking_error(desired, measured, config.trajectory.space),
         error_seen=data("log_error"),
         u_mpc=data("log_u_mpc"), qp_stats=None if qp is None else qp[-1],
         wall_time_s=wall, q0=np.asarray(q0),

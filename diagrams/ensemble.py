@@ -29,14 +29,16 @@ from ffsms_drake.config import ConfigError
 from ffsms_drake.diagrams.closed_loop import (
     ClosedLoopResult,
     _log,
-    error_model_design,
     gains_of,
     initial_configuration,
+    logged,
+    mpc_designs,
     schedule_of,
     trajectory_of,
 )
 from ffsms_drake.diagrams.config import ClosedLoopConfig
 from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.signals import tracking_error
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.ensemble import (
     EnsembleAnalyticPlant,
@@ -134,12 +136,7 @@ def build_ensemble_loop(configs):
     h["mpc"] = None
     if use_mpc:
         m = c0.controller.mpc
-        by_gains = {}
-        for kp_kd in zip(gains.kp, gains.kd):
-            if kp_kd not in by_gains:
-                by_gains[kp_kd] = error_model_design(*kp_kd, N=m.N, Tp=m.Tp, R=m.R, p=m.p)
-        mpc = h["mpc"] = builder.AddNamedSystem(
-            "mpc", EnsembleLaguerreMPC([by_gains[k] for k in zip(gains.kp, gains.kd)], n, dt=m.dt))
+        mpc = h["mpc"] = builder.AddNamedSystem("mpc", EnsembleLaguerreMPC(mpc_designs(gains, m), n, dt=m.dt))
         builder.Connect(err.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), law.GetInputPort("u_mpc"))
         h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, c0.publish_period)
@@ -175,8 +172,7 @@ def simulate_ensemble(configs) -> list:
     wall = (time.perf_counter() - t_start) / n
 
     def data(name):
-        lg = h.get(name)
-        return None if lg is None else lg.FindLog(ctx).data().T.copy()
+        return logged(h, ctx, name)
 
     t = h["log_desired"].FindLog(ctx).sample_times().copy()
     desired, measured, tau = data("log_desired"), data("log_measured"), data("log_tau")
@@ -186,8 +182,7 @@ def simulate_ensemble(configs) -> list:
     for i, cfg in enumerate(configs):
         y = measured[:, i::n]  # the 14 signals of member i
         tau_i = tau[:, i::n]
-        x, xd = (y[:, 0:3], y[:, 3:6]) if space == "joint" else (y[:, 8:11], y[:, 11:14])
-        error = np.hstack([desired[:, 0:3] - x, desired[:, 3:6] - xd])
+        error = tracking_error(desired, y, space)
         tau_applied = tau_i + np.asarray(cfg.disturbance, float) if np.any(np.asarray(cfg.disturbance) != 0) \
             else tau_i
         results.append(ClosedLoopResult(

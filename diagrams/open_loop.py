@@ -69,8 +69,7 @@ def simulate_open_loop(*, plant_kind: str, params: FFSMSParameters | None = None
     ApplySimulatorConfig(SimulatorConfig(integration_scheme=integration_scheme, accuracy=accuracy,
                                          max_step_size=0.1, use_error_control=True), sim)
     ctx = sim.get_mutable_context()
-    h["plant"].set_initial_state(h["plant"].GetMyContextFromRoot(ctx) if plant_kind == "analytic"
-                                 else h["plant"].GetMyMutableContextFromRoot(ctx), q0, qdot0, theta0)
+    h["plant"].set_initial_state(h["plant"].GetMyMutableContextFromRoot(ctx), q0, qdot0, theta0)
     sim.Initialize()
     sim.AdvanceTo(t_final)
     logs = {k: v.FindLog(ctx) for k, v in h.items() if k.startswith("log_")}

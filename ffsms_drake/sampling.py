@@ -13,6 +13,8 @@ others were drawn before it, nor on which worker draws it.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ffsms_drake.parameters import FFSMSParameters
@@ -53,14 +55,17 @@ def sobol_problem() -> dict:
             "bounds": [[f[3], f[4]] for f in FACTORS]}
 
 
+@functools.lru_cache(maxsize=8)
 def saltelli_factors(seed: int, n_base: int) -> np.ndarray:
     """Saltelli's design for variance-based (Sobol) indices: n_base (2 k + 2) rows of factors.
 
     SALib's scrambled Sobol sequence, seeded, so every worker rebuilds the same
-    matrix. n_base should be a power of 2.
+    matrix (once per process: it is cached, and read-only). n_base should be a power of 2.
     """
     from SALib.sample import sobol as sobol_sample
 
     if not (isinstance(n_base, int) and n_base >= 2 and n_base & (n_base - 1) == 0):
         raise ValueError(f"the Sobol base sample count must be a power of 2 >= 2, got {n_base!r}")
-    return sobol_sample.sample(sobol_problem(), n_base, calc_second_order=True, seed=int(seed))
+    X = sobol_sample.sample(sobol_problem(), n_base, calc_second_order=True, seed=int(seed))
+    X.setflags(write=False)
+    return X

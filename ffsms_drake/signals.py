@@ -32,6 +32,24 @@ THETA0DOT = 7
 X = slice(8, 11)
 XDOT = slice(11, 14)
 
+SPACES = ("joint", "cartesian")
+
+
+def tracked_slices(space: str):
+    """(position, rate) slices of the measured vector that a controller in ``space`` tracks:
+    q, q' in joint space, the end-effector pose and its rates in Cartesian space (Section 4.4)."""
+    if space == "joint":
+        return Q, QDOT
+    if space == "cartesian":
+        return X, XDOT
+    raise ValueError(f"space must be one of {SPACES}, got {space!r}")
+
+
+def tracking_error(desired, measured, space: str) -> np.ndarray:
+    """[x_d - x, x_d' - x'] (n x 6) from logged desired (n x 9) and measured (n x 14) signals."""
+    pos, vel = tracked_slices(space)
+    return np.hstack([desired[:, 0:3] - measured[:, pos], desired[:, 3:6] - measured[:, vel]])
+
 
 def measured_from_state(params, theta0, q, qdot, h_cm=0.0) -> np.ndarray:
     """The 14 measured signals computed from the model (used by the analytic plant)."""

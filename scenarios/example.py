@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffsms_drake.control_laws import ControlGains
+from ffsms_drake.control_laws import OMEGA_N, ZETA, ControlGains
 from ffsms_drake.diagrams.closed_loop import error_model_design
 from ffsms_drake.io import atomic_output_dir
 from ffsms_drake.scenarios import figures
@@ -23,9 +23,10 @@ THESIS = {
 }
 
 
-def closed_loop_poles(omega_n=7.532, zeta=0.7, N=10, Tp=6.0, R=1e-6):
+def closed_loop_poles(omega_n=OMEGA_N, zeta=ZETA, N=10, Tp=6.0, R=1e-6):
     """Poles of the PD + MPC augmented loop (A - B K_mpc) and of the PID error dynamics (4-7)."""
-    kp, kd = ControlGains.pd(omega_n, zeta).kp[0], ControlGains.pd(omega_n, zeta).kd[0]
+    pd = ControlGains.pd(omega_n, zeta)
+    kp, kd = pd.kp[0], pd.kd[0]
     design = error_model_design(kp, kd, N=N, Tp=Tp, R=R)
     pid = ControlGains.pid(omega_n, zeta)
     return design, {
@@ -34,7 +35,7 @@ def closed_loop_poles(omega_n=7.532, zeta=0.7, N=10, Tp=6.0, R=1e-6):
     }
 
 
-def write_figures(out, scenario, results) -> list:
+def write_figures(out, scenario, results, poles) -> list:
     """Figures 4-10 ... 4-14 as PNG; returns the file names."""
     params = scenario.base.plant_params.build("plant_params")
     names = []
@@ -61,7 +62,6 @@ def write_figures(out, scenario, results) -> list:
             put(figures.three_panel(rr.t, {run: rr.tau}, figures.JOINT_LABELS, ["tau (N m)"] * 3,
                                     f"Figure {num.replace('_', '-')} (b): joint torques, {run}"),
                 f"fig_{num}b_torques_{run}.png")
-    _, poles = closed_loop_poles()
     put(figures.poles_figure(poles, "Figure 4-14: closed-loop poles"), "fig_4_14_poles.png")
     return names
 
@@ -82,7 +82,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dic
                            "poles": [[float(z.real), float(z.imag)] for z in poles["PD + MPC (A - B K_mpc)"]]},
             "thesis": THESIS,
         }
-        metrics["figures"] = write_figures(tmp, scenario, results)
+        metrics["figures"] = write_figures(tmp, scenario, results, poles)
         if animate:
             from ffsms_drake.scenarios.animation import write_animation
 

@@ -66,7 +66,8 @@ def draw_workspace(ax, params, ws=None):
 def motion_figure(params, result, title, n_snapshots=4):
     """The FFSMS at a few instants over the workspace, with the end-effector and barycenter paths."""
     fig, ax = plt.subplots(figsize=(6.5, 6))
-    draw_workspace(ax, params)
+    ws = workspace(params)
+    draw_workspace(ax, params, ws)
     y = result.measured
     idx = np.linspace(0, len(result.t) - 1, n_snapshots).astype(int)
     for k, i in enumerate(idx):
@@ -80,7 +81,7 @@ def motion_figure(params, result, title, n_snapshots=4):
     ax.plot(bc[:, 0], bc[:, 1], ":", color="tab:purple", lw=1.2, label="link-3 barycenter")
     ax.plot(0, 0, "k+", ms=10, label="system CM")
     ax.set_aspect("equal")
-    lim = workspace(params).reach[1] + 0.8
+    lim = ws.reach[1] + 0.8
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_xlabel("x (m)")

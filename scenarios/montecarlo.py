@@ -126,24 +126,35 @@ def run_sample(task: dict) -> dict:
     t0 = time.perf_counter()
     row = _base_row(task)
     try:
-        from ffsms_drake.diagrams.closed_loop import simulate
-        from ffsms_drake.scenarios.chapter5 import check_scenario
-
-        sc, cfgs, factors, params = sample_config(task)
-        row["factors"] = [float(x) for x in factors]
-        row["params"] = params.as_dict()
-        check_scenario(sc, task["plant"], task.get("t_final"), runs=RUNS)  # reachability, singular paths
-        hook = _fault_hook(task.get("fault"))
-        metrics = {}
-        for run, cfg in cfgs.items():
-            metrics[run] = _checked_metrics(run, simulate(cfg, on_simulator=hook))
-        row["metrics"] = metrics
-        row["status"] = "ok"
+        _simulate_alone(row, _prepare(task, row), _fault_hook(task.get("fault")))
     except BaseException as e:  # noqa: BLE001 - SystemExit from pydrake must not end the sweep
-        tb = traceback.format_exception_only(type(e), e)
-        row["error"] = "".join(tb).strip()
+        row["error"] = _error_text(e)
     row["wall_time_s"] = time.perf_counter() - t0
     return row
+
+
+def _prepare(task, row) -> dict:
+    """The sample's configs {run: ClosedLoopConfig}; fills the row's factors and parameters and
+    refuses an unreachable start or a singular path (raises)."""
+    from ffsms_drake.scenarios.chapter5 import check_scenario
+
+    sc, cfgs, factors, params = sample_config(task)
+    row["factors"] = [float(x) for x in factors]
+    row["params"] = params.as_dict()
+    check_scenario(sc, task["plant"], task.get("t_final"), runs=RUNS)  # reachability, singular paths
+    return cfgs
+
+
+def _simulate_alone(row, cfgs, hook=None) -> None:
+    """Run each controller of one sample in its own closed loop; the row becomes "ok" (or this raises)."""
+    from ffsms_drake.diagrams.closed_loop import simulate
+
+    row["metrics"] = {run: _checked_metrics(run, simulate(cfg, on_simulator=hook)) for run, cfg in cfgs.items()}
+    row["status"] = "ok"
+
+
+def _error_text(e: BaseException) -> str:
+    return "".join(traceback.format_exception_only(type(e), e)).strip()
 
 
 def _base_row(task):
@@ -182,34 +193,36 @@ def run_chunk(tasks: list) -> list:
 
 def _run_ensemble(tasks):
     from ffsms_drake.diagrams.ensemble import simulate_ensemble
-    from ffsms_drake.scenarios.chapter5 import check_scenario
 
     t0 = time.perf_counter()
     rows, members = [], []
     for task in tasks:
         row = _base_row(task)
         try:
-            sc, cfgs, factors, params = sample_config(task)
-            row["factors"] = [float(x) for x in factors]
-            row["params"] = params.as_dict()
-            check_scenario(sc, task["plant"], task.get("t_final"), runs=RUNS)
-            members.append((task, row, cfgs))
+            members.append((row, _prepare(task, row)))
         except Exception as e:  # noqa: BLE001 - stored as this sample's failure
-            row["error"] = "".join(traceback.format_exception_only(type(e), e)).strip()
-            row["wall_time_s"] = 0.0
+            row["error"], row["wall_time_s"] = _error_text(e), 0.0
             rows.append(row)
     if not members:
         return rows
     try:
         metrics = [{} for _ in members]
         for run in RUNS:
-            results = simulate_ensemble([cfgs[run] for _, _, cfgs in members])
+            results = simulate_ensemble([cfgs[run] for _, cfgs in members])
             for i, r in enumerate(results):
                 metrics[i][run] = _checked_metrics(run, r)
-    except (Exception, SystemExit):  # isolate the failure: one sample at a time
-        return rows + [run_sample(task) for task, _, _ in members]
+    except (Exception, SystemExit):  # isolate the failure: one sample at a time, already prepared
+        for row, cfgs in members:
+            t1 = time.perf_counter()
+            try:
+                _simulate_alone(row, cfgs)
+            except BaseException as e:  # noqa: BLE001 - as in run_sample
+                row["metrics"], row["error"] = None, _error_text(e)
+            row["wall_time_s"] = time.perf_counter() - t1
+            rows.append(row)
+        return rows
     share = (time.perf_counter() - t0) / len(members)
-    for (_, row, _), m in zip(members, metrics):
+    for (row, _), m in zip(members, metrics):
         row.update(metrics=m, status="ok", wall_time_s=share)
         rows.append(row)
     return rows
@@ -503,7 +516,9 @@ def rerun_sample(out_dir, sample_id: int) -> dict:
 def export_csv(out_dir, path=None) -> Path:
     """Write the sample table as CSV (one row per sample, factors and per-run metrics flattened)."""
     import csv
+    import io
 
+    from ffsms_drake.io import write_text_atomic
     from ffsms_drake.sampling import FACTOR_NAMES
 
     out = Path(out_dir)
@@ -512,16 +527,14 @@ def export_csv(out_dir, path=None) -> Path:
     keys = ("max_abs_error", "final_abs_error", "rms_error", "max_abs_torque")
     header = ["id", "seed", "status", "error", "wall_time_s"] + [f"factor_{n}" for n in FACTOR_NAMES]
     header += [f"{run}_{k}_{ax}" for run in RUNS for k in keys for ax in ("x", "y", "theta")]
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        for r in rows:
-            line = [r["id"], r["seed"], r["status"], (r["error"] or "").replace("\n", " "), r["wall_time_s"]]
-            line += r["factors"] or [""] * len(FACTOR_NAMES)
-            for run in RUNS:
-                for k in keys:
-                    line += (r["metrics"][run][k] if r["metrics"] else ["", "", ""])
-            w.writerow(line)
-    tmp.replace(path)
-    return path
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(header)
+    for r in rows:
+        line = [r["id"], r["seed"], r["status"], (r["error"] or "").replace("\n", " "), r["wall_time_s"]]
+        line += r["factors"] or [""] * len(FACTOR_NAMES)
+        for run in RUNS:
+            for k in keys:
+                line += (r["metrics"][run][k] if r["metrics"] else ["", "", ""])
+        w.writerow(line)
+    return write_text_atomic(path, buf.getvalue())

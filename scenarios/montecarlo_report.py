@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ffsms_drake.io import write_text_atomic
 from ffsms_drake.sampling import FACTOR_NAMES
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.montecarlo import DB_NAME, RUNS, export_csv, load_meta, load_rows
@@ -206,9 +207,5 @@ def write_report(out_dir) -> Path:
         lines += [f"_too few successful samples ({len(ok)}) for the table and the sensitivity analysis_", ""]
     if analysis["failures"]:
         lines += ["Failed samples:", ""] + [f"- {f['id']}: {f['error'].splitlines()[-1]}" for f in analysis["failures"]] + [""]
-    (out / "analysis.json").write_text(json.dumps(analysis, indent=2) + "\n")
-    target = out / "REPORT.md"
-    tmp = out / ".REPORT.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(target)
-    return target
+    write_text_atomic(out / "analysis.json", json.dumps(analysis, indent=2) + "\n")
+    return write_text_atomic(out / "REPORT.md", "\n".join(lines) + "\n")

@@ -148,9 +148,8 @@ def build_diagram(cfg: MsdConfig, *, constrained: bool, solver: str = "hildreth"
     builder.Connect(mpc.GetOutputPort("u"), plant.get_input_port())
     x_log = LogVectorOutput(plant.get_output_port(), builder, cfg.log_period)
     u_log = LogVectorOutput(mpc.GetOutputPort("u"), builder, cfg.log_period)
-    s_log = LogVectorOutput(mpc.GetOutputPort("qp_stats"), builder, cfg.log_period)
     diagram = builder.Build()
-    return diagram, dict(plant=plant, mpc=mpc, x_log=x_log, u_log=u_log, stats_log=s_log)
+    return diagram, dict(plant=plant, mpc=mpc, x_log=x_log, u_log=u_log)
 
 
 def simulate(*, constrained: bool, config: MsdConfig | None = None,

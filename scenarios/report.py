@@ -9,9 +9,9 @@ name its measure; its figures suggest this one).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
+
+from ffsms_drake.io import write_text_atomic
 
 AXES = {"joint": ("joint 1", "joint 2", "joint 3"), "cartesian": ("x", "y", "theta")}
 MATERIAL_POINTS = 5.0  # percentage points beyond which a difference is called material
@@ -191,16 +191,9 @@ def write_report(out_dir) -> Path:
         lines += _scenario_section(name, title, found[name])
     text = "\n".join(lines) + "\n"
     target = d / "REPORT.md"
-    _write_atomic(target, text)
-    _write_atomic(d / "index.html", markdown_to_html(text, title="ffsms-drake report"))
+    write_text_atomic(target, text)
+    write_text_atomic(d / "index.html", markdown_to_html(text, title="ffsms-drake report"))
     return target
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 def _inline(text: str) -> str:

@@ -17,16 +17,13 @@ from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Mu
 from ffsms_drake.control_laws import ControlGains, commanded_acceleration
 from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.reduced_model import reduced_model
-from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
+from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X, tracked_slices
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
 # start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*
 # falls from 1 to 0.2 within 0.2 s while the torques grow to 1e4-1e5 N m; at
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
-
-_SPACES = ("joint", "cartesian")
-
 
 class DynamicSingularityError(RuntimeError):
     """The Cartesian controller met a dynamic singularity (|det J*| too small)."""
@@ -38,9 +35,7 @@ def tracking_error_matrix(space: str) -> np.ndarray:
     Joint space tracks q, q' (measured 0:6); Cartesian space the end-effector
     pose and rates (measured 8:14), Section 4.4.
     """
-    if space not in _SPACES:
-        raise ValueError(f"space must be one of {_SPACES}, got {space!r}")
-    pos, vel = (Q, QDOT) if space == "joint" else (X, XDOT)
+    pos, vel = tracked_slices(space)
     D = np.zeros((6, 23))
     for i in range(3):
         D[i, i] = D[3 + i, 3 + i] = 1.0

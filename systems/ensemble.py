@@ -18,6 +18,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from ffsms_drake.control_laws import ControlGains, commanded_acceleration
 from ffsms_drake.mpc import LaguerreMPCDesign
 from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.signals import tracked_slices
 from ffsms_drake.systems.controllers import DEFAULT_SINGULARITY_THRESHOLD, DynamicSingularityError
 
 
@@ -78,15 +79,6 @@ class EnsembleAnalyticPlant(LeafSystem):
         output.SetFromVector(np.concatenate(y))
 
 
-def _tracked_rows(space: str):
-    """Row indices (into the 14 measured signals) of the tracked coordinates and their rates."""
-    if space == "joint":
-        return (0, 1, 2), (3, 4, 5)
-    if space == "cartesian":
-        return (8, 9, 10), (11, 12, 13)
-    raise ValueError(f"space must be 'joint' or 'cartesian', got {space!r}")
-
-
 class EnsembleTrackingError(LeafSystem):
     """e = x_d - x, e' = x_d' - x' per member (the ensemble's :class:`TrackingError`).
 
@@ -106,7 +98,7 @@ class EnsembleTrackingError(LeafSystem):
     def __init__(self, space: str, n: int):
         super().__init__()
         self.n = _check_size(n)
-        self._pos, self._vel = _tracked_rows(space)
+        self._pos, self._vel = tracked_slices(space)
         self.desired_port = self.DeclareVectorInputPort("desired", 9)
         self.measured_port = self.DeclareVectorInputPort("measured", 14 * self.n)
         self.DeclareVectorOutputPort("error", BasicVector(6 * self.n), self._calc_error)
@@ -114,8 +106,8 @@ class EnsembleTrackingError(LeafSystem):
 
     def _difference(self, context, rows, offset):
         d = self.desired_port.Eval(context)
-        y = self.measured_port.Eval(context).reshape(14, self.n)
-        return np.concatenate([d[offset + i] - y[r] for i, r in enumerate(rows)])
+        x = self.measured_port.Eval(context).reshape(14, self.n)[rows]
+        return np.concatenate([d[offset + i] - x[i] for i in range(3)])
 
     def _calc_error(self, context, output):
         output.SetFromVector(np.concatenate([self._difference(context, self._pos, 0),
@@ -165,7 +157,7 @@ class EnsembleTorqueLaw(LeafSystem):
         self.n = _check_size(n)
         if isinstance(model.params, tuple) and len(model.params) != self.n:
             raise ValueError(f"model has {len(model.params)} parameter sets, the ensemble {self.n} members")
-        self._pos, self._vel = _tracked_rows(space)
+        self._pos, self._vel = tracked_slices(space)
         self.space = space
         self.gains = gains
         self.use_mpc = bool(use_mpc)
@@ -190,7 +182,7 @@ class EnsembleTorqueLaw(LeafSystem):
         if not finite.all():
             raise FloatingPointError(self._member_error(context, "non-finite measured signals", ~finite))
         q, qdot = [y[0], y[1], y[2]], [y[3], y[4], y[5]]
-        x, xdot = [y[r] for r in self._pos], [y[r] for r in self._vel]
+        x, xdot = y[self._pos], y[self._vel]
         z = self.integral_port.Eval(context).reshape(3, n) if self.integral_port is not None else None
         u = self.u_mpc_port.Eval(context).reshape(3, n) if self.use_mpc else None
         a = commanded_acceleration(self.gains, d, x, xdot, z, u)  # Eqs. (4-3)-(4-8), (4-20)-(4-25)
@@ -245,7 +237,7 @@ class EnsembleLaguerreMPC(LeafSystem):
         self._K = [tuple(float(k) for k in d.K[0]) for d in designs]
         self._x_port = self.DeclareVectorInputPort("x_m", 6 * self.n)
         self._u_index = self.DeclareDiscreteState(3 * self.n)
-        self._mem_index = self.DeclareDiscreteState(9 * self.n + 1)  # e, e', e'' previous; started
+        self._mem_index = self.DeclareDiscreteState(3 * self.n + 1)  # e' at the previous sample; started
         self._stats_index = self.DeclareDiscreteState(5)
         self.DeclareStateOutputPort("u", self._u_index)
         self.DeclareStateOutputPort("qp_stats", self._stats_index)
@@ -257,9 +249,8 @@ class EnsembleLaguerreMPC(LeafSystem):
         u_prev = context.get_discrete_state(self._u_index).value().reshape(3, n)
         mem = context.get_discrete_state(self._mem_index).value()
         started = mem[-1] > 0.5
-        ed_prev = mem[3 * n:6 * n].reshape(3, n)
+        ed_prev = mem[:3 * n].reshape(3, n)
         u_new = np.empty((3, n))
-        edd_all = np.empty((3, n))
         for j in range(3):
             e, ed = xm[j], xm[3 + j]
             edd = (ed - ed_prev[j]) / dt if started else np.zeros(n)
@@ -271,8 +262,7 @@ class EnsembleLaguerreMPC(LeafSystem):
                 raise FloatingPointError(f"ensemble member {i} of {n}: non-finite u_MPC at t = "
                                          f"{context.get_time():.6f} s")
             u_new[j] = uj
-            edd_all[j] = edd
         discrete_state.get_mutable_vector(self._u_index).SetFromVector(u_new.ravel())
         discrete_state.get_mutable_vector(self._mem_index).SetFromVector(
-            np.concatenate([xm[0:3].ravel(), xm[3:6].ravel(), edd_all.ravel(), [1.0]]))
+            np.concatenate([xm[3:6].ravel(), [1.0]]))
 

@@ -120,17 +120,18 @@ class _MultibodyMeasurement(LeafSystem):
         self.DeclareVectorOutputPort("measured", BasicVector(14), self._calc_measured)
         self.DeclareVectorOutputPort("state", BasicVector(8), self._calc_state)
 
-    def _calc_measured(self, context, output):
-        x = self.x_port.Eval(context)
+    def measured_of(self, x) -> list:
+        """The 14 measured signals (Section 4.4) of the multibody state ``x`` (an array), a list."""
         self._plant.SetPositionsAndVelocities(self._context, x)
         p = self._ee.CalcPoseInWorld(self._context).translation().tolist()
         V_WE = self._ee.CalcSpatialVelocityInWorld(self._context).get_coeffs().tolist()  # [w; v]
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(x.tolist())
-        output.SetFromVector(np.array([
-            q1, q2, q3, u1, u2, u3, th0, th0d,
-            p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles, so it keeps its winding
-            V_WE[3], V_WE[4], V_WE[2],
-        ]))
+        return [q1, q2, q3, u1, u2, u3, th0, th0d,
+                p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles, so it keeps its winding
+                V_WE[3], V_WE[4], V_WE[2]]
+
+    def _calc_measured(self, context, output):
+        output.SetFromVector(np.array(self.measured_of(self.x_port.Eval(context))))
 
     def _calc_state(self, context, output):
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())
@@ -178,7 +179,7 @@ class MultibodyFFSMSPlant(Diagram):
         plant.Finalize()
         builder.Connect(plant.get_geometry_pose_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
         builder.Connect(scene_graph.get_query_output_port(), plant.get_geometry_query_input_port())
-        meas = builder.AddNamedSystem("measurement", _MultibodyMeasurement(plant, self.handles))
+        meas = self.measurement = builder.AddNamedSystem("measurement", _MultibodyMeasurement(plant, self.handles))
         builder.Connect(plant.get_state_output_port(), meas.x_port)
         builder.ExportInput(plant.get_actuation_input_port(), "tau")
         builder.ExportOutput(meas.GetOutputPort("measured"), "measured")

@@ -191,21 +191,8 @@ def jacobian_dot(params: FFSMSParameters, q, qdot, theta0: float, theta0dot: flo
 def end_effector_velocity(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
     """[x_E', y_E', theta_E'] in the inertial frame, m/s and rad/s.
 
-    Eqs. (2-20)-(2-21) with theta0' from (2-28); for h_CM = 0 this is J q'.
-    """
-    return end_effector_state(params, q, qdot, theta0, h_cm)[1]
-
-
-def end_effector_scalars(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
-    """(x_E, y_E, theta_E, x_E', y_E', theta_E', theta0') as floats: Eqs. (2-9), (2-20)-(2-21), (2-28).
-
-    The end-effector part of ``ReducedModel.measured``.
+    Eqs. (2-20)-(2-21) with theta0' from (2-28); for h_CM = 0 this is J q'. The
+    end-effector rates of ``ReducedModel.measured``.
     """
     y = reduced_model(params).measured(float(theta0), _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), float(h_cm))
-    return (*y[8:14], y[7])
-
-
-def end_effector_state(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
-    """(pose, velocity, theta0') of the end-effector: see :func:`end_effector_scalars`."""
-    v = end_effector_scalars(params, q, qdot, theta0, h_cm)
-    return np.array(v[0:3]), np.array(v[3:6]), v[6]
+    return np.array(y[11:14])

@@ -34,10 +34,17 @@ def chromium():
 
 
 def _browse(chromium, page, tmp_path, *extra):
-    profile = tmp_path / f"profile{len(list(tmp_path.iterdir()))}"
-    r = subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *extra, page.as_uri()],
-                       capture_output=True, text=True, timeout=180)
-    return r
+    """One headless Chromium run (about 5 s here). Chromium itself now and then hangs on exit
+    (seen once in ~10 CI runs, the page already rendered); such a run says nothing about the
+    page, so it is retried once with a fresh profile before the test fails."""
+    for attempt in range(2):
+        profile = tmp_path / f"profile{len(list(tmp_path.iterdir()))}"
+        try:
+            return subprocess.run([chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *extra, page.as_uri()],
+                                  capture_output=True, text=True, timeout=90)
+        except subprocess.TimeoutExpired:
+            if attempt:
+                raise
 
 
 @pytest.fixture(scope="module")

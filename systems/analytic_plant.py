@@ -68,11 +68,11 @@ class AnalyticFFSMSPlant(LeafSystem):
         qdot = x[4:7]
         tau = self.tau_port.Eval(context).tolist()
         th0dot, a1, a2, a3 = self._model.rates(x[1:4], qdot, tau, self.h_cm)  # Eqs. (2-28), (2-56)
-        derivatives.get_mutable_vector().SetFromVector(np.array([th0dot, *qdot, a1, a2, a3]))
+        derivatives.SetFromVector([th0dot, *qdot, a1, a2, a3])
 
     def _calc_measured(self, context, output):
         x = context.get_continuous_state_vector().CopyToVector().tolist()
-        output.SetFromVector(np.array(self._model.measured(x[0], x[1:4], x[4:7], self.h_cm)))
+        output.SetFromVector(self._model.measured(x[0], x[1:4], x[4:7], self.h_cm))
 
     def _calc_state(self, context, output):
         x = context.get_continuous_state_vector().CopyToVector().tolist()

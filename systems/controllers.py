@@ -84,7 +84,13 @@ class TrackingError(Diagram):
 
 
 class _TorqueLaw(LeafSystem):
-    """Shared ports of the model-based torque laws: stateless, evaluated in continuous time."""
+    """Shared ports of the model-based torque laws: stateless, evaluated in continuous time.
+
+    One input port, ``inputs``: [desired (9), measured (14), integral (3, only
+    with K_I), u_mpc (3, only with use_mpc)], stacked by a Drake Multiplexer in
+    the controller Diagram. One port instead of four saves three Python->C++
+    port evaluations at every integrator stage (about 10 % of a PD + MPC run).
+    """
 
     def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool):
         super().__init__()
@@ -99,28 +105,24 @@ class _TorqueLaw(LeafSystem):
         self._model = reduced_model(model_params)
         self._has_integral = gains.has_integral
         self.use_mpc = bool(use_mpc)
-        self.desired_port = self.DeclareVectorInputPort("desired", 9)
-        self.measured_port = self.DeclareVectorInputPort("measured", 14)
-        self.integral_port = self.DeclareVectorInputPort("integral", 3) if self._has_integral else None
-        self.u_mpc_port = self.DeclareVectorInputPort("u_mpc", 3) if self.use_mpc else None
+        #: sizes of the stacked pieces of ``inputs``, in order
+        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc)
+        self.inputs_port = self.DeclareVectorInputPort("inputs", sum(self.input_sizes))
         self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
 
     def _inputs(self, context):
-        """(desired, measured) as lists, refusing non-finite measurements with a clear error."""
-        y = self.measured_port.Eval(context).tolist()
+        """(desired, measured, a_cmd's z, u) as lists, refusing non-finite measurements."""
+        v = self.inputs_port.Eval(context).tolist()
+        d, y = v[:9], v[9:23]
         if not math.isfinite(sum(y)):  # one NaN or inf makes the sum non-finite
-            if not all(math.isfinite(v) for v in y):
+            if not all(math.isfinite(x) for x in y):
                 raise FloatingPointError(
                     f"{self.get_name() or type(self).__name__}: non-finite measured signals at "
                     f"t = {context.get_time():.6f} s: {np.array2string(np.array(y), precision=4)}")
-        return self.desired_port.Eval(context).tolist(), y
-
-    def _a_cmd(self, context, d, x, xdot):
-        """x_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC), Eqs. (4-3)-(4-8), (4-20)-(4-25)."""
-        z = self.integral_port.Eval(context).tolist() if self._has_integral else None
-        u = self.u_mpc_port.Eval(context).tolist() if self.use_mpc else None
-        return commanded_acceleration(self.gains, d, x, xdot, z, u)
+        z = v[23:26] if self._has_integral else None
+        u = v[-3:] if self.use_mpc else None
+        return d, y, z, u
 
 
 class JointSpaceTorqueLaw(_TorqueLaw):
@@ -130,14 +132,12 @@ class JointSpaceTorqueLaw(_TorqueLaw):
 
         name: JointSpaceTorqueLaw
         input_ports:
-        - desired
-        - measured
-        - integral (only with K_I)
-        - u_mpc (only with use_mpc)
+        - inputs
         output_ports:
         - tau
 
-    ``integral`` (3): int e dt (rad s); other ports as :class:`JointSpaceController`. No state.
+    ``inputs``: [desired (9), measured (14), int e dt (3, rad s; only with K_I),
+    u_MPC (3; only with use_mpc)]; the pieces as :class:`JointSpaceController`. No state.
     """
 
     def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
@@ -145,10 +145,10 @@ class JointSpaceTorqueLaw(_TorqueLaw):
         super().__init__(model_params, gains, use_mpc)
 
     def _calc_tau(self, context, output):
-        d, y = self._inputs(context)
+        d, y, z, u = self._inputs(context)
         q, qdot = y[Q], y[QDOT]
-        a = self._a_cmd(context, d, q, qdot)
-        output.SetFromVector(np.array(self._model.joint_torque(q, qdot, a, self.h_cm)))  # Eq. (4-3)
+        a = commanded_acceleration(self.gains, d, q, qdot, z, u)  # Eqs. (4-3)-(4-8)
+        output.SetFromVector(self._model.joint_torque(q, qdot, a, self.h_cm))  # Eq. (4-3)
 
 
 class CartesianTorqueLaw(_TorqueLaw):
@@ -158,14 +158,12 @@ class CartesianTorqueLaw(_TorqueLaw):
 
         name: CartesianTorqueLaw
         input_ports:
-        - desired
-        - measured
-        - integral (only with K_I)
-        - u_mpc (only with use_mpc)
+        - inputs
         output_ports:
         - tau
 
-    Ports and the singularity stop as :class:`CartesianController`. No state.
+    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`; the pieces and the
+    singularity stop as :class:`CartesianController`. No state.
     """
 
     def __init__(self, model_params, gains, use_mpc=False,
@@ -176,7 +174,7 @@ class CartesianTorqueLaw(_TorqueLaw):
         super().__init__(model_params, gains, use_mpc)
 
     def _calc_tau(self, context, output):
-        d, y = self._inputs(context)
+        d, y, z, u = self._inputs(context)
         q, qdot = y[Q], y[QDOT]
         jac = self._model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
         if not abs(jac[2]) >= self.singularity_threshold:
@@ -188,9 +186,9 @@ class CartesianTorqueLaw(_TorqueLaw):
                 f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
             )
         xdot = y[XDOT]
-        a = self._a_cmd(context, d, y[X], xdot)
+        a = commanded_acceleration(self.gains, d, y[X], xdot, z, u)  # Eqs. (4-20)-(4-25)
         tau = self._model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)
-        output.SetFromVector(np.array(tau))
+        output.SetFromVector(tau)
 
 
 class _ModelBasedController(Diagram):
@@ -202,16 +200,18 @@ class _ModelBasedController(Diagram):
         self.model_params, self.gains, self.use_mpc, self.space = law.model_params, law.gains, law.use_mpc, space
         builder = DiagramBuilder()
         builder.AddNamedSystem("law", law)
+        stack = builder.AddNamedSystem("law_inputs", Multiplexer(law.input_sizes))
+        builder.Connect(stack.get_output_port(0), law.GetInputPort("inputs"))
         err = builder.AddNamedSystem("tracking_error", TrackingError(space))
-        for name in ("desired", "measured"):
-            builder.ConnectInput(builder.ExportInput(law.GetInputPort(name), name), err.GetInputPort(name))
+        for i, name in enumerate(("desired", "measured")):
+            builder.ConnectInput(builder.ExportInput(stack.get_input_port(i), name), err.GetInputPort(name))
         self._integrator = None
         if law.gains.has_integral:
             self._integrator = builder.AddNamedSystem("integral", Integrator(3))  # d/dt int e = e
             builder.Connect(err.GetOutputPort("position_error"), self._integrator.get_input_port())
-            builder.Connect(self._integrator.get_output_port(), law.GetInputPort("integral"))
+            builder.Connect(self._integrator.get_output_port(), stack.get_input_port(2))
         if law.use_mpc:
-            builder.ExportInput(law.GetInputPort("u_mpc"), "u_mpc")
+            builder.ExportInput(stack.get_input_port(stack.num_input_ports() - 1), "u_mpc")
         builder.ExportOutput(law.GetOutputPort("tau"), "tau")
         builder.ExportOutput(err.GetOutputPort("error"), "error")
         builder.BuildInto(self)

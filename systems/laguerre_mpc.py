@@ -170,8 +170,11 @@ class LaguerreMPCController(LeafSystem):
         m, dt = self._m, self._dt
         t = context.get_time()
         xm = self._x_port.Eval(context).tolist()
-        u_prev = context.get_discrete_state(self._u_index).value().tolist()
-        mem = context.get_discrete_state(self._mem_index).value().tolist()
+        # Drake hands the update a copy of the current discrete state: read and write it in
+        # place through views (two Python->C++ calls instead of four)
+        u_view = discrete_state.get_mutable_vector(self._u_index).get_mutable_value()
+        mem_view = discrete_state.get_mutable_vector(self._mem_index).get_mutable_value()
+        u_prev, mem = u_view.tolist(), mem_view.tolist()
         e, ed = xm[:m], xm[m:]
         started = mem[3 * m] > 0.5
         edd = [(ed[j] - mem[m + j]) / dt for j in range(m)] if started else [0.0] * m
@@ -200,8 +203,8 @@ class LaguerreMPCController(LeafSystem):
                 fallbacks += 1
             u_new[j] = uj
 
-        discrete_state.get_mutable_vector(self._u_index).SetFromVector(np.array(u_new))
-        discrete_state.get_mutable_vector(self._mem_index).SetFromVector(np.array([*e, *ed, *edd, 1.0]))
+        u_view[:] = u_new
+        mem_view[:] = [*e, *ed, *edd, 1.0]
         if fallbacks:
             if stats is None:
                 stats = context.get_discrete_state(self._stats_index).value().copy()

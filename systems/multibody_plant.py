@@ -131,7 +131,7 @@ class _MultibodyMeasurement(LeafSystem):
                 V_WE[3], V_WE[4], V_WE[2]]
 
     def _calc_measured(self, context, output):
-        output.SetFromVector(np.array(self.measured_of(self.x_port.Eval(context))))
+        output.SetFromVector(self.measured_of(self.x_port.Eval(context)))
 
     def _calc_state(self, context, output):
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())

@@ -14,23 +14,17 @@ import time
 
 import numpy as np
 
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
 from ffsms_drake.diagrams import closed_loop as cl
 from ffsms_drake.scenarios.scenario import load_scenario
 
 
 def time_run(cfg):
-    diagram, h = cl.build_closed_loop(cfg)
-    sim = Simulator(diagram)
-    ApplySimulatorConfig(cfg.simulator_config(), sim)
-    ctx = sim.get_mutable_context()
-    q0, qd0, th0 = cl.initial_configuration(cfg, h["plant_params"])
-    h["plant"].set_initial_state(h["plant"].GetMyMutableContextFromRoot(ctx), q0, qd0, th0)
-    t = time.perf_counter()
-    sim.Initialize()
-    sim.AdvanceTo(cfg.t_final)
-    return time.perf_counter() - t, sim.get_integrator().get_num_derivative_evaluations()
+    """(wall time, derivative evaluations) of ``simulate(cfg)``: the Simulator, the run and the
+    results (logs, the torque recomputed from them); the diagram's build is excluded."""
+    sims = []
+    r = cl.simulate(cfg, on_simulator=sims.append)
+    return r.wall_time_s, sims[0].get_integrator().get_num_derivative_evaluations()
 
 
 def main(argv=None):

@@ -106,15 +106,22 @@ def _log(port, builder, period):
     return LogVectorOutput(port, builder, period)
 
 
-def build_closed_loop(cfg: ClosedLoopConfig):
+def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     """Wire the closed loop of ``cfg``. Returns (diagram, handles).
 
     handles: "plant", "planner", "controller", "mpc" (or None), "noise" (or
     None), "disturbance" (or None), and the loggers "log_desired",
     "log_measured" (true plant output), "log_measured_used" (what the
-    controller sees), "log_tau" (commanded), "log_tau_applied" (with the
-    disturbance), "log_error" (as the controller computes it), "log_u_mpc",
-    "log_qp_stats".
+    controller sees, with noise), "log_error" (as the controller computes
+    it), "log_u_mpc", "log_qp_stats", "log_integral" (PID).
+
+    The commanded torque is not logged in the loop by default: a logger on
+    ``tau`` would evaluate the torque law once more per step (about 7 % of a
+    sampled PD + MPC run), at the step's end, where no integrator stage reuses
+    it. :func:`simulate` recomputes it from the logged inputs of the law
+    instead (``torque_series``, the same arithmetic). ``log_torque=True`` adds
+    the loggers "log_tau" (commanded) and "log_tau_applied" (with the
+    disturbance) as well.
     """
     cfg.validate()
     plant_params = cfg.plant_params.build("plant_params")
@@ -166,8 +173,9 @@ def build_closed_loop(cfg: ClosedLoopConfig):
     h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, period)
     h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, period)
     h["log_measured_used"] = _log(measured, builder, period) if h["noise"] else None
-    h["log_tau"] = _log(tau, builder, period)
-    h["log_tau_applied"] = _log(tau_applied, builder, period) if h["disturbance"] else None
+    h["log_integral"] = _log(ctrl.GetOutputPort("integral"), builder, period) if gains.has_integral else None
+    h["log_tau"] = _log(tau, builder, period) if log_torque else None
+    h["log_tau_applied"] = _log(tau_applied, builder, period) if log_torque and h["disturbance"] else None
     h["log_error"] = _log(ctrl.GetOutputPort("error"), builder, period)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{cfg.name}")
@@ -204,7 +212,8 @@ class ClosedLoopResult:
         return self.measured[:, tracked_slices(self.config.trajectory.space)[0]]
 
 
-def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None) -> ClosedLoopResult:
+def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
+             log_torque: bool = False) -> ClosedLoopResult:
     """Build and run ``config`` to ``config.t_final``; return the logs.
 
     The simulator's integrator and accuracy come from ``config.simulator``
@@ -216,8 +225,11 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None)
             overriding the planned start (e.g. to start off the trajectory).
         on_simulator: optional callable given the Simulator after its
             configuration, before it runs (e.g. to set a monitor).
+        log_torque: take the torque from loggers in the loop instead of
+            recomputing it from the law's logged inputs (see
+            :func:`build_closed_loop`; the values are the same, bit for bit).
     """
-    diagram, h = build_closed_loop(config)
+    diagram, h = build_closed_loop(config, log_torque=log_torque)
     t_start = time.perf_counter()
     sim = Simulator(diagram)
     ApplySimulatorConfig(config.simulator_config(), sim)
@@ -235,21 +247,27 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None)
     plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), q0, qd0, th0)
     sim.Initialize()
     sim.AdvanceTo(config.t_final)
-    wall = time.perf_counter() - t_start
 
     def data(name):
         return logged(h, ctx, name)
 
     t = h["log_desired"].FindLog(ctx).sample_times().copy()
     desired, measured = data("log_desired"), data("log_measured")
-    qp = data("log_qp_stats")
-    tau = data("log_tau")
+    measured_used = data("log_measured_used") if h["noise"] else measured
+    qp, u_mpc = data("log_qp_stats"), data("log_u_mpc")
+    if log_torque:
+        tau = data("log_tau")
+        tau_applied = data("log_tau_applied") if h["disturbance"] else tau
+    else:
+        tau = h["controller"].law.torque_series(desired, measured_used, data("log_integral"), u_mpc)
+        # the disturbance source adds a constant, elementwise, as here
+        tau_applied = tau + np.asarray(config.disturbance, float) if h["disturbance"] else tau
+    wall = time.perf_counter() - t_start  # the run and its logs, the torque recomputation included
     return ClosedLoopResult(
-        config=config, t=t, desired=desired, measured=measured,
-        measured_used=data("log_measured_used") if h["noise"] else measured,
-        tau=tau, tau_applied=data("log_tau_applied") if h["disturbance"] else tau,
+        config=config, t=t, desired=desired, measured=measured, measured_used=measured_used,
+        tau=tau, tau_applied=tau_applied,
         error=tracking_error(desired, measured, config.trajectory.space),
         error_seen=data("log_error"),
-        u_mpc=data("log_u_mpc"), qp_stats=None if qp is None else qp[-1],
+        u_mpc=u_mpc, qp_stats=None if qp is None else qp[-1],
         wall_time_s=wall, q0=np.asarray(q0),
     )

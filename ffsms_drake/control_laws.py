@@ -17,6 +17,7 @@ from ffsms_drake.dynamics import coriolis_times, reduced_terms
 from ffsms_drake.kinematics import jacobian_star_and_dot, rotation, rotation_dot
 from ffsms_drake.mpc import pd_gains, pid_gains
 from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 
 OMEGA_N = 7.532  # rad/s, Sections 4.5.3-4.5.4
 ZETA = 0.7
@@ -80,6 +81,40 @@ def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
     if u_mpc is not None:
         a1, a2, a3 = a1 + u_mpc[0], a2 + u_mpc[1], a3 + u_mpc[2]
     return a1, a2, a3
+
+
+def model_based_torque(model, gains, space, desired, measured, integral=None, u_mpc=None,
+                       h_cm: float = 0.0, check_det=None):
+    """The model-based torque of Chapter 4 from the law's inputs, a 3-tuple (N m).
+
+    Joint space: tau = H^ a_cmd + C^* q' + g^_h, Eqs. (4-3), (4-6), (4-8).
+    Cartesian space: tau = J^T [H_x^ a_cmd + C_x^* x'], Eqs. (4-19), (4-20), (4-23), (4-25)
+    (derived for h_CM = 0, so ``h_cm`` is not used there).
+
+    The single torque-law systems, the ensemble's and the recomputation of a
+    run's torque from its logs all call this, so they agree bit for bit.
+
+    Args:
+        model: the controller's ``ReducedModel``.
+        gains: ControlGains.
+        space: "joint" or "cartesian".
+        desired: [x_d, x_d', x_d''] (9 entries); measured: the 14 signals of
+            Section 4.4; integral, u_mpc: 3 entries or None. Entries are floats,
+            or arrays (one value per ensemble member or per time sample).
+        check_det: optional callable given det J* (Cartesian) before the
+            torque is formed, to stop at a dynamic singularity.
+    """
+    y = measured
+    q, qdot = y[Q], y[QDOT]
+    if space == "joint":
+        a = commanded_acceleration(gains, desired, q, qdot, integral, u_mpc)
+        return model.joint_torque(q, qdot, a, h_cm)  # Eq. (4-3)
+    jac = model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
+    if check_det is not None:
+        check_det(jac[2])
+    xdot = y[XDOT]
+    a = commanded_acceleration(gains, desired, y[X], xdot, integral, u_mpc)
+    return model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,10 +14,10 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Multiplexer
 
-from ffsms_drake.control_laws import ControlGains, commanded_acceleration
+from ffsms_drake.control_laws import ControlGains, model_based_torque
 from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import reduced_model
-from ffsms_drake.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X, tracked_slices
+from ffsms_drake.reduced_model import ReducedModel, reduced_model
+from ffsms_drake.signals import THETA0, Q, tracked_slices
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
 # start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*
@@ -111,6 +111,37 @@ class _TorqueLaw(LeafSystem):
         self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
 
+    def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
+        """The torque this law outputs for logged inputs (rows are samples), (n, 3), N m.
+
+        ``model_based_torque`` on arrays, in the same order of operations as at
+        every integrator stage: equal bit for bit to what a VectorLogSink on
+        ``tau`` records (NumPy's elementwise cos/sin return what ``math`` does;
+        ``tests/test_closed_loop.py`` checks it). The singularity stop is not
+        applied: a run that met one has already stopped.
+
+        Args:
+            desired (n, 9), measured (n, 14): the law's inputs as logged;
+            integral (n, 3): int e (PID only); u_mpc (n, 3): with use_mpc only.
+        """
+        pieces = {"desired": (desired, 9), "measured": (measured, 14),
+                  "integral": (integral, 3 if self._has_integral else None),
+                  "u_mpc": (u_mpc, 3 if self.use_mpc else None)}
+        cols = {}
+        for name, (value, size) in pieces.items():
+            if (value is None) != (size is None):
+                raise ValueError(f"{name}: this law {'needs' if size else 'has no'} {name}")
+            if value is not None:
+                v = np.asarray(value, dtype=float)
+                if v.ndim != 2 or v.shape[1] != size or v.shape[0] != np.shape(desired)[0]:
+                    raise ValueError(f"{name} must be (n, {size}) with n = len(desired), got {v.shape}")
+                cols[name] = list(v.T)
+        z, u = cols.get("integral"), cols.get("u_mpc")
+        # a model of its own: array arguments must not replace the memo that the loop's float calls share
+        model = ReducedModel(self.model_params)
+        tau = model_based_torque(model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
+        return np.column_stack(tau)
+
     def _inputs(self, context):
         """(desired, measured, a_cmd's z, u) as lists, refusing non-finite measurements."""
         v = self.inputs_port.Eval(context).tolist()
@@ -140,15 +171,15 @@ class JointSpaceTorqueLaw(_TorqueLaw):
     u_MPC (3; only with use_mpc)]; the pieces as :class:`JointSpaceController`. No state.
     """
 
+    space = "joint"
+
     def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
         self.h_cm = float(h_cm)
         super().__init__(model_params, gains, use_mpc)
 
     def _calc_tau(self, context, output):
         d, y, z, u = self._inputs(context)
-        q, qdot = y[Q], y[QDOT]
-        a = commanded_acceleration(self.gains, d, q, qdot, z, u)  # Eqs. (4-3)-(4-8)
-        output.SetFromVector(self._model.joint_torque(q, qdot, a, self.h_cm))  # Eq. (4-3)
+        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # (4-3)
 
 
 class CartesianTorqueLaw(_TorqueLaw):
@@ -166,29 +197,31 @@ class CartesianTorqueLaw(_TorqueLaw):
     singularity stop as :class:`CartesianController`. No state.
     """
 
+    space = "cartesian"
+
     def __init__(self, model_params, gains, use_mpc=False,
                  singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
         if not (singularity_threshold > 0 and np.isfinite(singularity_threshold)):
             raise ValueError(f"singularity_threshold must be a finite number > 0, got {singularity_threshold!r}")
         self.singularity_threshold = float(singularity_threshold)
+        self.h_cm = 0.0  # the Cartesian dynamics (4-18) are derived for h_CM = 0
         super().__init__(model_params, gains, use_mpc)
 
     def _calc_tau(self, context, output):
         d, y, z, u = self._inputs(context)
-        q, qdot = y[Q], y[QDOT]
-        jac = self._model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
-        if not abs(jac[2]) >= self.singularity_threshold:
-            qd = np.degrees(q)
-            raise DynamicSingularityError(
-                f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
-                f"{abs(jac[2]):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
-                f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
-                f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
-            )
-        xdot = y[XDOT]
-        a = commanded_acceleration(self.gains, d, y[X], xdot, z, u)  # Eqs. (4-20)-(4-25)
-        tau = self._model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)
-        output.SetFromVector(tau)
+
+        def check_det(det):
+            if not abs(det) >= self.singularity_threshold:
+                qd = np.degrees(y[Q])
+                raise DynamicSingularityError(
+                    f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
+                    f"{abs(det):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
+                    f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
+                    f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
+                )
+
+        output.SetFromVector(model_based_torque(self._model, self.gains, "cartesian", d, y, z, u,
+                                                check_det=check_det))  # Eq. (4-20)
 
 
 class _ModelBasedController(Diagram):
@@ -214,6 +247,8 @@ class _ModelBasedController(Diagram):
             builder.ExportInput(stack.get_input_port(stack.num_input_ports() - 1), "u_mpc")
         builder.ExportOutput(law.GetOutputPort("tau"), "tau")
         builder.ExportOutput(err.GetOutputPort("error"), "error")
+        if self._integrator is not None:
+            builder.ExportOutput(self._integrator.get_output_port(), "integral")
         builder.BuildInto(self)
 
     def set_initial_integral(self, context, value):
@@ -237,12 +272,14 @@ class JointSpaceController(_ModelBasedController):
         output_ports:
         - tau
         - error
+        - integral (only with K_I)
 
     - ``desired`` (9): q_d, q_d', q_d'' (rad, rad/s, rad/s^2).
     - ``measured`` (14): the sensor vector of Section 4.4 (reads q, q').
     - ``u_mpc`` (3): auxiliary MPC input, rad/s^2.
     - ``tau`` (3): N m, tau = H^[q_d'' + K_D e' + K_P e (+ K_I int e) (+ u_MPC)] + C^* q' + g^_h.
     - ``error`` (6): e = q_d - q and e' (rad, rad/s), for the MPC and the logs.
+    - ``integral`` (3): int e dt (rad s), the PID state, for the logs.
 
     Continuous state: int e (3, rad s) when any K_I is non-zero (PID), else none.
     Evaluated in continuous time (no zero-order hold), as the thesis's Simulink model.
@@ -275,12 +312,15 @@ class CartesianController(_ModelBasedController):
         output_ports:
         - tau
         - error
+        - integral (only with K_I)
 
     - ``desired`` (9): x_d, x_d', x_d'' of (x_E, y_E, theta_E) (m, m, rad and rates).
     - ``measured`` (14): reads q, q', theta0, theta0' (for J and J'), and the
       end-effector pose x and rates x' (cameras, Section 4.3).
     - ``tau`` (3): tau = J^T [H_x^ a_cmd + C_x^* x'], N m, with H_x, C_x* of (4-19).
     - ``error`` (6): e_x = x_d - x and e_x' (m, m, rad and rates).
+
+    - ``integral`` (3): int e_x dt (PID only).
 
     Continuous state: int e_x (3) for PID, else none.
     Near a dynamic singularity (|det J*| < ``singularity_threshold``, m^2) the

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.control_laws import ControlGains, commanded_acceleration
+from ffsms_drake.control_laws import ControlGains, model_based_torque
 from ffsms_drake.mpc import LaguerreMPCDesign
 from ffsms_drake.reduced_model import ReducedModel
 from ffsms_drake.signals import tracked_slices
@@ -157,7 +157,7 @@ class EnsembleTorqueLaw(LeafSystem):
         self.n = _check_size(n)
         if isinstance(model.params, tuple) and len(model.params) != self.n:
             raise ValueError(f"model has {len(model.params)} parameter sets, the ensemble {self.n} members")
-        self._pos, self._vel = tracked_slices(space)
+        tracked_slices(space)  # refuses an unknown space
         self.space = space
         self.gains = gains
         self.use_mpc = bool(use_mpc)
@@ -181,20 +181,17 @@ class EnsembleTorqueLaw(LeafSystem):
         finite = np.isfinite(y).all(axis=0)
         if not finite.all():
             raise FloatingPointError(self._member_error(context, "non-finite measured signals", ~finite))
-        q, qdot = [y[0], y[1], y[2]], [y[3], y[4], y[5]]
-        x, xdot = y[self._pos], y[self._vel]
         z = self.integral_port.Eval(context).reshape(3, n) if self.integral_port is not None else None
         u = self.u_mpc_port.Eval(context).reshape(3, n) if self.use_mpc else None
-        a = commanded_acceleration(self.gains, d, x, xdot, z, u)  # Eqs. (4-3)-(4-8), (4-20)-(4-25)
-        if self.space == "joint":
-            tau = self._model.joint_torque(q, qdot, a)  # Eq. (4-3)
-        else:
-            jac = self._model.jacobian_star_and_dot(q, qdot)  # Eqs. (2-37), (2-38)
-            ok = np.abs(jac[2]) >= self.singularity_threshold
+
+        def check_det(det):
+            ok = np.abs(det) >= self.singularity_threshold
             if not ok.all():
                 raise DynamicSingularityError(self._member_error(
                     context, f"dynamic singularity, |det J*| < {self.singularity_threshold:g} m^2", ~ok))
-            tau = self._model.cartesian_torque(jac, q, qdot, y[6], y[7], a, xdot)  # Eq. (4-20)
+
+        # Eqs. (4-3)-(4-8), (4-20)-(4-25), the same function as the single-member laws
+        tau = model_based_torque(self._model, self.gains, self.space, d, list(y), z, u, check_det=check_det)
         output.SetFromVector(np.concatenate([np.broadcast_to(t, (n,)) for t in tau]))
 
 

@@ -61,6 +61,43 @@ def test_empty_schedule_gives_unconstrained_torques():
     assert con.qp_stats[0] == 0  # no QP was needed
 
 
+_OUT = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[0.0, 0.01])
+
+
+@pytest.mark.parametrize("case", [
+    dict(plant="analytic", controller=ControllerConfig(kind="pid")),
+    dict(plant="multibody", controller=ControllerConfig(kind="pd_mpc")),
+    dict(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0],
+         controller=ControllerConfig(kind="pd_mpc", mpc=MPCConfig(constraints=_OUT))),
+    dict(plant="analytic", trajectory=S1_TRAJECTORY, controller=ControllerConfig(kind="pid"),
+         noise_variance=1e-8, disturbance=[1.0, -2.0, 0.5]),
+], ids=["joint-pid", "joint-mpc-multibody", "cartesian-mpc-constrained-disturbed", "cartesian-pid-noise"])
+def test_recomputed_torque_equals_logged_torque(case):
+    """The torque recomputed from the law's logged inputs is what a logger in the loop records."""
+    cfg = ClosedLoopConfig(**case, t_final=0.3)
+    logged = simulate(cfg, log_torque=True)
+    recomputed = simulate(cfg)
+    assert np.abs(logged.tau).max() > 1.0
+    assert np.array_equal(logged.t, recomputed.t)
+    assert np.array_equal(logged.measured, recomputed.measured)  # the loggers do not change the run
+    assert np.array_equal(logged.tau, recomputed.tau)
+    assert np.array_equal(logged.tau_applied, recomputed.tau_applied)
+    if cfg.disturbance != [0.0, 0.0, 0.0]:
+        assert not np.array_equal(recomputed.tau, recomputed.tau_applied)
+
+
+def test_torque_series_checks_its_inputs():
+    _, h = build_closed_loop(ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pid")))
+    law = h["controller"].law
+    d, y, z = np.zeros((4, 9)), np.zeros((4, 14)), np.zeros((4, 3))
+    with pytest.raises(ValueError, match="integral"):
+        law.torque_series(d, y)
+    with pytest.raises(ValueError, match="u_mpc"):
+        law.torque_series(d, y, z, z)
+    with pytest.raises(ValueError, match=r"measured must be \(n, 14\)"):
+        law.torque_series(d, y[:, :13], z)
+
+
 def test_noise_same_seed_same_run():
     base = dict(plant="analytic", controller=ControllerConfig(kind="pid"), noise_variance=1e-8, t_final=0.3)
     a = simulate(ClosedLoopConfig(**base, noise_seed=3))

@@ -48,6 +48,12 @@ def logged(handles, context, name):
     return None if lg is None else lg.FindLog(context).data().T.copy()
 
 
+def final_qp_stats(handles, context):
+    """The MPC's cumulative QP counts (``QP_STATS_FIELDS``) in ``context``, or None without an MPC."""
+    mpc = handles.get("mpc")
+    return None if mpc is None else mpc.GetOutputPort("qp_stats").Eval(mpc.GetMyContextFromRoot(context)).copy()
+
+
 def trajectory_of(cfg: ClosedLoopConfig) -> QuinticTrajectory:
     """The configured quintic in SI units (rad for angular axes)."""
     tr = cfg.trajectory
@@ -113,7 +119,8 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     None), "disturbance" (or None), and the loggers "log_desired",
     "log_measured" (true plant output), "log_measured_used" (what the
     controller sees, with noise), "log_error" (as the controller computes
-    it), "log_u_mpc", "log_qp_stats", "log_integral" (PID).
+    it), "log_u_mpc", "log_integral" (PID). The QP counts are
+    cumulative: ``final_qp_stats`` reads them once, after the run.
 
     The commanded torque is not logged in the loop by default: a logger on
     ``tau`` would evaluate the torque law once more per step (about 7 % of a
@@ -167,7 +174,6 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
         builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
         h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, cfg.publish_period)
-        h["log_qp_stats"] = _log(mpc.GetOutputPort("qp_stats"), builder, cfg.publish_period)
 
     period = cfg.publish_period
     h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, period)
@@ -254,7 +260,7 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
     t = h["log_desired"].FindLog(ctx).sample_times().copy()
     desired, measured = data("log_desired"), data("log_measured")
     measured_used = data("log_measured_used") if h["noise"] else measured
-    qp, u_mpc = data("log_qp_stats"), data("log_u_mpc")
+    qp, u_mpc = final_qp_stats(h, ctx), data("log_u_mpc")
     if log_torque:
         tau = data("log_tau")
         tau_applied = data("log_tau_applied") if h["disturbance"] else tau
@@ -268,6 +274,6 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         tau=tau, tau_applied=tau_applied,
         error=tracking_error(desired, measured, config.trajectory.space),
         error_seen=data("log_error"),
-        u_mpc=u_mpc, qp_stats=None if qp is None else qp[-1],
+        u_mpc=u_mpc, qp_stats=qp,
         wall_time_s=wall, q0=np.asarray(q0),
     )

@@ -29,6 +29,7 @@ from ffsms_drake.config import ConfigError
 from ffsms_drake.diagrams.closed_loop import (
     ClosedLoopResult,
     _log,
+    final_qp_stats,
     gains_of,
     initial_configuration,
     logged,
@@ -99,7 +100,7 @@ def build_ensemble_loop(configs):
 
     handles: "plant", "planner", "law", "tracking_error", "mpc" (or None),
     "plant_params" and "model_params" (lists), "gains", "n", and the loggers
-    "log_desired", "log_measured", "log_tau", "log_u_mpc", "log_qp_stats".
+    "log_desired", "log_measured", "log_tau", "log_u_mpc".
     """
     configs = list(configs)
     check_ensemble(configs)
@@ -140,7 +141,6 @@ def build_ensemble_loop(configs):
         builder.Connect(err.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), law.GetInputPort("u_mpc"))
         h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, c0.publish_period)
-        h["log_qp_stats"] = _log(mpc.GetOutputPort("qp_stats"), builder, c0.publish_period)
     h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, c0.publish_period)
     h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, c0.publish_period)
     h["log_tau"] = _log(tau, builder, c0.publish_period)
@@ -176,7 +176,7 @@ def simulate_ensemble(configs) -> list:
 
     t = h["log_desired"].FindLog(ctx).sample_times().copy()
     desired, measured, tau = data("log_desired"), data("log_measured"), data("log_tau")
-    u_mpc, qp = data("log_u_mpc"), data("log_qp_stats")
+    u_mpc, qp = data("log_u_mpc"), final_qp_stats(h, ctx)
     space = configs[0].trajectory.space
     results = []
     for i, cfg in enumerate(configs):
@@ -188,6 +188,6 @@ def simulate_ensemble(configs) -> list:
         results.append(ClosedLoopResult(
             config=cfg, t=t, desired=desired, measured=y, measured_used=y, tau=tau_i, tau_applied=tau_applied,
             error=error, error_seen=error, u_mpc=None if u_mpc is None else u_mpc[:, i::n],
-            qp_stats=None if qp is None else qp[-1], wall_time_s=wall, q0=np.asarray(starts[i][0]),
+            qp_stats=qp, wall_time_s=wall, q0=np.asarray(starts[i][0]),
         ))
     return results

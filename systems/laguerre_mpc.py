@@ -180,6 +180,13 @@ class LaguerreMPCController(LeafSystem):
         edd = [(ed[j] - mem[m + j]) / dt for j in range(m)] if started else [0.0] * m
         active = self._schedule.active(t) if self._schedule is not None else None
         constrained = active is not None and (active.input or active.output)
+        if not constrained:  # the common sample: the loop below without its branches, same arithmetic
+            u_new = [u + dt * -(k0 * a + k1 * b + k2 * c)  # Eqs. (3-30), (3-32)
+                     for u, (k0, k1, k2), a, b, c in zip(u_prev, self._K, ed, edd, e)]
+            if math.isfinite(sum(u_new)):
+                u_view[:] = u_new
+                mem_view[:] = [*e, *ed, *edd, 1.0]
+                return
         # qp_stats changes only in constrained samples: the update starts from the current state
         stats = context.get_discrete_state(self._stats_index).value().copy() if constrained else None
         fallbacks = 0

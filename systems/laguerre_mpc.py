@@ -9,6 +9,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ffsms_drake.checks import positive
+from ffsms_drake.constrained_step import ConstrainedStep
 from ffsms_drake.mpc import LaguerreMPCDesign
 from ffsms_drake.mpc_constraints import (
     ConstraintSchedule,
@@ -55,6 +56,13 @@ class LaguerreMPCController(LeafSystem):
 
     When no row is violated (in particular when no family is active) u_j' is
     exactly -K_j x_j, bit for bit the unconstrained controller.
+
+    With Hildreth and two-sided limits the rows are constant, so each axis
+    solves in the dual with its matrices precomputed
+    (:class:`ffsms_drake.constrained_step.ConstrainedStep`); one-sided limits,
+    the MathematicalProgram solvers and ``on_qp`` take the general path, which
+    builds the rows at every sample. Both give the same u to rounding and the
+    same QP counts (``tests/test_constrained_step.py``).
 
     Fallback: if the QP that should produce eta does not converge (or the
     result is not finite), u_j' = -K_j x_j is used and u_j is clipped to the
@@ -140,6 +148,20 @@ class LaguerreMPCController(LeafSystem):
         lim = schedule.input_limits if schedule is not None else None
         self._u_lo = np.array(lim.lower) if lim is not None else None
         self._u_hi = np.array(lim.upper) if lim is not None else None
+        # Hildreth in the dual with the constant rows precomputed, per axis (ffsms_drake.constrained_step);
+        # the general path (rows built each sample) serves one-sided limits, other solvers and on_qp
+        self._fast = [None] * m
+        if schedule is not None and solver == "hildreth" and on_qp is None:
+            def two_sided(limits, j):
+                return limits is not None and math.isfinite(limits.lower[j]) and math.isfinite(limits.upper[j])
+
+            for j, d in enumerate(designs):
+                u_lim, e_lim = schedule.input_limits, schedule.output_limits
+                if (u_lim is None or two_sided(u_lim, j)) and (e_lim is None or two_sided(e_lim, j)):
+                    self._fast[j] = ConstrainedStep(
+                        d, dt, u_limits=None if u_lim is None else (u_lim.lower[j], u_lim.upper[j]),
+                        e_limits=None if e_lim is None else (e_lim.lower[j], e_lim.upper[j]),
+                        barrier_time=schedule.barrier_time, tol=tol, max_iter=max_iter)
 
         self._x_port = self.DeclareVectorInputPort("x_m", BasicVector(2 * m))
         self._u_index = self.DeclareDiscreteState(u0)
@@ -197,8 +219,8 @@ class LaguerreMPCController(LeafSystem):
             udot = -(k0 * ed[j] + k1 * edd[j] + k2 * e[j])  # Eq. (3-30), unconstrained
             fell_back = False
             if constrained:
-                x = np.array([ed[j], edd[j], e[j]])
-                x_prev = np.array([mem[m + j], mem[2 * m + j], mem[j]]) if started else x
+                x = (ed[j], edd[j], e[j])
+                x_prev = (mem[m + j], mem[2 * m + j], mem[j]) if started else x
                 udot, fell_back = self._constrained_udot(t, j, x, x_prev, u_prev[j], udot, active, stats)
             uj = u_prev[j] + dt * udot  # Eq. (3-32)
             if self._u_lo is not None and (fell_back or (constrained and active.input)):
@@ -221,6 +243,15 @@ class LaguerreMPCController(LeafSystem):
 
     def _constrained_udot(self, t, j, x, x_prev, u_prev_j, udot_unc, active, stats):
         """u' on axis j with the active families; returns (u', fell_back)."""
+        fast = self._fast[j]
+        if fast is not None:
+            out = fast.step(x, x_prev, u_prev_j, udot_unc, active.input, active.output)
+            if out is None:
+                return udot_unc, False
+            for iterations, converged in out.solves:
+                _tally(stats, iterations, converged)
+            return out.udot, out.fell_back
+        x, x_prev = np.array(x), np.array(x_prev)
         d = self._designs[j]
         sched = self._schedule
         in_cons = out_cons = None
@@ -264,8 +295,12 @@ class LaguerreMPCController(LeafSystem):
 
 
 def _count(stats: np.ndarray, r: QPResult) -> None:
+    _tally(stats, r.iterations, r.converged)
+
+
+def _tally(stats: np.ndarray, iterations: int, converged: bool) -> None:
     stats[0] += 1
-    stats[1] += max(r.iterations, 0)
-    stats[2] = max(stats[2], r.iterations)
-    if not r.converged:
+    stats[1] += max(iterations, 0)
+    stats[2] = max(stats[2], iterations)
+    if not converged:
         stats[3] += 1

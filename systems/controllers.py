@@ -89,7 +89,7 @@ class _TorqueLaw(LeafSystem):
     One input port, ``inputs``: [desired (9), measured (14), integral (3, only
     with K_I), u_mpc (3, only with use_mpc)], stacked by a Drake Multiplexer in
     the controller Diagram. One port instead of four saves three Python->C++
-    port evaluations at every integrator stage (about 10 % of a PD + MPC run).
+    port evaluations at every integrator stage (5 % of a PD + MPC run, by instruction count).
     """
 
     def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool):
@@ -143,7 +143,7 @@ class _TorqueLaw(LeafSystem):
         return np.column_stack(tau)
 
     def _inputs(self, context):
-        """(desired, measured, a_cmd's z, u) as lists, refusing non-finite measurements."""
+        """(desired, measured, integral, u_mpc) as lists (None when absent), refusing non-finite measurements."""
         v = self.inputs_port.Eval(context).tolist()
         d, y = v[:9], v[9:23]
         if not math.isfinite(sum(y)):  # one NaN or inf makes the sum non-finite

@@ -15,7 +15,12 @@ sweeps over 2 multipliers, instead of forming (n_cons x N) arrays at every sampl
 ``solve_with_input_priority`` and ``qp.hildreth``, and taking u' = L0 eta: the same rows, the
 same bounds, the same stopping rule and the same input-priority rule (module docstring of
 ``mpc_constraints``); only the association of a few sums differs, so the answers agree to
-rounding (``tests/test_constrained_step.py`` compares the two).
+rounding (``tests/test_constrained_step.py`` compares the two). So do the QP counts, except
+where the unconstrained answer lies within rounding of a bound: the general path checks it
+with Omega^-1 Psi x before Hildreth and with Omega^-1 (Psi x) inside it, this one with C x
+in both places, so there one of them may run a QP that returns the same answer and the other
+not. The inputs must be finite (the MPC system sends non-finite samples to the general path,
+which drops rows whose bounds are not finite).
 """
 
 from __future__ import annotations

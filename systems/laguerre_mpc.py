@@ -61,8 +61,11 @@ class LaguerreMPCController(LeafSystem):
     solves in the dual with its matrices precomputed
     (:class:`ffsms_drake.constrained_step.ConstrainedStep`); one-sided limits,
     the MathematicalProgram solvers and ``on_qp`` take the general path, which
-    builds the rows at every sample. Both give the same u to rounding and the
-    same QP counts (``tests/test_constrained_step.py``).
+    builds the rows at every sample, and so do non-finite samples. Both give
+    the same u to rounding and the same QP counts, except where the
+    unconstrained answer lies within rounding (1e-14 relative) of a bound:
+    there one path may solve a QP (that returns it unchanged) and the other
+    not (``tests/test_constrained_step.py``).
 
     Fallback: if the QP that should produce eta does not converge (or the
     result is not finite), u_j' = -K_j x_j is used and u_j is clipped to the
@@ -244,7 +247,8 @@ class LaguerreMPCController(LeafSystem):
     def _constrained_udot(self, t, j, x, x_prev, u_prev_j, udot_unc, active, stats):
         """u' on axis j with the active families; returns (u', fell_back)."""
         fast = self._fast[j]
-        if fast is not None:
+        # non-finite samples take the general path, which drops rows with non-finite bounds
+        if fast is not None and math.isfinite(sum(x) + sum(x_prev) + u_prev_j):
             out = fast.step(x, x_prev, u_prev_j, udot_unc, active.input, active.output)
             if out is None:
                 return udot_unc, False

@@ -3,8 +3,9 @@
 The MPC system takes the general path (rows built at every sample, solve_with_input_priority,
 qp.hildreth) when an ``on_qp`` hook is given, and the precomputed dual otherwise; both see the
 same sequence of sampled errors here. The two differ only in the association of a few sums,
-so u agrees to 1e-12 relative (a few hundred roundings of 1e-16 over the run) and the QP
-counts agree exactly.
+so u agrees to 1e-12 relative (a few hundred roundings of 1e-16 over the run), and on these
+histories, where no unconstrained answer falls within rounding of a bound, the QP counts
+agree exactly.
 """
 
 import numpy as np
@@ -73,6 +74,21 @@ def test_fast_step_equals_general_path(design, name, max_iter):
     assert len(seen) == s_gen["solves"]
     scale = np.abs(u_gen).max()
     assert np.abs(u_fast - u_gen).max() <= 1e-12 * scale
+
+
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")  # inf - inf in the general path's bounds
+@pytest.mark.parametrize("x_m", [[0.0, np.inf], [np.inf, 0.0], [0.0, -np.inf], [np.nan, 0.0]])
+def test_non_finite_samples_take_the_general_path(design, x_m):
+    """A non-finite error holds u (no QP, a fallback), whichever path the axis would take."""
+    schedule = ConstraintSchedule(output_limits=Limits.symmetric([1e-4]),
+                                  input_limits=Limits.symmetric([0.01], (TimeWindow(1.0, 2.0),)))
+    runs = []
+    for hook in (None, lambda *a: None):
+        c = LaguerreMPCController(design, dt=DT, schedule=schedule, on_qp=hook)
+        runs.append(_run(c, [np.array(x_m)]))
+    (u_fast, s_fast), (u_gen, s_gen) = runs
+    assert np.array_equal(u_fast, u_gen) and u_gen[0, 0] == 0.0
+    assert s_fast == s_gen and s_gen["solves"] == 0 and s_gen["fallbacks"] == 1
 
 
 def test_fast_step_refuses_one_sided_limits(design):

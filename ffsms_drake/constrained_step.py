@@ -26,12 +26,11 @@ which drops rows whose bounds are not finite).
 from __future__ import annotations
 
 import math
-from operator import mul
-
 import numpy as np
 
 from ffsms_drake.mpc import LaguerreMPCDesign
 from ffsms_drake.mpc_constraints import check_error_design
+from ffsms_drake.qp import hildreth_sweeps
 
 __all__ = ["ConstrainedStep", "StepOutcome"]
 
@@ -129,27 +128,9 @@ class ConstrainedStep:
         viol = [C[i][0] * x[0] + C[i][1] * x[1] + C[i][2] * x[2] - b[i] for i in (0, 1)]
         if max(viol) <= 0.0:
             return [0.0, 0.0], 0, True  # the unconstrained optimum is feasible
-        k = [-viol[0], -viol[1]]
-        Hl, hd, cn = fam.H, fam.hd, fam.cn
-        thr = self.tol * (1.0 + eta_scale())
-        lam = [0.0, 0.0]
-        it = 0
-        while it < self.max_iter:
-            it += 1
-            dmax = 0.0
-            for i in (0, 1):
-                li = lam[i]
-                w = li - (k[i] + sum(map(mul, Hl[i], lam))) / hd[i]  # Eq. (3-43)
-                if w < 0.0:
-                    w = 0.0
-                if w != li:
-                    d = abs(w - li) * cn[i]
-                    if d > dmax:
-                        dmax = d
-                    lam[i] = w
-            if dmax <= thr:
-                return lam, it, True
-        return lam, it, False
+        lam, _, it, converged = hildreth_sweeps(fam.H, [-viol[0], -viol[1]], fam.hd, fam.cn,
+                                                self.tol * (1.0 + eta_scale()), self.max_iter)
+        return lam, it, converged
 
     def step(self, x, x_prev, u_prev: float, udot_unc: float, input_active: bool, output_active: bool):
         """The :class:`StepOutcome` at augmented state ``x`` = [e', e'', e] (previous sample

@@ -29,7 +29,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-__all__ = ["QPResult", "hildreth", "solve_qp_mathprog", "active_set"]
+__all__ = ["QPResult", "hildreth", "hildreth_sweeps", "solve_qp_mathprog", "active_set"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,29 +137,7 @@ def hildreth(
     hdl = hd.tolist()
     cn = np.sqrt(np.einsum("ij,ij->j", M, M)).tolist()  # |d eta / d lam_i|
     thr = tol * (1.0 + float(np.abs(eta_unc).max()))
-    lam = [0.0] * nc
-    prev = lam
-    converged = False
-    it = 0
-    rng = range(nc)
-    while it < max_iter:
-        it += 1
-        prev = lam.copy()
-        dmax = 0.0
-        for i in rng:
-            # Eq. (3-43): w_i = -(k_i + sum_{j != i} h_ij lam_j) / h_ii
-            li = lam[i]
-            w = li - (kl[i] + sum(map(mul, Hl[i], lam))) / hdl[i]
-            if w < 0.0:
-                w = 0.0
-            if w != li:
-                d = abs(w - li) * cn[i]
-                if d > dmax:
-                    dmax = d
-                lam[i] = w
-        if dmax <= thr:
-            converged = True
-            break
+    lam, prev, it, converged = hildreth_sweeps(Hl, kl, hdl, cn, thr, max_iter)
     lam_a = np.array(lam)
     eta = eta_unc - M @ lam_a  # Eq. (3-38)
     if converged and not infeasible_row:
@@ -168,6 +146,43 @@ def hildreth(
     if infeasible_row or _farkas(A_cons, b, lam_a - np.array(prev)):
         status = "infeasible"
     return QPResult(eta, lam_a, it, False, status, "hildreth")
+
+
+def hildreth_sweeps(H, k, hd, cn, thr: float, max_iter: int):
+    """Gauss-Seidel sweeps of Eq. (3-43) on the dual of Eq. (3-42), from lam = 0.
+
+    Args:
+        H, k: the dual's matrix and vector of Eq. (3-41), as nested lists (floats);
+        hd: the diagonal of H (inf for rows that take no part);
+        cn: |d eta / d lam_i|, to weigh each multiplier's move in eta;
+        thr: stop when no multiplier moves eta by more than this in a sweep;
+        max_iter: sweep limit.
+
+    Returns:
+        (lam, lam before the last sweep, sweeps, converged), lam as a list.
+    """
+    lam = [0.0] * len(k)
+    prev = lam
+    it = 0
+    rng = range(len(k))
+    while it < max_iter:
+        it += 1
+        prev = lam.copy()
+        dmax = 0.0
+        for i in rng:
+            # Eq. (3-43): w_i = -(k_i + sum_{j != i} h_ij lam_j) / h_ii
+            li = lam[i]
+            w = li - (k[i] + sum(map(mul, H[i], lam))) / hd[i]
+            if w < 0.0:
+                w = 0.0
+            if w != li:
+                d = abs(w - li) * cn[i]
+                if d > dmax:
+                    dmax = d
+                lam[i] = w
+        if dmax <= thr:
+            return lam, prev, it, True
+    return lam, prev, it, False
 
 
 def _farkas(A_cons, b, y) -> bool:

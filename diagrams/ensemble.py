@@ -100,8 +100,9 @@ def build_ensemble_loop(configs):
 
     handles: "plant", "planner", "law", "tracking_error", "mpc" (or None),
     "plant_params" and "model_params" (lists), "gains", "n", and the loggers
-    "log_desired", "log_measured", "log_tau", "log_u_mpc".
-    """
+    "log_desired", "log_measured", "log_u_mpc", "log_integral" (PID). The torque is
+    recomputed after the run from these, as in :func:`build_closed_loop` (a logger on it would
+    evaluate the law once more per step)."""
     configs = list(configs)
     check_ensemble(configs)
     c0 = configs[0]
@@ -127,6 +128,7 @@ def build_ensemble_loop(configs):
         integral = builder.AddNamedSystem("integral", Integrator(3 * n))  # d/dt int e = e
         builder.Connect(err.GetOutputPort("position_error"), integral.get_input_port())
         builder.Connect(integral.get_output_port(), law.GetInputPort("integral"))
+        h["log_integral"] = _log(integral.get_output_port(), builder, c0.publish_period)
     tau = law.GetOutputPort("tau")
     if np.any(np.asarray(c0.disturbance) != 0):
         dist = builder.AddNamedSystem("disturbance", TorqueDisturbance(np.repeat(c0.disturbance, n)))
@@ -143,7 +145,6 @@ def build_ensemble_loop(configs):
         h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, c0.publish_period)
     h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, c0.publish_period)
     h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, c0.publish_period)
-    h["log_tau"] = _log(tau, builder, c0.publish_period)
     diagram = builder.Build()
     diagram.set_name(f"ensemble_{c0.name}_x{n}")
     return diagram, h
@@ -169,14 +170,15 @@ def simulate_ensemble(configs) -> list:
                             [s[1] for s in starts], [s[2] for s in starts])
     sim.Initialize()
     sim.AdvanceTo(configs[0].t_final)
-    wall = (time.perf_counter() - t_start) / n
 
     def data(name):
         return logged(h, ctx, name)
 
     t = h["log_desired"].FindLog(ctx).sample_times().copy()
-    desired, measured, tau = data("log_desired"), data("log_measured"), data("log_tau")
+    desired, measured = data("log_desired"), data("log_measured")
     u_mpc, qp = data("log_u_mpc"), final_qp_stats(h, ctx)
+    tau = h["law"].torque_series(desired, measured, data("log_integral"), u_mpc)
+    wall = (time.perf_counter() - t_start) / n  # the run and the torque's recomputation, per member
     space = configs[0].trajectory.space
     results = []
     for i, cfg in enumerate(configs):

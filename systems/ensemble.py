@@ -170,6 +170,31 @@ class EnsembleTorqueLaw(LeafSystem):
         self.DeclareVectorOutputPort("tau", BasicVector(3 * self.n), self._calc_tau,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
 
+    def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
+        """The ``tau`` this law outputs for logged inputs (rows are samples): (T, 3N), N m.
+
+        ``model_based_torque`` on (T, N) arrays, elementwise in the loop's order, so bit for bit
+        what a logger on ``tau`` records (``tests/test_ensemble.py`` checks it against single runs).
+
+        Args:
+            desired (T, 9); measured (T, 14N); integral (T, 3N), PID only; u_mpc (T, 3N), MPC only.
+        """
+        n, T = self.n, np.shape(desired)[0]
+        d = np.asarray(desired, dtype=float)
+        y = np.asarray(measured, dtype=float).reshape(T, 14, n)
+
+        def rows(value):
+            return None if value is None else list(np.asarray(value, dtype=float).reshape(T, 3, n).transpose(1, 0, 2))
+
+        if (integral is None) == (self.integral_port is not None) or (u_mpc is None) == self.use_mpc:
+            raise ValueError("torque_series needs integral exactly for PID and u_mpc exactly with the MPC")
+        m = self._model
+        # a model of its own: the loop's model memoizes its last (N,) state
+        model = ReducedModel.stack(m.params) if isinstance(m.params, tuple) else ReducedModel(m.params)
+        tau = model_based_torque(model, self.gains, self.space, [d[:, k, None] for k in range(9)],
+                                 list(y.transpose(1, 0, 2)), rows(integral), rows(u_mpc))
+        return np.concatenate([np.broadcast_to(t, (T, n)) for t in tau], axis=1)
+
     def _member_error(self, context, what, bad):
         i = int(np.flatnonzero(bad)[0])
         return f"ensemble member {i} of {self.n}: {what} at t = {context.get_time():.6f} s"

@@ -15,13 +15,14 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from ffsms_drake.config import ConfigError, load_config
+from ffsms_drake.control_laws import OMEGA_N
 from ffsms_drake.parameters import FFSMSParameters, FFSMSParametersConfig
+from ffsms_drake.signals import SPACES
 
 Optional = typing.Optional
 INF = math.inf
 
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc")
-SPACES = ("joint", "cartesian")
 
 
 def _f3(default):
@@ -134,7 +135,6 @@ class ControllerConfig:
     singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
 
 
-_OMEGA_N_REF = 7.532  # rad/s, the thesis's closed-loop bandwidth (Sections 4.5.3-4.5.4)
 
 
 def auto_simulator(cfg) -> SimulatorConfig:
@@ -164,7 +164,7 @@ def auto_simulator(cfg) -> SimulatorConfig:
         return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
                                max_step_size=min(periods), use_error_control=False)
     # the step scales with the loop's bandwidth (binary fractions keep the step times exact)
-    faster = max(1.0, cfg.controller.omega_n / _OMEGA_N_REF)
+    faster = max(1.0, cfg.controller.omega_n / OMEGA_N)  # the thesis's bandwidth, Sections 4.5.3-4.5.4
     h = 1.0 / (128.0 * 2.0 ** math.ceil(math.log2(faster) - 1e-12))
     return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=h,
                            use_error_control=False)

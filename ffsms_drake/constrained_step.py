@@ -29,13 +29,10 @@ import math
 import numpy as np
 
 from ffsms_drake.mpc import LaguerreMPCDesign
-from ffsms_drake.mpc_constraints import check_error_design
+from ffsms_drake.mpc_constraints import VIOLATION_RTOL, check_error_design
 from ffsms_drake.qp import hildreth_sweeps
 
 __all__ = ["ConstrainedStep", "StepOutcome"]
-
-# the tolerance of mpc_constraints._violates: an output answer may exceed an input row by this
-_VIOLATION_RTOL = 1e-12
 
 
 class StepOutcome:
@@ -97,6 +94,9 @@ class ConstrainedStep:
         self.u_limits = None if u_limits is None else (float(u_limits[0]), float(u_limits[1]))
         self.e_limits = None if e_limits is None else (float(e_limits[0]), float(e_limits[1]))
         self.barrier_time = None if barrier_time is None else float(barrier_time)
+        h = self.barrier_time
+        # steps of the bound chain (3-48)/(3-49): dt per level, or (3h, h, h/3) for the barrier
+        self._steps = (self.dt,) * 3 if h is None else (3.0 * h, h, h / 3.0)
         self.tol, self.max_iter = float(tol), int(max_iter)
         L0 = np.asarray(design.L0[0], dtype=float)
         self._a1 = tuple(float(v) for v in design.A[1])  # row e'' of the model, Eq. (3-50)
@@ -110,22 +110,18 @@ class ConstrainedStep:
     def _output_bounds(self, x, x_prev):
         """(upper, -lower) of b_1 L0 eta at this sample: Eqs. (3-47)-(3-51), as error_output_constraints."""
         lo, hi = self.e_limits
-        if self.barrier_time is None:
-            start, steps = (x_prev[2], x_prev[0], x_prev[1]), (self.dt,) * 3
-        else:
-            h = self.barrier_time
-            start, steps = (x[2], x[0], x[1]), (3.0 * h, h, h / 3.0)
-        for zk, h in zip(start, steps):  # Eq. (3-48)/(3-49), as derivative_bounds
+        start = (x_prev[2], x_prev[0], x_prev[1]) if self.barrier_time is None else (x[2], x[0], x[1])
+        for zk, h in zip(start, self._steps):  # Eq. (3-48)/(3-49), as derivative_bounds
             lo = (lo - zk) / h
             hi = (hi - zk) / h
         a = self._a1
         ax = a[0] * x[0] + a[1] * x[1] + a[2] * x[2]
         return hi - ax, -(lo - ax)
 
-    def _hildreth(self, fam: _Family, b, x, eta_scale):
-        """Hildreth's sweeps, Eqs. (3-41)-(3-43), on this family's two rows: (lam, iterations, converged)."""
-        C = fam.C
-        viol = [C[i][0] * x[0] + C[i][1] * x[1] + C[i][2] * x[2] - b[i] for i in (0, 1)]
+    def _hildreth(self, fam: _Family, b, cx, eta_scale):
+        """Hildreth's sweeps, Eqs. (3-41)-(3-43), on this family's two rows, whose A eta_unc is ``cx``:
+        (lam, iterations, converged)."""
+        viol = [cx[0] - b[0], cx[1] - b[1]]
         if max(viol) <= 0.0:
             return [0.0, 0.0], 0, True  # the unconstrained optimum is feasible
         lam, _, it, converged = hildreth_sweeps(fam.H, [-viol[0], -viol[1]], fam.hd, fam.cn,
@@ -139,20 +135,20 @@ class ConstrainedStep:
         Returns None when no active row is violated by the unconstrained answer (u' = -K x,
         no QP), exactly as the general path.
         """
-        fams = []
-        b_in = b_out = None
+        x0, x1, x2 = x
+
+        def rows(fam, b):  # (family, bounds, A eta_unc = C x)
+            return fam, b, [C[0] * x0 + C[1] * x1 + C[2] * x2 for C in fam.C]
+
+        inp = out = None
         if input_active and self.u_limits is not None:
             lo, hi = self.u_limits
-            b_in = (hi - u_prev, -(lo - u_prev))  # Eq. (3-46), the rows of _rows
-            fams.append((self._in, b_in))
+            inp = rows(self._in, (hi - u_prev, -(lo - u_prev)))  # Eq. (3-46), the rows of _rows
         if output_active and self.e_limits is not None:
-            b_out = self._output_bounds(x, x_prev)
-            fams.append((self._out, b_out))
-        if not fams:
-            return None
-        if all(C[0] * x[0] + C[1] * x[1] + C[2] * x[2] <= b[i]
-               for fam, b in fams for i, C in enumerate(fam.C)):
-            return None  # Eq. (3-28) is feasible: no QP
+            out = rows(self._out, self._output_bounds(x, x_prev))
+        active = [r for r in (inp, out) if r is not None]
+        if not active or all(cx[i] <= b[i] for _, b, cx in active for i in (0, 1)):
+            return None  # no active row, or Eq. (3-28) is feasible: no QP
 
         scale = []
 
@@ -162,27 +158,21 @@ class ConstrainedStep:
             return scale[0]
 
         solves = []
-        if b_out is not None:  # output rows first, the input rows take priority (solve_with_input_priority)
-            lam, it, ok = self._hildreth(self._out, b_out, x, eta_scale)
+
+        def solve(fam, b, cx):
+            lam, it, ok = self._hildreth(fam, b, cx, eta_scale)
             solves.append((it, ok))
-            use = (self._out, lam, ok)
-            if b_in is not None:
-                switch = not ok
-                if ok:
-                    C, P = self._in.C, self._P
-                    for i in (0, 1):
-                        a_eta = C[i][0] * x[0] + C[i][1] * x[1] + C[i][2] * x[2] - (P[i][0] * lam[0] + P[i][1] * lam[1])
-                        if a_eta - b_in[i] > _VIOLATION_RTOL * (1.0 + abs(b_in[i])):
-                            switch = True
-                if switch:
-                    lam, it, ok = self._hildreth(self._in, b_in, x, eta_scale)
-                    solves.append((it, ok))
-                    use = (self._in, lam, ok)
-        else:
-            lam, it, ok = self._hildreth(self._in, b_in, x, eta_scale)
-            solves.append((it, ok))
-            use = (self._in, lam, ok)
-        fam, lam, ok = use
+            return fam, lam, ok
+
+        # output rows first, the input rows take priority (solve_with_input_priority)
+        fam, lam, ok = solve(*(out or inp))
+        if out is not None and inp is not None:
+            _, b_in, cx_in = inp
+            P = self._P
+            # the input rows at the output answer: A_in eta = C_in x - P lam
+            if not ok or any(cx_in[i] - (P[i][0] * lam[0] + P[i][1] * lam[1]) - b_in[i]
+                             > VIOLATION_RTOL * (1.0 + abs(b_in[i])) for i in (0, 1)):
+                fam, lam, ok = solve(*inp)
         udot = udot_unc - (fam.w[0] * lam[0] + fam.w[1] * lam[1])  # u' = L0 eta, Eqs. (3-30), (3-38)
         if ok and math.isfinite(udot):
             return StepOutcome(udot, False, tuple(solves))

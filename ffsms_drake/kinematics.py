@@ -7,15 +7,12 @@ which is the inertial origin under zero linear momentum (Eq. (2-8)).
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from ffsms_drake.barycentric import abcd, end_effector_lengths, inertia_coefficients
 from ffsms_drake.inertia import S, generalized_inertia_and_derivatives, generalized_inertia_row0
 from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.reduced_model import reduced_model
-
-# inertia.S maps [theta0', q'] to the absolute body rates phi' (phi_i = theta0 + q1 + ... + qi).
 
 
 class UnreachablePoseError(ValueError):

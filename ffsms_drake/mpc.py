@@ -99,7 +99,6 @@ def augment(A_m, B_m, C_m):
     return A, B, C
 
 
-
 def error_model_design(kp: float, kd: float, *, N=10, Tp=6.0, R=1e-6, p=None):
     """Laguerre MPC on the per-axis error model (4-10)-(4-11) with Q = C^T C (4-31)."""
     A, B, C = augment(*error_model(kp, kd))

@@ -382,9 +382,13 @@ class PrioritizedSolve:
     solves: tuple
 
 
+#: how far (relative) the output family's answer may exceed an input row before the input rows take over
+VIOLATION_RTOL = 1e-12
+
+
 def _violates(cons, eta) -> bool:
     A_cons, b = cons
-    return bool(np.any(A_cons @ eta - b > 1e-12 * (1.0 + np.abs(b))))
+    return bool(np.any(A_cons @ eta - b > VIOLATION_RTOL * (1.0 + np.abs(b))))
 
 
 def solve_with_input_priority(

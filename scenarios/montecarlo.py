@@ -35,8 +35,8 @@ SCHEMA_VERSION = 1
 RUNS = ("pid", "pd_mpc")
 PERTURB_SIDES = ("plant", "model")
 DB_NAME = "montecarlo.sqlite"
-# Samples per ensemble at most: the cost of one ensemble evaluation hardly grows with its
-# size up to here (numbers in benchmarks/bench_montecarlo.py), its logs take ~1 MB per sample.
+# Samples per ensemble at most: the cost per member falls with the ensemble's size (PD + MPC,
+# 6 s: 0.9 s alone, 0.10 s per member in an ensemble of 100), and its logs take ~1 MB per sample.
 DEFAULT_CHUNK = 100
 
 

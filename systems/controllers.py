@@ -25,6 +25,7 @@ from ffsms_drake.signals import THETA0, Q, tracked_slices
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
 
+
 class DynamicSingularityError(RuntimeError):
     """The Cartesian controller met a dynamic singularity (|det J*| too small)."""
 
@@ -227,8 +228,9 @@ class CartesianTorqueLaw(_TorqueLaw):
 class _ModelBasedController(Diagram):
     """Tracking error, optional integral and the torque law, with the ports of a controller."""
 
-    def __init__(self, law: _TorqueLaw, space: str):
+    def __init__(self, law: _TorqueLaw):
         super().__init__()
+        space = law.space
         self.law = law
         self.model_params, self.gains, self.use_mpc, self.space = law.model_params, law.gains, law.use_mpc, space
         builder = DiagramBuilder()
@@ -296,7 +298,7 @@ class JointSpaceController(_ModelBasedController):
     def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
         law = JointSpaceTorqueLaw(model_params, gains, use_mpc, h_cm)
         self.h_cm = law.h_cm
-        super().__init__(law, "joint")
+        super().__init__(law)
 
 
 class CartesianController(_ModelBasedController):
@@ -339,4 +341,4 @@ class CartesianController(_ModelBasedController):
                  singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
         law = CartesianTorqueLaw(model_params, gains, use_mpc, singularity_threshold)
         self.singularity_threshold = law.singularity_threshold
-        super().__init__(law, "cartesian")
+        super().__init__(law)

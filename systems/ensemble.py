@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from ffsms_drake.checks import positive
 from ffsms_drake.control_laws import ControlGains, model_based_torque
 from ffsms_drake.mpc import LaguerreMPCDesign
 from ffsms_drake.reduced_model import ReducedModel
@@ -104,17 +105,18 @@ class EnsembleTrackingError(LeafSystem):
         self.DeclareVectorOutputPort("error", BasicVector(6 * self.n), self._calc_error)
         self.DeclareVectorOutputPort("position_error", BasicVector(3 * self.n), self._calc_position_error)
 
-    def _difference(self, context, rows, offset):
+    def _differences(self, context, which):
+        """[x_d - x] (and [x_d' - x'] with ``which`` = 2) for every member, signal-major."""
         d = self.desired_port.Eval(context)
-        x = self.measured_port.Eval(context).reshape(14, self.n)[rows]
-        return np.concatenate([d[offset + i] - x[i] for i in range(3)])
+        y = self.measured_port.Eval(context).reshape(14, self.n)
+        return np.concatenate([d[3 * k + i] - y[rows][i]
+                               for k, rows in enumerate((self._pos, self._vel)[:which]) for i in range(3)])
 
     def _calc_error(self, context, output):
-        output.SetFromVector(np.concatenate([self._difference(context, self._pos, 0),
-                                             self._difference(context, self._vel, 3)]))
+        output.SetFromVector(self._differences(context, 2))
 
     def _calc_position_error(self, context, output):
-        output.SetFromVector(self._difference(context, self._pos, 0))
+        output.SetFromVector(self._differences(context, 1))
 
 
 class EnsembleTorqueLaw(LeafSystem):
@@ -253,9 +255,7 @@ class EnsembleLaguerreMPC(LeafSystem):
         if len(designs) != 3 or not all(isinstance(d, LaguerreMPCDesign) for d in designs):
             raise ValueError("designs must be three LaguerreMPCDesign (one per axis)")
         self.n = _check_size(n)
-        self._dt = float(dt)
-        if not (np.isfinite(self._dt) and self._dt > 0):
-            raise ValueError(f"dt must be positive, got {dt!r}")
+        self._dt = positive("dt", dt)
         self._K = [tuple(float(k) for k in d.K[0]) for d in designs]
         self._x_port = self.DeclareVectorInputPort("x_m", 6 * self.n)
         self._u_index = self.DeclareDiscreteState(3 * self.n)

@@ -18,7 +18,7 @@ from ffsms_drake.mpc_constraints import (
     input_amplitude_constraints,
     solve_with_input_priority,
 )
-from ffsms_drake.qp import QPResult, hildreth, solve_qp_mathprog
+from ffsms_drake.qp import hildreth, solve_qp_mathprog
 
 __all__ = ["LaguerreMPCController", "QP_STATS_FIELDS"]
 
@@ -289,17 +289,13 @@ class LaguerreMPCController(LeafSystem):
 
         outcome = solve_with_input_priority(d.Omega, f, in_cons, out_cons, solve)
         for r in outcome.solves:
-            _count(stats, r)
+            _tally(stats, r.iterations, r.converged)
         r = outcome.result
         if r.converged and np.all(np.isfinite(r.eta)):
             udot = float(d.L0[0] @ r.eta)  # Eq. (3-30)
             if math.isfinite(udot):
                 return udot, False
         return udot_unc, True
-
-
-def _count(stats: np.ndarray, r: QPResult) -> None:
-    _tally(stats, r.iterations, r.converged)
 
 
 def _tally(stats: np.ndarray, iterations: int, converged: bool) -> None:

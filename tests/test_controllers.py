@@ -74,12 +74,17 @@ def test_joint_space_law_hand_computed(rng):
             assert np.allclose(c.GetOutputPort("error").Eval(ctx), np.concatenate([d[:3] - q, d[3:6] - qd]))
 
 
+def _random_arm_state(rng):
+    """(params, q, q', theta0, measured) near the Section 4.5 start, for the Cartesian law tests."""
+    p = random_parameters(rng)
+    q = np.radians([45, 110, 40]) + rng.normal(scale=0.3, size=3)
+    qd, th0 = rng.normal(size=3), rng.uniform(-1, 1)
+    return p, q, qd, th0, measured_from_state(p, th0, q, qd)
+
+
 def test_cartesian_law_identity_and_literal_form(rng):
     for _ in range(20):
-        p = random_parameters(rng)
-        q = np.radians([45, 110, 40]) + rng.normal(scale=0.3, size=3)
-        qd, th0 = rng.normal(size=3), rng.uniform(-1, 1)
-        y = measured_from_state(p, th0, q, qd)
+        p, q, qd, th0, y = _random_arm_state(rng)
         a = rng.normal(size=3)
         terms = cartesian_terms(p, q, qd, th0, y[7])
         tau = cartesian_torque(terms, a, y[11:14])
@@ -120,10 +125,7 @@ def test_non_finite_measurement_is_reported(nominal):
 def test_cartesian_law_hand_computed_with_inconsistent_rates(rng):
     """Eq. (4-20) literally, tau = J^T (H_x a + C_x* x'), with x' not equal to J q' (noisy cameras)."""
     for _ in range(10):
-        p = random_parameters(rng)
-        q = np.radians([45, 110, 40]) + rng.normal(scale=0.3, size=3)
-        qd, th0 = rng.normal(size=3), rng.uniform(-1, 1)
-        y = measured_from_state(p, th0, q, qd)
+        p, q, qd, th0, y = _random_arm_state(rng)
         y[11:14] += rng.normal(scale=0.1, size=3)  # measured x' off J q'
         d = rng.normal(size=9)
         for gains, use_mpc in ((ControlGains.pd(), False), (ControlGains.pd(), True)):

@@ -248,7 +248,11 @@ class ReducedModel:
         w_j(u) w_j(v) with w(u) = S [theta0'(u), u] and theta0'(u) = -0Dq u / 0D,
         then reduced by the base row as the bias is.
         """
-        c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0)
+        return self._polar_bias(self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0), v)
+
+    @staticmethod
+    def _polar_bias(c, v):
+        """C*(q, q') v from the core ``c`` of (q, q') at h_CM = 0 (see :meth:`coriolis_times`)."""
         D1, D2, D3 = c.Dq
         v1, v2, v3 = v[0], v[1], v[2]
         x0, x1, x2, x3 = c.w  # w(q'), from the core at h_CM = 0
@@ -280,8 +284,9 @@ class ReducedModel:
         r2 = -st * ax + ct * ay - theta0dot * xb - (Jd[3] * w1 + Jd[4] * w2 + Jd[5] * w3)
         r3 = az - (Jd[6] * w1 + Jd[7] * w2 + Jd[8] * w3)
         qdd = _solve3(Js, det, r1, r2, r3)  # Eq. (4-17)
-        H11, H12, H13, H22, H23, H33 = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0).H
-        c1, c2, c3 = self.coriolis_times(q, qdot, (w1, w2, w3))
+        core = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], 0.0)
+        H11, H12, H13, H22, H23, H33 = core.H
+        c1, c2, c3 = self._polar_bias(core, (w1, w2, w3))
         x1, x2, x3 = qdd
         return (H11 * x1 + H12 * x2 + H13 * x3 + c1,
                 H12 * x1 + H22 * x2 + H23 * x3 + c2,

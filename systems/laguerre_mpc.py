@@ -212,10 +212,7 @@ class LaguerreMPCController(LeafSystem):
                 u_view[:] = u_new
                 mem_view[:] = [*e, *ed, *edd, 1.0]
                 return
-        # qp_stats changes only in constrained samples: the update starts from the current state
-        stats = context.get_discrete_state(self._stats_index).value().copy() if constrained else None
-        fallbacks = 0
-
+        stats = discrete_state.get_mutable_vector(self._stats_index).get_mutable_value()  # tallied in place
         u_new = [0.0] * m
         for j in range(m):
             k0, k1, k2 = self._K[j]
@@ -232,17 +229,11 @@ class LaguerreMPCController(LeafSystem):
                 uj = u_prev[j]
                 fell_back = True
             if fell_back:
-                fallbacks += 1
+                stats[4] += 1
             u_new[j] = uj
 
         u_view[:] = u_new
         mem_view[:] = [*e, *ed, *edd, 1.0]
-        if fallbacks:
-            if stats is None:
-                stats = context.get_discrete_state(self._stats_index).value().copy()
-            stats[4] += fallbacks
-        if stats is not None:
-            discrete_state.get_mutable_vector(self._stats_index).SetFromVector(stats)
 
     def _constrained_udot(self, t, j, x, x_prev, u_prev_j, udot_unc, active, stats):
         """u' on axis j with the active families; returns (u', fell_back)."""

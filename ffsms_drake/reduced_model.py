@@ -25,7 +25,9 @@ float evaluation. The array forms in ``dynamics``, ``inertia`` and
 
 One evaluation serves every output at the same (q, q'): the plant asks for its
 measured signals and then for its derivatives at each integrator stage, so the
-model memoizes the last state it saw.
+model memoizes the last two states it saw (two: with measurement noise, a
+controller sharing the model asks at the noisy state between the plant's two
+calls). Float and array calls never share an entry.
 """
 
 from __future__ import annotations
@@ -70,10 +72,11 @@ def _read_only(value):
 class _Core:
     """Trigonometry and H* row sums at one (q, q', h_CM)."""
 
-    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "g", "asin", "trig", "w")
+    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "g", "asin", "trig", "w", "array_mode")
 
-    def __init__(self, key, H, b, th0d, D, Dq, g, asin, trig, w):
+    def __init__(self, key, H, b, th0d, D, Dq, g, asin, trig, w, array_mode):
         self.key, self.H, self.b, self.th0d, self.D, self.Dq = key, H, b, th0d, D, Dq
+        self.array_mode = array_mode  # a float key never meets an array key
         self.g = g  # 0Dq / 0D
         self.asin = asin  # alpha_ij sin(d_ij) for the pairs 01, 02, 03, 12, 13, 23
         self.trig, self.w = trig, w
@@ -90,7 +93,7 @@ class ReducedModel:
     one entry per member instead, and returns arrays.
     """
 
-    __slots__ = ("params", "_a", "_e", "_last")
+    __slots__ = ("params", "_a", "_e", "_last", "_prev")
 
     def __init__(self, params: FFSMSParameters):
         if not isinstance(params, FFSMSParameters):
@@ -98,7 +101,8 @@ class ReducedModel:
         self.params = params
         self._a = tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params))
         self._e = tuple(float(v) for v in end_effector_lengths(params))  # (a, b, c, d), Eq. (2-10)
-        self._last = None
+        # two memo slots: with noisy measurements the law's (q, q') alternates with the plant's
+        self._last = self._prev = None
 
     @classmethod
     def stack(cls, params_list) -> "ReducedModel":
@@ -116,10 +120,13 @@ class ReducedModel:
 
     def _core(self, q1, q2, q3, u1, u2, u3, h):
         key = (q1, q2, q3, u1, u2, u3, h)
-        last = self._last
         array_mode = isinstance(q1, np.ndarray)
-        if last is not None and (_same_key(last.key, key) if array_mode else last.key == key):
-            return last
+        c = self._last
+        if c is not None and c.array_mode is array_mode and (_same_key(c.key, key) if array_mode else c.key == key):
+            return c
+        c = self._prev
+        if c is not None and c.array_mode is array_mode and (_same_key(c.key, key) if array_mode else c.key == key):
+            return c
         (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = self._a
         # d_ij = psi_j - psi_i for i < j: sums of joint angles, free of theta0
         d02 = q1 + q2
@@ -149,8 +156,8 @@ class ReducedModel:
                  (w0, w1, w2, w3))
         if array_mode:  # the memo copies its key and hands out read-only arrays: no aliasing either way
             parts = (_frozen_copy(key), *(_read_only(p) for p in parts[1:]))
-        c = _Core(*parts)
-        self._last = c
+        c = _Core(*parts, array_mode)
+        self._prev, self._last = self._last, c
         return c
 
     def bias(self, q, qdot, h_cm: float = 0.0):

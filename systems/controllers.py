@@ -16,7 +16,7 @@ from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Mu
 
 from ffsms_drake.control_laws import ControlGains, model_based_torque
 from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import ReducedModel, reduced_model
+from ffsms_drake.reduced_model import reduced_model
 from ffsms_drake.signals import THETA0, Q, tracked_slices
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
@@ -138,9 +138,7 @@ class _TorqueLaw(LeafSystem):
                     raise ValueError(f"{name} must be (n, {size}) with n = len(desired), got {v.shape}")
                 cols[name] = list(v.T)
         z, u = cols.get("integral"), cols.get("u_mpc")
-        # a model of its own: array arguments must not replace the memo that the loop's float calls share
-        model = ReducedModel(self.model_params)
-        tau = model_based_torque(model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
+        tau = model_based_torque(self._model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
         return np.column_stack(tau)
 
     def _inputs(self, context):

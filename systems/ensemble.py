@@ -190,12 +190,9 @@ class EnsembleTorqueLaw(LeafSystem):
 
         if (integral is None) == (self.integral_port is not None) or (u_mpc is None) == self.use_mpc:
             raise ValueError("torque_series needs integral exactly for PID and u_mpc exactly with the MPC")
-        m = self._model
-        # a model of its own: the loop's model memoizes its last (N,) state
-        model = ReducedModel.stack(m.params) if isinstance(m.params, tuple) else ReducedModel(m.params)
-        tau = model_based_torque(model, self.gains, self.space, [d[:, k, None] for k in range(9)],
+        tau = model_based_torque(self._model, self.gains, self.space, [d[:, k, None] for k in range(9)],
                                  list(y.transpose(1, 0, 2)), rows(integral), rows(u_mpc))
-        return np.concatenate([np.broadcast_to(t, (T, n)) for t in tau], axis=1)
+        return np.concatenate(tau, axis=1)
 
     def _member_error(self, context, what, bad):
         i = int(np.flatnonzero(bad)[0])
@@ -219,7 +216,7 @@ class EnsembleTorqueLaw(LeafSystem):
 
         # Eqs. (4-3)-(4-8), (4-20)-(4-25), the same function as the single-member laws
         tau = model_based_torque(self._model, self.gains, self.space, d, list(y), z, u, check_det=check_det)
-        output.SetFromVector(np.concatenate([np.broadcast_to(t, (n,)) for t in tau]))
+        output.SetFromVector(np.concatenate(tau))
 
 
 class EnsembleLaguerreMPC(LeafSystem):

@@ -75,3 +75,26 @@ def test_array_memo_does_not_alias_its_callers_arrays(nominal):
     assert not np.array_equal(after, before)
     with pytest.raises(ValueError):  # what the memo hands out is read-only
         m.bias(list(q), list(qd))[1][0][0] = 1.0
+
+
+def test_memo_serves_float_and_array_calls_in_any_order(nominal, rng):
+    """An array call (a post-hoc torque series) between float calls neither breaks nor leaks into them."""
+    shared = ReducedModel(nominal)
+    q, qd = rng.uniform(-1, 1, (2, 3))
+    qs, qds = rng.uniform(-1, 1, (2, 3, 5))
+    first = shared.bias(q.tolist(), qd.tolist())
+    arrays = shared.bias(list(qs), list(qds))
+    assert shared.bias(q.tolist(), qd.tolist()) == first == ReducedModel(nominal).bias(q.tolist(), qd.tolist())
+    for k in range(5):  # entry k of the array call is the float evaluation of sample k
+        single = ReducedModel(nominal).bias(qs[:, k].tolist(), qds[:, k].tolist())
+        assert [float(a[k]) for a in arrays[0]] == list(single[0])
+
+
+def test_memo_keeps_two_states_a_noisy_controller_and_its_plant(nominal, rng):
+    """Plant state, noisy state, plant state again: the third call is a memo hit, not a recomputation."""
+    shared = ReducedModel(nominal)
+    q, qd = rng.uniform(-1, 1, (2, 3))
+    noisy = q + 1e-5
+    plant = shared.bias(q.tolist(), qd.tolist())
+    shared.bias(noisy.tolist(), qd.tolist())
+    assert shared.bias(q.tolist(), qd.tolist())[0] is plant[0]  # the same tuple: served from the memo

@@ -14,6 +14,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Multiplexer
 
+from ffsms_drake.checks import positive
 from ffsms_drake.control_laws import ControlGains, model_based_torque
 from ffsms_drake.parameters import FFSMSParameters
 from ffsms_drake.reduced_model import reduced_model
@@ -141,6 +142,15 @@ class _TorqueLaw(LeafSystem):
         tau = model_based_torque(self._model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
         return np.column_stack(tau)
 
+    def _calc_tau(self, context, output):
+        d, y, z, u = self._inputs(context)
+        output.SetFromVector(model_based_torque(self._model, self.gains, self.space, d, y, z, u, self.h_cm,
+                                                check_det=self._det_check(context, y)))  # Eqs. (4-3), (4-20)
+
+    def _det_check(self, context, y):
+        """The dynamic-singularity stop for measured signals ``y`` (None: no stop, joint space)."""
+        return None
+
     def _inputs(self, context):
         """(desired, measured, integral, u_mpc) as lists (None when absent), refusing non-finite measurements."""
         v = self.inputs_port.Eval(context).tolist()
@@ -176,9 +186,6 @@ class JointSpaceTorqueLaw(_TorqueLaw):
         self.h_cm = float(h_cm)
         super().__init__(model_params, gains, use_mpc)
 
-    def _calc_tau(self, context, output):
-        d, y, z, u = self._inputs(context)
-        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # (4-3)
 
 
 class CartesianTorqueLaw(_TorqueLaw):
@@ -200,15 +207,11 @@ class CartesianTorqueLaw(_TorqueLaw):
 
     def __init__(self, model_params, gains, use_mpc=False,
                  singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
-        if not (singularity_threshold > 0 and np.isfinite(singularity_threshold)):
-            raise ValueError(f"singularity_threshold must be a finite number > 0, got {singularity_threshold!r}")
-        self.singularity_threshold = float(singularity_threshold)
+        self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
         self.h_cm = 0.0  # the Cartesian dynamics (4-18) are derived for h_CM = 0
         super().__init__(model_params, gains, use_mpc)
 
-    def _calc_tau(self, context, output):
-        d, y, z, u = self._inputs(context)
-
+    def _det_check(self, context, y):
         def check_det(det):
             if not abs(det) >= self.singularity_threshold:
                 qd = np.degrees(y[Q])
@@ -219,8 +222,7 @@ class CartesianTorqueLaw(_TorqueLaw):
                     f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
                 )
 
-        output.SetFromVector(model_based_torque(self._model, self.gains, "cartesian", d, y, z, u,
-                                                check_det=check_det))  # Eq. (4-20)
+        return check_det
 
 
 class _ModelBasedController(Diagram):

@@ -163,7 +163,7 @@ class EnsembleTorqueLaw(LeafSystem):
         self.space = space
         self.gains = gains
         self.use_mpc = bool(use_mpc)
-        self.singularity_threshold = float(singularity_threshold)
+        self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
         self._model = model
         self.desired_port = self.DeclareVectorInputPort("desired", 9)
         self.measured_port = self.DeclareVectorInputPort("measured", 14 * self.n)

@@ -1,9 +1,8 @@
 """The race: our Drake diagrams against a plain SciPy ``solve_ivp`` script of the same closed loop.
 
 The SciPy side uses the same model functions as our systems (``ReducedModel.rates`` and
-``measured``, or the MultibodyPlant's own derivatives and kinematics), the same control laws
-(``ReducedModel.joint_torque``, ``jacobian_star_and_dot`` / ``cartesian_torque``,
-``commanded_acceleration``), the desired trajectory by Horner's rule, and the same sampled MPC (the very
+``measured``, or the MultibodyPlant's own derivatives and kinematics), the same control law
+(``control_laws.model_based_torque``, which our torque-law systems call), the desired trajectory by Horner's rule, and the same sampled MPC (the very
 ``LaguerreMPCController``, updated by hand at every sample, with ``solve_ivp`` restarted on each
 sample interval). Runs alternate, ours then SciPy, and the script prints medians, the ratio
 ours / SciPy, the number of derivative evaluations, and the accuracy of each against a
@@ -28,7 +27,7 @@ from scipy.integrate import solve_ivp
 
 from pydrake.systems.analysis import SimulatorConfig
 
-from ffsms_drake.control_laws import commanded_acceleration
+from ffsms_drake.control_laws import model_based_torque
 from ffsms_drake.diagrams import closed_loop as cl
 from ffsms_drake.reduced_model import ReducedModel
 from ffsms_drake.scenarios.scenario import load_scenario
@@ -49,7 +48,7 @@ class _Plant:
     """The plant as plain functions of a state vector, for the SciPy script."""
 
     def __init__(self, kind, params):
-        self.kind, self.params = kind, params
+        self.kind = kind
         if kind == "multibody":
             self.sys = MultibodyFFSMSPlant(params)
             self.mbp = self.sys.plant
@@ -113,7 +112,7 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     desired = _desired(traj)
     plant = _Plant(cfg.plant, plant_p)
     model = ReducedModel(model_p)
-    joint = cfg.trajectory.space == "joint"
+    space = cfg.trajectory.space
     d1, d2, d3 = (float(v) for v in cfg.disturbance)
     integral = gains.has_integral
     mpc_on = cfg.controller.kind == "pd_mpc"
@@ -125,7 +124,7 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     u_mpc = [0.0, 0.0, 0.0]
     nfev = 0
 
-    pos, vel = tracked_slices(cfg.trajectory.space)
+    pos, vel = tracked_slices(space)
 
     def tracked(y):
         return y[pos], y[vel]
@@ -137,13 +136,7 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
         dd = desired(t)
         xx, xd = tracked(y)
         z = x[n:].tolist() if integral else None
-        a = commanded_acceleration(gains, dd, xx, xd, z, u_mpc if mpc_on else None)
-        q, qd = y[0:3], y[3:6]
-        if joint:
-            t1, t2, t3 = model.joint_torque(q, qd, a)
-        else:
-            jac = model.jacobian_star_and_dot(q, qd)
-            t1, t2, t3 = model.cartesian_torque(jac, q, qd, y[6], y[7], a, xd)
+        t1, t2, t3 = model_based_torque(model, gains, space, dd, y, z, u_mpc if mpc_on else None)
         dx = plant.rates(x[:n], [t1 + d1, t2 + d2, t3 + d3])
         return np.concatenate([dx, [dd[0] - xx[0], dd[1] - xx[1], dd[2] - xx[2]]]) if integral else dx
 

@@ -13,7 +13,7 @@ samples run alone, so neither the chunking nor the number of workers changes a
 result. Any failure inside a chunk (an exception, a ``SystemExit`` from inside
 Drake) makes it run again one sample at a time, so each failure is stored as
 that sample's failure with its message and the sweep goes on; a crashed worker
-costs its chunk a retry one sample at a time.
+costs the chunks then in flight a retry one sample at a time.
 """
 
 from __future__ import annotations
@@ -181,8 +181,9 @@ def run_chunk(tasks: list) -> list:
     testing faults) run alone. ``wall_time_s`` of an ensemble's row is its
     share of the chunk's time.
     """
-    alone = [t for t in tasks if t.get("fault") or t["plant"] != "analytic"]
-    group = [t for t in tasks if not (t.get("fault") or t["plant"] != "analytic")]
+    group, alone = [], []
+    for t in tasks:
+        (alone if t.get("fault") or t["plant"] != "analytic" else group).append(t)
     rows = [run_sample(t) for t in alone]
     if len(group) == 1:
         rows.append(run_sample(group[0]))
@@ -228,12 +229,8 @@ def _run_ensemble(tasks):
     return rows
 
 
-def chunks_of(tasks: list, workers: int, max_size: int | None = None) -> list:
-    """Consecutive chunks of ``tasks``: an equal share per worker, at most ``max_size``
-    (default ``DEFAULT_CHUNK``) each."""
-    max_size = DEFAULT_CHUNK if max_size is None else max_size
-    if not (isinstance(max_size, int) and max_size >= 1):
-        raise SweepConfigError(f"--chunk must be a positive integer, got {max_size!r}")
+def chunks_of(tasks: list, workers: int, max_size: int) -> list:
+    """Consecutive chunks of ``tasks``: an equal share per worker, at most ``max_size`` each."""
     size = max(1, min(max_size, math.ceil(len(tasks) / max(1, workers))))
     return [tasks[k:k + size] for k in range(0, len(tasks), size)]
 
@@ -323,8 +320,7 @@ def _local_pool(workers):
 
 
 def _failed_row(t, message):
-    return {"id": t["id"], "seed": t["seed"], "status": "failed", "factors": None, "params": None,
-            "metrics": None, "wall_time_s": 0.0, "error": message}
+    return {**_base_row(t), "error": message, "wall_time_s": 0.0}
 
 
 def _pool_round(chunks, workers, on_row):
@@ -359,11 +355,21 @@ def _pool_round(chunks, workers, on_row):
 
 
 def _run_local(chunks, workers, on_row):
-    """Run chunks in a process pool. If a worker dies, what was left runs one sample at a
-    time in a single worker, so the next death points at its sample; a sample whose worker
-    dies twice is stored as failed and the others complete."""
+    """Run chunks in a process pool. If a worker dies, the pool loses every chunk in flight:
+    those (at most ``workers``, the first unfinished ones, since a pool starts chunks in
+    order) run again one sample at a time in a single worker, so the next death points at
+    its sample, and the chunks not yet started go whole to a fresh pool."""
     left = _pool_round(chunks, workers, on_row)
-    queue = [[t] for c in left for t in c]
+    while left:
+        in_flight, not_started = left[:workers], left[workers:]
+        _run_singly([t for c in in_flight for t in c], on_row)
+        left = _pool_round(not_started, workers, on_row) if not_started else []
+
+
+def _run_singly(tasks, on_row):
+    """Run ``tasks`` one per chunk in one worker; a sample whose worker dies twice is
+    stored as failed and the others complete."""
+    queue = [[t] for t in tasks]
     deaths = {}
     while queue:
         left = _pool_round(queue, 1, on_row)
@@ -377,7 +383,7 @@ def _run_local(chunks, workers, on_row):
         queue = left
 
 
-def _run_dask(tasks, scheduler, on_row, chunk=None):
+def _run_dask(tasks, scheduler, on_row, chunk):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as e:  # pragma: no cover - depends on the installation
@@ -459,6 +465,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         raise SweepConfigError(f"--t-final must be > 0, got {t_final}")
     if chunk is not None and not (isinstance(chunk, int) and chunk >= 1):
         raise SweepConfigError(f"--chunk must be a positive integer, got {chunk!r}")
+    chunk = DEFAULT_CHUNK if chunk is None else chunk
     workers = workers or multiprocessing.cpu_count()
     if workers < 1:
         raise SweepConfigError(f"--workers must be >= 1, got {workers}")

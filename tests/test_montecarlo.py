@@ -172,3 +172,22 @@ def test_a_crashed_worker_costs_only_its_sample(tmp_path):
     ref = _content(full / mc.DB_NAME)
     got = _content(tmp_path / "c" / mc.DB_NAME)
     _assert_same({i: v for i, v in got.items() if i != 4}, {i: v for i, v in ref.items() if i != 4})
+
+
+def test_after_a_worker_death_only_the_chunks_in_flight_run_singly(monkeypatch):
+    """A dead worker breaks the pool: the first `workers` unfinished chunks may have been running and
+    are retried one sample at a time; the chunks not yet started still run whole, as ensembles."""
+    chunks = [[{"id": 3 * k + i} for i in range(3)] for k in range(5)]
+    calls = []
+
+    def fake_round(cs, workers, on_row):
+        calls.append(([[t["id"] for t in c] for c in cs], workers))
+        return cs[1:] if len(calls) == 1 else []  # the first round loses every chunk but the first
+
+    monkeypatch.setattr(mc, "_pool_round", fake_round)
+    mc._run_local(chunks, 2, on_row=lambda row: None)
+    assert calls == [
+        ([[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11], [12, 13, 14]], 2),
+        ([[3], [4], [5], [6], [7], [8]], 1),  # the two chunks that were in flight, one sample each
+        ([[9, 10, 11], [12, 13, 14]], 2),  # the others whole, in a fresh pool of the same size
+    ]

@@ -48,6 +48,36 @@ def logged(handles, context, name):
     return None if lg is None else lg.FindLog(context).data().T.copy()
 
 
+def run_loop(diagram, handles, config: ClosedLoopConfig, start, *, on_simulator=None, seed=None):
+    """Simulate ``diagram`` to ``config.t_final`` with the integrator of ``config``; returns (simulator, context).
+
+    ``start`` is (q0, qdot0, theta0) as ``handles["plant"].set_initial_state`` takes it;
+    ``seed`` seeds the diagram's random sources; ``on_simulator`` is given the configured
+    Simulator before it runs.
+    """
+    sim = Simulator(diagram)
+    ApplySimulatorConfig(config.simulator_config(), sim)
+    if on_simulator is not None:
+        on_simulator(sim)
+    ctx = sim.get_mutable_context()
+    if seed is not None:
+        diagram.SetRandomContext(ctx, RandomGenerator(int(seed)))
+    plant = handles["plant"]
+    plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), *start)
+    sim.Initialize()
+    sim.AdvanceTo(config.t_final)
+    return sim, ctx
+
+
+def read_logs(handles, context):
+    """(t, desired, measured, u_mpc, integral, qp_stats) after a run: the logs every result is built from
+    (None where that logger or the MPC is absent)."""
+    t = handles["log_desired"].FindLog(context).sample_times().copy()
+    return (t, logged(handles, context, "log_desired"), logged(handles, context, "log_measured"),
+            logged(handles, context, "log_u_mpc"), logged(handles, context, "log_integral"),
+            final_qp_stats(handles, context))
+
+
 def final_qp_stats(handles, context):
     """The MPC's cumulative QP counts (``QP_STATS_FIELDS``) in ``context``, or None without an MPC."""
     mpc = handles.get("mpc")
@@ -236,36 +266,21 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
             :func:`build_closed_loop`; the values are the same, bit for bit).
     """
     diagram, h = build_closed_loop(config, log_torque=log_torque)
-    t_start = time.perf_counter()
-    sim = Simulator(diagram)
-    ApplySimulatorConfig(config.simulator_config(), sim)
-    if on_simulator is not None:
-        on_simulator(sim)
-    ctx = sim.get_mutable_context()
-    if h["noise"] is not None:
-        diagram.SetRandomContext(ctx, RandomGenerator(int(config.noise_seed)))
     if initial_state is None:
         q0, qd0, th0 = initial_configuration(config, h["plant_params"])
     else:
         q0, qd0, th0 = (np.asarray(initial_state[0], float), np.asarray(initial_state[1], float),
                         float(initial_state[2]))
-    plant = h["plant"]
-    plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), q0, qd0, th0)
-    sim.Initialize()
-    sim.AdvanceTo(config.t_final)
-
-    def data(name):
-        return logged(h, ctx, name)
-
-    t = h["log_desired"].FindLog(ctx).sample_times().copy()
-    desired, measured = data("log_desired"), data("log_measured")
-    measured_used = data("log_measured_used") if h["noise"] else measured
-    qp, u_mpc = final_qp_stats(h, ctx), data("log_u_mpc")
+    t_start = time.perf_counter()
+    sim, ctx = run_loop(diagram, h, config, (q0, qd0, th0), on_simulator=on_simulator,
+                      seed=config.noise_seed if h["noise"] is not None else None)
+    t, desired, measured, u_mpc, integral, qp = read_logs(h, ctx)
+    measured_used = logged(h, ctx, "log_measured_used") if h["noise"] else measured
     if log_torque:
-        tau = data("log_tau")
-        tau_applied = data("log_tau_applied") if h["disturbance"] else tau
+        tau = logged(h, ctx, "log_tau")
+        tau_applied = logged(h, ctx, "log_tau_applied") if h["disturbance"] else tau
     else:
-        tau = h["controller"].law.torque_series(desired, measured_used, data("log_integral"), u_mpc)
+        tau = h["controller"].law.torque_series(desired, measured_used, integral, u_mpc)
         # the disturbance source adds a constant, elementwise, as here
         tau_applied = tau + np.asarray(config.disturbance, float) if h["disturbance"] else tau
     wall = time.perf_counter() - t_start  # the run and its logs, the torque recomputation included
@@ -273,7 +288,7 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         config=config, t=t, desired=desired, measured=measured, measured_used=measured_used,
         tau=tau, tau_applied=tau_applied,
         error=tracking_error(desired, measured, config.trajectory.space),
-        error_seen=data("log_error"),
+        error_seen=logged(h, ctx, "log_error"),
         u_mpc=u_mpc, qp_stats=qp,
         wall_time_s=wall, q0=np.asarray(q0),
     )

@@ -21,7 +21,6 @@ import copy
 import time
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Integrator
 
@@ -29,11 +28,11 @@ from ffsms_drake.config import ConfigError
 from ffsms_drake.diagrams.closed_loop import (
     ClosedLoopResult,
     _log,
-    final_qp_stats,
     gains_of,
     initial_configuration,
-    logged,
     mpc_designs,
+    read_logs,
+    run_loop,
     schedule_of,
     trajectory_of,
 )
@@ -99,7 +98,7 @@ def build_ensemble_loop(configs):
     """Wire the ensemble of ``configs``. Returns (diagram, handles).
 
     handles: "plant", "planner", "law", "tracking_error", "mpc" (or None),
-    "plant_params" and "model_params" (lists), "gains", "n", and the loggers
+    "disturbance" (or None), "plant_params" and "model_params" (lists), "gains", "n", and the loggers
     "log_desired", "log_measured", "log_u_mpc", "log_integral" (PID). The torque is
     recomputed after the run from these, as in :func:`build_closed_loop` (a logger on it would
     evaluate the law once more per step)."""
@@ -130,8 +129,9 @@ def build_ensemble_loop(configs):
         builder.Connect(integral.get_output_port(), law.GetInputPort("integral"))
         h["log_integral"] = _log(integral.get_output_port(), builder, c0.publish_period)
     tau = law.GetOutputPort("tau")
-    if np.any(np.asarray(c0.disturbance) != 0):
-        dist = builder.AddNamedSystem("disturbance", TorqueDisturbance(np.repeat(c0.disturbance, n)))
+    h["disturbance"] = None
+    if np.any(np.asarray(c0.disturbance) != 0):  # check_ensemble: one disturbance for all members
+        dist = h["disturbance"] = builder.AddNamedSystem("disturbance", TorqueDisturbance(np.repeat(c0.disturbance, n)))
         builder.Connect(tau, dist.GetInputPort("tau"))
         builder.Connect(dist.GetOutputPort("tau_total"), plant.GetInputPort("tau"))
     else:
@@ -162,22 +162,12 @@ def simulate_ensemble(configs) -> list:
     n = h["n"]
     starts = [initial_configuration(c, p) for c, p in zip(configs, h["plant_params"])]
     t_start = time.perf_counter()
-    sim = Simulator(diagram)
-    ApplySimulatorConfig(configs[0].simulator_config(), sim)
-    ctx = sim.get_mutable_context()
-    plant = h["plant"]
-    plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), [s[0] for s in starts],
-                            [s[1] for s in starts], [s[2] for s in starts])
-    sim.Initialize()
-    sim.AdvanceTo(configs[0].t_final)
-
-    def data(name):
-        return logged(h, ctx, name)
-
-    t = h["log_desired"].FindLog(ctx).sample_times().copy()
-    desired, measured = data("log_desired"), data("log_measured")
-    u_mpc, qp = data("log_u_mpc"), final_qp_stats(h, ctx)
-    tau = h["law"].torque_series(desired, measured, data("log_integral"), u_mpc)
+    sim, ctx = run_loop(diagram, h, configs[0],
+                        ([s[0] for s in starts], [s[1] for s in starts], [s[2] for s in starts]))
+    t, desired, measured, u_mpc, integral, qp = read_logs(h, ctx)
+    tau = h["law"].torque_series(desired, measured, integral, u_mpc)
+    # the disturbance source adds its constant (laid out as tau is) elementwise, as here
+    tau_applied = tau + h["disturbance"].d if h["disturbance"] is not None else tau
     wall = (time.perf_counter() - t_start) / n  # the run and the torque's recomputation, per member
     space = configs[0].trajectory.space
     results = []
@@ -185,10 +175,8 @@ def simulate_ensemble(configs) -> list:
         y = measured[:, i::n]  # the 14 signals of member i
         tau_i = tau[:, i::n]
         error = tracking_error(desired, y, space)
-        tau_applied = tau_i + np.asarray(cfg.disturbance, float) if np.any(np.asarray(cfg.disturbance) != 0) \
-            else tau_i
         results.append(ClosedLoopResult(
-            config=cfg, t=t, desired=desired, measured=y, measured_used=y, tau=tau_i, tau_applied=tau_applied,
+            config=cfg, t=t, desired=desired, measured=y, measured_used=y, tau=tau_i, tau_applied=tau_applied[:, i::n],
             error=error, error_seen=error, u_mpc=None if u_mpc is None else u_mpc[:, i::n],
             qp_stats=qp, wall_time_s=wall, q0=np.asarray(starts[i][0]),
         ))

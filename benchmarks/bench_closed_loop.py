@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-
 from ffsms_drake.diagrams import closed_loop as cl
 from ffsms_drake.scenarios.scenario import load_scenario
 

@@ -147,7 +147,6 @@ def scipy_run(cfg, rtol=1e-10, atol=1e-12):
         Y = sol.y.T
     else:
         m = cfg.controller.mpc
-
         from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 
         mpc = LaguerreMPCController(cl.mpc_designs(gains, m), dt=m.dt, schedule=cl.schedule_of(cfg), solver=m.solver)

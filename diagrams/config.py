@@ -135,8 +135,6 @@ class ControllerConfig:
     singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
 
 
-
-
 def auto_simulator(cfg) -> SimulatorConfig:
     """The integrator used when a configuration leaves ``simulator`` unset.
 

@@ -54,7 +54,7 @@ class StepOutcome:
 class _Family:
     """The two constant rows [g; -g] of one constraint family and their dual quantities."""
 
-    __slots__ = ("C", "H", "hd", "cn", "w", "M")
+    __slots__ = ("A", "C", "H", "hd", "cn", "w", "M")
 
     def __init__(self, g: np.ndarray, design: LaguerreMPCDesign):
         A_cons = np.vstack([g, -g])  # the row order of mpc_constraints._rows: upper, then lower
@@ -65,7 +65,7 @@ class _Family:
         self.hd = (float(H[0, 0]), float(H[1, 1]))
         self.cn = tuple(float(v) for v in np.sqrt(np.einsum("ij,ij->j", M, M)))  # |d eta / d lam_i|
         self.w = tuple(float(v) for v in design.L0[0] @ M)  # d u' / d lam
-        self.M = M
+        self.A, self.M = A_cons, M
 
 
 class ConstrainedStep:
@@ -104,8 +104,7 @@ class ConstrainedStep:
         self._in = _Family(self.dt * L0, design)  # Eq. (3-46)
         self._out = _Family(float(design.B[1, 0]) * L0, design)  # Eq. (3-51)
         # the input rows at the output family's answer: A_in eta_out = C_in x - P lam_out
-        self._P = tuple(tuple(float(v) for v in row)
-                        for row in np.vstack([self.dt * L0, -self.dt * L0]) @ self._out.M)
+        self._P = tuple(tuple(float(v) for v in row) for row in self._in.A @ self._out.M)
 
     def _output_bounds(self, x, x_prev):
         """(upper, -lower) of b_1 L0 eta at this sample: Eqs. (3-47)-(3-51), as error_output_constraints."""

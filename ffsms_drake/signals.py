@@ -52,6 +52,6 @@ def tracking_error(desired, measured, space: str) -> np.ndarray:
 
 
 def measured_from_state(params, theta0, q, qdot, h_cm=0.0) -> np.ndarray:
-    """The 14 measured signals computed from the model (used by the analytic plant)."""
+    """The 14 measured signals computed from the model, as an array (what the analytic plant outputs)."""
     return np.array(reduced_model(params).measured(
         float(theta0), np.asarray(q, dtype=float).tolist(), np.asarray(qdot, dtype=float).tolist(), float(h_cm)))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ffsms_drake.control_laws import OMEGA_N, ZETA, ControlGains
-from ffsms_drake.diagrams.closed_loop import error_model_design
+from ffsms_drake.mpc import error_model_design
 from ffsms_drake.io import atomic_output_dir
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, write_json, write_timeseries

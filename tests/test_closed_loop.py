@@ -132,7 +132,7 @@ def test_mpc_outputs_zero_for_zero_error():
     from pydrake.systems.analysis import Simulator
 
     from ffsms_drake.control_laws import ControlGains
-    from ffsms_drake.diagrams.closed_loop import error_model_design
+    from ffsms_drake.mpc import error_model_design
     from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 
     g = ControlGains.pd()

@@ -162,6 +162,6 @@ def test_tracking_error_system(rng, space, pos, vel):
 
 
 def test_set_initial_integral_needs_an_integral_term(nominal):
+    c = JointSpaceController(nominal, ControlGains.pd())
     with pytest.raises(ValueError, match="no integral term"):
-        c = JointSpaceController(nominal, ControlGains.pd())
         c.set_initial_integral(c.CreateDefaultContext(), [1.0, 2.0, 3.0])

@@ -141,7 +141,6 @@ def test_measured_signals_equal_the_kinematics_functions(rng):
         assert np.allclose(y[:6], np.concatenate([q, qd])) and y[6] == th0
         assert y[7] == pytest.approx(base_rate(p, q, qd, h), abs=1e-12)
         assert np.allclose(y[8:11], end_effector_pose(p, q, th0), atol=1e-12)
-        assert np.allclose(y[11:14], end_effector_velocity(p, q, qd, th0, h), atol=1e-12)
         # independently of ReducedModel: the array Jacobian (4-13) gives the rates at h_CM = 0, and
         # h_CM adds a rigid rotation about the CM at (theta0'(h) - theta0'(0)), d(pose)/d(theta0) = (-y, x, 1)
         pose = end_effector_pose(p, q, th0)

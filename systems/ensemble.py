@@ -257,9 +257,10 @@ class EnsembleLaguerreMPC(LeafSystem):
         self._x_port = self.DeclareVectorInputPort("x_m", 6 * self.n)
         self._u_index = self.DeclareDiscreteState(3 * self.n)
         self._mem_index = self.DeclareDiscreteState(3 * self.n + 1)  # e' at the previous sample; started
-        self._stats_index = self.DeclareDiscreteState(5)
         self.DeclareStateOutputPort("u", self._u_index)
-        self.DeclareStateOutputPort("qp_stats", self._stats_index)
+        # no QP is ever solved here: a constant output, not a state the updates would copy
+        self.DeclareVectorOutputPort("qp_stats", BasicVector(5), lambda context, out: out.SetZero(),
+                                     prerequisites_of_calc={self.nothing_ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=self._dt, offset_sec=0.0, update=self._update)
 
     def _update(self, context, discrete_state):

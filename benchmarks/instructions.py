@@ -58,7 +58,8 @@ def _trivial_bodies():
 
     ap.AnalyticFFSMSPlant.DoCalcTimeDerivatives = derivatives
     ap.AnalyticFFSMSPlant._calc_measured = measured
-    ct._TorqueLaw._calc_tau = tau
+    ct.JointSpaceTorqueLaw._calc_tau = tau
+    ct.CartesianTorqueLaw._calc_tau = tau
     lm.LaguerreMPCController._update = update
 
 

@@ -72,11 +72,10 @@ def _read_only(value):
 class _Core:
     """Trigonometry and H* row sums at one (q, q', h_CM)."""
 
-    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "g", "asin", "trig", "w", "array_mode")
+    __slots__ = ("key", "H", "b", "th0d", "D", "Dq", "g", "asin", "trig", "w")
 
-    def __init__(self, key, H, b, th0d, D, Dq, g, asin, trig, w, array_mode):
+    def __init__(self, key, H, b, th0d, D, Dq, g, asin, trig, w):
         self.key, self.H, self.b, self.th0d, self.D, self.Dq = key, H, b, th0d, D, Dq
-        self.array_mode = array_mode  # a float key never meets an array key
         self.g = g  # 0Dq / 0D
         self.asin = asin  # alpha_ij sin(d_ij) for the pairs 01, 02, 03, 12, 13, 23
         self.trig, self.w = trig, w
@@ -93,7 +92,7 @@ class ReducedModel:
     one entry per member instead, and returns arrays.
     """
 
-    __slots__ = ("params", "_a", "_e", "_last", "_prev")
+    __slots__ = ("params", "_a", "_e", "_last", "_prev", "_last_array")
 
     def __init__(self, params: FFSMSParameters):
         if not isinstance(params, FFSMSParameters):
@@ -101,8 +100,9 @@ class ReducedModel:
         self.params = params
         self._a = tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params))
         self._e = tuple(float(v) for v in end_effector_lengths(params))  # (a, b, c, d), Eq. (2-10)
-        # two memo slots: with noisy measurements the law's (q, q') alternates with the plant's
-        self._last = self._prev = None
+        # two memo slots for floats (with noisy measurements the law's (q, q') comes between the
+        # plant's two calls), one for arrays: a float key is never compared with an array key
+        self._last = self._prev = self._last_array = None
 
     @classmethod
     def stack(cls, params_list) -> "ReducedModel":
@@ -121,12 +121,17 @@ class ReducedModel:
     def _core(self, q1, q2, q3, u1, u2, u3, h):
         key = (q1, q2, q3, u1, u2, u3, h)
         array_mode = isinstance(q1, np.ndarray)
-        c = self._last
-        if c is not None and c.array_mode is array_mode and (_same_key(c.key, key) if array_mode else c.key == key):
-            return c
-        c = self._prev
-        if c is not None and c.array_mode is array_mode and (_same_key(c.key, key) if array_mode else c.key == key):
-            return c
+        if array_mode:
+            c = self._last_array
+            if c is not None and _same_key(c.key, key):
+                return c
+        else:
+            c = self._last
+            if c is not None and c.key == key:
+                return c
+            c = self._prev
+            if c is not None and c.key == key:
+                return c
         (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = self._a
         # d_ij = psi_j - psi_i for i < j: sums of joint angles, free of theta0
         d02 = q1 + q2
@@ -156,8 +161,11 @@ class ReducedModel:
                  (w0, w1, w2, w3))
         if array_mode:  # the memo copies its key and hands out read-only arrays: no aliasing either way
             parts = (_frozen_copy(key), *(_read_only(p) for p in parts[1:]))
-        c = _Core(*parts, array_mode)
-        self._prev, self._last = self._last, c
+        c = _Core(*parts)
+        if array_mode:
+            self._last_array = c
+        else:
+            self._prev, self._last = self._last, c
         return c
 
     def bias(self, q, qdot, h_cm: float = 0.0):

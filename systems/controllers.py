@@ -142,15 +142,6 @@ class _TorqueLaw(LeafSystem):
         tau = model_based_torque(self._model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
         return np.column_stack(tau)
 
-    def _calc_tau(self, context, output):
-        d, y, z, u = self._inputs(context)
-        output.SetFromVector(model_based_torque(self._model, self.gains, self.space, d, y, z, u, self.h_cm,
-                                                check_det=self._det_check(context, y)))  # Eqs. (4-3), (4-20)
-
-    def _det_check(self, context, y):
-        """The dynamic-singularity stop for measured signals ``y`` (None: no stop, joint space)."""
-        return None
-
     def _inputs(self, context):
         """(desired, measured, integral, u_mpc) as lists (None when absent), refusing non-finite measurements."""
         v = self.inputs_port.Eval(context).tolist()
@@ -186,6 +177,11 @@ class JointSpaceTorqueLaw(_TorqueLaw):
         self.h_cm = float(h_cm)
         super().__init__(model_params, gains, use_mpc)
 
+    # one _calc_tau per law, not a shared one with a hook: an extra method call and attribute
+    # per stage cost 1.8 % of a PID run (instructions.py), on pybind-derived objects
+    def _calc_tau(self, context, output):
+        d, y, z, u = self._inputs(context)
+        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # (4-3)
 
 
 class CartesianTorqueLaw(_TorqueLaw):
@@ -211,7 +207,9 @@ class CartesianTorqueLaw(_TorqueLaw):
         self.h_cm = 0.0  # the Cartesian dynamics (4-18) are derived for h_CM = 0
         super().__init__(model_params, gains, use_mpc)
 
-    def _det_check(self, context, y):
+    def _calc_tau(self, context, output):
+        d, y, z, u = self._inputs(context)
+
         def check_det(det):
             if not abs(det) >= self.singularity_threshold:
                 qd = np.degrees(y[Q])
@@ -222,7 +220,8 @@ class CartesianTorqueLaw(_TorqueLaw):
                     f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
                 )
 
-        return check_det
+        output.SetFromVector(model_based_torque(self._model, self.gains, "cartesian", d, y, z, u,
+                                                check_det=check_det))  # Eq. (4-20)
 
 
 class _ModelBasedController(Diagram):

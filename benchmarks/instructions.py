@@ -19,6 +19,7 @@ ports and write the same outputs: what is left is the cost of the systems framew
 Python/C++ crossings alone, the floor that faster arithmetic cannot go below.
 
     python benchmarks/instructions.py [--scenario example] [--controller pd_mpc] [--plant analytic]
+                                      [--noise-variance 1e-8]
                                       [--floor | --symbolic-plant]
 
 valgrind is needed (``apt-get install valgrind``); a run takes about 100 times its wall time.
@@ -141,7 +142,8 @@ def _child(args):
         _trivial_bodies()
     if args.symbolic_plant:
         _symbolic_split_plant()
-    cfg = load_scenario(args.scenario).run_config(args.controller, plant=args.plant)
+    cfg = load_scenario(args.scenario).run_config(args.controller, plant=args.plant,
+                                                  noise_variance=args.noise_variance)
     simulate(cfg)
 
 
@@ -150,6 +152,8 @@ def main(argv=None):
     ap.add_argument("--scenario", default="example")
     ap.add_argument("--controller", default="pd_mpc")
     ap.add_argument("--plant", default="analytic", choices=["analytic", "multibody"])
+    ap.add_argument("--noise-variance", type=float, default=None,
+                    help="measurement noise sigma^2 (S4's levels: 1e-10, 1e-8); default the scenario's own")
     ap.add_argument("--floor", action="store_true", help="trivial Python bodies (analytic plant only)")
     ap.add_argument("--symbolic-plant", action="store_true",
                     help="the analytic plant's integration in a C++ SymbolicVectorSystem (analytic plant only)")
@@ -167,6 +171,8 @@ def main(argv=None):
         cmd = ["valgrind", "--tool=callgrind", "--toggle-collect=*Simulator*AdvanceTo*",
                f"--callgrind-out-file={d}/cg.out", sys.executable, __file__, "--child",
                "--scenario", args.scenario, "--controller", args.controller, "--plant", args.plant]
+        if args.noise_variance is not None:
+            cmd += ["--noise-variance", repr(args.noise_variance)]
         cmd += ["--floor"] * args.floor + ["--symbolic-plant"] * args.symbolic_plant
         run = subprocess.run(cmd, capture_output=True, text=True)
     found = re.search(r"Collected : (\d+)", run.stderr)
@@ -176,7 +182,8 @@ def main(argv=None):
     from ffsms_drake.scenarios.scenario import load_scenario
 
     t_final = load_scenario(args.scenario).base.t_final
-    label = (f"{args.scenario} {args.controller} {args.plant}" + (" (floor: trivial Python bodies)" if args.floor else "")
+    label = (f"{args.scenario} {args.controller} {args.plant}"
+             + (f" noise {args.noise_variance:g}" if args.noise_variance is not None else "") + (" (floor: trivial Python bodies)" if args.floor else "")
              + (" (C++ SymbolicVectorSystem integration)" if args.symbolic_plant else ""))
     print(f"{label}: {n:.4g} instructions in Simulator::AdvanceTo, "
           f"{n / (t_final * 1024):.0f} per 1/1024 s")

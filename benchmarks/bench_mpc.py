@@ -24,13 +24,14 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 from _timing import median_time  # noqa: E402
 
-from ffsms_drake.mpc import augment, design_laguerre_mpc, error_model, pd_gains  # noqa: E402
-from ffsms_drake.mpc_constraints import (  # noqa: E402
+from ffsms_drake.control.gains import pd_gains  # noqa: E402
+from ffsms_drake.mpc.constraints import (  # noqa: E402
     error_output_constraints,
     input_amplitude_constraints,
     stack,
 )
-from ffsms_drake.qp import hildreth  # noqa: E402
+from ffsms_drake.mpc.design import augment, design_laguerre_mpc, error_model  # noqa: E402
+from ffsms_drake.mpc.qp import hildreth  # noqa: E402
 
 DT = 1.0 / 1024.0
 

@@ -69,9 +69,14 @@ def _symbolic_split_plant():
     import numpy as np
     import pydrake.symbolic as sym
     from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-    from pydrake.systems.primitives import Demultiplexer, MatrixGain, Multiplexer, SymbolicVectorSystem
+    from pydrake.systems.primitives import (
+        Demultiplexer,
+        MatrixGain,
+        Multiplexer,
+        SymbolicVectorSystem,
+    )
 
-    from ffsms_drake.reduced_model import reduced_model
+    from ffsms_drake.model.reduced_model import reduced_model
     from ffsms_drake.systems import analytic_plant as ap
 
     class Terms(LeafSystem):

@@ -23,15 +23,14 @@ import statistics
 import time
 
 import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
 from scipy.integrate import solve_ivp
 
-from pydrake.systems.analysis import SimulatorConfig
-
-from ffsms_drake.control_laws import model_based_torque
+from ffsms_drake.control.control_laws import model_based_torque
 from ffsms_drake.diagrams import closed_loop as cl
-from ffsms_drake.reduced_model import ReducedModel
+from ffsms_drake.model.reduced_model import ReducedModel
+from ffsms_drake.model.signals import tracked_slices
 from ffsms_drake.scenarios.scenario import load_scenario
-from ffsms_drake.signals import tracked_slices
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
 
 GRID = 1.0 / 64.0

@@ -16,15 +16,15 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.primitives import LogVectorOutput
 
-from ffsms_drake.config import ConfigError
-from ffsms_drake.control_laws import ControlGains
-from ffsms_drake.diagrams.config import ClosedLoopConfig
+from ffsms_drake.common.yaml_config import ConfigError
+from ffsms_drake.control.gains import ControlGains
+from ffsms_drake.diagrams.loop_config import ClosedLoopConfig
 from ffsms_drake.diagrams.plants import make_plant
-from ffsms_drake.kinematics import UnreachablePoseError, inverse_kinematics, jacobian
-from ffsms_drake.mpc import error_model_design
-from ffsms_drake.mpc_constraints import ConstraintSchedule, Limits, TimeWindow
-from ffsms_drake.planning import QuinticTrajectory
-from ffsms_drake.signals import tracked_slices, tracking_error
+from ffsms_drake.model.kinematics import UnreachablePoseError, inverse_kinematics, jacobian
+from ffsms_drake.model.signals import tracked_slices, tracking_error
+from ffsms_drake.mpc.constraints import ConstraintSchedule, Limits, TimeWindow
+from ffsms_drake.mpc.design import error_model_design
+from ffsms_drake.planning.quintic import QuinticTrajectory
 from ffsms_drake.systems.controllers import CartesianController, JointSpaceController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController

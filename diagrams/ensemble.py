@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Integrator
 
-from ffsms_drake.config import ConfigError
+from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import (
     ClosedLoopResult,
     _log,
@@ -36,9 +36,9 @@ from ffsms_drake.diagrams.closed_loop import (
     schedule_of,
     trajectory_of,
 )
-from ffsms_drake.diagrams.config import ClosedLoopConfig
-from ffsms_drake.reduced_model import ReducedModel
-from ffsms_drake.signals import tracking_error
+from ffsms_drake.diagrams.loop_config import ClosedLoopConfig
+from ffsms_drake.model.reduced_model import ReducedModel
+from ffsms_drake.model.signals import tracking_error
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.ensemble import (
     EnsembleAnalyticPlant,

@@ -10,7 +10,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, Sine
 
 from ffsms_drake.diagrams.plants import make_plant
-from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.model.parameters import FFSMSParameters
 
 # A smooth, non-trivial test profile (N m): different frequencies and phases per joint.
 DEFAULT_AMPLITUDES = np.array([12.0, 6.0, 2.0])

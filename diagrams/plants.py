@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.model.parameters import FFSMSParameters
 
 PLANT_KINDS = ("multibody", "analytic")
 

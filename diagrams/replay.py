@@ -13,7 +13,7 @@ from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba, S
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
-from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.systems.multibody_plant import ARM_PLANE_Z, MultibodyFFSMSPlant
 
 _MESHCAT = None

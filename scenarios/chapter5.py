@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffsms_drake.config import ConfigError
+from ffsms_drake.common.io import atomic_output_dir
+from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import initial_configuration, trajectory_of
-from ffsms_drake.io import atomic_output_dir
-from ffsms_drake.kinematics import det_generalized_jacobian
-from ffsms_drake.path_check import InfeasiblePathError, predict_cartesian_path
+from ffsms_drake.model.kinematics import det_generalized_jacobian
+from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesian_path
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, reductions_vs, write_json, write_timeseries
 from ffsms_drake.scenarios.scenario import load_scenario, run_scenario

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffsms_drake.control_laws import OMEGA_N, ZETA, ControlGains
-from ffsms_drake.mpc import error_model_design
-from ffsms_drake.io import atomic_output_dir
+from ffsms_drake.common.io import atomic_output_dir
+from ffsms_drake.control.gains import OMEGA_N, ZETA, ControlGains
+from ffsms_drake.mpc.design import error_model_design
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, write_json, write_timeseries
 from ffsms_drake.scenarios.scenario import load_scenario, run_scenario

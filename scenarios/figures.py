@@ -8,8 +8,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ffsms_drake.barycentric import barycentric_lengths  # noqa: E402
-from ffsms_drake.workspace import workspace  # noqa: E402
+from ffsms_drake.model.barycentric import barycentric_lengths  # noqa: E402
+from ffsms_drake.model.workspace import workspace  # noqa: E402
 
 JOINT_LABELS = ("joint 1", "joint 2", "joint 3")
 CART_LABELS = ("x-coordinate", "y-coordinate", "orientation")
@@ -175,7 +175,7 @@ def single_panel(t, series, ylabel, title):
 
 def singular_curves_figure(params, n=1441):
     """Figure 2-3 (a): the curves q2(q1) of Eq. (2-42) on which det J* = 0."""
-    from ffsms_drake.workspace import singular_q2
+    from ffsms_drake.model.workspace import singular_q2
 
     q1 = np.linspace(0.0, 2 * np.pi, n)
     fig, ax = plt.subplots(figsize=(6, 4.5))

@@ -1,7 +1,7 @@
 """Monte-Carlo over parametric uncertainty (Section 5.3.1): sweep, storage, re-runs.
 
 Each sample draws the Eq. (5-15) factors from its own seeded generator
-(``ffsms_drake.sampling``), applies them to the plant (as in 5.3.1) or to the
+(``ffsms_drake.analysis.sampling``), applies them to the plant (as in 5.3.1) or to the
 controller's model (as in 5.3.2), and runs PID and PD + MPC on the Table 5-2
 trajectory (Scenario 1 without its disturbance), on the analytic plant by
 default. Results go to ``DIR/montecarlo.sqlite``, one row per sample committed
@@ -51,8 +51,8 @@ class SweepConfigError(ValueError):
 
 def sample_config(task: dict):
     """The two ClosedLoopConfigs (pid, pd_mpc) and the sampled parameters of ``task``."""
-    from ffsms_drake.parameters import FFSMSParameters
-    from ffsms_drake.sampling import apply_factors, saltelli_factors, sample_factors
+    from ffsms_drake.analysis.sampling import apply_factors, saltelli_factors, sample_factors
+    from ffsms_drake.model.parameters import FFSMSParameters
     from ffsms_drake.scenarios.scenario import load_scenario
 
     if task.get("method", "random") == "sobol":
@@ -163,7 +163,7 @@ def _base_row(task):
 
 
 def _checked_metrics(run, r):
-    from ffsms_drake.metrics import run_metrics
+    from ffsms_drake.analysis.metrics import run_metrics
 
     m = run_metrics(r.t, r.error, r.tau, qp_stats=r.qp_stats)
     if not all(math.isfinite(v) for k in ("max_abs_error", "max_abs_torque") for v in m[k]):
@@ -454,7 +454,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
     if method == "sobol":
         if samples < 2 or samples & (samples - 1):
             raise SweepConfigError(f"--method sobol needs --samples a power of 2 (base points), got {samples}")
-        from ffsms_drake.sampling import FACTORS
+        from ffsms_drake.analysis.sampling import FACTORS
 
         n_base, samples = samples, samples * (2 * len(FACTORS) + 2)
     if perturb not in PERTURB_SIDES:
@@ -525,8 +525,8 @@ def export_csv(out_dir, path=None) -> Path:
     import csv
     import io
 
-    from ffsms_drake.io import write_text_atomic
-    from ffsms_drake.sampling import FACTOR_NAMES
+    from ffsms_drake.analysis.sampling import FACTOR_NAMES
+    from ffsms_drake.common.io import write_text_atomic
 
     out = Path(out_dir)
     rows = load_rows(out / DB_NAME)

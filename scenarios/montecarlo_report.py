@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ffsms_drake.io import write_text_atomic
-from ffsms_drake.sampling import FACTOR_NAMES
+from ffsms_drake.analysis.sampling import FACTOR_NAMES
+from ffsms_drake.analysis.sensitivity import partial_correlation, pearson, standardized_regression
+from ffsms_drake.common.io import write_text_atomic
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.montecarlo import DB_NAME, RUNS, export_csv, load_meta, load_rows
-from ffsms_drake.sensitivity import partial_correlation, pearson, standardized_regression
 
 AXES = ("x", "y", "theta")
 THESIS_TABLE_5_3 = {
@@ -61,7 +61,7 @@ def sobol_indices(rows, meta) -> dict:
     """First-order and total Sobol indices (SALib) of each factor for each run and axis."""
     from SALib.analyze import sobol as sobol_analyze
 
-    from ffsms_drake.sampling import sobol_problem
+    from ffsms_drake.analysis.sampling import sobol_problem
 
     by_id = {r["id"]: r for r in rows}
     if any(by_id.get(i, {}).get("status") != "ok" for i in range(meta["samples"])):

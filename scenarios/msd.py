@@ -24,9 +24,9 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LinearSystem, LogVectorOutput
 
-from ffsms_drake.io import atomic_output_dir
-from ffsms_drake.mpc import augment, design_laguerre_mpc
-from ffsms_drake.mpc_constraints import ConstraintSchedule, Limits
+from ffsms_drake.common.io import atomic_output_dir
+from ffsms_drake.mpc.constraints import ConstraintSchedule, Limits
+from ffsms_drake.mpc.design import augment, design_laguerre_mpc
 from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS, LaguerreMPCController
 
 CONFIG_FILE = Path(__file__).with_name("msd.yaml")
@@ -47,7 +47,7 @@ class MsdConfig:
         x_d: set-point (m). x_max: output limit of the constrained run (m).
         u_max: optional symmetric force limit (N) for the constrained run.
         barrier_time: how the output limit reaches u' (s), see
-            ``ffsms_drake.mpc_constraints``; None for the thesis's literal chain.
+            ``ffsms_drake.mpc.constraints``; None for the thesis's literal chain.
         R, N, Tp (s), p (1/s, None for the dominant LQR pole): MPC design.
         dt: controller sample period (s). t_final: run length (s).
         log_period: logging period (s).
@@ -258,7 +258,7 @@ def run(out_dir, *, force: bool = False, config: MsdConfig | None = None) -> dic
     out = Path(out_dir)
     if out.exists() and not force:
         # Fail before the (seconds-long) runs; atomic_output_dir checks again.
-        from ffsms_drake.io import OutputExistsError
+        from ffsms_drake.common.io import OutputExistsError
 
         raise OutputExistsError(f"output folder {out} exists; pass --force to overwrite it")
     cfg = config if config is not None else load_config()

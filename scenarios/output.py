@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from ffsms_drake.metrics import reduction_percent, run_metrics
+from ffsms_drake.analysis.metrics import reduction_percent, run_metrics
 
 
 def metrics_of(results: dict) -> dict:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ffsms_drake.io import write_text_atomic
+from ffsms_drake.common.io import write_text_atomic
 
 AXES = {"joint": ("joint 1", "joint 2", "joint 3"), "cartesian": ("x", "y", "theta")}
 MATERIAL_POINTS = 5.0  # percentage points beyond which a difference is called material
@@ -132,7 +132,7 @@ def _scenario_section(name, title, m):
         for run, q in qp.items():
             out.append(f"| QP solves / non-converged, {run} | | {q['solves']} / {q['nonconverged']} | |")
     if name == "s1" and "pd_mpc" in m.get("reduction_vs_pid", {}):
-        from ffsms_drake.linear_analysis import step_disturbance_peaks
+        from ffsms_drake.control.linear_analysis import step_disturbance_peaks
 
         lin = step_disturbance_peaks()
         out += ["", f"Why S1 differs: with a perfect model a constant disturbance is a step in each axis's "
@@ -140,7 +140,7 @@ def _scenario_section(name, title, m):
                 f"with u' = -K_mpc x, K_mpc of (4-32)) then have step-response peaks "
                 f"{lin['pid_peak']:.4g} and {lin['pd_mpc_peak']:.4g}: a reduction of "
                 f"{lin['reduction_percent']:.1f} % on every axis, computed without any simulation "
-                "(`ffsms_drake.linear_analysis`). Our nonlinear runs on both plants reproduce that number, "
+                "(`ffsms_drake.control.linear_analysis`). Our nonlinear runs on both plants reproduce that number, "
                 "and it hardly changes with the MPC sample period (35.3 % at 1/64 s, 34.7 % at 1/2048 s). "
                 "The thesis's 43 % cannot follow from the published gains on this disturbance; it must come "
                 "from its implementation (Simulink derivative blocks, the Adams co-simulation), which the "

@@ -1,7 +1,7 @@
 """A scenario: one base closed-loop configuration run with several controllers.
 
 Scenario files are YAML (see ``example.yaml``): ``base`` is a full
-:class:`~ffsms_drake.diagrams.config.ClosedLoopConfig` (only the keys that
+:class:`~ffsms_drake.diagrams.loop_config.ClosedLoopConfig` (only the keys that
 differ from the defaults need to be given) and ``controllers`` maps a run name
 (``pid``, ``pd_mpc``, ...) to the ``ControllerConfig`` of that run. A user
 writes a new scenario as a new file; no code changes. Note: no ``from
@@ -13,9 +13,9 @@ import dataclasses
 import typing
 from pathlib import Path
 
-from ffsms_drake.config import ConfigError, load_config
+from ffsms_drake.common.yaml_config import ConfigError, load_config
 from ffsms_drake.diagrams.closed_loop import simulate
-from ffsms_drake.diagrams.config import ClosedLoopConfig, ControllerConfig
+from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, ControllerConfig
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 

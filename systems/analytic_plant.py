@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import reduced_model
+from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.model.reduced_model import reduced_model
 
 
 class AnalyticFFSMSPlant(LeafSystem):
@@ -24,7 +24,7 @@ class AnalyticFFSMSPlant(LeafSystem):
     - ``tau`` (3): joint torques, N m.
     - ``measured`` (14): q1..q3 (rad), q1'..q3' (rad/s), theta0 (rad),
       theta0' (rad/s), x_E, y_E (m, from the system CM), theta_E (rad),
-      x_E', y_E' (m/s), theta_E' (rad/s); see ``ffsms_drake.signals``.
+      x_E', y_E' (m/s), theta_E' (rad/s); see ``ffsms_drake.model.signals``.
     - ``state`` (8): theta0, q1..q3, theta0', q1'..q3'.
 
     Continuous state (7): theta0, q1..q3, q1'..q3'. theta0' is not a state:

@@ -14,11 +14,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Multiplexer
 
-from ffsms_drake.checks import positive
-from ffsms_drake.control_laws import ControlGains, model_based_torque
-from ffsms_drake.parameters import FFSMSParameters
-from ffsms_drake.reduced_model import reduced_model
-from ffsms_drake.signals import THETA0, Q, tracked_slices
+from ffsms_drake.common.checks import positive
+from ffsms_drake.control.control_laws import model_based_torque
+from ffsms_drake.control.gains import ControlGains
+from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.model.reduced_model import reduced_model
+from ffsms_drake.model.signals import THETA0, Q, tracked_slices
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
 # start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*

@@ -4,7 +4,7 @@ A Monte-Carlo over parameters runs the same loop hundreds of times; evaluating N
 members per Python call instead of one divides the interpreter's share of the
 work by about N. Every vector port and state here holds N members per signal,
 signal-major: entry ``k * N + i`` is signal k of member i. The arithmetic is
-:class:`ffsms_drake.reduced_model.ReducedModel` on arrays, elementwise and in
+:class:`ffsms_drake.model.reduced_model.ReducedModel` on arrays, elementwise and in
 the order of the single-member systems, so with a fixed-step integrator each
 member's trajectory is bit for bit the one its own closed loop
 (``diagrams.closed_loop``) produces; the tests check this.
@@ -15,11 +15,12 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.checks import positive
-from ffsms_drake.control_laws import ControlGains, model_based_torque
-from ffsms_drake.mpc import LaguerreMPCDesign
-from ffsms_drake.reduced_model import ReducedModel
-from ffsms_drake.signals import tracked_slices
+from ffsms_drake.common.checks import positive
+from ffsms_drake.control.control_laws import model_based_torque
+from ffsms_drake.control.gains import ControlGains
+from ffsms_drake.model.reduced_model import ReducedModel
+from ffsms_drake.model.signals import tracked_slices
+from ffsms_drake.mpc.design import LaguerreMPCDesign
 from ffsms_drake.systems.controllers import DEFAULT_SINGULARITY_THRESHOLD, DynamicSingularityError
 
 

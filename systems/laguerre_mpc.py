@@ -8,17 +8,17 @@ from typing import Callable, Sequence
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ffsms_drake.checks import positive
-from ffsms_drake.constrained_step import ConstrainedStep
-from ffsms_drake.mpc import LaguerreMPCDesign
-from ffsms_drake.mpc_constraints import (
+from ffsms_drake.common.checks import positive
+from ffsms_drake.mpc.constrained_step import ConstrainedStep
+from ffsms_drake.mpc.constraints import (
     ConstraintSchedule,
     check_error_design,
     error_output_constraints,
     input_amplitude_constraints,
     solve_with_input_priority,
 )
-from ffsms_drake.qp import hildreth, solve_qp_mathprog
+from ffsms_drake.mpc.design import LaguerreMPCDesign
+from ffsms_drake.mpc.qp import hildreth, solve_qp_mathprog
 
 __all__ = ["LaguerreMPCController", "QP_STATS_FIELDS"]
 
@@ -49,7 +49,7 @@ class LaguerreMPCController(LeafSystem):
     2. u_j' = -K_j x_j (Eq. (3-30)); if a constraint family of ``schedule`` is
        active and the unconstrained eta_j = -Omega^-1 Psi x_j violates one of
        its rows, the QP of Eq. (3-35) is solved instead with the input
-       priority rule of ``ffsms_drake.mpc_constraints``, and u_j' = L0 eta_j;
+       priority rule of ``ffsms_drake.mpc.constraints``, and u_j' = L0 eta_j;
     3. u_j(t_k) = u_j(t_{k-1}) + dt u_j' (Eq. (3-32)), held until t_{k+1};
        when the input family is active u_j is clipped to its limits, which
        only removes the solver's tolerance.
@@ -59,7 +59,7 @@ class LaguerreMPCController(LeafSystem):
 
     With Hildreth and two-sided limits the rows are constant, so each axis
     solves in the dual with its matrices precomputed
-    (:class:`ffsms_drake.constrained_step.ConstrainedStep`); one-sided limits,
+    (:class:`ffsms_drake.mpc.constrained_step.ConstrainedStep`); one-sided limits,
     the MathematicalProgram solvers and ``on_qp`` take the general path, which
     builds the rows at every sample, and so do non-finite samples. Both give
     the same u to rounding and the same QP counts, except where the
@@ -151,7 +151,7 @@ class LaguerreMPCController(LeafSystem):
         lim = schedule.input_limits if schedule is not None else None
         self._u_lo = np.array(lim.lower) if lim is not None else None
         self._u_hi = np.array(lim.upper) if lim is not None else None
-        # Hildreth in the dual with the constant rows precomputed, per axis (ffsms_drake.constrained_step);
+        # Hildreth in the dual with the constant rows precomputed, per axis (ffsms_drake.mpc.constrained_step);
         # the general path (rows built each sample) serves one-sided limits, other solvers and on_qp
         self._fast = [None] * m
         if schedule is not None and solver == "hildreth" and on_qp is None:

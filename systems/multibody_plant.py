@@ -17,7 +17,7 @@ from pydrake.multibody.tree import (
 )
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 
-from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.model.parameters import FFSMSParameters
 
 # Visual layout (Section 5.2.2): the arm moves on a plane parallel to the base's.
 ARM_PLANE_Z = 0.3  # m above the base plane

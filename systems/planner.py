@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 
-from ffsms_drake.planning import QuinticTrajectory
+from ffsms_drake.planning.quintic import QuinticTrajectory
 
 
 class QuinticPlanner(Diagram):
@@ -19,7 +19,7 @@ class QuinticPlanner(Diagram):
 
     ``desired`` (3n): [p_1..p_n, p_1'..p_n', p_1''..p_n''] at the context's
     time: Eqs. (4-27)-(4-28) on [0, t_f] and constant velocity after t_f
-    (see :class:`ffsms_drake.planning.QuinticTrajectory`), up to ``t_end``.
+    (see :class:`ffsms_drake.planning.quintic.QuinticTrajectory`), up to ``t_end``.
     The same planner serves joint space (rad) and Cartesian space (m, m, rad).
     No inputs, no state. Built as Drake's TrajectorySource over a
     PiecewisePolynomial, so it is evaluated in C++ (4 us instead of 18 us for

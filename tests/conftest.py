@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.model.parameters import FFSMSParameters
 
 
 @pytest.fixture

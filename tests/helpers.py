@@ -1,6 +1,6 @@
 """Shared test helpers."""
 
-from ffsms_drake.parameters import FFSMSParameters
+from ffsms_drake.model.parameters import FFSMSParameters
 
 
 def random_parameters(rng, spread=0.3):

@@ -1,0 +1,266 @@
+"""Closed-loop run configuration: dataclasses loadable from YAML.
+
+Degrees appear only here, at the edge: joint angles and theta_E in configs are
+in degrees and converted to radians once, by the ``*_si`` helpers. A YAML
+file may set any subset of fields; everything else keeps the defaults below,
+which are the Section 4.5 example. Note: no ``from __future__ import
+annotations`` here, pydrake's typed loader needs the real field types.
+"""
+
+import dataclasses
+import math
+import typing
+
+import numpy as np
+from pydrake.systems.analysis import SimulatorConfig
+
+from ffsms_drake.common.yaml_config import ConfigError, load_config
+from ffsms_drake.control.gains import OMEGA_N
+from ffsms_drake.model.parameters import FFSMSParameters, FFSMSParametersConfig
+from ffsms_drake.model.signals import SPACES
+
+Optional = typing.Optional
+INF = math.inf
+
+CONTROLLER_KINDS = ("pd", "pid", "pd_mpc")
+
+
+def _f3(default):
+    return dataclasses.field(default_factory=lambda: list(default))
+
+
+@dataclasses.dataclass
+class CapturedObjectConfig:
+    """A captured object merged into link 3, Eqs. (5-18)-(5-20): kg, kg m^2, m."""
+
+    m_s: float = 200.0
+    I_s: float = 100.0
+    r_s: float = 0.8
+
+
+@dataclasses.dataclass
+class ParametersSpec:
+    """Body parameters (Table 5-1 by default), optionally with a captured object.
+
+    With ``scale_inertias_with_mass`` the moments of inertia are not read from
+    ``params.I`` but scaled from the nominal ones by m_i / m_i,nominal, the
+    sampling rule of Section 5.3.1 (used for the Table 5-3 worst case).
+    """
+
+    params: FFSMSParametersConfig = dataclasses.field(default_factory=FFSMSParametersConfig)
+    captured_object: Optional[CapturedObjectConfig] = None
+    scale_inertias_with_mass: bool = False
+
+    def build(self, name: str) -> FFSMSParameters:
+        try:
+            p = self.params.to_parameters()
+            if self.scale_inertias_with_mass:
+                nominal = FFSMSParameters.nominal()
+                p = FFSMSParameters(m=p.m, I=nominal.scaled_inertias_to(p.m).I, l=p.l, r=p.r)
+            if self.captured_object is not None:
+                c = self.captured_object
+                p = p.with_captured_object(c.m_s, c.I_s, c.r_s)
+        except ValueError as e:
+            raise ConfigError(f"{name}: {e}") from e
+        return p
+
+
+@dataclasses.dataclass
+class TrajectoryConfig:
+    """Quintic trajectory per axis (Tables 4-1, 5-2, 5-5, 5-7).
+
+    Joint space: deg, deg/s, deg/s^2. Cartesian space: (x_E, y_E) in m, m/s,
+    m/s^2 and theta_E in deg, deg/s, deg/s^2, measured from the system CM.
+    """
+
+    space: str = "joint"
+    t_f: float = 6.0
+    start: list[float] = _f3([45.0, 110.0, 40.0])
+    end: list[float] = _f3([20.0, 70.0, -60.0])
+    v0: list[float] = _f3([0.0, 0.0, 0.0])
+    vf: list[float] = _f3([0.0, 0.0, 0.0])
+    a0: list[float] = _f3([0.0, 0.0, 0.0])
+    af: list[float] = _f3([0.0, 0.0, 0.0])
+    theta0: float = 0.0  # deg, initial base attitude
+    elbow: int = 1  # inverse-kinematics branch for the initial configuration (Cartesian)
+
+    def angular_axes(self) -> np.ndarray:
+        return np.array([True, True, True]) if self.space == "joint" else np.array([False, False, True])
+
+    def si(self, values) -> np.ndarray:
+        """Convert a 3-vector of this trajectory's edge units to SI (rad for angles)."""
+        v = np.asarray(values, dtype=float)
+        return np.where(self.angular_axes(), np.radians(v), v)
+
+
+@dataclasses.dataclass
+class ConstraintsConfig:
+    """MPC constraints (Section 3.3) and the windows [t_on, t_off) in which they act.
+
+    ``output_max``: symmetric limits on the error e of each axis (joint: deg;
+    Cartesian: m, m, deg). ``input_max``: symmetric limits on u_MPC (SI:
+    rad/s^2 or m/s^2), which take priority over the output limits.
+    """
+
+    output_max: Optional[list[float]] = None
+    output_window: list[float] = dataclasses.field(default_factory=lambda: [0.0, INF])
+    # How an output limit reaches u' (see ffsms_drake.mpc.constraints): null = the
+    # thesis's backward-difference chain over dt; h > 0 = (1 + h d/dt)^3 e <= e_max.
+    barrier_time: Optional[float] = None
+    input_max: Optional[list[float]] = None
+    input_window: list[float] = dataclasses.field(default_factory=lambda: [0.0, INF])
+
+
+@dataclasses.dataclass
+class MPCConfig:
+    """Laguerre MPC design (Section 4.5.3): N, Tp (s), R, p (1/s; null = LQR dominant pole)."""
+
+    N: int = 10
+    Tp: float = 6.0
+    R: float = 1e-6
+    p: Optional[float] = None
+    dt: float = 1.0 / 1024.0
+    solver: str = "hildreth"
+    constraints: Optional[ConstraintsConfig] = None
+
+
+@dataclasses.dataclass
+class ControllerConfig:
+    """Which model-based controller, with gains from (omega_n, zeta) (Eqs. (4-29), (4-33))."""
+
+    kind: str = "pid"
+    omega_n: float = 7.532
+    zeta: float = 0.7
+    mpc: MPCConfig = dataclasses.field(default_factory=MPCConfig)
+    singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
+
+
+def auto_simulator(cfg) -> SimulatorConfig:
+    """The integrator used when a configuration leaves ``simulator`` unset.
+
+    * A loop with sampled parts (the MPC, or measurement noise) steps at their
+      period anyway: RK3 with that fixed step (1/1024 s by default). On the
+      Scenario 1 loop this deviates from RK5 at accuracy 1e-13 by 9e-11 m at
+      most (errors there are ~1e-4 m); error-controlled RK3 at 1e-8 costs 50 %
+      more and RK2 deviates by 8e-8 m.
+    * A purely continuous loop (PD, PID): RK5 with a fixed step of 1/128 s. On
+      the Section 4.5 and Scenario 1 PID runs it deviates from RK5 at accuracy
+      1e-13 by 5e-12 and 6e-12 (tracked coordinates, 1/64 s grid) with 5376
+      evaluations; Drake's error-controlled RK5 at accuracy 1e-10 spends more
+      (5900-6200) for 3e-10 to 8e-10, and needs accuracy 1e-12 (14500
+      evaluations) to reach 1e-11 (``benchmarks/race.py --work-precision``).
+      A faster loop gets a proportionally shorter step: 1/128 s up to the
+      thesis's omega_n = 7.532 rad/s, halved for each doubling of omega_n
+      beyond it. Set ``simulator`` for error control (an unusual, fast-changing loop).
+    """
+    periods = []
+    if cfg.controller.kind == "pd_mpc":
+        periods.append(cfg.controller.mpc.dt)
+    if cfg.noise_variance > 0:
+        periods.append(cfg.noise_sampling_interval)
+    if periods:
+        return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
+                               max_step_size=min(periods), use_error_control=False)
+    # the step scales with the loop's bandwidth (binary fractions keep the step times exact)
+    faster = max(1.0, cfg.controller.omega_n / OMEGA_N)  # the thesis's bandwidth, Sections 4.5.3-4.5.4
+    h = 1.0 / (128.0 * 2.0 ** math.ceil(math.log2(faster) - 1e-12))
+    return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10, max_step_size=h,
+                           use_error_control=False)
+
+
+@dataclasses.dataclass
+class ClosedLoopConfig:
+    """Everything a closed-loop run needs; the defaults are the Section 4.5 example with PID."""
+
+    name: str = "run"
+    plant: str = "multibody"
+    plant_params: ParametersSpec = dataclasses.field(default_factory=ParametersSpec)
+    model_params: ParametersSpec = dataclasses.field(default_factory=ParametersSpec)
+    trajectory: TrajectoryConfig = dataclasses.field(default_factory=TrajectoryConfig)
+    controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
+    disturbance: list[float] = _f3([0.0, 0.0, 0.0])  # N m on the joints, Eq. (5-5)
+    noise_variance: float = 0.0  # sigma^2 on each of the 14 measured signals (SI units^2)
+    noise_seed: int = 0
+    noise_sampling_interval: float = 1.0 / 1024.0
+    t_final: float = 6.0
+    # Logging: null logs every integrator step (by default uniform: 1/1024 s in sampled
+    # loops, 1/128 s in continuous ones); a period > 0 logs periodically, which also
+    # forces the integrator to stop at every logging time.
+    publish_period: Optional[float] = None
+    simulator: Optional[SimulatorConfig] = None  # null: see auto_simulator
+
+    def simulator_config(self) -> SimulatorConfig:
+        """``simulator`` or, when unset, :func:`auto_simulator`."""
+        return self.simulator if self.simulator is not None else auto_simulator(self)
+
+    def validate(self) -> None:
+        """Raise ConfigError naming the first bad field (before anything runs)."""
+        from ffsms_drake.diagrams.plants import PLANT_KINDS
+
+        def bad(field, msg):
+            raise ConfigError(f"{field}: {msg}")
+
+        if self.plant not in PLANT_KINDS:
+            bad("plant", f"must be one of {', '.join(PLANT_KINDS)}, got {self.plant!r}")
+        tr = self.trajectory
+        if tr.space not in SPACES:
+            bad("trajectory.space", f"must be one of {', '.join(SPACES)}, got {tr.space!r}")
+        if not (math.isfinite(tr.t_f) and tr.t_f > 0):
+            bad("trajectory.t_f", f"must be > 0, got {tr.t_f}")
+        for k in ("start", "end", "v0", "vf", "a0", "af"):
+            v = getattr(tr, k)
+            if len(v) != 3:
+                bad(f"trajectory.{k}", f"must have 3 entries, got {len(v)}")
+        if tr.elbow not in (1, -1):
+            bad("trajectory.elbow", f"must be +1 or -1, got {tr.elbow}")
+        c = self.controller
+        if c.kind not in CONTROLLER_KINDS:
+            bad("controller.kind", f"must be one of {', '.join(CONTROLLER_KINDS)}, got {c.kind!r}")
+        for k in ("omega_n", "zeta"):
+            if not getattr(c, k) > 0:
+                bad(f"controller.{k}", f"must be > 0, got {getattr(c, k)}")
+        if not c.singularity_threshold > 0:
+            bad("controller.singularity_threshold", f"must be > 0, got {c.singularity_threshold}")
+        m = c.mpc
+        if m.N < 1:
+            bad("controller.mpc.N", f"must be >= 1, got {m.N}")
+        if not m.Tp > 0:
+            bad("controller.mpc.Tp", f"must be > 0, got {m.Tp}")
+        if not m.R > 0:
+            bad("controller.mpc.R", f"must be > 0, got {m.R}")
+        if m.p is not None and not m.p > 0:
+            bad("controller.mpc.p", f"must be > 0 or null, got {m.p}")
+        if not m.dt > 0:
+            bad("controller.mpc.dt", f"must be > 0, got {m.dt}")
+        if m.solver not in ("hildreth", "osqp", "clarabel"):
+            bad("controller.mpc.solver", f"must be hildreth, osqp or clarabel, got {m.solver!r}")
+        if m.constraints is not None:
+            for fam in ("output", "input"):
+                lim = getattr(m.constraints, f"{fam}_max")
+                win = getattr(m.constraints, f"{fam}_window")
+                if lim is not None and (len(lim) != 3 or any(not x > 0 for x in lim)):
+                    bad(f"controller.mpc.constraints.{fam}_max", f"must be 3 numbers > 0, got {lim}")
+                if fam == "output" and m.constraints.barrier_time is not None and not m.constraints.barrier_time > 0:
+                    bad("controller.mpc.constraints.barrier_time", f"must be > 0 or null, got {m.constraints.barrier_time}")
+                if len(win) != 2 or not win[0] < win[1]:
+                    bad(f"controller.mpc.constraints.{fam}_window", f"must be [t_on, t_off] with t_on < t_off, got {win}")
+        d = np.asarray(self.disturbance, float)
+        if d.shape != (3,):
+            bad("disturbance", f"must have 3 entries, got {d.size}")
+        if not (self.noise_variance >= 0 and math.isfinite(self.noise_variance)):
+            bad("noise_variance", f"must be finite and >= 0, got {self.noise_variance}")
+        if not self.noise_sampling_interval > 0:
+            bad("noise_sampling_interval", f"must be > 0, got {self.noise_sampling_interval}")
+        if not (self.t_final > 0 and math.isfinite(self.t_final)):
+            bad("t_final", f"must be a finite number > 0, got {self.t_final}")
+        if self.publish_period is not None and not self.publish_period > 0:
+            bad("publish_period", f"must be > 0 or null, got {self.publish_period}")
+        self.plant_params.build("plant_params")
+        self.model_params.build("model_params")
+
+
+def load_closed_loop_config(filename=None, *, data=None) -> ClosedLoopConfig:
+    """Load and validate a :class:`ClosedLoopConfig` from YAML; errors name the key."""
+    cfg = load_config(ClosedLoopConfig, filename=filename, data=data)
+    cfg.validate()
+    return cfg

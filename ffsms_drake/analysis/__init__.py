@@ -1,0 +1,1 @@
+"""Run metrics, Monte-Carlo sampling of Eq. (5-15) and sensitivity measures."""

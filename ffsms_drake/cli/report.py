@@ -1,0 +1,23 @@
+"""``ffsms-drake report``: REPORT.md from the results of ``ffsms-drake run all``."""
+
+from __future__ import annotations
+
+from ffsms_drake.cli.main import UsageError
+
+
+def run(args) -> int:
+    from ffsms_drake.scenarios.report import write_report
+
+    try:
+        path = write_report(args.out)
+    except FileNotFoundError as e:
+        raise UsageError(str(e)) from e
+    print(f"wrote {path}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``report`` sub-command."""
+    p = subparsers.add_parser("report", help="write REPORT.md: the thesis's numbers beside ours")
+    p.add_argument("--out", required=True, help="the folder given to 'ffsms-drake run all --out'")
+    p.set_defaults(func=run)

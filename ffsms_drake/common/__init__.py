@@ -1,0 +1,1 @@
+"""Helpers every layer may use: the checked YAML loader, argument checks, atomic result writes."""

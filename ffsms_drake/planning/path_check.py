@@ -1,0 +1,74 @@
+"""Feasibility of a Cartesian path before it is simulated.
+
+Under perfect tracking the joints follow q' = J(theta0, q)^-1 x_d'(t) and the
+base turns by theta0' = -0Dq q' / 0D (zero momentum, Eq. (2-28)). Integrating
+this kinematic ODE from the start configuration predicts the configurations
+the controller will pass through, so a path that runs into a dynamic (or
+kinematic) singularity can be refused before any result is written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ffsms_drake.model.kinematics import det_generalized_jacobian, jacobian, momentum_terms
+from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.planning.quintic import QuinticTrajectory
+
+
+class InfeasiblePathError(ValueError):
+    """The planned Cartesian path meets a dynamic singularity."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PathCheck:
+    """Predicted joint path: times (s), q (rad), theta0 (rad) and det J* (m^2) along it."""
+
+    t: np.ndarray
+    q: np.ndarray
+    theta0: np.ndarray
+    det_J_star: np.ndarray
+
+    @property
+    def min_abs_det(self) -> float:
+        return float(np.abs(self.det_J_star).min())
+
+
+def predict_cartesian_path(params: FFSMSParameters, trajectory: QuinticTrajectory, q0, theta0: float,
+                           t_final: float, *, threshold: float = 0.1, n: int = 601) -> PathCheck:
+    """Integrate the perfect-tracking kinematics and check |det J*| >= threshold.
+
+    Raises:
+        InfeasiblePathError: |det J*| falls below ``threshold`` (m^2); the
+            message gives the time, the predicted configuration and pose.
+    """
+    def stop(t, z):
+        return abs(det_generalized_jacobian(params, z[:3])) - threshold
+
+    stop.terminal = True
+    stop.direction = -1
+
+    def rhs(t, z):
+        q, th0 = z[:3], z[3]
+        _, xd, _ = trajectory.evaluate(t)
+        qd = np.linalg.solve(jacobian(params, q, th0), xd)  # Eq. (4-15)
+        D, Dq = momentum_terms(params, q)
+        return np.concatenate([qd, [-(Dq @ qd) / D]])  # Eq. (2-28), h = 0
+
+    ts = np.linspace(0.0, t_final, n)
+    sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([q0, [theta0]]), t_eval=ts, events=stop,
+                    rtol=1e-9, atol=1e-11, method="DOP853")
+    q, th = sol.y[:3].T, sol.y[3]
+    dets = np.array([det_generalized_jacobian(params, qi) for qi in q])
+    if sol.status == 1:
+        te = float(sol.t_events[0][0])
+        qe = np.degrees(sol.y_events[0][0][:3])
+        pose, _, _ = trajectory.evaluate(te)
+        raise InfeasiblePathError(
+            f"the planned path meets a dynamic singularity: |det J*| < {threshold:g} m^2 at t = {te:.3f} s, "
+            f"predicted q = ({qe[0]:.2f}, {qe[1]:.2f}, {qe[2]:.2f}) deg, desired pose "
+            f"({pose[0]:.4f} m, {pose[1]:.4f} m, {np.degrees(pose[2]):.2f} deg)")
+    return PathCheck(t=sol.t, q=q, theta0=th, det_J_star=dets)

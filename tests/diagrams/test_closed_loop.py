@@ -1,0 +1,164 @@
+import numpy as np
+import pytest
+
+from ffsms_drake.common.yaml_config import ConfigError
+from ffsms_drake.diagrams.closed_loop import build_closed_loop, simulate
+from ffsms_drake.diagrams.loop_config import (
+    ClosedLoopConfig,
+    ConstraintsConfig,
+    ControllerConfig,
+    MPCConfig,
+    TrajectoryConfig,
+    load_closed_loop_config,
+)
+from ffsms_drake.systems.controllers import DynamicSingularityError
+
+S1_TRAJECTORY = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-2.0, 1.8, 170.0])
+
+
+def test_pd_error_obeys_second_order_law():
+    """Perfect model, no disturbance: e'' + K_D e' + K_P e = 0 from a perturbed start (Eq. (4-5))."""
+    cfg = ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pd"), t_final=3.0)
+    q_d0 = np.radians([45.0, 110.0, 40.0])
+    delta = np.array([0.01, -0.02, 0.015])
+    r = simulate(cfg, initial_state=(q_d0 + delta, np.zeros(3), 0.0))
+    w, z = 7.532, 0.7
+    wd = w * np.sqrt(1 - z * z)
+    t = r.t[:, None]
+    e = -delta * np.exp(-z * w * t) * (np.cos(wd * t) + z * w / wd * np.sin(wd * t))
+    assert np.abs(r.error[:, :3]).max() > 0.019  # the perturbation is visible
+    assert np.abs(r.error[:, :3] - e).max() < 1e-6
+
+
+@pytest.mark.parametrize("kind", ["pid", "pd_mpc"])
+def test_section_4_5_example_both_plants(kind):
+    runs = {plant: simulate(ClosedLoopConfig(plant=plant, controller=ControllerConfig(kind=kind)))
+            for plant in ("multibody", "analytic")}
+    for r in runs.values():
+        assert np.abs(r.error[:, :3]).max() < 1e-6  # thesis: about 1e-8 rad
+        assert np.allclose(r.measured[-1, :3], np.radians([20, 70, -60]), atol=1e-6)
+        assert np.abs(r.tau).max() > 5.0  # the arm really moved
+    a, m = runs["analytic"], runs["multibody"]
+    # compare at t_final and the torque peaks, and on the common grid of the fixed-step runs
+    assert a.t[-1] == m.t[-1] == pytest.approx(6.0)
+    assert np.abs(a.measured[-1] - m.measured[-1]).max() < 1e-8
+    assert np.allclose(np.abs(a.tau).max(axis=0), np.abs(m.tau).max(axis=0), rtol=1e-6)
+    assert a.t.shape == m.t.shape and np.array_equal(a.t, m.t)  # fixed steps: one grid for both plants
+    assert np.abs(a.measured - m.measured).max() < 1e-8
+
+
+def test_empty_schedule_gives_unconstrained_torques():
+    base = dict(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0], t_final=0.5)
+    free = simulate(ClosedLoopConfig(**base, controller=ControllerConfig(kind="pd_mpc")))
+    never = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[10.0, 20.0],
+                              input_max=[0.5, 0.5, 0.5], input_window=[10.0, 20.0])
+    cfg = ClosedLoopConfig(**base, controller=ControllerConfig(kind="pd_mpc", mpc=MPCConfig(constraints=never)))
+    diagram, h = build_closed_loop(cfg)
+    assert h["mpc"] is not None
+    con = simulate(cfg)
+    assert np.abs(free.u_mpc).max() > 1e-3  # the MPC is working against the disturbance
+    assert np.array_equal(free.tau, con.tau)
+    assert con.qp_stats[0] == 0  # no QP was needed
+
+
+_OUT = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[0.0, 0.01])
+
+
+@pytest.mark.parametrize("case", [
+    dict(plant="analytic", controller=ControllerConfig(kind="pid")),
+    dict(plant="multibody", controller=ControllerConfig(kind="pd_mpc")),
+    dict(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0],
+         controller=ControllerConfig(kind="pd_mpc", mpc=MPCConfig(constraints=_OUT))),
+    dict(plant="analytic", trajectory=S1_TRAJECTORY, controller=ControllerConfig(kind="pid"),
+         noise_variance=1e-8, disturbance=[1.0, -2.0, 0.5]),
+], ids=["joint-pid", "joint-mpc-multibody", "cartesian-mpc-constrained-disturbed", "cartesian-pid-noise"])
+def test_recomputed_torque_equals_logged_torque(case):
+    """The torque recomputed from the law's logged inputs is what a logger in the loop records."""
+    cfg = ClosedLoopConfig(**case, t_final=0.3)
+    logged = simulate(cfg, log_torque=True)
+    recomputed = simulate(cfg)
+    assert np.abs(logged.tau).max() > 1.0
+    assert np.array_equal(logged.t, recomputed.t)
+    assert np.array_equal(logged.measured, recomputed.measured)  # the loggers do not change the run
+    assert np.array_equal(logged.tau, recomputed.tau)
+    assert np.array_equal(logged.tau_applied, recomputed.tau_applied)
+    if cfg.disturbance != [0.0, 0.0, 0.0]:
+        assert not np.array_equal(recomputed.tau, recomputed.tau_applied)
+
+
+def test_torque_series_checks_its_inputs():
+    _, h = build_closed_loop(ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pid")))
+    law = h["controller"].law
+    d, y, z = np.zeros((4, 9)), np.zeros((4, 14)), np.zeros((4, 3))
+    with pytest.raises(ValueError, match="integral"):
+        law.torque_series(d, y)
+    with pytest.raises(ValueError, match="u_mpc"):
+        law.torque_series(d, y, z, z)
+    with pytest.raises(ValueError, match=r"measured must be \(n, 14\)"):
+        law.torque_series(d, y[:, :13], z)
+
+
+def test_noise_same_seed_same_run():
+    base = dict(plant="analytic", controller=ControllerConfig(kind="pid"), noise_variance=1e-8, t_final=0.3)
+    a = simulate(ClosedLoopConfig(**base, noise_seed=3))
+    b = simulate(ClosedLoopConfig(**base, noise_seed=3))
+    c = simulate(ClosedLoopConfig(**base, noise_seed=4))
+    assert np.array_equal(a.tau, b.tau) and not np.array_equal(a.tau, c.tau)
+    noise = a.measured_used - a.measured
+    assert np.std(noise) == pytest.approx(1e-4, rel=0.1)
+
+
+def test_target_through_singularity_stops_with_documented_error():
+    tr = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-3.5, 2.5, 150.0])
+    with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s"):
+        simulate(ClosedLoopConfig(plant="analytic", trajectory=tr, t_final=3.5))
+
+
+def test_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match="unknown key 'controller.gain'"):
+        load_closed_loop_config(data="controller: {gain: 3}")
+    with pytest.raises(ConfigError, match=r"trajectory.t_f must be a number"):
+        load_closed_loop_config(data="trajectory: {t_f: fast}")
+    with pytest.raises(ConfigError, match="plant: must be one of"):
+        load_closed_loop_config(data="plant: adams")
+    with pytest.raises(ConfigError, match=r"model_params: m\[0\] must be > 0"):
+        load_closed_loop_config(data="model_params: {params: {m: [-600, 40, 40, 20]}}")
+    with pytest.raises(ConfigError, match="trajectory.start: .*unreachable"):
+        simulate(ClosedLoopConfig(trajectory=TrajectoryConfig(space="cartesian", start=[9.0, 0.0, 0.0],
+                                                              end=[-2.0, 1.8, 170.0])))
+
+
+def test_mpc_outputs_zero_for_zero_error():
+    from pydrake.systems.analysis import Simulator
+
+    from ffsms_drake.control.gains import ControlGains
+    from ffsms_drake.mpc.design import error_model_design
+    from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
+
+    g = ControlGains.pd()
+    mpc = LaguerreMPCController([error_model_design(g.kp[0], g.kd[0])] * 3)
+    ctx = mpc.CreateDefaultContext()
+    mpc.GetInputPort("x_m").FixValue(ctx, np.zeros(6))
+    sim = Simulator(mpc, ctx)
+    sim.AdvanceTo(0.5)
+    assert np.all(mpc.GetOutputPort("u").Eval(ctx) == 0.0)
+    mpc.GetInputPort("x_m").FixValue(ctx, [1e-3, 0, 0, 0, 0, 0])  # a non-zero error moves u
+    sim.AdvanceTo(0.51)
+    assert mpc.GetOutputPort("u").Eval(ctx)[0] != 0.0
+
+
+def test_auto_simulator_steps():
+    """Sampled loops step at their period with RK3; continuous ones use fixed-step RK5 whose
+    step shrinks with the loop's bandwidth (1/128 s at the thesis's omega_n)."""
+    from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, auto_simulator
+
+    cfg = ClosedLoopConfig()
+    s = auto_simulator(cfg)
+    assert (s.integration_scheme, s.max_step_size, s.use_error_control) == ("runge_kutta5", 1 / 128, False)
+    cfg.controller.omega_n = 4 * 7.532
+    assert auto_simulator(cfg).max_step_size == 1 / 512
+    cfg.controller.kind = "pd_mpc"
+    s = auto_simulator(cfg)
+    assert (s.integration_scheme, s.max_step_size) == ("runge_kutta3", cfg.controller.mpc.dt)
+    cfg.controller.kind, cfg.noise_variance, cfg.noise_sampling_interval = "pid", 1e-10, 1 / 2048
+    assert auto_simulator(cfg).max_step_size == 1 / 2048

@@ -1,0 +1,86 @@
+import numpy as np
+import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, Integrator, Sine
+
+from ffsms_drake.model.dynamics import kinetic_energy
+from ffsms_drake.model.signals import measured_from_state
+from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
+
+Q0 = np.radians([45.0, 110.0, 40.0])
+
+
+def test_ports_state_and_feedthrough(nominal):
+    plant = AnalyticFFSMSPlant(nominal)
+    ctx = plant.CreateDefaultContext()
+    assert plant.GetInputPort("tau").size() == 3
+    assert plant.GetOutputPort("measured").size() == 14
+    assert plant.GetOutputPort("state").size() == 8
+    assert ctx.num_continuous_states() == 7
+    # outputs depend on the state only: no algebraic loop when a controller closes the loop
+    assert not plant.HasAnyDirectFeedthrough()
+    plant.set_initial_state(ctx, Q0, [0.1, 0.2, 0.3], 0.5)
+    y = plant.GetOutputPort("measured").Eval(ctx)
+    assert np.allclose(y, measured_from_state(nominal, 0.5, Q0, [0.1, 0.2, 0.3]))
+    s = plant.GetOutputPort("state").Eval(ctx)
+    assert s[0] == 0.5 and np.allclose(s[1:4], Q0) and s[4] == pytest.approx(y[7])
+    with pytest.raises(ValueError, match="3 entries"):
+        plant.set_initial_state(ctx, [0.1, 0.2], [0, 0, 0])
+
+
+def test_unforced_kinetic_energy_conserved(nominal):
+    for h in (0.0, 5.0):
+        builder = DiagramBuilder()
+        plant = builder.AddSystem(AnalyticFFSMSPlant(nominal, h))
+        zero = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
+        builder.Connect(zero.get_output_port(), plant.GetInputPort("tau"))
+        diagram = builder.Build()
+        sim = Simulator(diagram)
+        ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-12), sim)
+        ctx = sim.get_mutable_context()
+        pc = plant.GetMyMutableContextFromRoot(ctx)
+        qd0 = np.array([0.4, -0.3, 0.5])
+        plant.set_initial_state(pc, Q0, qd0)
+        T0 = kinetic_energy(nominal, Q0, qd0, h)
+        sim.AdvanceTo(6.0)
+        x = pc.get_continuous_state_vector().CopyToVector()
+        T1 = kinetic_energy(nominal, x[1:4], x[4:7], h)
+        assert abs(T1 - T0) / T0 < 1e-9
+        assert np.abs(x[1:4] - Q0).max() > 0.5  # it moved
+
+
+class _Power(LeafSystem):
+    """tau . q' (W): the rate of work done by the joint torques."""
+
+    def __init__(self):
+        super().__init__()
+        self.tau = self.DeclareVectorInputPort("tau", 3)
+        self.state = self.DeclareVectorInputPort("state", 8)
+        self.DeclareVectorOutputPort("power", BasicVector(1), self._calc)
+
+    def _calc(self, context, out):
+        out.SetFromVector([self.tau.Eval(context) @ self.state.Eval(context)[5:8]])
+
+
+def test_energy_change_equals_work_of_torques(nominal):
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(AnalyticFFSMSPlant(nominal))
+    src = builder.AddSystem(Sine(np.array([12.0, 6.0, 2.0]), np.array([0.9, 1.7, 2.3]), np.array([0.0, 0.6, 1.3])))
+    power = builder.AddSystem(_Power())
+    work = builder.AddSystem(Integrator(1))
+    builder.Connect(src.get_output_port(0), plant.GetInputPort("tau"))
+    builder.Connect(src.get_output_port(0), power.tau)
+    builder.Connect(plant.GetOutputPort("state"), power.state)
+    builder.Connect(power.get_output_port(), work.get_input_port())
+    sim = Simulator(builder.Build())
+    ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-12), sim)
+    ctx = sim.get_mutable_context()
+    pc = plant.GetMyMutableContextFromRoot(ctx)
+    plant.set_initial_state(pc, Q0)
+    sim.AdvanceTo(6.0)
+    x = pc.get_continuous_state_vector().CopyToVector()
+    T1 = kinetic_energy(nominal, x[1:4], x[4:7])
+    W = work.GetMyContextFromRoot(ctx).get_continuous_state_vector()[0]
+    assert T1 > 0.05  # the torques did real work
+    assert T1 == pytest.approx(W, rel=1e-8)

@@ -1,0 +1,168 @@
+import numpy as np
+import pytest
+
+from ffsms_drake.control.control_laws import cartesian_terms, cartesian_torque
+from ffsms_drake.control.gains import ControlGains
+from ffsms_drake.model.dynamics import coriolis_matrix, mass_matrix
+from ffsms_drake.model.kinematics import jacobian, jacobian_dot
+from ffsms_drake.model.signals import measured_from_state
+from ffsms_drake.model.workspace import singular_q2
+from ffsms_drake.systems.controllers import (
+    CartesianController,
+    DynamicSingularityError,
+    JointSpaceController,
+)
+from tests.helpers import random_parameters
+
+
+def test_gains_from_omega_n_and_zeta_unrounded():
+    pd, pid = ControlGains.pd(), ControlGains.pid()
+    assert pd.kp[0] == pytest.approx(56.7310, abs=1e-4) and pd.kd[0] == pytest.approx(10.5448, abs=1e-4)
+    assert pid.kp[0] == pytest.approx(136.1545, abs=1e-4)
+    assert pid.kd[0] == pytest.approx(18.0768, abs=1e-4)
+    assert pid.ki[0] == pytest.approx(427.2981, abs=1e-4)
+    assert not pd.has_integral and pid.has_integral
+    # PID characteristic polynomial (s + w)(s^2 + 2 z w s + w^2), Eq. (4-33)
+    roots = np.sort_complex(np.roots([1, pid.kd[0], pid.kp[0], pid.ki[0]]))
+    w, z = 7.532, 0.7
+    expected = np.sort_complex(np.array([-w, -z * w + 1j * w * np.sqrt(1 - z * z), -z * w - 1j * w * np.sqrt(1 - z * z)]))
+    assert np.allclose(roots, expected)
+    with pytest.raises(ValueError, match="gains.kp must be"):
+        ControlGains(kp=(-1, 1, 1), kd=(1, 1, 1))
+
+
+@pytest.mark.parametrize("cls", [JointSpaceController, CartesianController])
+@pytest.mark.parametrize("gains, use_mpc, n_states", [
+    (ControlGains.pd(), False, 0), (ControlGains.pid(), False, 3), (ControlGains.pd(), True, 0)])
+def test_ports_states_feedthrough(nominal, cls, gains, use_mpc, n_states):
+    c = cls(nominal, gains, use_mpc)
+    assert c.GetInputPort("desired").size() == 9 and c.GetInputPort("measured").size() == 14
+    assert c.HasInputPort("u_mpc") == use_mpc
+    assert c.GetOutputPort("tau").size() == 3 and c.GetOutputPort("error").size() == 6
+    assert c.CreateDefaultContext().num_continuous_states() == n_states
+    tau, err = c.GetOutputPort("tau").get_index(), c.GetOutputPort("error").get_index()
+    assert c.HasDirectFeedthrough(c.GetInputPort("measured").get_index(), tau)
+    if use_mpc:  # the error the MPC reads does not depend on the MPC's output: no algebraic loop
+        assert not c.HasDirectFeedthrough(c.GetInputPort("u_mpc").get_index(), err)
+
+
+def _fix(c, ctx, desired, measured, u=None):
+    c.GetInputPort("desired").FixValue(ctx, desired)
+    c.GetInputPort("measured").FixValue(ctx, measured)
+    if u is not None:
+        c.GetInputPort("u_mpc").FixValue(ctx, u)
+
+
+def test_joint_space_law_hand_computed(rng):
+    for _ in range(10):
+        p = random_parameters(rng)
+        q, qd, th0 = rng.uniform(-2, 2, 3), rng.normal(size=3), rng.uniform(-1, 1)
+        d = rng.normal(size=9)
+        u = rng.normal(size=3)
+        z = rng.normal(size=3)
+        for gains, use_mpc in ((ControlGains.pd(), False), (ControlGains.pid(), False), (ControlGains.pd(), True)):
+            c = JointSpaceController(p, gains, use_mpc)
+            ctx = c.CreateDefaultContext()
+            _fix(c, ctx, d, measured_from_state(p, th0, q, qd), u if use_mpc else None)
+            a = d[6:9] + np.array(gains.kd) * (d[3:6] - qd) + np.array(gains.kp) * (d[0:3] - q)
+            if gains.has_integral:
+                c.set_initial_integral(ctx, z)
+                a = a + np.array(gains.ki) * z
+            if use_mpc:
+                a = a + u
+            tau = mass_matrix(p, q) @ a + coriolis_matrix(p, q, qd) @ qd  # Eq. (4-3)/(4-6)/(4-8)
+            assert np.allclose(c.GetOutputPort("tau").Eval(ctx), tau, rtol=1e-10, atol=1e-9)
+            assert np.allclose(c.GetOutputPort("error").Eval(ctx), np.concatenate([d[:3] - q, d[3:6] - qd]))
+
+
+def _random_arm_state(rng):
+    """(params, q, q', theta0, measured) near the Section 4.5 start, for the Cartesian law tests."""
+    p = random_parameters(rng)
+    q = np.radians([45, 110, 40]) + rng.normal(scale=0.3, size=3)
+    qd, th0 = rng.normal(size=3), rng.uniform(-1, 1)
+    return p, q, qd, th0, measured_from_state(p, th0, q, qd)
+
+
+def test_cartesian_law_identity_and_literal_form(rng):
+    for _ in range(20):
+        p, q, qd, th0, y = _random_arm_state(rng)
+        a = rng.normal(size=3)
+        terms = cartesian_terms(p, q, qd, th0, y[7])
+        tau = cartesian_torque(terms, a, y[11:14])
+        J, Jd = jacobian(p, q, th0), jacobian_dot(p, q, qd, th0, y[7])
+        H, C = mass_matrix(p, q), coriolis_matrix(p, q, qd)
+        # identity of (4-19)-(4-20) when x' = J q'
+        assert np.allclose(tau, H @ np.linalg.solve(J, a - Jd @ qd) + C @ qd, rtol=1e-9, atol=1e-8)
+        # literal H_x, C_x* of Eq. (4-19) with tau = J^T f of Eq. (4-20)
+        Ji = np.linalg.inv(J)
+        Hx = Ji.T @ H @ Ji
+        Cx = Ji.T @ (C - H @ Ji @ Jd) @ Ji
+        assert np.allclose(tau, J.T @ (Hx @ a + Cx @ y[11:14]), rtol=1e-8, atol=1e-8)
+
+
+def test_cartesian_controller_stops_at_singularity(nominal):
+    q1 = 1.0
+    q = np.array([q1, singular_q2(nominal, np.array([q1]))[0][0] + 1e-3, 0.3])
+    c = CartesianController(nominal, ControlGains.pd())
+    ctx = c.CreateDefaultContext()
+    ctx.SetTime(1.25)
+    _fix(c, ctx, np.zeros(9), measured_from_state(nominal, 0.0, q, np.zeros(3)))
+    with pytest.raises(DynamicSingularityError, match=r"t = 1.250000 s: \|det J\*\| = .* < 0.1 m\^2 at q = "):
+        c.GetOutputPort("tau").Eval(ctx)
+    with pytest.raises(ValueError, match="singularity_threshold"):
+        CartesianController(nominal, ControlGains.pd(), singularity_threshold=0.0)
+
+
+def test_non_finite_measurement_is_reported(nominal):
+    c = JointSpaceController(nominal, ControlGains.pd())
+    ctx = c.CreateDefaultContext()
+    y = measured_from_state(nominal, 0.0, [0.5, 1.0, 0.2], [0, 0, 0])
+    y[4] = np.nan
+    _fix(c, ctx, np.zeros(9), y)
+    with pytest.raises(FloatingPointError, match="non-finite measured signals at t = 0.000000 s"):
+        c.GetOutputPort("tau").Eval(ctx)
+
+
+def test_cartesian_law_hand_computed_with_inconsistent_rates(rng):
+    """Eq. (4-20) literally, tau = J^T (H_x a + C_x* x'), with x' not equal to J q' (noisy cameras)."""
+    for _ in range(10):
+        p, q, qd, th0, y = _random_arm_state(rng)
+        y[11:14] += rng.normal(scale=0.1, size=3)  # measured x' off J q'
+        d = rng.normal(size=9)
+        for gains, use_mpc in ((ControlGains.pd(), False), (ControlGains.pd(), True)):
+            u = rng.normal(size=3)
+            c = CartesianController(p, gains, use_mpc)
+            ctx = c.CreateDefaultContext()
+            _fix(c, ctx, d, y, u if use_mpc else None)
+            a = d[6:9] + np.array(gains.kd) * (d[3:6] - y[11:14]) + np.array(gains.kp) * (d[0:3] - y[8:11])
+            if use_mpc:
+                a = a + u
+            J, Jd = jacobian(p, q, th0), jacobian_dot(p, q, qd, th0, y[7])
+            H, C = mass_matrix(p, q), coriolis_matrix(p, q, qd)
+            Ji = np.linalg.inv(J)
+            Hx, Cx = Ji.T @ H @ Ji, Ji.T @ (C - H @ Ji @ Jd) @ Ji  # Eq. (4-19)
+            assert np.allclose(c.GetOutputPort("tau").Eval(ctx), J.T @ (Hx @ a + Cx @ y[11:14]),
+                               rtol=1e-9, atol=1e-8)
+
+
+@pytest.mark.parametrize("space, pos, vel", [("joint", slice(0, 3), slice(3, 6)), ("cartesian", slice(8, 11), slice(11, 14))])
+def test_tracking_error_system(rng, space, pos, vel):
+    from ffsms_drake.systems.controllers import TrackingError
+
+    s = TrackingError(space)
+    ctx = s.CreateDefaultContext()
+    assert ctx.num_total_states() == 0
+    d, y = rng.normal(size=9), rng.normal(size=14)
+    s.GetInputPort("desired").FixValue(ctx, d)
+    s.GetInputPort("measured").FixValue(ctx, y)
+    e = s.GetOutputPort("error").Eval(ctx)
+    assert np.array_equal(e, np.concatenate([d[0:3] - y[pos], d[3:6] - y[vel]]))  # exact: a - b, no rounding
+    assert np.array_equal(s.GetOutputPort("position_error").Eval(ctx), e[:3])
+    with pytest.raises(ValueError, match="space must be one of"):
+        TrackingError("polar")
+
+
+def test_set_initial_integral_needs_an_integral_term(nominal):
+    c = JointSpaceController(nominal, ControlGains.pd())
+    with pytest.raises(ValueError, match="no integral term"):
+        c.set_initial_integral(c.CreateDefaultContext(), [1.0, 2.0, 3.0])

@@ -54,6 +54,10 @@ class _Plant:
             self.ctx = self.mbp.CreateDefaultContext()
             self.port = self.mbp.get_actuation_input_port()
             self.n = self.mbp.num_multibody_states()
+            # the diagram's own measured output, evaluated on a context of its own
+            self.dctx = self.sys.CreateDefaultContext()
+            self.dpc = self.sys.plant_context(self.dctx)
+            self.measured_port = self.sys.GetOutputPort("measured")
         else:
             self.n = 7  # theta0, q, q'
             self.model = ReducedModel(params)
@@ -70,7 +74,8 @@ class _Plant:
         if self.kind == "analytic":
             xl = x.tolist()
             return self.model.measured(xl[0], xl[1:4], xl[4:7])
-        return self.sys.measurement.measured_of(x)  # the diagram's own measurement, called directly
+        self.mbp.SetPositionsAndVelocities(self.dpc, x)
+        return self.measured_port.Eval(self.dctx).tolist()
 
     def rates(self, x, tau):
         """dx/dt (an array) under the joint torques ``tau`` (a list)."""

@@ -99,39 +99,63 @@ def _register_visuals(plant, params, bodies, captured_object=False):
 
 
 class _MultibodyMeasurement(LeafSystem):
-    """Reads the MultibodyPlant state and computes the 14 measured signals with the plant's
-    own kinematics (no analytic formulas), plus the common 8-entry state."""
+    """The 14 measured signals (Section 4.4) and the common 8-entry state, from the
+    MultibodyPlant's own kinematics (no analytic formulas).
+
+    The end-effector pose and velocity come from the plant's body-pose and body
+    spatial-velocity output ports, so they live in the plant's cache of the context
+    being evaluated: any number of contexts stays correct and nothing is computed twice.
+
+    .. pydrake_system::
+
+        name: _MultibodyMeasurement
+        input_ports:
+        - multibody_state
+        - body_poses
+        - body_spatial_velocities
+        output_ports:
+        - measured
+        - state
+
+    ``multibody_state`` (12: x, y, theta0, q1..q3 and their rates; m, rad, m/s,
+    rad/s); ``body_poses`` and ``body_spatial_velocities`` are the plant's own
+    abstract outputs. ``measured`` (14, the order of ``ffsms_drake.model.signals``),
+    ``state`` (8: theta0, q1..q3, theta0', q1'..q3'). No state of its own.
+    """
 
     def __init__(self, plant: MultibodyPlant, handles):
         super().__init__()
-        self._plant = plant
-        self._context = plant.CreateDefaultContext()
-        self._ee = handles["ee_frame"]
+        ee = handles["ee_frame"]
+        self._ee_body = int(ee.body().index())
+        # E is fixed in link 3's body frame: p_BE and the pose X_BE are constants.
+        self._X_BE = ee.GetFixedPoseInBodyFrame()
+        self._p_BE = self._X_BE.translation()
         base = handles["base_joint"]
-        self._ix = [base.position_start() + k for k in range(3)]
-        self._iq = [j.position_start() for j in handles["joints"]]
         nq = plant.num_positions()
-        self._iv = [nq + base.velocity_start() + k for k in range(3)]
-        self._iqd = [nq + j.velocity_start() for j in handles["joints"]]
         # q1..q3, q1'..q3', theta0, theta0' out of the multibody state
-        self._pick = operator.itemgetter(*self._iq, *self._iqd, self._ix[2], self._iv[2])
-        n = plant.num_multibody_states()
-        self.x_port = self.DeclareVectorInputPort("multibody_state", n)
+        self._pick = operator.itemgetter(
+            *[j.position_start() for j in handles["joints"]],
+            *[nq + j.velocity_start() for j in handles["joints"]],
+            base.position_start() + 2, nq + base.velocity_start() + 2,
+        )
+        self.x_port = self.DeclareVectorInputPort("multibody_state", plant.num_multibody_states())
+        self.poses_port = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate())
+        self.velocities_port = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate())
         self.DeclareVectorOutputPort("measured", BasicVector(14), self._calc_measured)
         self.DeclareVectorOutputPort("state", BasicVector(8), self._calc_state)
 
-    def measured_of(self, x) -> list:
-        """The 14 measured signals (Section 4.4) of the multibody state ``x`` (an array), a list."""
-        self._plant.SetPositionsAndVelocities(self._context, x)
-        p = self._ee.CalcPoseInWorld(self._context).translation().tolist()
-        V_WE = self._ee.CalcSpatialVelocityInWorld(self._context).get_coeffs().tolist()  # [w; v]
-        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(x.tolist())
-        return [q1, q2, q3, u1, u2, u3, th0, th0d,
-                p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles, so it keeps its winding
-                V_WE[3], V_WE[4], V_WE[2]]
-
     def _calc_measured(self, context, output):
-        output.SetFromVector(self.measured_of(self.x_port.Eval(context)))
+        X_WB = self.poses_port.Eval(context)[self._ee_body]
+        V_WB = self.velocities_port.Eval(context)[self._ee_body]
+        # the same products Frame::CalcPoseInWorld / CalcSpatialVelocityInWorld form for E
+        p = X_WB.multiply(self._X_BE).translation().tolist()
+        V_WE = V_WB.Shift(X_WB.rotation().multiply(self._p_BE)).get_coeffs().tolist()  # [w; v]
+        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())
+        output.SetFromVector([q1, q2, q3, u1, u2, u3, th0, th0d,
+                              p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles: keeps its winding
+                              V_WE[3], V_WE[4], V_WE[2]])
 
     def _calc_state(self, context, output):
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())
@@ -181,6 +205,8 @@ class MultibodyFFSMSPlant(Diagram):
         builder.Connect(scene_graph.get_query_output_port(), plant.get_geometry_query_input_port())
         meas = self.measurement = builder.AddNamedSystem("measurement", _MultibodyMeasurement(plant, self.handles))
         builder.Connect(plant.get_state_output_port(), meas.x_port)
+        builder.Connect(plant.get_body_poses_output_port(), meas.poses_port)
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), meas.velocities_port)
         builder.ExportInput(plant.get_actuation_input_port(), "tau")
         builder.ExportOutput(meas.GetOutputPort("measured"), "measured")
         builder.ExportOutput(meas.GetOutputPort("state"), "state")

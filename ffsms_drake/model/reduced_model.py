@@ -23,11 +23,20 @@ and in the same order, so each member's numbers are bit for bit those of a
 float evaluation. The array forms in ``dynamics``, ``inertia`` and
 ``kinematics`` are the ones that take AutoDiffXd or symbolic.
 
-One evaluation serves every output at the same (q, q'): the plant asks for its
-measured signals and then for its derivatives at each integrator stage, so the
-model memoizes the last two states it saw (two: with measurement noise, a
-controller sharing the model asks at the noisy state between the plant's two
-calls). Float and array calls never share an entry.
+One evaluation serves every output at the same (q, q', h_CM): the plant asks for its
+measured signals and then for its derivatives at each integrator stage, so the model
+memoizes the last two states it saw (two: with measurement noise, a controller sharing the
+model asks at the noisy state between the plant's two calls). The memo's rule:
+
+- the key is every input of the evaluation, (q1, q2, q3, q1', q2', q3', h_CM), compared
+  exactly (floats by ==, arrays elementwise, so NaN never hits); the parameters are not in
+  the key because a model never changes them: a ReducedModel is immutable after
+  construction (``stack`` builds a new one, and stacked coefficient arrays are read-only);
+- float and array calls never share an entry, and array entries copy their key and hand
+  out read-only results, so no caller can alias or alter what is cached;
+- what it saves (``benchmarks/memo.py``, S1 PD + MPC, analytic plant): of 73,731 calls
+  only 18,433 evaluate (one per integrator stage; the rest are the same stage's other
+  outputs), and the run takes 0.66 of its time without the memo, with identical results.
 """
 
 from __future__ import annotations
@@ -92,30 +101,41 @@ class ReducedModel:
     one entry per member instead, and returns arrays.
     """
 
-    __slots__ = ("params", "_a", "_e", "_last", "_prev", "_last_array")
+    __slots__ = ("_params", "_a", "_e", "_last", "_prev", "_last_array")
 
     def __init__(self, params: FFSMSParameters):
         if not isinstance(params, FFSMSParameters):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
-        self.params = params
-        self._a = tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params))
-        self._e = tuple(float(v) for v in end_effector_lengths(params))  # (a, b, c, d), Eq. (2-10)
+        self._setup(
+            params,
+            tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params)),
+            tuple(float(v) for v in end_effector_lengths(params)),  # (a, b, c, d), Eq. (2-10)
+        )
+
+    def _setup(self, params, a, e):
+        """Set the fixed coefficients once; nothing rewrites them afterwards."""
+        self._params, self._a, self._e = params, a, e
         # two memo slots for floats (with noisy measurements the law's (q, q') comes between the
         # plant's two calls), one for arrays: a float key is never compared with an array key
         self._last = self._prev = self._last_array = None
 
+    @property
+    def params(self):
+        """The parameter set (a tuple of them for a model from :meth:`stack`)."""
+        return self._params
+
     @classmethod
     def stack(cls, params_list) -> "ReducedModel":
-        """One model for an ensemble: parameter set k drives entry k of every array argument."""
+        """A new model for an ensemble: parameter set k drives entry k of every array argument."""
         params_list = tuple(params_list)
         if not params_list or not all(isinstance(p, FFSMSParameters) for p in params_list):
             raise TypeError("params_list must be a non-empty sequence of FFSMSParameters")
-        m = cls(params_list[0])
-        m.params = params_list
         alpha = np.array([inertia_coefficients(p) for p in params_list])  # (N, 4, 4)
         e = np.array([end_effector_lengths(p) for p in params_list])  # (N, 4)
-        m._a = tuple(tuple(alpha[:, i, j].copy() for j in range(4)) for i in range(4))
-        m._e = tuple(e[:, k].copy() for k in range(4))
+        m = cls.__new__(cls)
+        m._setup(params_list,
+                 tuple(tuple(_read_only(alpha[:, i, j].copy()) for j in range(4)) for i in range(4)),
+                 tuple(_read_only(e[:, k].copy()) for k in range(4)))
         return m
 
     def _core(self, q1, q2, q3, u1, u2, u3, h):

@@ -30,6 +30,7 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 SCHEMA_VERSION = 1
 RUNS = ("pid", "pd_mpc")
@@ -289,29 +290,30 @@ def load_meta(db_path) -> dict:
 
 
 class _Progress:
-    """A progress bar with ETA on a terminal, plain lines otherwise."""
+    """Sweep progress: a tqdm bar (rate, ETA, failures) on a terminal; one plain line per
+    sample otherwise, so a log file shows which sample failed and why."""
 
     def __init__(self, total, stream=None):
-        self.total, self.done, self.failed = total, 0, 0
         self.stream = stream or sys.stderr
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.total, self.done, self.failed = total, 0, 0
         self.t0 = time.perf_counter()
+        self.bar = tqdm(total=total, file=self.stream, unit="sample", disable=not self.tty,
+                        dynamic_ncols=True)
 
     def update(self, row):
         self.done += 1
         self.failed += row["status"] != "ok"
-        el = time.perf_counter() - self.t0
-        eta = el / self.done * (self.total - self.done)
         if self.tty:
-            n = int(30 * self.done / max(1, self.total))
-            self.stream.write(f"\r[{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total} samples, "
-                              f"{self.failed} failed, {self.done / el:.2f}/s, ETA {eta:5.0f} s ")
+            self.bar.set_postfix(failed=self.failed, refresh=False)
+            self.bar.update(1)
             if self.done == self.total:
-                self.stream.write("\n")
-        else:
-            state = "ok" if row["status"] == "ok" else f"FAILED: {row['error'].splitlines()[-1][:120]}"
-            self.stream.write(f"sample {row['id']}: {state} ({row['wall_time_s']:.2f} s); "
-                              f"{self.done}/{self.total} done, ETA {eta:.0f} s\n")
+                self.bar.close()
+            return
+        eta = (time.perf_counter() - self.t0) / self.done * (self.total - self.done)
+        state = "ok" if row["status"] == "ok" else f"FAILED: {row['error'].splitlines()[-1][:120]}"
+        self.stream.write(f"sample {row['id']}: {state} ({row['wall_time_s']:.2f} s); "
+                          f"{self.done}/{self.total} done, ETA {eta:.0f} s\n")
         self.stream.flush()
 
 
@@ -387,7 +389,7 @@ def _run_dask(tasks, scheduler, on_row, chunk):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as e:  # pragma: no cover - depends on the installation
-        raise SweepConfigError("--scheduler needs Dask: pip install 'ffsms-drake[dask]'") from e
+        raise SweepConfigError("--scheduler needs Dask: pip install 'ffsms-drake[mc]'") from e
     cluster = None
     if scheduler.startswith("local:"):
         n = int(scheduler.split(":", 1)[1])

@@ -70,11 +70,6 @@ class ScenarioConfig:
                 raise ConfigError(f"controllers.{run}: {e}" if "controller." in str(e) else str(e)) from e
 
 
-def builtin_scenarios() -> list:
-    """Names of the scenario files shipped in this folder."""
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml") if p.stem != "msd")
-
-
 def load_scenario(name_or_path) -> ScenarioConfig:
     """Load a shipped scenario by name (``example``, ``s1``, ...) or a YAML file by path."""
     p = Path(name_or_path)

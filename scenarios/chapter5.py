@@ -18,22 +18,10 @@ from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesi
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, reductions_vs, write_json, write_timeseries
 from ffsms_drake.scenarios.scenario import load_scenario, run_scenario
+from ffsms_drake.scenarios.thesis import published
 
-# The published numbers (READING-NOTES Section 6); percentages are reductions vs PID.
-THESIS = {
-    "s1": {"reduction_vs_pid": {"pd_mpc": [43, 43, 43], "pd_mpc_constrained": [90, 80, 96]},
-           "max_torque_change_pd_mpc_vs_pid_percent": [0, 0, 2],
-           "wall_time_s": {"pid": 79, "pd_mpc": 82, "pd_mpc_constrained": 82},
-           "final_error_below": {"pid": 1e-5, "pd_mpc": 1e-6},
-           "note": "Section 5.2.2; timings in Simulink + Adams with plotting, other hardware"},
-    "s2": {"reduction_vs_pid": {"pd_mpc": [50, 57, 57], "pd_mpc_constrained": [50, 57, 57]},
-           "max_torque_change_constrained_vs_pid_percent": [4, 4, None],
-           "note": "Section 5.3.2, model = Table 5-3 x column, plant nominal"},
-    "s3": {"reduction_vs_pid": {"pd_mpc": [52, 52, 56]},
-           "note": "Section 5.4.2; torques 'almost identical'"},
-    "s4": {"note": "Section 5.5.2: similar errors for both controllers; at variance 1e-8 the PID needs "
-                   "more sudden torque changes than PD + MPC for the same error"},
-}
+# The scenarios whose published numbers (scenarios/thesis.yaml) the metrics carry.
+THESIS_SCENARIOS = ("s1", "s2", "s3", "s4")
 
 _FIGURES = {  # scenario -> [(figure id, kind, runs)]
     "s1": [("5_6", "tracked", ("pd_mpc",)), ("5_7", "errors", ("pid", "pd_mpc")),
@@ -122,7 +110,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) 
     results folder; returns the metrics. A user scenario gets the generic figures
     (motion, det J*, errors and torques of all runs)."""
     scenario = load_scenario(name)
-    if name not in THESIS:
+    if name not in THESIS_SCENARIOS:
         name = scenario.name
     check_scenario(scenario, plant, t_final)
     plant_name = plant or scenario.base.plant
@@ -159,7 +147,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) 
                     put(_draw(kind, fid, results, runs, space), f"fig_{fid}_{kind}{'_constrained' if 'pd_mpc_constrained' in runs else ''}.png")
         metrics["t_final"] = float(next(iter(results.values())).t[-1])
         metrics["error_measure"] = "max over the run of |desired - actual| per axis (true plant output)"
-        metrics["thesis"] = THESIS.get(name, {})
+        metrics["thesis"] = published(name) if name in THESIS_SCENARIOS else {}
         metrics["figures"] = names
         if animate:
             from ffsms_drake.scenarios.animation import write_animation

@@ -13,18 +13,11 @@ from ffsms_drake.mpc.design import error_model_design
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, write_json, write_timeseries
 from ffsms_drake.scenarios.scenario import load_scenario, run_scenario
-
-THESIS = {
-    "max_abs_joint_error_rad": {"pd_mpc": 1e-8, "pid": 1e-9},
-    "note": "Section 4.5.3-4.5.4: errors 'about 1e-8' (PD + MPC) and 'about 1e-9' (PID) rad, "
-            "attributed to the Adams model's accuracy; K_mpc = [-153.99, -9.97, -1000.1], p = 5.5110.",
-    "K_mpc": [-153.99, -9.97, -1000.1],
-    "p": 5.5110,
-}
+from ffsms_drake.scenarios.thesis import published
 
 
 def closed_loop_poles(omega_n=OMEGA_N, zeta=ZETA, N=10, Tp=6.0, R=1e-6):
-    """Poles of the PD + MPC augmented loop (A - B K_mpc) and of the PID error dynamics (4-7)."""
+    """Poles of the PD + MPC augmented loop (A - B K_mpc) and of the PID error dynamics, Eq. (4-7)."""
     pd = ControlGains.pd(omega_n, zeta)
     kp, kd = pd.kp[0], pd.kd[0]
     design = error_model_design(kp, kd, N=N, Tp=Tp, R=R)
@@ -80,7 +73,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dic
             "controllers": metrics_of(results),
             "mpc_design": {"p": float(design.p[0]), "K_mpc": design.K[0].tolist(),
                            "poles": [[float(z.real), float(z.imag)] for z in poles["PD + MPC (A - B K_mpc)"]]},
-            "thesis": THESIS,
+            "thesis": published("example"),
         }
         metrics["figures"] = write_figures(tmp, scenario, results, poles)
         if animate:

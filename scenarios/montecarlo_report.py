@@ -12,19 +12,9 @@ from ffsms_drake.analysis.sensitivity import partial_correlation, pearson, stand
 from ffsms_drake.common.io import write_text_atomic
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.montecarlo import DB_NAME, RUNS, export_csv, load_meta, load_rows
+from ffsms_drake.scenarios.thesis import thesis_numbers
 
 AXES = ("x", "y", "theta")
-THESIS_TABLE_5_3 = {
-    "max_error": {"pid": [7.919e-5, 7.176e-5, 18e-4], "pd_mpc": [3.925e-5, 3.645e-5, 8.818e-4]},
-    "params_at_max": {  # columns x, y, theta of Table 5-3
-        "x": {"m": [540.9, 39.81, 41.80, 20.98], "r": [1.384, 1.019, 1.046, 0.2576], "l": [1.042, 0.993, 0.244]},
-        "y": {"m": [595.1, 38.65, 41.51, 20.77], "r": [1.376, 0.9631, 1.046, 0.2534], "l": [0.9611, 1.037, 0.2552]},
-        "theta": {"m": [510.7, 38.61, 40.82, 20.93], "r": [1.364, 1.016, 1.042, 0.2511], "l": [0.9631, 1.049, 0.2405]},
-    },
-    "note": "Section 5.3.1, 200 samples, Matlab Sensitivity Analysis; the unit of the theta error is not given",
-}
-
-
 def _ok(rows):
     return [r for r in rows if r["status"] == "ok"]
 
@@ -165,7 +155,7 @@ def write_report(out_dir) -> Path:
                   "| ours theta (rad) | ours theta (deg) |",
                   "|---|---|---|---|---|---|---|---|"]
         for run, lab in (("pid", "max PID"), ("pd_mpc", "max PD + MPC")):
-            th = THESIS_TABLE_5_3["max_error"][run]
+            th = thesis_numbers().montecarlo.max_error[run]
             cells = []
             for k in range(3):
                 cells += [f"{th[k]:.4g}", f"{tab[run][k]['max_error']:.4g}"]
@@ -175,11 +165,11 @@ def write_report(out_dir) -> Path:
             cells = []
             for k, ax in enumerate(AXES):
                 ours = tab["pid"][k]["params"][key]
-                cells += [str(THESIS_TABLE_5_3["params_at_max"][ax][key]), "[" + ", ".join(f"{v:.4g}" for v in ours) + "]"]
+                cells += [str(thesis_numbers().montecarlo.params_at_max[ax][key]), "[" + ", ".join(f"{v:.4g}" for v in ours) + "]"]
             lines.append(f"| {key} at the PID maximum ({unit}) | " + " | ".join(cells) + " | |")
         red = [100 * (1 - tab["pd_mpc"][k]["max_error"] / tab["pid"][k]["max_error"]) for k in range(3)]
-        thred = [100 * (1 - a / b) for a, b in zip(THESIS_TABLE_5_3["max_error"]["pd_mpc"],
-                                                    THESIS_TABLE_5_3["max_error"]["pid"])]
+        thred = [100 * (1 - a / b) for a, b in zip(thesis_numbers().montecarlo.max_error["pd_mpc"],
+                                                    thesis_numbers().montecarlo.max_error["pid"])]
         lines += ["", f"Worst-case reduction PD + MPC vs PID: thesis {', '.join(f'{x:.0f} %' for x in thred)}; "
                   f"ours {', '.join(f'{x:.0f} %' for x in red)}. The thesis's theta column matches ours "
                   "read in degrees (its unit is not printed); the parameter sets at the maxima are those "

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from ffsms_drake.common.io import write_text_atomic
+from ffsms_drake.scenarios.thesis import thesis_numbers
 
 AXES = {"joint": ("joint 1", "joint 2", "joint 3"), "cartesian": ("x", "y", "theta")}
 MATERIAL_POINTS = 5.0  # percentage points beyond which a difference is called material
@@ -67,18 +68,20 @@ def _section_msd(m):
     if m is None:
         return []
     u, c = m["unconstrained"], m["constrained"]
+    th = thesis_numbers().msd
+    poles = ", ".join(f"{re:.2f} +- {im:.2f}i" if im else f"{re:.2f}" for re, im in th.closed_loop_poles)
     return ["## Section 3.4: mass-damper-spring", "",
             "| quantity | thesis | ours | difference |", "|---|---|---|---|",
-            f"| p | 2.3075 | {m['p']:.4f} | {m['p'] - 2.3075:+.1e} |",
-            f"| K_mpc | [410.07, 86.00, 960.12] | [{', '.join(f'{k:.2f}' for k in m['K_mpc'])}] | < 0.01 % |",
-            "| closed-loop poles | -2.24 +- 3.97i, -4.61 | " +
+            f"| p | {th.p} | {m['p']:.4f} | {m['p'] - th.p:+.1e} |",
+            f"| K_mpc | [{', '.join(f'{k:.2f}' for k in th.K_mpc)}] | [{', '.join(f'{k:.2f}' for k in m['K_mpc'])}] | < 0.01 % |",
+            f"| closed-loop poles | {poles} | " +
             ", ".join(f"{p[0]:.2f}{p[1]:+.2f}i" for p in m["closed_loop_poles"]) + " | as printed |",
-            f"| unconstrained peak | 1.082 m | {u['x_max_m']:.4f} m (t = {u['t_at_max_s']:.3f} s) | "
-            f"{u['x_max_m'] - 1.082:+.4f} m |",
-            f"| constrained peak (limit 1.081 m) | <= 1.081 m | {c['x_max_m']:.4f} m | within the limit |",
-            "", "R = 1e-6 (READING-NOTES 3: the printed 1e-5 does not give the printed gains). The "
+            f"| unconstrained peak | {th.unconstrained_peak_m} m | {u['x_max_m']:.4f} m (t = {u['t_at_max_s']:.3f} s) | "
+            f"{u['x_max_m'] - th.unconstrained_peak_m:+.4f} m |",
+            f"| constrained peak (limit {th.constrained_limit_m} m) | <= {th.constrained_limit_m} m | {c['x_max_m']:.4f} m | within the limit |",
+            "", "R = 1e-6 (docs/thesis-notes.md Section 3: the printed 1e-5 does not give the printed gains). The "
             "continuous-time loop peaks at "
-            f"{m['continuous_time_peak']['x_max_m']:.4f} m; the thesis's 1.082 m is closer to a slower "
+            f"{m['continuous_time_peak']['x_max_m']:.4f} m; the thesis's {th.unconstrained_peak_m} m is closer to a slower "
             "sampled implementation (1/128 s gives 1.0828 m).", ""]
 
 
@@ -142,7 +145,7 @@ def _scenario_section(name, title, m):
                 f"{lin['reduction_percent']:.1f} % on every axis, computed without any simulation "
                 "(`ffsms_drake.control.linear_analysis`). Our nonlinear runs on both plants reproduce that number, "
                 "and it hardly changes with the MPC sample period (35.3 % at 1/64 s, 34.7 % at 1/2048 s). "
-                "The thesis's 43 % cannot follow from the published gains on this disturbance; it must come "
+                f"The thesis's {th['reduction_vs_pid']['pd_mpc'][0]} % cannot follow from the published gains on this disturbance; it must come "
                 "from its implementation (Simulink derivative blocks, the Adams co-simulation), which the "
                 "text does not give."]
     if name in ("s1", "s2") and "pd_mpc_constrained" in m.get("controllers", {}):

@@ -33,7 +33,7 @@ from ffsms_drake.systems.planner import QuinticPlanner
 
 
 def mpc_designs(gains: ControlGains, mpc_cfg) -> list:
-    """One error-model design per axis (4-10)-(4-11), computed once per distinct (K_P, K_D):
+    """One error-model design per axis (Eq. (4-10), Eq. (4-11)), computed once per distinct (K_P, K_D):
     the axes usually share one."""
     by_gains = {}
     for kp_kd in zip(gains.kp, gains.kd):
@@ -92,7 +92,7 @@ def trajectory_of(cfg: ClosedLoopConfig) -> QuinticTrajectory:
 
 
 def gains_of(cfg: ClosedLoopConfig) -> ControlGains:
-    """PID gains (4-33) for "pid", PD gains (4-29) for "pd" and "pd_mpc"."""
+    """PID gains of Eq. (4-33) for "pid", PD gains of Eq. (4-29) for "pd" and "pd_mpc"."""
     c = cfg.controller
     return ControlGains.pid(c.omega_n, c.zeta) if c.kind == "pid" else ControlGains.pd(c.omega_n, c.zeta)
 
@@ -134,7 +134,7 @@ def initial_configuration(cfg: ClosedLoopConfig, plant_params):
     return q0, qd0, th0
 
 
-def _log(port, builder, period):
+def log_output(port, builder, period):
     """A VectorLogSink on ``port``: every integrator step (period None) or periodic."""
     if period is None:
         return LogVectorOutput(port, builder, publish_triggers={TriggerType.kForced, TriggerType.kPerStep},
@@ -203,16 +203,16 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
             mpc_designs(gains, m), dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
         builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
-        h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, cfg.publish_period)
+        h["log_u_mpc"] = log_output(mpc.GetOutputPort("u"), builder, cfg.publish_period)
 
     period = cfg.publish_period
-    h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, period)
-    h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, period)
-    h["log_measured_used"] = _log(measured, builder, period) if h["noise"] else None
-    h["log_integral"] = _log(ctrl.GetOutputPort("integral"), builder, period) if gains.has_integral else None
-    h["log_tau"] = _log(tau, builder, period) if log_torque else None
-    h["log_tau_applied"] = _log(tau_applied, builder, period) if log_torque and h["disturbance"] else None
-    h["log_error"] = _log(ctrl.GetOutputPort("error"), builder, period)
+    h["log_desired"] = log_output(planner.GetOutputPort("desired"), builder, period)
+    h["log_measured"] = log_output(plant.GetOutputPort("measured"), builder, period)
+    h["log_measured_used"] = log_output(measured, builder, period) if h["noise"] else None
+    h["log_integral"] = log_output(ctrl.GetOutputPort("integral"), builder, period) if gains.has_integral else None
+    h["log_tau"] = log_output(tau, builder, period) if log_torque else None
+    h["log_tau_applied"] = log_output(tau_applied, builder, period) if log_torque and h["disturbance"] else None
+    h["log_error"] = log_output(ctrl.GetOutputPort("error"), builder, period)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{cfg.name}")
     h["plant_params"], h["model_params"], h["gains"] = plant_params, model_params, gains

@@ -27,9 +27,9 @@ from pydrake.systems.primitives import Integrator
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import (
     ClosedLoopResult,
-    _log,
     gains_of,
     initial_configuration,
+    log_output,
     mpc_designs,
     read_logs,
     run_loop,
@@ -127,7 +127,7 @@ def build_ensemble_loop(configs):
         integral = builder.AddNamedSystem("integral", Integrator(3 * n))  # d/dt int e = e
         builder.Connect(err.GetOutputPort("position_error"), integral.get_input_port())
         builder.Connect(integral.get_output_port(), law.GetInputPort("integral"))
-        h["log_integral"] = _log(integral.get_output_port(), builder, c0.publish_period)
+        h["log_integral"] = log_output(integral.get_output_port(), builder, c0.publish_period)
     tau = law.GetOutputPort("tau")
     h["disturbance"] = None
     if np.any(np.asarray(c0.disturbance) != 0):  # check_ensemble: one disturbance for all members
@@ -142,9 +142,9 @@ def build_ensemble_loop(configs):
         mpc = h["mpc"] = builder.AddNamedSystem("mpc", EnsembleLaguerreMPC(mpc_designs(gains, m), n, dt=m.dt))
         builder.Connect(err.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), law.GetInputPort("u_mpc"))
-        h["log_u_mpc"] = _log(mpc.GetOutputPort("u"), builder, c0.publish_period)
-    h["log_desired"] = _log(planner.GetOutputPort("desired"), builder, c0.publish_period)
-    h["log_measured"] = _log(plant.GetOutputPort("measured"), builder, c0.publish_period)
+        h["log_u_mpc"] = log_output(mpc.GetOutputPort("u"), builder, c0.publish_period)
+    h["log_desired"] = log_output(planner.GetOutputPort("desired"), builder, c0.publish_period)
+    h["log_measured"] = log_output(plant.GetOutputPort("measured"), builder, c0.publish_period)
     diagram = builder.Build()
     diagram.set_name(f"ensemble_{c0.name}_x{n}")
     return diagram, h

@@ -31,7 +31,7 @@ def _f3(default):
 
 @dataclasses.dataclass
 class CapturedObjectConfig:
-    """A captured object merged into link 3, Eqs. (5-18)-(5-20): kg, kg m^2, m."""
+    """A captured object merged into link 3, Eq. (5-18) to Eq. (5-20): kg, kg m^2, m."""
 
     m_s: float = 200.0
     I_s: float = 100.0
@@ -126,7 +126,7 @@ class MPCConfig:
 
 @dataclasses.dataclass
 class ControllerConfig:
-    """Which model-based controller, with gains from (omega_n, zeta) (Eqs. (4-29), (4-33))."""
+    """Which model-based controller, with gains from (omega_n, zeta) (Eq. (4-29), Eq. (4-33))."""
 
     kind: str = "pid"
     omega_n: float = 7.532

@@ -14,6 +14,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 
 from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.model.signals import QDOT, THETA0, X_E, Y_E, Q
 from ffsms_drake.systems.multibody_plant import ARM_PLANE_Z, MultibodyFFSMSPlant
 
 _MESHCAT = None
@@ -55,7 +56,7 @@ def replay_html(params: FFSMSParameters, t, measured, *, fps: float = 32.0, targ
     t = np.asarray(t, float)
     frames = np.arange(t[0], t[-1] + 1e-9, 1.0 / fps)
     idx = np.clip(np.searchsorted(t, frames), 0, len(t) - 1)
-    meshcat.SetLine("/trail", np.vstack([measured[:, 8], measured[:, 9],
+    meshcat.SetLine("/trail", np.vstack([measured[:, X_E], measured[:, Y_E],
                                          np.full(len(t), ARM_PLANE_Z)]), 2.0, Rgba(0.2, 0.4, 0.9, 1))
     if target is not None:
         meshcat.SetObject("/target", Sphere(0.09), Rgba(0.1, 0.7, 0.2, 1))
@@ -64,7 +65,7 @@ def replay_html(params: FFSMSParameters, t, measured, *, fps: float = 32.0, targ
     viz.StartRecording(set_transforms_while_recording=False)
     for tf, i in zip(frames, idx):
         y = measured[i]
-        ffsms.set_initial_state(fctx, y[0:3], y[3:6], y[6])
+        ffsms.set_initial_state(fctx, y[Q], y[QDOT], y[THETA0])
         ctx.SetTime(float(tf))
         viz.ForcedPublish(vctx)
     viz.StopRecording()

@@ -7,6 +7,7 @@ import json
 import numpy as np
 
 from ffsms_drake.diagrams.replay import replay_html
+from ffsms_drake.model.signals import THETA0, THETA_E, X_E, Y_E, Q
 from ffsms_drake.scenarios import figures
 
 SNAPSHOT_TIMES = (0.0, 3.0, 6.0)
@@ -18,13 +19,13 @@ def snapshot_figure(params, t, measured, time, title):
 
     i = int(np.argmin(np.abs(t - time)))
     y = measured[i]
-    pts = figures.body_points(params, y[0:3], y[6])
+    pts = figures.body_points(params, y[Q], y[THETA0])
     fig, ax = plt.subplots(figsize=(5, 5))
     figures.draw_workspace(ax, params)
     ax.plot(pts[:2, 0], pts[:2, 1], "-", color=(0.85, 0.65, 0.0), lw=8, solid_capstyle="butt", label="base")
     ax.plot(pts[1:, 0], pts[1:, 1], "o-", color=(0.15, 0.15, 0.35), lw=2.5, ms=5, label="arm")
-    ax.plot(measured[: i + 1, 8], measured[: i + 1, 9], "-", color="tab:blue", lw=1, label="end-effector path")
-    ax.plot(y[8], y[9], "o", color="tab:red", ms=6, label="end-effector")
+    ax.plot(measured[: i + 1, X_E], measured[: i + 1, Y_E], "-", color="tab:blue", lw=1, label="end-effector path")
+    ax.plot(y[X_E], y[Y_E], "o", color="tab:red", ms=6, label="end-effector")
     ax.set_aspect("equal")
     ax.set_xlim(-5.5, 5.5)
     ax.set_ylim(-5.5, 5.5)
@@ -33,8 +34,8 @@ def snapshot_figure(params, t, measured, time, title):
     ax.set_title(f"{title}, t = {t[i]:.2f} s")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
-    return fig, {"t": float(t[i]), "x_E": float(y[8]), "y_E": float(y[9]), "theta_E": float(y[10]),
-                 "q": [float(v) for v in y[0:3]], "theta0": float(y[6])}
+    return fig, {"t": float(t[i]), "x_E": float(y[X_E]), "y_E": float(y[Y_E]), "theta_E": float(y[THETA_E]),
+                 "q": [float(v) for v in y[Q]], "theta0": float(y[THETA0])}
 
 
 def write_animation(out, scenario, result, run_name: str, *, mode_2d: bool = False) -> list:

@@ -79,7 +79,7 @@ def _common_figures(name, scenario, results, put):
     if space == "cartesian":
         dets = {r: (res.t, np.array([det_generalized_jacobian(model, q) for q in res.measured[:, 0:3]]))
                 for r, res in results.items()}
-        put(figures.single_panel(first.t, dets, "det J* (m^2)", "Figure 5-5: det J* (Eq. 2-38) along the path"),
+        put(figures.single_panel(first.t, dets, "det J* (m^2)", "Figure 5-5: det J* (Eq. (2-38)) along the path"),
             "fig_5_5_det_J.png")
 
 

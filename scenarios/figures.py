@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ffsms_drake.model.barycentric import barycentric_lengths  # noqa: E402
+from ffsms_drake.model.signals import THETA0, X_E, Y_E, Q  # noqa: E402
 from ffsms_drake.model.workspace import workspace  # noqa: E402
 
 JOINT_LABELS = ("joint 1", "joint 2", "joint 3")
@@ -42,7 +43,7 @@ def link3_barycenter_path(params, measured):
     e = s[:, 4]
     out = []
     for y in measured:
-        phi = y[6] + np.concatenate([[0.0], np.cumsum(y[0:3])])
+        phi = y[THETA0] + np.concatenate([[0.0], np.cumsum(y[Q])])
         out.append([e[:3] @ np.cos(phi[:3]), e[:3] @ np.sin(phi[:3])])
     return np.array(out)
 
@@ -71,12 +72,12 @@ def motion_figure(params, result, title, n_snapshots=4):
     y = result.measured
     idx = np.linspace(0, len(result.t) - 1, n_snapshots).astype(int)
     for k, i in enumerate(idx):
-        pts = body_points(params, y[i, 0:3], y[i, 6])
+        pts = body_points(params, y[i, Q], y[i, THETA0])
         shade = 0.25 + 0.75 * k / max(1, n_snapshots - 1)
         ax.plot(pts[:2, 0], pts[:2, 1], "-", color=(0.8, 0.6, 0.0, shade), lw=6, solid_capstyle="butt")
         ax.plot(pts[1:, 0], pts[1:, 1], "o-", color=(0.1, 0.1, 0.4, shade), lw=2, ms=4,
                 label=f"t = {result.t[i]:.1f} s")
-    ax.plot(y[:, 8], y[:, 9], "-", color="tab:blue", lw=1, label="end-effector path")
+    ax.plot(y[:, X_E], y[:, Y_E], "-", color="tab:blue", lw=1, label="end-effector path")
     bc = link3_barycenter_path(params, y)
     ax.plot(bc[:, 0], bc[:, 1], ":", color="tab:purple", lw=1.2, label="link-3 barycenter")
     ax.plot(0, 0, "k+", ms=10, label="system CM")

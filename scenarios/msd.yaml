@@ -1,5 +1,5 @@
 # Mass-damper-spring example of thesis Section 3.4 (SI units).
-# R = 1e-6, not the 1e-5 printed in the thesis: see READING-NOTES Section 3.
+# R = 1e-6, not the 1e-5 printed in the thesis: see docs/thesis-notes.md Section 3.
 mass: 10.0          # kg
 damping: 5.0        # N s/m
 stiffness: 5.0      # N/m

@@ -53,7 +53,7 @@ def _section_example(m):
         out.append(f"| max joint error, {lab} | about {t:.0e} rad | {ours:.2e} rad | "
                    f"thesis / ours = {ratio:.2g}{flag} |")
     K = m["mpc_design"]["K_mpc"]
-    out.append(f"| K_mpc (4-32) | {th['K_mpc']} | [{K[0]:.2f}, {K[1]:.3f}, {K[2]:.2f}] | "
+    out.append(f"| K_mpc, Eq. (4-32) | {th['K_mpc']} | [{K[0]:.2f}, {K[1]:.3f}, {K[2]:.2f}] | "
                f"{max(abs(a / b - 1) for a, b in zip(K, th['K_mpc'])) * 100:.3f} % |")
     out.append(f"| p | {th['p']} | {m['mpc_design']['p']:.4f} | {m['mpc_design']['p'] - th['p']:+.1e} |")
     out += ["", "With a perfect model and no disturbance the model-based laws cancel the dynamics exactly, "
@@ -139,8 +139,8 @@ def _scenario_section(name, title, m):
 
         lin = step_disturbance_peaks()
         out += ["", f"Why S1 differs: with a perfect model a constant disturbance is a step in each axis's "
-                f"error acceleration, and the two linear error loops (PID (4-7) with gains (4-34); PD (4-9) "
-                f"with u' = -K_mpc x, K_mpc of (4-32)) then have step-response peaks "
+                f"error acceleration, and the two linear error loops (PID, Eq. (4-7), with gains of Eq. (4-34); PD, Eq. (4-9), "
+                f"with u' = -K_mpc x, K_mpc of Eq. (4-32)) then have step-response peaks "
                 f"{lin['pid_peak']:.4g} and {lin['pd_mpc_peak']:.4g}: a reduction of "
                 f"{lin['reduction_percent']:.1f} % on every axis, computed without any simulation "
                 "(`ffsms_drake.control.linear_analysis`). Our nonlinear runs on both plants reproduce that number, "

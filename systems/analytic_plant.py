@@ -67,7 +67,7 @@ class AnalyticFFSMSPlant(LeafSystem):
         x = context.get_continuous_state_vector().CopyToVector().tolist()
         qdot = x[4:7]
         tau = self.tau_port.Eval(context).tolist()
-        th0dot, a1, a2, a3 = self._model.rates(x[1:4], qdot, tau, self.h_cm)  # Eqs. (2-28), (2-56)
+        th0dot, a1, a2, a3 = self._model.rates(x[1:4], qdot, tau, self.h_cm)  # Eq. (2-28), Eq. (2-56)
         derivatives.SetFromVector([th0dot, *qdot, a1, a2, a3])
 
     def _calc_measured(self, context, output):

@@ -19,7 +19,7 @@ from ffsms_drake.control.control_laws import model_based_torque
 from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
-from ffsms_drake.model.signals import THETA0, Q, tracked_slices
+from ffsms_drake.model.signals import THETA0, Measured, Q, tracked_slices
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
 # start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*
@@ -158,7 +158,7 @@ class _TorqueLaw(LeafSystem):
 
 
 class JointSpaceTorqueLaw(_TorqueLaw):
-    """tau = H^(q) a_cmd + C^*(q, q') q' + g^_h, Eqs. (4-3), (4-6), (4-8).
+    """tau = H^(q) a_cmd + C^*(q, q') q' + g^_h, Eq. (4-3), Eq. (4-6), Eq. (4-8).
 
     .. pydrake_system::
 
@@ -182,11 +182,11 @@ class JointSpaceTorqueLaw(_TorqueLaw):
     # per stage cost 1.8 % of a PID run (instructions.py), on pybind-derived objects
     def _calc_tau(self, context, output):
         d, y, z, u = self._inputs(context)
-        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # (4-3)
+        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # Eq. (4-3)
 
 
 class CartesianTorqueLaw(_TorqueLaw):
-    """tau = J^T [H_x^ a_cmd + C_x^* x'], Eqs. (4-19), (4-20), (4-23), (4-25).
+    """tau = J^T [H_x^ a_cmd + C_x^* x'], Eq. (4-19), Eq. (4-20), Eq. (4-23), Eq. (4-25).
 
     .. pydrake_system::
 
@@ -205,7 +205,7 @@ class CartesianTorqueLaw(_TorqueLaw):
     def __init__(self, model_params, gains, use_mpc=False,
                  singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
         self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
-        self.h_cm = 0.0  # the Cartesian dynamics (4-18) are derived for h_CM = 0
+        self.h_cm = 0.0  # the Cartesian dynamics, Eq. (4-18), are derived for h_CM = 0
         super().__init__(model_params, gains, use_mpc)
 
     def _calc_tau(self, context, output):
@@ -213,12 +213,12 @@ class CartesianTorqueLaw(_TorqueLaw):
 
         def check_det(det):
             if not abs(det) >= self.singularity_threshold:
-                qd = np.degrees(y[Q])
+                qd, m = np.degrees(y[Q]), Measured(y)
                 raise DynamicSingularityError(
                     f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
                     f"{abs(det):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
                     f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
-                    f"end-effector ({y[8]:.4f} m, {y[9]:.4f} m, {np.degrees(y[10]):.3f} deg)"
+                    f"end-effector ({m.x_E:.4f} m, {m.y_E:.4f} m, {np.degrees(m.theta_E):.3f} deg)"
                 )
 
         output.SetFromVector(model_based_torque(self._model, self.gains, "cartesian", d, y, z, u,
@@ -262,7 +262,7 @@ class _ModelBasedController(Diagram):
 
 
 class JointSpaceController(_ModelBasedController):
-    """Model-based joint-space PD (4-3), PID (4-6) or PD + MPC (4-8).
+    """Model-based joint-space PD (Eq. (4-3)), PID (Eq. (4-6)) or PD + MPC (Eq. (4-8)).
 
     .. pydrake_system::
 
@@ -302,7 +302,7 @@ class JointSpaceController(_ModelBasedController):
 
 
 class CartesianController(_ModelBasedController):
-    """Model-based transpose-Jacobian PD (4-20), PID (4-23) or PD + MPC (4-25).
+    """Model-based transpose-Jacobian PD (Eq. (4-20)), PID (Eq. (4-23)) or PD + MPC (Eq. (4-25)).
 
     .. pydrake_system::
 
@@ -319,7 +319,7 @@ class CartesianController(_ModelBasedController):
     - ``desired`` (9): x_d, x_d', x_d'' of (x_E, y_E, theta_E) (m, m, rad and rates).
     - ``measured`` (14): reads q, q', theta0, theta0' (for J and J'), and the
       end-effector pose x and rates x' (cameras, Section 4.3).
-    - ``tau`` (3): tau = J^T [H_x^ a_cmd + C_x^* x'], N m, with H_x, C_x* of (4-19).
+    - ``tau`` (3): tau = J^T [H_x^ a_cmd + C_x^* x'], N m, with H_x, C_x* of Eq. (4-19).
     - ``error`` (6): e_x = x_d - x and e_x' (m, m, rad and rates).
 
     - ``integral`` (3): int e_x dt (PID only).

@@ -72,7 +72,7 @@ class EnsembleAnalyticPlant(LeafSystem):
         x = context.get_continuous_state_vector().CopyToVector().reshape(7, self.n)
         tau = self.tau_port.Eval(context).reshape(3, self.n)
         th0d, a1, a2, a3 = self._model.rates([x[1], x[2], x[3]], [x[4], x[5], x[6]],
-                                             [tau[0], tau[1], tau[2]], self.h_cm)  # Eqs. (2-28), (2-56)
+                                             [tau[0], tau[1], tau[2]], self.h_cm)  # Eq. (2-28), Eq. (2-56)
         derivatives.get_mutable_vector().SetFromVector(np.concatenate([th0d, x[4:7].ravel(), a1, a2, a3]))
 
     def _calc_measured(self, context, output):
@@ -121,8 +121,8 @@ class EnsembleTrackingError(LeafSystem):
 
 
 class EnsembleTorqueLaw(LeafSystem):
-    """The model-based torque laws of Chapter 4 for N members: joint space (4-3), (4-6), (4-8)
-    or Cartesian space (4-20), (4-23), (4-25).
+    """The model-based torque laws of Chapter 4 for N members: joint space Eq. (4-3), Eq. (4-6), Eq. (4-8)
+    or Cartesian space Eq. (4-20), Eq. (4-23), Eq. (4-25).
 
     .. pydrake_system::
 
@@ -215,7 +215,7 @@ class EnsembleTorqueLaw(LeafSystem):
                 raise DynamicSingularityError(self._member_error(
                     context, f"dynamic singularity, |det J*| < {self.singularity_threshold:g} m^2", ~ok))
 
-        # Eqs. (4-3)-(4-8), (4-20)-(4-25), the same function as the single-member laws
+        # Eq. (4-3) to Eq. (4-8), Eq. (4-20) to Eq. (4-25), the same function as the single-member laws
         tau = model_based_torque(self._model, self.gains, self.space, d, list(y), z, u, check_det=check_det)
         output.SetFromVector(np.concatenate(tau))
 
@@ -236,7 +236,7 @@ class EnsembleLaguerreMPC(LeafSystem):
     state; ``qp_stats`` (5): all zero (no QP is solved unconstrained; the port
     keeps the single-member layout). Every dt (from t = 0):
     e'' = (e' - e'_prev) / dt (0 at the first sample), u' = -K x with
-    x = [e', e'', e] (3-30), u += dt u' (3-32). A non-finite u raises
+    x = [e', e'', e], Eq. (3-30); u += dt u', Eq. (3-32). A non-finite u raises
     FloatingPointError naming the member (the single-member controller holds it
     and counts a fallback; run such a member alone to see that). Constraints
     are not supported here: use the single-member systems.

@@ -72,7 +72,7 @@ _OBJECT_COLOR = np.array([0.30, 0.55, 0.85, 0.9])
 
 def _register_visuals(plant, params, bodies, captured_object=False):
     """Boxes for the base and links, discs at the joints, a sphere at the end-effector and,
-    for a captured object merged into link 3 (Eqs. (5-18)-(5-20)), a cube at its CM (which
+    for a captured object merged into link 3 (Eq. (5-18) to Eq. (5-20)), a cube at its CM (which
     ``with_captured_object`` makes the end-effector point, r3 = r3')."""
     if not plant.geometry_source_is_registered():
         return

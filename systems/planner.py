@@ -18,7 +18,7 @@ class QuinticPlanner(Diagram):
         - desired
 
     ``desired`` (3n): [p_1..p_n, p_1'..p_n', p_1''..p_n''] at the context's
-    time: Eqs. (4-27)-(4-28) on [0, t_f] and constant velocity after t_f
+    time: Eq. (4-27) to Eq. (4-28) on [0, t_f] and constant velocity after t_f
     (see :class:`ffsms_drake.planning.quintic.QuinticTrajectory`), up to ``t_end``.
     The same planner serves joint space (rad) and Cartesian space (m, m, rad).
     No inputs, no state. Built as Drake's TrajectorySource over a

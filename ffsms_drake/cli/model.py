@@ -52,12 +52,12 @@ def _fmt_matrix(name, M):
 def _print_text(r):
     p = r["pose"]
     print(f"q = {r['q_deg']} deg, theta0 = {r['theta0_deg']} deg")
-    print(f"a, b, c, d = {', '.join(f'{x:.6f}' for x in r['abcd_m'])} m   (Eq. 2-10)")
-    print(f"pose: x_E = {p['x_E_m']:.6f} m, y_E = {p['y_E_m']:.6f} m, theta_E = {p['theta_E_deg']:.6f} deg   (Eq. 2-9)")
-    print(_fmt_matrix("H", r["H"]) + "   (Eq. 2-57, kg m^2)")
-    print(_fmt_matrix("J*", r["J_star"]) + "   (Eq. 2-37)")
-    print(f"det J* = {r['det_J_star']:.9g} m^2   (Eq. 2-38)")
-    print(f"0D = {r['D0']:.6f} kg m^2, 0Dq = [{', '.join(f'{x:.6f}' for x in r['D0q'])}] kg m^2   (Eq. 2-29)")
+    print(f"a, b, c, d = {', '.join(f'{x:.6f}' for x in r['abcd_m'])} m   (Eq. (2-10))")
+    print(f"pose: x_E = {p['x_E_m']:.6f} m, y_E = {p['y_E_m']:.6f} m, theta_E = {p['theta_E_deg']:.6f} deg   (Eq. (2-9))")
+    print(_fmt_matrix("H", r["H"]) + "   (Eq. (2-57), kg m^2)")
+    print(_fmt_matrix("J*", r["J_star"]) + "   (Eq. (2-37))")
+    print(f"det J* = {r['det_J_star']:.9g} m^2   (Eq. (2-38))")
+    print(f"0D = {r['D0']:.6f} kg m^2, 0Dq = [{', '.join(f'{x:.6f}' for x in r['D0q'])}] kg m^2   (Eq. (2-29))")
     ann = ", ".join(f"[{lo:.4f}, {hi:.4f}]" for lo, hi in r["pdw_annuli_m"])
     where = "PDW (a dynamic singularity may occur, depending on the path)" if r["in_pdw"] else "PIW"
     print(f"link-3 barycenter at R = {r['barycenter_radius_m']:.6f} m; PDW annuli {ann} m -> {where}")

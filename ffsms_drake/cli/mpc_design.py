@@ -35,7 +35,7 @@ def _p_value(text: str):
 
 
 def design_report(*, kp: float, kd: float, N: int, Tp: float, R: float, p=None) -> dict:
-    """Design the per-axis MPC on the error model (4-10)/(4-11) and describe it.
+    """Design the per-axis MPC on the error model of Eq. (4-10), Eq. (4-11) and describe it.
 
     Args:
         kp (1/s^2), kd (1/s): PD gains of the error model.
@@ -84,13 +84,13 @@ def _run_design(args) -> int:
     if args.json:
         print(json.dumps(r, indent=2))
         return 0
-    print(f"error model (4-10): K_P = {r['K_P']:.6g} 1/s^2, K_D = {r['K_D']:.6g} 1/s")
+    print(f"error model (Eq. (4-10)): K_P = {r['K_P']:.6g} 1/s^2, K_D = {r['K_D']:.6g} 1/s")
     print(f"N = {r['N']}, Tp = {r['Tp_s']:g} s, R = {r['R']:g}, Q = C^T C")
     if p is None:
         print(f"p = {r['p']:.6g} 1/s (the dominant LQR pole)")
     else:
         print(f"p = {r['p']:.6g} 1/s (given; dominant LQR pole {r['dominant_lqr_pole']:.6g} 1/s)")
-    print("K_mpc = [" + ", ".join(f"{k:.6g}" for k in r["K_mpc"]) + "]   (Eq. 3-31)")
+    print("K_mpc = [" + ", ".join(f"{k:.6g}" for k in r["K_mpc"]) + "]   (Eq. (3-31))")
     poles = ", ".join(
         f"{re:.4f}{im:+.4f}i" if im else f"{re:.4f}" for re, im in r["closed_loop_poles"]
     )

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 
 def positive(name: str, value) -> float:
     """``value`` as a float, or ValueError naming ``name`` unless it is finite and > 0."""
@@ -14,3 +16,14 @@ def positive(name: str, value) -> float:
     if not math.isfinite(f) or f <= 0:
         raise ValueError(f"{name} must be positive and finite, got {value!r}")
     return f
+
+
+def joint_vector(q, name: str = "q") -> np.ndarray:
+    """``q`` as a 3-vector of floats, or ValueError naming ``name``; object arrays (AutoDiffXd,
+    symbolic) pass unchanged so the array forms of the model take every Drake scalar."""
+    q = np.asarray(q)
+    if q.dtype != object:
+        q = q.astype(float)
+    if q.shape != (3,):
+        raise ValueError(f"{name} must have 3 entries, got shape {q.shape}")
+    return q

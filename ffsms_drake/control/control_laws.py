@@ -1,9 +1,9 @@
 """Model-based PD / PID / PD + MPC control laws in joint and Cartesian space (Chapter 4).
 
-The gains (4-29)/(4-33) and the bracket ``commanded_acceleration`` are what
+The gains of Eq. (4-29), Eq. (4-33) and the bracket ``commanded_acceleration`` are what
 the Drake systems in ``ffsms_drake.systems.controllers`` use, with the model
 terms of ``ffsms_drake.model.reduced_model``. ``cartesian_terms`` / ``cartesian_torque``
-are the array form of the Cartesian law (4-19)-(4-20), built on the Christoffel
+are the array form of the Cartesian law, Eq. (4-19) to Eq. (4-20), built on the Christoffel
 references of ``dynamics``, against which the tests check the systems.
 """
 
@@ -22,7 +22,7 @@ from ffsms_drake.model.signals import QDOT, THETA0, THETA0DOT, XDOT, Q, X
 def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
     """x_d'' + K_D (x_d' - x') + K_P (x_d - x) [+ K_I int e] [+ u_MPC], per axis: a 3-tuple.
 
-    The bracket of Eqs. (4-3)/(4-6)/(4-8) and (4-20)/(4-23)/(4-25).
+    The bracket of Eq. (4-3), Eq. (4-6), Eq. (4-8) and Eq. (4-20), Eq. (4-23), Eq. (4-25).
     ``desired`` is [x_d, x_d', x_d''] (9 entries); ``x``, ``xdot``, ``integral``
     and ``u_mpc`` have 3. Entries may be floats or arrays (one value per
     ensemble member): the operations are elementwise, in this fixed order.
@@ -44,8 +44,8 @@ def model_based_torque(model, gains, space, desired, measured, integral=None, u_
                        h_cm: float = 0.0, check_det=None):
     """The model-based torque of Chapter 4 from the law's inputs, a 3-tuple (N m).
 
-    Joint space: tau = H^ a_cmd + C^* q' + g^_h, Eqs. (4-3), (4-6), (4-8).
-    Cartesian space: tau = J^T [H_x^ a_cmd + C_x^* x'], Eqs. (4-19), (4-20), (4-23), (4-25)
+    Joint space: tau = H^ a_cmd + C^* q' + g^_h, Eq. (4-3), Eq. (4-6), Eq. (4-8).
+    Cartesian space: tau = J^T [H_x^ a_cmd + C_x^* x'], Eq. (4-19), Eq. (4-20), Eq. (4-23), Eq. (4-25)
     (derived for h_CM = 0, so ``h_cm`` is not used there).
 
     The single torque-law systems, the ensemble's and the recomputation of a
@@ -66,7 +66,7 @@ def model_based_torque(model, gains, space, desired, measured, integral=None, u_
     if space == "joint":
         a = commanded_acceleration(gains, desired, q, qdot, integral, u_mpc)
         return model.joint_torque(q, qdot, a, h_cm)  # Eq. (4-3)
-    jac = model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eqs. (2-37), (2-38)
+    jac = model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eq. (2-37), Eq. (2-38)
     if check_det is not None:
         check_det(jac[2])
     xdot = y[XDOT]
@@ -78,8 +78,8 @@ def model_based_torque(model, gains, space, desired, measured, integral=None, u_
 class CartesianTerms:
     """Model quantities of the transpose-Jacobian law at one measured state.
 
-    J = R0(theta0) J* (4-13), its inverse and time derivative, det J* (2-38),
-    H and, through dH, C* (2-57) of the controller's model (``coriolis_times``).
+    J = R0(theta0) J* (Eq. (4-13)), its inverse and time derivative, det J* (Eq. (2-38)),
+    H and, through dH, C* (Eq. (2-57)) of the controller's model (``coriolis_times``).
     """
 
     J: np.ndarray
@@ -105,7 +105,7 @@ def _inv3(M):
 def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
     """:class:`CartesianTerms` at a measured state (array form, the tests' reference).
 
-    The Cartesian dynamics (4-18) are derived for h_CM = 0 (Section 4.3.1).
+    The Cartesian dynamics, Eq. (4-18), are derived for h_CM = 0 (Section 4.3.1).
     """
     terms = reduced_terms(params, q)
     Js, Js_dot = jacobian_star_and_dot(params, q, qdot)
@@ -123,7 +123,7 @@ def cartesian_terms(params: FFSMSParameters, q, qdot, theta0, theta0dot):
 
 
 def cartesian_torque(terms: CartesianTerms, a_cmd, xdot):
-    """tau = J^T f with f = H_x a_cmd + C_x* x', Eqs. (4-19)-(4-20).
+    """tau = J^T f with f = H_x a_cmd + C_x* x', Eq. (4-19) to Eq. (4-20).
 
     With H_x = J^-T H J^-1 and C_x* = J^-T (C* - H J^-1 J') J^-1 this is
     tau = H J^-1 (a_cmd - J' J^-1 x') + C* J^-1 x', evaluated with J^-1 once

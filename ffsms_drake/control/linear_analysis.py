@@ -3,8 +3,8 @@
 With a perfect model, a constant disturbance enters every axis of the
 model-based loops as a step w in the error acceleration:
 
-    PID (4-7):      e'' + K_D e' + K_P e + K_I int e = -w
-    PD + MPC (4-9): e'' + K_D e' + K_P e = -u - w,  u' = -K_mpc [e', e'', e]
+    PID, Eq. (4-7):      e'' + K_D e' + K_P e + K_I int e = -w
+    PD + MPC, Eq. (4-9): e'' + K_D e' + K_P e = -u - w,  u' = -K_mpc [e', e'', e]
 
 Both are LTI, so their step responses follow exactly from matrix exponentials.
 The ratio of the peak errors is what the published gains imply for Scenario 1

@@ -1,4 +1,4 @@
-"""Barycentric vectors of the planar FFSMS (Section 2.2, Eqs. (2-3)-(2-10), (2-30)).
+"""Barycentric vectors of the planar FFSMS (Section 2.2, Eq. (2-3) to Eq. (2-10), Eq. (2-30)).
 
 With the system CM at the origin, the CM of body k and the end-effector are
 
@@ -8,8 +8,8 @@ where e_i is the unit vector along body i (angle phi_i = theta0 + q1 + ... + qi)
 and s[i, k] are constant signed lengths: the planar form of Eq. (2-5), the
 barycentric vectors l*_i, c*_i, r*_i all lying along their own body. The
 end-effector lengths s[:, E] are the constants (a, b, c, d) of Eq. (2-10), and
-the kinetic energy (2-46) is 1/2 sum_ij alpha_ij cos(phi_i - phi_j) phi_i' phi_j'
-with alpha = I + sum_k m_k s[:, k] s[:, k]^T, the coefficients a_ij of (2-30).
+the kinetic energy of Eq. (2-46) is 1/2 sum_ij alpha_ij cos(phi_i - phi_j) phi_i' phi_j'
+with alpha = I + sum_k m_k s[:, k] s[:, k]^T, the coefficients a_ij of Eq. (2-30).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def barycentric_lengths(params: FFSMSParameters) -> np.ndarray:
     for i in range(1, 4):
         L[i, i] = l_[i]
         L[i, i + 1 :] = l_[i] + r[i]
-    s = L - (L[:, :4] @ m)[:, None] / m.sum()  # Eq. (2-3)-(2-5): measured from the system CM
+    s = L - (L[:, :4] @ m)[:, None] / m.sum()  # Eq. (2-3) to Eq. (2-5): measured from the system CM
     s.setflags(write=False)
     return s
 
@@ -70,7 +70,7 @@ def abcd(params: FFSMSParameters) -> tuple:
 
 
 def a_coefficients(params: FFSMSParameters) -> dict:
-    """The closed forms a_00 ... a_33 of Eq. (2-30) (plus the a m3 l3 terms of (2-29)).
+    """The closed forms a_00 ... a_33 of Eq. (2-30) (plus the a m3 l3 terms of Eq. (2-29)).
 
     Kept literally as printed, so the tests can check them against the
     barycentric derivation in :func:`inertia_coefficients`.

@@ -1,6 +1,6 @@
-"""Reduced dynamics of the planar FFSMS, Eqs. (2-53)-(2-57).
+"""Reduced dynamics of the planar FFSMS, Eq. (2-53) to Eq. (2-57).
 
-    H(q) q'' + C*(q, q', h_CM) q' + g_h(q, h_CM) = tau          (2-56)
+    H(q) q'' + C*(q, q', h_CM) q' + g_h(q, h_CM) = tau          Eq. (2-56)
 
 theta0 is cyclic and eliminated through the angular momentum h_CM (Routhian,
 Eq. (2-55)). C is built from the Christoffel symbols of H, so H' - 2C is
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ffsms_drake.common.checks import joint_vector
 from ffsms_drake.model.inertia import generalized_inertia_and_derivatives
-from ffsms_drake.model.kinematics import _as_q
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
 
@@ -23,7 +23,7 @@ def reduced_terms(params: FFSMSParameters, q):
     """(H, dH, D, Dq, dD, dDq) at q: H (3x3) of Eq. (2-57), dH[k] = dH/dq_k (3x3x3),
     0D (scalar) and 0Dq (3,) of Eq. (2-29) with their q-derivatives dD (3,) and
     dDq[k] = d0Dq/dq_k (3x3)."""
-    Hs, dHs = generalized_inertia_and_derivatives(params, _as_q(q))
+    Hs, dHs = generalized_inertia_and_derivatives(params, joint_vector(q))
     D, Dq, Dqq = Hs[0, 0], Hs[0, 1:], Hs[1:, 1:]
     dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
     H = Dqq - np.outer(Dq, Dq) / D  # Eq. (2-57)
@@ -37,7 +37,7 @@ def reduced_terms(params: FFSMSParameters, q):
 
 def mass_matrix(params: FFSMSParameters, q) -> np.ndarray:
     """H(q) = 0Dqq - 0Dq^T 0D^-1 0Dq, Eq. (2-57), kg m^2."""
-    Hs, _ = generalized_inertia_and_derivatives(params, _as_q(q))
+    Hs, _ = generalized_inertia_and_derivatives(params, joint_vector(q))
     D, Dq = Hs[0, 0], Hs[0, 1:]
     return Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
 
@@ -73,7 +73,7 @@ def _g_h(terms, h_cm: float) -> np.ndarray:
 
 def coriolis_matrix(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> np.ndarray:
     """C*(q, q', h_CM) = C + C_h of Eq. (2-57), kg m^2 / s; q'^T (H' - 2C*) q' = 0."""
-    return coriolis_from_terms(reduced_terms(params, q), _as_q(qdot, "qdot"), h_cm)
+    return coriolis_from_terms(reduced_terms(params, q), joint_vector(qdot, "qdot"), h_cm)
 
 
 def momentum_gradient_term(params: FFSMSParameters, q, h_cm: float = 0.0) -> np.ndarray:
@@ -84,7 +84,7 @@ def momentum_gradient_term(params: FFSMSParameters, q, h_cm: float = 0.0) -> np.
 def mass_matrix_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
     """dH/dt = sum_k dH/dq_k q'_k, kg m^2 / s."""
     _, dH, *_ = reduced_terms(params, q)
-    return np.einsum("kij,k->ij", dH, _as_q(qdot, "qdot"))
+    return np.einsum("kij,k->ij", dH, joint_vector(qdot, "qdot"))
 
 
 def _reference_bias(terms, qdot, h_cm):
@@ -95,25 +95,25 @@ def _reference_bias(terms, qdot, h_cm):
 def inverse_dynamics(params: FFSMSParameters, q, qdot, qddot, h_cm: float = 0.0) -> np.ndarray:
     """tau = H q'' + C* q' + g_h, Eq. (2-56), N m."""
     terms = reduced_terms(params, q)
-    return terms[0] @ _as_q(qddot, "qddot") + _reference_bias(terms, _as_q(qdot, "qdot"), h_cm)
+    return terms[0] @ joint_vector(qddot, "qddot") + _reference_bias(terms, joint_vector(qdot, "qdot"), h_cm)
 
 
 def forward_dynamics(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0) -> np.ndarray:
     """q'' = H^-1 (tau - C* q' - g_h), Eq. (2-56), rad/s^2."""
     terms = reduced_terms(params, q)
-    rhs = np.asarray(tau, dtype=float) - _reference_bias(terms, _as_q(qdot, "qdot"), h_cm)
+    rhs = np.asarray(tau, dtype=float) - _reference_bias(terms, joint_vector(qdot, "qdot"), h_cm)
     return np.linalg.solve(terms[0], rhs)
 
 
 def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
     """T = 1/2 q'^T H q' + h_CM^2 / (2 0D), J (Eq. (2-47) with theta0' eliminated)."""
     H, _, D, *_ = reduced_terms(params, q)
-    qdot = _as_q(qdot, "qdot")
+    qdot = joint_vector(qdot, "qdot")
     return float(0.5 * qdot @ H @ qdot + 0.5 * h_cm**2 / D)
 
 
 def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
-    """(theta0', q'') of Eqs. (2-28) and (2-56): q'' = H^-1 (tau - C* q' - g_h).
+    """(theta0', q'') of Eq. (2-28) and Eq. (2-56): q'' = H^-1 (tau - C* q' - g_h).
 
     Floats; evaluated by :class:`ffsms_drake.model.reduced_model.ReducedModel` (the
     Euler-Lagrange bias in absolute body angles, reduced by the conserved
@@ -122,7 +122,7 @@ def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
     """
     tau = np.asarray(tau, dtype=float).reshape(3).tolist()
     th0dot, *qddot = reduced_model(params).rates(
-        _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), tau, float(h_cm))
+        joint_vector(q).tolist(), joint_vector(qdot, "qdot").tolist(), tau, float(h_cm))
     return th0dot, np.array(qddot)
 
 

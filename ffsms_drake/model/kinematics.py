@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ffsms_drake.common.checks import joint_vector
 from ffsms_drake.model.barycentric import abcd, end_effector_lengths, inertia_coefficients
 from ffsms_drake.model.inertia import (
     S,
@@ -17,20 +18,11 @@ from ffsms_drake.model.inertia import (
 )
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
+from ffsms_drake.model.signals import XDOT
 
 
 class UnreachablePoseError(ValueError):
     """The requested end-effector pose has no inverse-kinematics solution."""
-
-
-def _as_q(q, name="q") -> np.ndarray:
-    """q as a 3-vector of floats; object arrays (AutoDiffXd, symbolic) pass unchanged."""
-    q = np.asarray(q)
-    if q.dtype != object:
-        q = q.astype(float)
-    if q.shape != (3,):
-        raise ValueError(f"{name} must have 3 entries, got shape {q.shape}")
-    return q
 
 
 def body_angles(q) -> np.ndarray:
@@ -48,7 +40,7 @@ def rotation(theta0: float) -> np.ndarray:
 
 def end_effector_pose(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndarray:
     """[x_E, y_E, theta_E] of Eq. (2-9), m and rad, relative to the system CM."""
-    q = _as_q(q)
+    q = joint_vector(q)
     e = end_effector_lengths(params)
     phi = theta0 + body_angles(q)
     return np.array([e @ np.cos(phi), e @ np.sin(phi), phi[3]])  # Eq. (2-9)
@@ -56,7 +48,7 @@ def end_effector_pose(params: FFSMSParameters, q, theta0: float = 0.0) -> np.nda
 
 def barycenter_link3(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndarray:
     """Position of the barycenter of link 3 (end-effector less its d-term), m (Eq. (2-44))."""
-    q = _as_q(q)
+    q = joint_vector(q)
     e = end_effector_lengths(params)
     phi = theta0 + body_angles(q)[:3]
     return np.array([e[:3] @ np.cos(phi), e[:3] @ np.sin(phi)])
@@ -65,7 +57,7 @@ def barycenter_link3(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndar
 def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow: int = 1):
     """Joint angles reaching ``pose`` = [x_E, y_E, theta_E] for a given base attitude.
 
-    Eqs. (2-11)-(2-13). ``elbow = +1`` takes sin(q2) >= 0, ``-1`` the other
+    Eq. (2-11) to Eq. (2-13). ``elbow = +1`` takes sin(q2) >= 0, ``-1`` the other
     branch. q1 and q2 are returned in (-pi, pi]; q3 absorbs the rest of
     theta_E, so theta_E keeps its winding.
 
@@ -106,12 +98,12 @@ def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow
 
 def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
     """H*(q) of Eq. (2-48), 4 x 4, in the coordinates [theta0, q1, q2, q3]."""
-    return generalized_inertia_and_derivatives(params, _as_q(q))[0]
+    return generalized_inertia_and_derivatives(params, joint_vector(q))[0]
 
 
 def momentum_terms(params: FFSMSParameters, q):
     """(0D, 0Dq) of Eq. (2-29): h_CM = 0D theta0' + 0Dq q' (Eq. (2-28)); kg m^2."""
-    return generalized_inertia_row0(params, _as_q(q))
+    return generalized_inertia_row0(params, joint_vector(q))
 
 
 def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
@@ -121,19 +113,19 @@ def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
 
 
 def _jacobian_parts(params, q):
-    """B = [0J12; 0j22] and c = [0j11; 1] of Eqs. (2-20)-(2-21), the pieces of J* (2-37)."""
+    """B = [0J12; 0j22] and c = [0j11; 1] of Eq. (2-20), Eq. (2-21), the pieces of J* (Eq. (2-37))."""
     e = end_effector_lengths(params)
     psi = body_angles(q)
     G = np.vstack([-e * np.sin(psi), e * np.cos(psi)])  # d(position)/d(psi_i)
     GS = G @ S  # columns: [j11, J12] of Eq. (2-20)
-    B = np.vstack([GS[:, 1:], np.ones((1, 3))])  # [0J12; 0j22], Eq. (2-20)-(2-21)
+    B = np.vstack([GS[:, 1:], np.ones((1, 3))])  # [0J12; 0j22], Eq. (2-20), Eq. (2-21)
     cvec = np.array([GS[0, 0], GS[1, 0], 1.0])  # [0j11; 1]
     return B, cvec
 
 
 def generalized_jacobian(params: FFSMSParameters, q) -> np.ndarray:
     """J*(q) of Eq. (2-37), 3 x 3: end-effector rates in the base frame = J* q' (h_CM = 0)."""
-    q = _as_q(q)
+    q = joint_vector(q)
     B, cvec = _jacobian_parts(params, q)
     D, Dq = momentum_terms(params, q)
     return B - np.outer(cvec, Dq) / D  # Eq. (2-37)
@@ -141,13 +133,13 @@ def generalized_jacobian(params: FFSMSParameters, q) -> np.ndarray:
 
 def det_generalized_jacobian(params: FFSMSParameters, q) -> float:
     """det J* by the closed form of Eq. (2-38): j* / 0D, m^2."""
-    q = _as_q(q)
+    q = joint_vector(q)
     return j_star(params, q) / momentum_terms(params, q)[0]  # Eq. (2-38)
 
 
 def j_star(params: FFSMSParameters, q) -> float:
     """j* of Eq. (2-39): the numerator of det J*, zero exactly on dynamic singularities."""
-    q = _as_q(q)
+    q = joint_vector(q)
     a, b, c, _ = abcd(params)
     psi = body_angles(q)
     alpha = inertia_coefficients(params)
@@ -168,7 +160,7 @@ def jacobian_star_and_dot(params: FFSMSParameters, q, qdot):
     Floats only, evaluated in scalars by ``ReducedModel.jacobian_star_and_dot``;
     ``generalized_jacobian`` is the array form that AutoDiffXd can differentiate.
     """
-    Js, Jd, _ = reduced_model(params).jacobian_star_and_dot(_as_q(q).tolist(), _as_q(qdot, "qdot").tolist())
+    Js, Jd, _ = reduced_model(params).jacobian_star_and_dot(joint_vector(q).tolist(), joint_vector(qdot, "qdot").tolist())
     return np.array(Js).reshape(3, 3), np.array(Jd).reshape(3, 3)
 
 
@@ -192,8 +184,8 @@ def jacobian_dot(params: FFSMSParameters, q, qdot, theta0: float, theta0dot: flo
 def end_effector_velocity(params: FFSMSParameters, q, qdot, theta0: float, h_cm: float = 0.0):
     """[x_E', y_E', theta_E'] in the inertial frame, m/s and rad/s.
 
-    Eqs. (2-20)-(2-21) with theta0' from (2-28); for h_CM = 0 this is J q'. The
+    Eq. (2-20), Eq. (2-21) with theta0' from Eq. (2-28); for h_CM = 0 this is J q'. The
     end-effector rates of ``ReducedModel.measured``.
     """
-    y = reduced_model(params).measured(float(theta0), _as_q(q).tolist(), _as_q(qdot, "qdot").tolist(), float(h_cm))
-    return np.array(y[11:14])
+    y = reduced_model(params).measured(float(theta0), joint_vector(q).tolist(), joint_vector(qdot, "qdot").tolist(), float(h_cm))
+    return np.array(y[XDOT])

@@ -59,7 +59,7 @@ class FFSMSParameters:
 
     @classmethod
     def nominal(cls) -> "FFSMSParameters":
-        """Table 4-2 / 5-1 as corrected in READING-NOTES Section 1."""
+        """Table 4-2 / 5-1 as corrected in docs/thesis-notes.md Section 1."""
         return cls(
             m=(600.0, 40.0, 40.0, 20.0),
             I=(500.0, 20.0, 20.0, 15.0),
@@ -73,7 +73,7 @@ class FFSMSParameters:
         return sum(self.m)
 
     def with_captured_object(self, m_s: float, I_s: float, r_s: float) -> "FFSMSParameters":
-        """Link 3 merged with a captured object, Eqs. (5-18)-(5-20).
+        """Link 3 merged with a captured object, Eq. (5-18) to Eq. (5-20).
 
         Args:
             m_s: object mass, kg.

@@ -2,13 +2,13 @@
 
 In the absolute body angles psi_i (psi_0 = theta0, psi_i = theta0 + q1 + ... + qi)
 the kinetic energy is T = 1/2 sum_ij alpha_ij cos(psi_i - psi_j) w_i w_j, w_i = psi_i'
-(Eqs. (2-46), (2-30)). Its Euler-Lagrange equations are
+(Eq. (2-46), Eq. (2-30)). Its Euler-Lagrange equations are
 
     sum_j alpha_ij [cos(psi_i - psi_j) w_j' + sin(psi_i - psi_j) w_j^2] = Q_i,
 
 a bias of one sine per pair (the Christoffel matrix of this form is
 alpha_ij sin(psi_i - psi_j) w_j). With w = S [theta0', q'] (S lower-triangular
-ones) the [theta0, q] form is H* = S^T A S (2-48) and b* = S^T n. The base row is
+ones) the [theta0, q] form is H* = S^T A S, Eq. (2-48), and b* = S^T n. The base row is
 conservation of h_CM (theta0 is cyclic), so eliminating theta0'' gives
 
     H = H*_qq - 0Dq 0Dq^T / 0D                      Eq. (2-57)
@@ -189,7 +189,7 @@ class ReducedModel:
         return c
 
     def bias(self, q, qdot, h_cm: float = 0.0):
-        """(H as (H11, H12, H13, H22, H23, H33), b = C* q' + g_h, theta0'), Eqs. (2-28), (2-56), (2-57)."""
+        """(H as (H11, H12, H13, H22, H23, H33), b = C* q' + g_h, theta0'), Eq. (2-28), Eq. (2-56), Eq. (2-57)."""
         c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm)
         return c.H, c.b, c.th0d
 
@@ -200,7 +200,7 @@ class ReducedModel:
         return (c.th0d, *_solve_sym3(c.H, tau[0] - b1, tau[1] - b2, tau[2] - b3))
 
     def joint_torque(self, q, qdot, a_cmd, h_cm: float = 0.0):
-        """tau = H a_cmd + C* q' + g_h, Eqs. (4-3), (4-6), (4-8)."""
+        """tau = H a_cmd + C* q' + g_h, Eq. (4-3), Eq. (4-6), Eq. (4-8)."""
         c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm)
         H11, H12, H13, H22, H23, H33 = c.H
         b1, b2, b3 = c.b
@@ -212,7 +212,7 @@ class ReducedModel:
     def measured(self, theta0, q, qdot, h_cm: float = 0.0):
         """The 14 measured signals of Section 4.4 (layout ``signals.MEASURED_NAMES``), a list.
 
-        End-effector pose (2-9) and rates (2-20)-(2-21) from the system CM,
+        End-effector pose, Eq. (2-9), and rates, Eq. (2-20) to Eq. (2-21), from the system CM,
         with theta0' from Eq. (2-28).
         """
         q1, q2, q3 = q[0], q[1], q[2]
@@ -241,7 +241,7 @@ class ReducedModel:
         return e0 + cs1, ss1, cs1, ss1, cs2, ss2, cs3, ss3
 
     def jacobian_star_and_dot(self, q, qdot):
-        """(J*, J*', det J*) as row-major 9-tuples and a float, Eqs. (2-37), (2-38).
+        """(J*, J*', det J*) as row-major 9-tuples and a float, Eq. (2-37), Eq. (2-38).
 
         J* = B - c w^T with B = [0J12; 0j22], c = [0j11; 1] and w = 0Dq / 0D
         (theta0' = -w q' for h_CM = 0); J*' differentiates each factor along q'.
@@ -275,7 +275,7 @@ class ReducedModel:
         return Js, Jd, det
 
     def coriolis_times(self, q, qdot, v):
-        """C*(q, q') v for h_CM = 0: the Christoffel form of H (2-57) applied to any v.
+        """C*(q, q') v for h_CM = 0: the Christoffel form of H, Eq. (2-57), applied to any v.
 
         The bias is the quadratic form b(u) = C*(q, u) u, and Christoffel symbols
         are symmetric in their last two indices, so C*(q, u) v is its polar
@@ -298,10 +298,10 @@ class ReducedModel:
         return _reduced_bias(c.asin, (x0 * y0, x1 * y1, x2 * y2, x3 * y3), c.D, c.Dq)
 
     def cartesian_torque(self, jac, q, qdot, theta0, theta0dot, a_cmd, xdot):
-        """tau = J^T [H_x a_cmd + C_x* x'] of Eqs. (4-19)-(4-20), for h_CM = 0 (Section 4.3.1).
+        """tau = J^T [H_x a_cmd + C_x* x'] of Eq. (4-19) to Eq. (4-20), for h_CM = 0 (Section 4.3.1).
 
-        With J = R0 J* (4-13), H_x = J^-T H J^-1 and C_x* = J^-T (C* - H J^-1 J') J^-1
-        this is tau = H J^-1 (a_cmd - J' w) + C* w with w = J^-1 x' (4-15), and
+        With J = R0 J*, Eq. (4-13), H_x = J^-T H J^-1 and C_x* = J^-T (C* - H J^-1 J') J^-1
+        this is tau = H J^-1 (a_cmd - J' w) + C* w with w = J^-1 x', Eq. (4-15), and
         J^-1 = J*^-1 R0^T, R0^T R0' = theta0' [[0, -1, 0], [1, 0, 0], [0, 0, 0]].
 
         Args:
@@ -361,7 +361,7 @@ def _reduced_bias(asin, p, D, Dq):
 
 
 def _star_sums(a00, a11, a22, a33, m01, m02, m03, m12, m13, m23):
-    """(H*_00, H*_01, H*_02, H*_03, H*_11, H*_12, H*_13, H*_22, H*_23, H*_33) of H* = S^T A S (2-48).
+    """(H*_00, H*_01, H*_02, H*_03, H*_11, H*_12, H*_13, H*_22, H*_23, H*_33) of H* = S^T A S, Eq. (2-48).
 
     H*_kl = sum_{j >= l} P_k[j] with P_k[j] = sum_{i >= k} A_ij, for the
     symmetric A with diagonal a_ii and off-diagonal m_ij.

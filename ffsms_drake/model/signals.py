@@ -1,8 +1,10 @@
 """Layouts of the signal vectors the plants exchange (Section 4.4).
 
-``MEASURED_NAMES`` are the 14 sensor signals in the thesis's order;
-``STATE_NAMES`` the common plant state output. Use the namedview classes for
-readable access (``Measured(vector).theta0``); ``np.array(view)`` copies.
+``MEASURED_NAMES`` are the 14 sensor signals in the thesis's order. Code reads them by
+name: the slices and indices below for arrays (rows of a log, the hot path), the
+``Measured`` namedview for one vector where readability matters more than speed
+(``Measured(y).theta0``; ``np.array(view)`` copies). The plants' ``state`` output is
+(theta0, q1, q2, q3, theta0', q1', q2', q3').
 """
 
 from __future__ import annotations
@@ -19,10 +21,8 @@ MEASURED_NAMES = (
     "x_E", "y_E", "theta_E",
     "x_Edot", "y_Edot", "theta_Edot",
 )  # fmt: skip
-STATE_NAMES = ("theta0", "q1", "q2", "q3", "theta0dot", "q1dot", "q2dot", "q3dot")
 
 Measured = namedview("Measured", MEASURED_NAMES)
-PlantState = namedview("PlantState", STATE_NAMES)
 
 # Slices into the measured vector.
 Q = slice(0, 3)
@@ -30,6 +30,7 @@ QDOT = slice(3, 6)
 THETA0 = 6
 THETA0DOT = 7
 X = slice(8, 11)
+X_E, Y_E, THETA_E = 8, 9, 10
 XDOT = slice(11, 14)
 
 SPACES = ("joint", "cartesian")

@@ -1,4 +1,4 @@
-"""Quintic (fifth-order polynomial) trajectories, Eqs. (4-27)-(4-28) and (5-1)-(5-4)."""
+"""Quintic (fifth-order polynomial) trajectories, Eq. (4-27) to Eq. (4-28) and Eq. (5-1) to Eq. (5-4)."""
 
 from __future__ import annotations
 

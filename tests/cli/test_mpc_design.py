@@ -32,7 +32,7 @@ def test_mpc_design_json_reproduces_eq_4_32(capsys):
 def test_mpc_design_with_gains_and_fixed_p(capsys):
     assert main(["mpc-design", "--kp", "56.73", "--kd", "10.54", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["p"] == pytest.approx(5.5102, abs=5e-5)  # the rounded gains (READING-NOTES 3)
+    assert r["p"] == pytest.approx(5.5102, abs=5e-5)  # the rounded gains (docs/thesis-notes.md Section 2)
     assert main(["mpc-design", "--p", "5", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
     assert r["p"] == 5.0 and r["p_source"] == "given"

@@ -1,7 +1,6 @@
 """Meshcat replays in a real browser, snapshots and the workspace figure (Figures 2-3, 5-3)."""
 
 import json
-import os
 import shutil
 import subprocess
 
@@ -17,20 +16,19 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--use-angle=sw
                   "--enable-unsafe-swiftshader", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--enable-logging=stderr", "--v=0", "--window-size=1000,800", "--virtual-time-budget=8000"]
+BROWSERS = ("chromium", "chromium-browser", "google-chrome")  # looked up on PATH, in this order
 
 
 @pytest.fixture(scope="module")
 def chromium():
-    """Debian's chromium, installed here when missing (CI runs as root); else a clear skip."""
-    path = shutil.which("chromium")
-    if path is None and os.geteuid() == 0 and shutil.which("apt-get"):
-        env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-        subprocess.run(["apt-get", "update", "-qq"], env=env, capture_output=True, timeout=600)
-        subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], env=env, capture_output=True, timeout=900)
-        path = shutil.which("chromium")
-    if path is None:
-        pytest.skip("no chromium browser and it cannot be installed here (needs root and apt-get)")
-    return path
+    """A Chromium-family browser on PATH; no test installs one (``.ci/run`` installs Debian's
+    chromium before the tests when it runs as root with apt-get). Without one the test skips."""
+    for name in BROWSERS:
+        path = shutil.which(name)
+        if path is not None:
+            return path
+    pytest.skip(f"no browser on PATH (looked for {', '.join(BROWSERS)}): the replay page is not opened; "
+                "install one (Debian: apt-get install chromium) to run this test")
 
 
 def _browse(chromium, page, tmp_path, *extra):

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from ffsms_drake.model.dynamics import (
     coriolis_matrix,
@@ -14,8 +14,34 @@ from ffsms_drake.model.dynamics import (
     state_rates,
 )
 from ffsms_drake.model.inertia import generalized_inertia_and_derivatives
-from ffsms_drake.model.kinematics import generalized_inertia
+from ffsms_drake.model.kinematics import generalized_inertia, momentum_terms
 from tests.helpers import random_parameters
+
+
+def _body_positions(p, z):
+    """CM positions of the four bodies relative to the system CM at z = [theta0, q],
+    from the chain itself (Figure 2-1: joint i sits r_(i-1) beyond the CM of body i-1 and l_i
+    before the CM of link i), not from the barycentric lengths of ``ffsms_drake.model``."""
+    phi = np.cumsum(z)  # absolute body angles theta0, theta0 + q1, ...
+    e = [np.array([np.cos(f), np.sin(f)]) for f in phi]
+    P = [np.zeros(2)]
+    for i in range(1, 4):
+        P.append(P[-1] + p.r[i - 1] * e[i - 1] + p.l[i - 1] * e[i])
+    cm = sum(m * x for m, x in zip(p.m, P)) / sum(p.m)
+    return [x - cm for x in P]
+
+
+def _reference_H_star(p, q, theta0=0.3):
+    """H* of Eq. (2-48) from T = sum_k (m_k |rho_k'|^2 + I_k phi_k'^2) / 2 with the CM at rest (zero
+    linear momentum): the body CM Jacobians by AutoDiff of the chain, in [theta0, q1, q2, q3]."""
+    z = InitializeAutoDiff(np.concatenate([[theta0], q])).ravel()
+    rho = _body_positions(p, z)
+    S = np.tril(np.ones((4, 4)))  # phi_k' = theta0' + q1' + ... + qk'
+    H = np.zeros((4, 4))
+    for k in range(4):
+        J = ExtractGradient(rho[k])
+        H += p.m[k] * J.T @ J + p.I[k] * np.outer(S[k], S[k])
+    return H
 
 
 def _cases(rng, n=30):
@@ -37,11 +63,23 @@ def test_H_star_derivatives_match_autodiff(rng):
         Hs_ad = generalized_inertia(p, InitializeAutoDiff(q).ravel())
         G = ExtractGradient(Hs_ad.ravel()).reshape(4, 4, 3)
         assert np.allclose(np.moveaxis(G, 2, 0), dHs, atol=1e-10)
-        assert np.allclose(Hs, generalized_inertia(p, q), atol=1e-12)
         _, dH, *_ = reduced_terms(p, q)
         H_ad = mass_matrix(p, InitializeAutoDiff(q).ravel())
         GH = ExtractGradient(H_ad.ravel()).reshape(3, 3, 3)
         assert np.allclose(np.moveaxis(GH, 2, 0), dH, atol=1e-10)
+
+
+def test_generalized_inertia_is_the_kinetic_energy_of_the_bodies(rng):
+    """H* (Eq. (2-48)) and H (Eq. (2-57)) against the mass matrix built body by body from the chain."""
+    worst = 0.0
+    for p, q, *_ in _cases(rng, 20):
+        ref = _reference_H_star(p, q, theta0=rng.uniform(-np.pi, np.pi))  # H* does not depend on theta0
+        worst = max(worst, np.abs(generalized_inertia(p, q) - ref).max() / np.abs(ref).max())
+        Hq = ref[1:, 1:] - np.outer(ref[0, 1:], ref[0, 1:]) / ref[0, 0]  # theta0 eliminated, h_CM = 0
+        assert np.allclose(mass_matrix(p, q), Hq, rtol=1e-10, atol=1e-10 * np.abs(Hq).max())
+        D, Dq = momentum_terms(p, q)  # Eq. (2-29): the first row of H*
+        assert D == pytest.approx(ref[0, 0], rel=1e-11) and np.allclose(Dq, ref[0, 1:], rtol=1e-10, atol=1e-9)
+    assert worst < 1e-12
 
 
 def test_Hdot_minus_2C_is_skew(rng):
@@ -82,9 +120,28 @@ def test_momentum_terms_vanish_without_momentum(rng):
         assert not np.allclose(coriolis_matrix(p, q, qd, 3.0), C0)
 
 
-def test_kinetic_energy_matches_generalized_inertia(rng):
+def test_momentum_gradient_term_is_the_gradient_of_the_momentum_energy(rng):
+    """g_h = d/dq (h_CM^2 / (2 0D)) of Eq. (2-56), by AutoDiff of 0D (Eq. (2-29)) instead of dH*."""
+    for p, q, _, _, h in _cases(rng, 10):
+        D = momentum_terms(p, InitializeAutoDiff(q).ravel())[0]
+        grad = ExtractGradient(np.array([0.5 * h**2 / D]))[0]
+        assert np.allclose(momentum_gradient_term(p, q, h), grad, rtol=1e-10, atol=1e-12)
+        assert ExtractValue(np.array([D]))[0, 0] == pytest.approx(momentum_terms(p, q)[0], rel=1e-15)
+
+
+def test_kinetic_energy_is_that_of_the_bodies(rng):
+    """T (Eq. (2-47) with theta0' eliminated) against the bodies' own kinetic energy, theta0' set by h_CM."""
     for p, q, qd, _, h in _cases(rng, 10):
-        Hs = generalized_inertia(p, q)
-        th0d = (h - Hs[0, 1:] @ qd) / Hs[0, 0]
+        th0 = rng.uniform(-np.pi, np.pi)
+        z = InitializeAutoDiff(np.concatenate([[th0], q])).ravel()
+        rho = _body_positions(p, z)
+        Js = [ExtractGradient(r) for r in rho]
+        S = np.tril(np.ones((4, 4)))
+        # theta0' from the angular momentum about the CM, h_CM = sum_k m_k rho_k x rho_k' + I_k phi_k'
+        # (rho x rho')_z = (x J[1] - y J[0]) v for rho = (x, y), rho' = J v
+        hrow = sum(m * (x[0] * J[1] - x[1] * J[0]) + inertia * s
+                   for m, x, J, inertia, s in zip(p.m, (ExtractValue(r).ravel() for r in rho), Js, p.I, S))
+        th0d = (h - hrow[1:] @ qd) / hrow[0]
         v = np.concatenate([[th0d], qd])
-        assert kinetic_energy(p, q, qd, h) == pytest.approx(0.5 * v @ Hs @ v, rel=1e-12)
+        T = sum(0.5 * m * np.sum((J @ v) ** 2) + 0.5 * inertia * (s @ v) ** 2 for m, J, inertia, s in zip(p.m, Js, p.I, S))
+        assert kinetic_energy(p, q, qd, h) == pytest.approx(T, rel=1e-11)

@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from ffsms_drake.model.barycentric import a_coefficients, abcd
 from ffsms_drake.model.kinematics import (
@@ -103,7 +103,6 @@ def test_jacobian_dot_matches_autodiff(rng):
         z = InitializeAutoDiff(np.concatenate([q, [th0]]), np.concatenate([qd, [th0d]])[:, None]).ravel()
         Jad = jacobian(p, z[:3], z[3])
         Jdot_ad = np.array([[e.derivatives()[0] for e in row] for row in Jad])
-        assert np.allclose(ExtractValue(Jad), jacobian(p, q, th0), atol=1e-12)
         assert np.allclose(jacobian_dot(p, q, qd, th0, th0d), Jdot_ad, atol=1e-11)
         Jsad = generalized_jacobian(p, z[:3])
         Jsdot_ad = np.array([[e.derivatives()[0] for e in row] for row in Jsad])

@@ -17,10 +17,7 @@ KEYS = {"max_abs_error", "final_abs_error", "rms_error", "max_abs_torque", "torq
         "max_abs_torque_rate", "max_abs_velocity_error", "wall_time_s"}
 
 
-@pytest.fixture(scope="module")
-def s1_full():
-    """Scenario 1 over its full 6 s on the analytic plant (all three runs)."""
-    return run_scenario(load_scenario("s1"), plant="analytic")
+# s1_full (Scenario 1, full 6 s, analytic plant) is in conftest.py, shared with test_golden.py
 
 
 def test_s1_settles_and_torques_are_comparable(s1_full):

@@ -150,15 +150,29 @@ def test_sobol_sweep_and_report(tmp_path):
 
 
 def test_sobol_indices_of_a_known_additive_model():
+    """Our Saltelli design (``saltelli_factors``) and ``sobol_indices`` on rows whose max error is a
+    known additive function of two factors, y = 2 f_m0 - 10 f_l1: with f_m0 ~ U(0.80, 1.05) and
+    f_l1 ~ U(0.95, 1.05) the variances are 4 0.25^2 / 12 and 100 0.1^2 / 12, so S1 = ST = 0.2 for m0,
+    0.8 for l1 and 0 for the other nine factors, on every run and axis."""
     pytest.importorskip("SALib")
-    from SALib.analyze import sobol as sobol_analyze
-    from SALib.sample import sobol as sobol_sample
+    from ffsms_drake.analysis.sampling import FACTOR_NAMES, saltelli_factors
+    from ffsms_drake.scenarios.montecarlo_report import sobol_indices
 
-    problem = {"num_vars": 3, "names": ["a", "b", "c"], "bounds": [[0, 1]] * 3}
-    X = sobol_sample.sample(problem, 1024, seed=0)
-    y = 2 * X[:, 0] - X[:, 1]
-    S = sobol_analyze.analyze(problem, y, seed=0)
-    assert np.allclose(S["S1"], [0.8, 0.2, 0.0], atol=0.03) and np.allclose(S["ST"], [0.8, 0.2, 0.0], atol=0.03)
+    X = saltelli_factors(0, 256)
+    k_m0, k_l1 = FACTOR_NAMES.index("m0"), FACTOR_NAMES.index("l1")
+    y = 2.0 * X[:, k_m0] - 10.0 * X[:, k_l1]
+    # the axes differ by a scale and an offset, which leave the indices unchanged
+    rows = [{"id": i, "status": "ok", "metrics": {run: {"max_abs_error": [y[i], 3.0 * y[i], y[i] + 1.0]}
+                                                  for run in mc.RUNS}} for i in range(len(X))]
+    expected = np.zeros(len(FACTOR_NAMES))
+    expected[[k_m0, k_l1]] = 0.2, 0.8
+    S = sobol_indices(rows, {"samples": len(X), "seed": 0})
+    for run in mc.RUNS:
+        for axis in ("x", "y", "theta"):
+            assert np.allclose(S[run][axis]["S1"], expected, atol=0.02), (run, axis)
+            assert np.allclose(S[run][axis]["ST"], expected, atol=0.02), (run, axis)
+    with pytest.raises(ValueError, match="every sample of the Saltelli design"):
+        sobol_indices(rows[:-1], {"samples": len(X), "seed": 0})
 
 
 def test_a_crashed_worker_costs_only_its_sample(tmp_path):

@@ -4,9 +4,10 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Integrator, Sine
 
-from ffsms_drake.model.dynamics import kinetic_energy
-from ffsms_drake.model.signals import measured_from_state
+from ffsms_drake.model.dynamics import forward_dynamics, kinetic_energy
+from ffsms_drake.model.kinematics import base_rate, end_effector_pose, jacobian
 from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
+from tests.helpers import random_parameters
 
 Q0 = np.radians([45.0, 110.0, 40.0])
 
@@ -20,13 +21,36 @@ def test_ports_state_and_feedthrough(nominal):
     assert ctx.num_continuous_states() == 7
     # outputs depend on the state only: no algebraic loop when a controller closes the loop
     assert not plant.HasAnyDirectFeedthrough()
-    plant.set_initial_state(ctx, Q0, [0.1, 0.2, 0.3], 0.5)
+    qd = np.array([0.1, 0.2, 0.3])
+    plant.set_initial_state(ctx, Q0, qd, 0.5)
     y = plant.GetOutputPort("measured").Eval(ctx)
-    assert np.allclose(y, measured_from_state(nominal, 0.5, Q0, [0.1, 0.2, 0.3]))
+    # the plant evaluates ReducedModel; the references are the array forms of the kinematics
+    assert np.array_equal(y[:7], [*Q0, *qd, 0.5])
+    assert y[7] == pytest.approx(base_rate(nominal, Q0, qd), abs=1e-12)  # Eq. (2-28)
+    assert np.allclose(y[8:11], end_effector_pose(nominal, Q0, 0.5), atol=1e-12)  # Eq. (2-9)
+    assert np.allclose(y[11:14], jacobian(nominal, Q0, 0.5) @ qd, atol=1e-12)  # Eq. (4-13), h_CM = 0
     s = plant.GetOutputPort("state").Eval(ctx)
     assert s[0] == 0.5 and np.allclose(s[1:4], Q0) and s[4] == pytest.approx(y[7])
     with pytest.raises(ValueError, match="3 entries"):
         plant.set_initial_state(ctx, [0.1, 0.2], [0, 0, 0])
+
+
+@pytest.mark.parametrize("h_cm", [0.0, 3.0])
+def test_derivatives_are_the_christoffel_form_of_eq_2_56(rng, h_cm):
+    """theta0' by Eq. (2-28) and q'' = H^-1 (tau - C* q' - g_h) in the Christoffel form (``forward_dynamics``,
+    an evaluation independent of the plant's ReducedModel), for random states and torques."""
+    p = random_parameters(rng)
+    plant = AnalyticFFSMSPlant(p, h_cm)
+    ctx = plant.CreateDefaultContext()
+    for _ in range(10):
+        q, qd, th0, tau = rng.uniform(-3, 3, 3), rng.normal(size=3), rng.uniform(-3, 3), rng.normal(scale=20, size=3)
+        plant.set_initial_state(ctx, q, qd, th0)
+        plant.GetInputPort("tau").FixValue(ctx, tau)
+        xdot = plant.EvalTimeDerivatives(ctx).CopyToVector()
+        assert xdot[0] == pytest.approx(base_rate(p, q, qd, h_cm), abs=1e-12)
+        assert np.array_equal(xdot[1:4], qd)
+        assert np.allclose(xdot[4:7], forward_dynamics(p, q, qd, tau, h_cm), rtol=1e-10, atol=1e-11)
+        assert plant.GetOutputPort("measured").Eval(ctx)[7] == xdot[0]  # theta0' measured is the state's rate
 
 
 def test_unforced_kinetic_energy_conserved(nominal):

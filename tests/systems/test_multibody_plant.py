@@ -3,7 +3,12 @@ import pytest
 
 from ffsms_drake.diagrams.open_loop import simulate_open_loop
 from ffsms_drake.model.dynamics import mass_matrix
-from ffsms_drake.model.kinematics import end_effector_velocity, generalized_jacobian, jacobian
+from ffsms_drake.model.kinematics import (
+    base_rate,
+    end_effector_pose,
+    generalized_jacobian,
+    jacobian,
+)
 from ffsms_drake.model.signals import MEASURED_NAMES, measured_from_state
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
 from tests.helpers import random_parameters
@@ -74,21 +79,70 @@ def test_initial_state_places_cm_at_origin_with_requested_momentum(nominal, rng)
         assert np.abs(L.translational()).max() < 1e-10
         assert L.rotational()[2] == pytest.approx(h, abs=1e-10)
         y = sys.GetOutputPort("measured").Eval(ctx)
-        assert np.allclose(y, measured_from_state(nominal, 0.3, q, qd, h), atol=1e-10)
-        assert np.allclose(y[11:14], end_effector_velocity(nominal, q, qd, 0.3, h), atol=1e-10)
+        assert np.allclose(y, measured_from_state(nominal, 0.3, q, qd, h), atol=1e-10)  # ReducedModel
+        # and the array forms: J q' (Eq. (4-13)) plus the rigid spin about the CM that h_CM adds
+        pose = end_effector_pose(nominal, q, 0.3)
+        spin = base_rate(nominal, q, qd, h) - base_rate(nominal, q, qd, 0.0)
+        reference = jacobian(nominal, q, 0.3) @ qd + spin * np.array([-pose[1], pose[0], 1.0])
+        assert np.allclose(y[11:14], reference, atol=1e-10)
+
+
+def _angle(X):
+    """Rotation about z of a RigidTransform, rad."""
+    R = X.rotation().matrix()
+    return np.arctan2(R[1, 0], R[0, 0])
+
+
+def _wrapped(a):
+    return np.angle(np.exp(1j * np.asarray(a)))
+
+
+def test_measured_and_state_outputs_are_the_bodies_own_kinematics(rng):
+    """The outputs against MultibodyPlant's body poses and spatial velocities: q from the relative
+    body rotations, theta0 from the base, the end-effector r3 along link 3 from its CM."""
+    p = random_parameters(rng)
+    sys, ctx = _mb(p, 2.0)
+    pc = sys.plant_context(ctx)
+    bodies = sys.handles["bodies"]
+    for _ in range(10):
+        q, qd, th0 = rng.uniform(-np.pi, np.pi, 3), rng.normal(size=3), rng.uniform(-np.pi, np.pi)
+        sys.set_initial_state(ctx, q, qd, th0)
+        y = sys.GetOutputPort("measured").Eval(ctx)
+        X = [sys.plant.EvalBodyPoseInWorld(pc, b) for b in bodies]
+        w = [sys.plant.EvalBodySpatialVelocityInWorld(pc, b).rotational()[2] for b in bodies]
+        phi = [_angle(x) for x in X]
+        assert np.allclose(_wrapped(y[0:3] - np.diff(phi)), 0.0, atol=1e-12)
+        assert np.allclose(y[3:6], np.diff(w), atol=1e-12)
+        assert _wrapped(y[6] - phi[0]) == pytest.approx(0.0, abs=1e-12) and y[7] == pytest.approx(w[0], abs=1e-12)
+        arm = X[3].rotation().matrix()[:2, 0] * p.r[3]  # link 3's CM to the end-effector
+        v3 = sys.plant.EvalBodySpatialVelocityInWorld(pc, bodies[3]).translational()[:2]
+        assert np.allclose(y[8:10], X[3].translation()[:2] + arm, atol=1e-12)
+        assert _wrapped(y[10] - phi[3]) == pytest.approx(0.0, abs=1e-12)
+        assert np.allclose(y[11:13], v3 + w[3] * np.array([-arm[1], arm[0]]), atol=1e-12)
+        assert y[13] == pytest.approx(w[3], abs=1e-12)
+        s = sys.GetOutputPort("state").Eval(ctx)
+        assert np.array_equal(s, y[[6, 0, 1, 2, 7, 3, 4, 5]])  # theta0, q, theta0', q'
 
 
 @pytest.mark.parametrize("h_cm", [0.0, 4.0])
-def test_open_loop_plants_agree(h_cm):
-    """Same torques, both plants, RK3 at accuracy 1e-10: q, theta0, pose within 1e-7."""
-    runs = {k: simulate_open_loop(plant_kind=k, h_cm=h_cm, accuracy=1e-10) for k in ("analytic", "multibody")}
+def test_open_loop_plants_agree_to_1e_12(h_cm):
+    """The README's claim: on the same torques the two plants agree to 1e-12 (all 14 measured
+    signals, on their common 0.01 s log grid). RK5 at accuracy 1e-12; the log events bound its
+    steps to 0.01 s. Measured: 1.3e-15 (h_CM = 0) and 1.8e-15 (h_CM = 4); RK3 at accuracy 1e-10
+    gives 1.3e-12, RK5 at 1e-14 1.1e-11 (steps so small that rounding adds up)."""
+    runs = {k: simulate_open_loop(plant_kind=k, h_cm=h_cm, accuracy=1e-12, integration_scheme="runge_kutta5")
+            for k in ("analytic", "multibody")}
     a, m = runs["analytic"], runs["multibody"]
-    assert np.array_equal(a.t, m.t) and a.t[-1] == pytest.approx(6.0)
+    assert np.array_equal(a.t, m.t) and a.t[-1] == pytest.approx(6.0) and len(a.t) == 601
     # the motion is non-trivial: joints move by tenths of a radian
     assert np.ptp(a.measured[:, :3], axis=0).min() > 0.05
-    diff = np.abs(a.measured - m.measured)
-    assert diff[:, [0, 1, 2, 6, 8, 9, 10]].max() < 1e-7
-    assert diff.max() < 1e-7
+    assert np.abs(a.measured - m.measured).max() < 1e-12
+    # and not by sharing an integration error: an analytic run at 5x smaller steps agrees as well
+    # with the multibody one (measured 1.0e-14 for both h_CM), so both are the converged motion
+    fine = simulate_open_loop(plant_kind="analytic", h_cm=h_cm, accuracy=1e-12, integration_scheme="runge_kutta5",
+                              publish_period=0.002)
+    assert np.array_equal(fine.t[::5], m.t)
+    assert np.abs(fine.measured[::5] - m.measured).max() < 1e-12
 
 
 def _cm_and_momentum(sys, xs):

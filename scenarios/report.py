@@ -172,12 +172,22 @@ def _media(name, m):
     return out
 
 
+SCENARIOS = ("example", "msd", "s1", "s2", "s3", "s4")
+
+
+def missing_scenarios(out_dir) -> list:
+    """The scenarios of ``run all`` with no metrics.json under ``out_dir`` (the report marks
+    them "not run"): an interrupted ``run all`` leaves these, and ``run_all.json`` says so too."""
+    d = Path(out_dir)
+    return [n for n in SCENARIOS if not (d / n / "metrics.json").is_file()]
+
+
 def write_report(out_dir) -> Path:
     """Write ``out_dir/REPORT.md`` from the metrics found there; returns its path."""
     d = Path(out_dir)
     if not d.is_dir():
         raise FileNotFoundError(f"{d} is not a folder; run 'ffsms-drake run all --out {d}' first")
-    found = {n: _load(d, n) for n in ("example", "msd", "s1", "s2", "s3", "s4")}
+    found = {n: _load(d, n) for n in SCENARIOS}
     if not any(found.values()):
         raise FileNotFoundError(f"no <scenario>/metrics.json under {d}; run 'ffsms-drake run all --out {d}' first")
     lines = ["# ffsms-drake: the thesis's published numbers beside ours", "",

@@ -2,13 +2,25 @@
 
 Each command lives in its own module, which exposes ``register(subparsers)``;
 ``register`` adds a sub-parser whose ``func`` default runs the command and
-returns the exit status. Bad input exits with status 2 and writes nothing.
+returns the exit status.
+
+What a user can cause ends in one line on standard error, never a traceback:
+
+- bad input (an argument, a configuration file, an output folder that exists, is locked by
+  another process or cannot be written) exits with status 2 and writes nothing;
+- a run that fails (the integrator, a dynamic singularity, a full disk) exits with status 1;
+- SIGINT and SIGTERM end the command with status 130 and 143; results go to temporary
+  siblings that are renamed into place only when complete, so nothing half-written is left.
+
+``FFSMS_DRAKE_TRACEBACK=1`` shows the traceback of a failed run, for a bug report.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
 
 # Modules that contribute commands; each must define register(subparsers).
@@ -47,14 +59,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that cleanup runs as for SIGINT."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
-    """Entry point of the console script."""
+    """Entry point of the console script: the exit status (0 ok, 1 failed run, 2 bad input)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    prefix = f"ffsms-drake {args.command}"
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(args.func(args) or 0)
     except (UsageError, ValueError, FileExistsError) as e:
-        print(f"ffsms-drake {args.command}: error: {e}", file=sys.stderr)
+        print(f"{prefix}: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"{prefix}: interrupted; nothing half-written was left", file=sys.stderr)
+        return 130
+    except Terminated:
+        print(f"{prefix}: terminated; nothing half-written was left", file=sys.stderr)
+        return 143
+    except Exception as e:  # noqa: BLE001 - the one place that turns a failure into one line
+        from ffsms_drake.common.io import OutputError
 
-
+        if isinstance(e, OutputError):
+            print(f"{prefix}: error: {e}", file=sys.stderr)
+            return 2
+        if os.environ.get("FFSMS_DRAKE_TRACEBACK"):
+            raise
+        what = str(e).strip().splitlines()
+        detail = what[0] if what else type(e).__name__
+        print(f"{prefix}: failed: {type(e).__name__}: {detail} (set FFSMS_DRAKE_TRACEBACK=1 for the traceback)",
+              file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -16,11 +16,26 @@ from ffsms_drake.mpc.design import (
     error_model,
 )
 
+# Sensible ranges of the design's arguments, (low, high, unit, low excluded): beyond them the
+# Riccati equation or the Laguerre Gramian is ill-conditioned, or (N) the design takes minutes;
+# each is refused up front, named.
+LIMITS = {
+    "--omega-n": (0.0, 1e3, " rad/s", True), "--zeta": (0.0, 100.0, "", True),
+    "--kp": (0.0, 1e6, " 1/s^2", False), "--kd": (0.0, 1e4, " 1/s", False),
+    "--Tp": (0.0, 1e3, " s", True), "--R": (1e-12, 1e12, "", False), "--p": (0.0, 1e3, " 1/s", True),
+}
+N_MAX = 100
+
 
 def _finite(name: str, v: float, *, positive: bool = False) -> float:
+    """``v`` if finite (and > 0 with ``positive``) and inside ``LIMITS[name]``, else UsageError."""
     if not math.isfinite(v) or (positive and v <= 0):
         kind = "a positive finite number" if positive else "a finite number"
         raise UsageError(f"{name} must be {kind}, got {v!r}")
+    if name in LIMITS:
+        lo, hi, unit, open_low = LIMITS[name]
+        if not ((lo < v) if open_low else (lo <= v)) or v > hi:
+            raise UsageError(f"{name} must be in {'(' if open_low else '['}{lo:g}, {hi:g}]{unit}, got {v!r}")
     return v
 
 
@@ -75,12 +90,16 @@ def _run_design(args) -> int:
                           positive=True)
         zeta = _finite("--zeta", ZETA if args.zeta is None else args.zeta, positive=True)
         kp, kd = pd_gains(omega_n, zeta)  # Eq. (4-29)
-    if args.N < 1:
-        raise UsageError(f"--N must be >= 1, got {args.N}")
+    if not 1 <= args.N <= N_MAX:
+        raise UsageError(f"--N must be an integer in [1, {N_MAX}], got {args.N}")
     Tp = _finite("--Tp", args.Tp, positive=True)
     R = _finite("--R", args.R, positive=True)
     p = _p_value(args.p)
-    r = design_report(kp=kp, kd=kd, N=args.N, Tp=Tp, R=R, p=p)
+    try:
+        r = design_report(kp=kp, kd=kd, N=args.N, Tp=Tp, R=R, p=p)
+    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError) as e:
+        raise UsageError(f"the MPC design fails for these arguments ({str(e).splitlines()[0]}); "
+                         "try a smaller --omega-n or --Tp, or an R nearer 1e-6") from None
     if args.json:
         print(json.dumps(r, indent=2))
         return 0

@@ -2,17 +2,24 @@
 
 from __future__ import annotations
 
+import sys
+
 from ffsms_drake.cli.main import UsageError
 
 
 def run(args) -> int:
-    from ffsms_drake.scenarios.report import write_report
+    from ffsms_drake.scenarios.report import missing_scenarios, write_report
 
     try:
         path = write_report(args.out)
     except FileNotFoundError as e:
         raise UsageError(str(e)) from e
     print(f"wrote {path}")
+    missing = missing_scenarios(args.out)
+    if missing:
+        print(f"ffsms-drake report: warning: no results for {', '.join(missing)} in {args.out} "
+              f"; run them with 'ffsms-drake run NAME --out {args.out}/NAME'",
+              file=sys.stderr)
     return 0
 
 

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 from pathlib import Path
 
 from ffsms_drake.cli.main import UsageError
+from ffsms_drake.common.io import exclusive_lock, write_text_atomic
 from ffsms_drake.diagrams.plants import PLANT_KINDS
 
 # scenario name -> module with run(out_dir, *, plant, force, t_final)
@@ -43,6 +45,41 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
     return module.run(out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
 
 
+MANIFEST = "run_all.json"
+
+
+def _run_and_print(args, name, target) -> dict:
+    animate = ("2d" if args.top_view else True) if args.animate else False
+    m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force, animate=animate)
+    if not args.json:
+        print(f"{name}: wrote {target}")
+        for run_name, c in m.get("controllers", {}).items():
+            e = ", ".join(f"{x:.3e}" for x in c["max_abs_error"])
+            print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s")
+    return m
+
+
+def _run_all(args, todo, out) -> dict:
+    """Every scenario into ``out/<name>``, under a lock on ``out``; ``out/run_all.json`` lists
+    what was asked and what is done, so an interrupted run says which scenarios are missing."""
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not args.force:  # refuse before anything runs
+        raise UsageError(f"output folder {out} exists and is not empty; pass --force to overwrite "
+                         "the scenarios' folders in it")
+    results = {}
+    with exclusive_lock(out):
+        out.mkdir(parents=True, exist_ok=True)
+        manifest = {"scenarios": todo, "done": [], "complete": False}
+        write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+        for name in todo:
+            results[name] = _run_and_print(args, name, out / name)
+            manifest["done"].append(name)
+            manifest["complete"] = len(manifest["done"]) == len(todo)
+            write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    return results
+
+
 def run(args) -> int:
     names = available()
     is_file = args.scenario.endswith((".yaml", ".yml"))
@@ -50,29 +87,17 @@ def run(args) -> int:
         raise UsageError(f"scenario file {args.scenario} does not exist")
     if not is_file and args.scenario != "all" and args.scenario not in names:
         raise UsageError(f"unknown scenario {args.scenario!r}; choose from: {', '.join(names)}, all")
-    if args.t_final is not None and not args.t_final > 0:
-        raise UsageError(f"--t-final must be > 0, got {args.t_final}")
+    if args.t_final is not None and not (math.isfinite(args.t_final) and args.t_final > 0):
+        raise UsageError(f"--t-final must be a finite number > 0 (s), got {args.t_final}")
     if args.scenario == "msd" and (args.plant is not None or args.t_final is not None or args.animate):
         raise UsageError("msd takes neither --plant, --t-final nor --animate")
     if args.top_view and not args.animate:
         raise UsageError("--top-view goes with --animate")
     out = Path(args.out)
-    todo = list(names) if args.scenario == "all" else [args.scenario]
-    if args.scenario == "all" and not args.force:
-        for name in todo:  # refuse before anything runs
-            if (out / name).exists():
-                raise UsageError(f"output folder {out / name} exists; pass --force to overwrite it")
-    results = {}
-    for name in todo:
-        target = out / name if args.scenario == "all" else out
-        animate = ("2d" if args.top_view else True) if args.animate else False
-        results[name] = m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force,
-                                     animate=animate)
-        if not args.json:
-            print(f"{name}: wrote {target}")
-            for run_name, c in m.get("controllers", {}).items():
-                e = ", ".join(f"{x:.3e}" for x in c["max_abs_error"])
-                print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s")
+    if args.scenario != "all":
+        results = {args.scenario: _run_and_print(args, args.scenario, out)}
+    else:
+        results = _run_all(args, list(names), out)
     if args.json:
         print(json.dumps(results if args.scenario == "all" else results[args.scenario], indent=2))
     return 0

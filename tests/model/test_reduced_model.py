@@ -98,3 +98,21 @@ def test_memo_keeps_two_states_a_noisy_controller_and_its_plant(nominal, rng):
     plant = shared.bias(q.tolist(), qd.tolist())
     shared.bias(noisy.tolist(), qd.tolist())
     assert shared.bias(q.tolist(), qd.tolist())[0] is plant[0]  # the same tuple: served from the memo
+
+
+def test_model_is_immutable_and_stack_builds_a_new_one(nominal, rng):
+    single = ReducedModel(nominal)
+    with pytest.raises(AttributeError):
+        single.params = FFSMSParameters.nominal()
+    q, qd = rng.uniform(-2, 2, 3).tolist(), rng.normal(size=3).tolist()
+    before = single.bias(q, qd)
+    other = random_parameters(rng)
+    stacked = ReducedModel.stack([nominal, other])
+    assert stacked is not single and single.params is nominal and stacked.params == (nominal, other)
+    # the single model's coefficients are untouched by stacking: same numbers, fresh memo
+    assert ReducedModel(nominal).bias(q, qd) == before == single.bias(q, qd)
+    # stacked coefficients cannot be written through, so no member's numbers can drift
+    with pytest.raises(ValueError, match="read-only"):
+        stacked._a[0][1][0] = 0.0
+    H, _, _ = stacked.bias([np.array([v, v]) for v in q], [np.array([v, v]) for v in qd])
+    assert H[0][0] == before[0][0]

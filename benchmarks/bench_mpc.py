@@ -1,4 +1,4 @@
-"""MPC benchmark (issue 3): one Laguerre design and one Hildreth solve.
+"""MPC benchmark (issue 3): one Laguerre design, one Hildreth solve and one constrained sample.
 
 Prints median wall times over repeated runs:
 
@@ -8,7 +8,10 @@ Prints median wall times over repeated runs:
   0.2 ms. Two kinds: a per-axis MPC QP (E = Omega, f = Psi x, input and output
   limit rows, all multiples of L0, one active) and random QPs with two
   of six constraints active. Each with and without the precomputed E^-1 that
-  the controller passes.
+  the controller passes;
+* one constrained sample of one axis (both families active, the output rows
+  binding) on the dual path (``DualStep``) and on the general path
+  (``GeneralStep``), which the MPC system runs at every constrained sample.
 
     python benchmarks/bench_mpc.py [--repeats 7]
 """
@@ -25,6 +28,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 from _timing import median_time  # noqa: E402
 
 from ffsms_drake.control.gains import pd_gains  # noqa: E402
+from ffsms_drake.mpc.constrained_step import DualStep, GeneralStep  # noqa: E402
 from ffsms_drake.mpc.constraints import (  # noqa: E402
     error_output_constraints,
     input_amplitude_constraints,
@@ -107,6 +111,20 @@ def main(argv=None):
                   f"sweeps median {int(np.median(its))}, max {max(its)}; target 0.2 ms")
     r = hildreth(*cases["MPC QP (6 rows, 1 active)"][0])
     assert r.status == "solved", r.status
+
+    x = (1e-6, 0.0, 1.01e-6)  # e just above its limit: the output rows bind
+    udot_unc = -float(d.K[0] @ x)
+    kw = dict(u_limits=(-0.5, 0.5), e_limits=(-1e-6, 1e-6), barrier_time=0.01)
+    for label, step in (("dual path", DualStep(d, DT, **kw)), ("general path", GeneralStep(d, DT, **kw))):
+        out = step.step(x, x, 0.0, udot_unc, True, True)
+        assert out is not None and not out.fell_back
+
+        def one(step=step):
+            step.step(x, x, 0.0, udot_unc, True, True)
+
+        med, lo, hi = median_time(_per_call(one, n_calls), args.repeats)
+        print(f"constrained sample, {label}: {med / n_calls * 1e3:.4f} ms per sample "
+              f"(min {lo / n_calls * 1e3:.4f}, max {hi / n_calls * 1e3:.4f}); {len(out.solves)} QP(s)")
 
 
 if __name__ == "__main__":

@@ -9,23 +9,17 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ffsms_drake.common.checks import positive
-from ffsms_drake.mpc.constrained_step import ConstrainedStep
-from ffsms_drake.mpc.constraints import (
-    ConstraintSchedule,
-    check_error_design,
-    error_output_constraints,
-    input_amplitude_constraints,
-    solve_with_input_priority,
-)
+from ffsms_drake.mpc.constrained_step import SOLVERS, DualStep, GeneralStep
+from ffsms_drake.mpc.constraints import ConstraintSchedule, check_error_design
 from ffsms_drake.mpc.design import LaguerreMPCDesign
-from ffsms_drake.mpc.qp import hildreth, solve_qp_mathprog
 
-__all__ = ["LaguerreMPCController", "QP_STATS_FIELDS"]
+__all__ = ["LaguerreMPCController", "QP_PATHS", "QP_STATS_FIELDS"]
 
 #: Entries of the ``qp_stats`` output port, cumulative since the start.
 QP_STATS_FIELDS = ("solves", "total_iterations", "max_iterations", "nonconverged", "fallbacks")
 
-_SOLVERS = ("hildreth", "osqp", "clarabel")
+#: Values of the ``qp_path`` argument (class docstring).
+QP_PATHS = ("auto", "dual", "general")
 
 
 class LaguerreMPCController(LeafSystem):
@@ -41,7 +35,7 @@ class LaguerreMPCController(LeafSystem):
         - qp_stats
 
     Each axis j runs the design ``designs[j]`` on the augmented error model
-    x_j = [e_j', e_j'', e_j] (Eq. (4-11), or (3-54) for the mass-damper-spring
+    x_j = [e_j', e_j'', e_j] (Eq. (4-11), or Eq. (3-54) for the mass-damper-spring
     example), whose regulated output e_j is driven to 0. At every sample
     t_k = k dt (from t = 0):
 
@@ -57,15 +51,18 @@ class LaguerreMPCController(LeafSystem):
     When no row is violated (in particular when no family is active) u_j' is
     exactly -K_j x_j, bit for bit the unconstrained controller.
 
-    With Hildreth and two-sided limits the rows are constant, so each axis
-    solves in the dual with its matrices precomputed
-    (:class:`ffsms_drake.mpc.constrained_step.ConstrainedStep`); one-sided limits,
-    the MathematicalProgram solvers and ``on_qp`` take the general path, which
-    builds the rows at every sample, and so do non-finite samples. Both give
-    the same u to rounding and the same QP counts, except where the
+    Step 2 runs on one of two paths per axis (``ffsms_drake.mpc.constrained_step``),
+    which share the row builders and the input-priority rule: the dual path
+    (:class:`~ffsms_drake.mpc.constrained_step.DualStep`, Hildreth in the dual
+    with the constant rows precomputed, for Hildreth with two-sided limits)
+    and the general path (:class:`~ffsms_drake.mpc.constrained_step.GeneralStep`,
+    rows built at every sample, any limits and solver, and the only one that
+    calls ``on_qp``). ``qp_path`` chooses; a non-finite sample always takes
+    the general path, which drops the rows whose bounds are not finite. Both
+    give the same u to rounding and the same QP counts, except where the
     unconstrained answer lies within rounding (1e-14 relative) of a bound:
     there one path may solve a QP (that returns it unchanged) and the other
-    not (``tests/test_constrained_step.py``).
+    not (``tests/mpc/test_constrained_step.py``).
 
     Fallback: if the QP that should produce eta does not converge (or the
     result is not finite), u_j' = -K_j x_j is used and u_j is clipped to the
@@ -94,7 +91,16 @@ class LaguerreMPCController(LeafSystem):
         hildreth_max_iter: Hildreth's sweep limit.
         u_initial: u at t = 0^- (m entries, default 0).
         on_qp: optional ``on_qp(t, axis, E, f, A_cons, b, result)`` called for
-            every QP solved, for diagnostics; it must not change anything.
+            every QP solved, for diagnostics; it must not change anything. Only
+            the general path calls it (see ``qp_path``).
+        qp_path: which path solves the constrained samples:
+            "auto" (default): per axis, the dual path when the solver is
+            Hildreth, ``on_qp`` is None and that axis's limits are two-sided
+            (or absent), else the general path; passing ``on_qp`` thus puts
+            every axis on the general path, so that it sees every QP.
+            "dual": the dual path on every axis; needs Hildreth, two-sided
+            limits and no ``on_qp`` (ValueError otherwise).
+            "general": the general path on every axis.
     """
 
     def __init__(
@@ -108,6 +114,7 @@ class LaguerreMPCController(LeafSystem):
         hildreth_max_iter: int = 1000,
         u_initial=None,
         on_qp: Callable | None = None,
+        qp_path: str = "auto",
     ):
         super().__init__()
         if isinstance(designs, LaguerreMPCDesign):
@@ -124,8 +131,14 @@ class LaguerreMPCController(LeafSystem):
                 raise ValueError("schedule must be a ConstraintSchedule or None")
             if schedule.size not in (None, m):
                 raise ValueError(f"schedule has {schedule.size} axes, designs have {m}")
-        if solver not in _SOLVERS:
-            raise ValueError(f"solver must be one of {_SOLVERS}, got {solver!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if qp_path not in QP_PATHS:
+            raise ValueError(f"qp_path must be one of {QP_PATHS}, got {qp_path!r}")
+        if qp_path == "dual" and solver != "hildreth":
+            raise ValueError(f"qp_path='dual' needs solver='hildreth', got {solver!r}")
+        if qp_path == "dual" and on_qp is not None:
+            raise ValueError("qp_path='dual' does not call on_qp: use qp_path='general' (or 'auto') with on_qp")
         u0 = np.zeros(m) if u_initial is None else np.array(u_initial, dtype=float).reshape(-1)
         if u0.shape != (m,) or not np.all(np.isfinite(u0)):
             raise ValueError(f"u_initial must have {m} finite entries")
@@ -136,35 +149,28 @@ class LaguerreMPCController(LeafSystem):
         self._schedule = schedule
         self._on_qp = on_qp
         self._K = [tuple(float(k) for k in d.K[0]) for d in designs]  # (e', e'', e) gains, Eq. (3-30)
-        if solver == "hildreth":
-            tol, max_iter = float(hildreth_tol), int(hildreth_max_iter)
-            self._solvers = [
-                (lambda E, f, A, b, _Ei=d.Omega_inv: hildreth(
-                    E, f, A, b, tol=tol, max_iter=max_iter, E_inv=_Ei))
-                for d in designs
-            ]
-        else:
-            self._solvers = [
-                (lambda E, f, A, b: solve_qp_mathprog(E, f, A, b, solver=solver))
-            ] * m
-        self._solver_name = solver
         lim = schedule.input_limits if schedule is not None else None
         self._u_lo = np.array(lim.lower) if lim is not None else None
         self._u_hi = np.array(lim.upper) if lim is not None else None
-        # Hildreth in the dual with the constant rows precomputed, per axis (ffsms_drake.mpc.constrained_step);
-        # the general path (rows built each sample) serves one-sided limits, other solvers and on_qp
-        self._fast = [None] * m
-        if schedule is not None and solver == "hildreth" and on_qp is None:
-            def two_sided(limits, j):
-                return limits is not None and math.isfinite(limits.lower[j]) and math.isfinite(limits.upper[j])
-
+        # per axis: the general step (every axis, also for non-finite samples) and the dual step or None
+        self._general = [None] * m
+        self._dual = [None] * m
+        if schedule is not None:
+            tol, max_iter = float(hildreth_tol), int(hildreth_max_iter)
+            u_lim, e_lim = schedule.input_limits, schedule.output_limits
             for j, d in enumerate(designs):
-                u_lim, e_lim = schedule.input_limits, schedule.output_limits
-                if (u_lim is None or two_sided(u_lim, j)) and (e_lim is None or two_sided(e_lim, j)):
-                    self._fast[j] = ConstrainedStep(
-                        d, dt, u_limits=None if u_lim is None else (u_lim.lower[j], u_lim.upper[j]),
-                        e_limits=None if e_lim is None else (e_lim.lower[j], e_lim.upper[j]),
-                        barrier_time=schedule.barrier_time, tol=tol, max_iter=max_iter)
+                u_j = None if u_lim is None else (u_lim.lower[j], u_lim.upper[j])
+                e_j = None if e_lim is None else (e_lim.lower[j], e_lim.upper[j])
+                self._general[j] = GeneralStep(d, dt, u_j, e_j, barrier_time=schedule.barrier_time,
+                                               solver=solver, tol=tol, max_iter=max_iter)
+                two_sided = all(v is None or (math.isfinite(v[0]) and math.isfinite(v[1])) for v in (u_j, e_j))
+                if qp_path == "dual" and not two_sided:
+                    raise ValueError(f"qp_path='dual' needs two-sided limits, axis {j} has "
+                                     f"input limits {u_j} and output limits {e_j}")
+                if qp_path == "dual" or (qp_path == "auto" and solver == "hildreth" and on_qp is None
+                                         and two_sided):
+                    self._dual[j] = DualStep(d, dt, u_j, e_j, barrier_time=schedule.barrier_time,
+                                             tol=tol, max_iter=max_iter)
 
         self._x_port = self.DeclareVectorInputPort("x_m", BasicVector(2 * m))
         self._u_index = self.DeclareDiscreteState(u0)
@@ -191,6 +197,13 @@ class LaguerreMPCController(LeafSystem):
         """The constraint schedule (None: unconstrained)."""
         return self._schedule
 
+    @property
+    def axis_paths(self) -> tuple:
+        """Per axis, the path of its (finite) constrained samples: "dual", "general", or None
+        without a schedule."""
+        return tuple(None if g is None else "general" if d is None else "dual"
+                     for g, d in zip(self._general, self._dual))
+
     def _update(self, context, discrete_state):
         m, dt = self._m, self._dt
         t = context.get_time()
@@ -206,7 +219,7 @@ class LaguerreMPCController(LeafSystem):
         active = self._schedule.active(t) if self._schedule is not None else None
         constrained = active is not None and (active.input or active.output)
         if not constrained:  # the common sample: the loop below without its branches, same arithmetic
-            u_new = [u + dt * -(k0 * a + k1 * b + k2 * c)  # Eqs. (3-30), (3-32)
+            u_new = [u + dt * -(k0 * a + k1 * b + k2 * c)  # Eq. (3-30), Eq. (3-32)
                      for u, (k0, k1, k2), a, b, c in zip(u_prev, self._K, ed, edd, e)]
             if math.isfinite(sum(u_new)):
                 u_view[:] = u_new
@@ -237,56 +250,21 @@ class LaguerreMPCController(LeafSystem):
 
     def _constrained_udot(self, t, j, x, x_prev, u_prev_j, udot_unc, active, stats):
         """u' on axis j with the active families; returns (u', fell_back)."""
-        fast = self._fast[j]
+        dual = self._dual[j]
         # non-finite samples take the general path, which drops rows with non-finite bounds
-        if fast is not None and math.isfinite(sum(x) + sum(x_prev) + u_prev_j):
-            out = fast.step(x, x_prev, u_prev_j, udot_unc, active.input, active.output)
-            if out is None:
-                return udot_unc, False
-            for iterations, converged in out.solves:
-                _tally(stats, iterations, converged)
-            return out.udot, out.fell_back
-        x, x_prev = np.array(x), np.array(x_prev)
-        d = self._designs[j]
-        sched = self._schedule
-        in_cons = out_cons = None
-        if active.input:
-            lim = sched.input_limits
-            in_cons = input_amplitude_constraints(
-                d.L0, self._dt, u_prev_j, lim.lower[j], lim.upper[j]
-            )
-        if active.output:
-            lim = sched.output_limits
-            out_cons = error_output_constraints(
-                d, x, x_prev, self._dt, lim.lower[j], lim.upper[j],
-                barrier_time=sched.barrier_time,
-            )
-        rows = [c for c in (in_cons, out_cons) if c is not None and c[0].shape[0]]
-        if not rows:
+        if dual is not None and math.isfinite(sum(x) + sum(x_prev) + u_prev_j):
+            out = dual.step(x, x_prev, u_prev_j, udot_unc, active.input, active.output)
+        else:
+            hook = None
+            if self._on_qp is not None:
+                def hook(E, f, A, b, r):
+                    self._on_qp(t, j, E, f, A, b, r)
+            out = self._general[j].step(x, x_prev, u_prev_j, udot_unc, active.input, active.output, hook)
+        if out is None:
             return udot_unc, False
-        eta_unc = -(d.Omega_inv_Psi @ x)  # Eq. (3-28)
-        if all(np.all(A @ eta_unc <= b) for A, b in rows):
-            return udot_unc, False
-
-        f = d.Psi @ x  # Eq. (3-35), corrected: f = Psi x
-        solve = self._solvers[j]
-        if self._on_qp is not None:
-            inner = solve
-
-            def solve(E, f, A, b):
-                r = inner(E, f, A, b)
-                self._on_qp(t, j, E, f, A, b, r)
-                return r
-
-        outcome = solve_with_input_priority(d.Omega, f, in_cons, out_cons, solve)
-        for r in outcome.solves:
-            _tally(stats, r.iterations, r.converged)
-        r = outcome.result
-        if r.converged and np.all(np.isfinite(r.eta)):
-            udot = float(d.L0[0] @ r.eta)  # Eq. (3-30)
-            if math.isfinite(udot):
-                return udot, False
-        return udot_unc, True
+        for r in out.solves:
+            _tally(stats, r[0], r[1])
+        return out.udot, out.fell_back
 
 
 def _tally(stats: np.ndarray, iterations: int, converged: bool) -> None:

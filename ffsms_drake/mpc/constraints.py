@@ -4,31 +4,40 @@ Every builder returns ``(A_cons, b)`` with ``A_cons eta <= b`` in the decision
 variables eta of the design (Eq. (3-34)); rows whose bound is infinite are
 left out, so a one-sided limit gives one row.
 
-Input amplitude, Eqs. (3-44)-(3-46): with u(t_i) = u(t_i - dt) + dt L0 eta,
+Input amplitude, Eq. (3-44) to Eq. (3-46): with u(t_i) = u(t_i - dt) + dt L0 eta,
     u_min - u(t_i - dt) <= dt L0 eta <= u_max - u(t_i - dt).
 This is exact for the controller, which integrates u' with that very step.
 
-Output / state, Eqs. (3-47)-(3-51): a bound on a state is turned into a bound
-on each higher derivative with backward differences over the previous sample,
+Output / state, Eq. (3-47) to Eq. (3-51): a bound on a state is turned into a
+bound on each higher derivative with backward differences over the previous
+sample,
     z^(k+1)_max = (z^(k)_max - z^(k)(t_i - dt)) / dt,
 until the derivative in which u' appears; there Eq. (3-50) reads
     zdot_min - a_j x <= b_j L0 eta <= zdot_max - a_j x
 for the row j of the augmented model x' = A x + B u'.
 
+The arithmetic of the bounds is written once, in three float functions that
+both ways of solving a sample use (``ffsms_drake.mpc.constrained_step``: the
+general path through the builders below, the dual path on its precomputed
+rows): ``amplitude_bounds`` (Eq. (3-46)), ``chain`` (Eq. (3-48), Eq. (3-49))
+and ``rate_bounds`` (Eq. (3-50), Eq. (3-51)). Each returns the bounds of a
+pair of rows [g; -g] as (upper, -lower), the order of the rows built here.
+
 Choices made where the thesis is open (``error_output_constraints``):
 
 * The 3-state error model x = [e', e'', e] of Eq. (4-11) (and the
-  mass-damper-spring model (3-54), which has the same structure) has u' only
-  in the e'' row, whose derivative is e'''. A bound on the output e is
-  therefore propagated e -> e' -> e'' -> e''' with (3-48), (3-49) and one more
-  step of the same rule. Only the e'' row of (3-50) is kept: the e and e' rows
-  do not contain u', so they would be constant rows 0 <= c that eta cannot
-  change (at best redundant, at worst infeasible).
-* In the term A x of (3-50) the thesis puts the bounds x_max themselves; we
-  use the measured state x(t_i), so that a_j x + b_j u' is the model's
+  mass-damper-spring model, Eq. (3-54), which has the same structure) has u'
+  only in the e'' row, whose derivative is e'''. A bound on the output e is
+  therefore propagated e -> e' -> e'' -> e''' with Eq. (3-48), Eq. (3-49) and
+  one more step of the same rule. Only the e'' row of Eq. (3-50) is kept: the
+  e and e' rows do not contain u', so they would be constant rows 0 <= c that
+  eta cannot change (at best redundant, at worst infeasible).
+* In the term A x of Eq. (3-50) the thesis puts the bounds x_max themselves;
+  we use the measured state x(t_i), so that a_j x + b_j u' is the model's
   e'''(t_i) (with the bounds in place of the states the inequality mixes a
   bound with values the controller knows exactly).
-* Two rules for the chain, chosen per schedule (``barrier_time``):
+* Two rules for the chain, chosen per schedule (``barrier_time``, see
+  ``error_chain``):
 
   - ``barrier_time=None``, the thesis taken literally: every step over the
     sample period dt, from the previous samples e(t_i - dt), e'(t_i - dt),
@@ -39,7 +48,7 @@ Choices made where the thesis is open (``error_output_constraints``):
     polynomial 1 + h s + h^2 s^2 + h^3 s^3 = (1 + h s)(1 + h^2 s^2) is only
     marginally stable, so nothing makes the impulse's effect decay. On the
     mass-damper-spring example at dt = 1/1024 s this rule kicks the force to
-    about -5300 N and the run diverges (tests/test_msd.py shows it).
+    about -5300 N and the run diverges (tests/scenarios/test_msd.py shows it).
   - ``barrier_time=h`` > 0: the same three steps but over the intervals
     (3h, h, h/3) and from the current samples, i.e.
     e''' <= (e_max - e)/h^3 - 3 e'/h^2 - 3 e''/h, which is
@@ -50,14 +59,16 @@ Choices made where the thesis is open (``error_output_constraints``):
     a few samples gives a short force dip instead of an impulse; the
     mass-damper-spring scenario uses h = 0.01 s.
 
-Input priority (Sections 3.4, 5.2.2, READING-NOTES Section 4): the QP is
-first solved with the output rows alone; if its answer would take u(t_i) past
-the input limits (or the solve fails), the output rows are dropped and the QP
-is solved with the input rows alone, which then "produce the next control
-signal". For one input per QP (the per-axis SISO designs used here) every
-row is a multiple of L0 eta = u', so each family is an interval for u' and
-this rule gives the same u' as solving both families together and dropping
-the output rows only when they conflict with the input rows (tested).
+Input priority (Sections 3.4, 5.2.2, docs/thesis-notes.md Section 4): the QP
+is first solved with the output rows alone; if its answer would take u(t_i)
+past the input limits (or the solve fails), the output rows are dropped and
+the QP is solved with the input rows alone, which then "produce the next
+control signal". ``prioritize`` is that rule, whatever the solver and however
+the rows are held; ``solve_with_input_priority`` applies it to (A_cons, b)
+pairs. For one input per QP (the per-axis SISO designs used here) every row
+is a multiple of L0 eta = u', so each family is an interval for u' and this
+rule gives the same u' as solving both families together and dropping the
+output rows only when they conflict with the input rows (tested).
 """
 
 from __future__ import annotations
@@ -77,10 +88,16 @@ __all__ = [
     "Limits",
     "PrioritizedSolve",
     "TimeWindow",
+    "VIOLATION_RTOL",
+    "amplitude_bounds",
+    "chain",
     "check_error_design",
     "derivative_bounds",
+    "error_chain",
     "error_output_constraints",
     "input_amplitude_constraints",
+    "prioritize",
+    "rate_bounds",
     "solve_with_input_priority",
     "stack",
     "state_rate_constraints",
@@ -96,12 +113,12 @@ def _vec(name, v, m) -> np.ndarray:
     return a
 
 
-def _rows(G: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-    """Rows of lo <= G eta <= hi as A eta <= b, infinite bounds left out."""
-    up = np.isfinite(hi)
-    dn = np.isfinite(lo)
+def _rows(G: np.ndarray, b_up: np.ndarray, b_dn: np.ndarray):
+    """Rows G eta <= b_up and -G eta <= b_dn as A eta <= b, non-finite bounds left out."""
+    up = np.isfinite(b_up)
+    dn = np.isfinite(b_dn)
     A_cons = np.vstack([G[up], -G[dn]])
-    b = np.concatenate([hi[up], -lo[dn]])
+    b = np.concatenate([b_up[up], b_dn[dn]])
     return A_cons, b
 
 
@@ -113,8 +130,58 @@ def stack(*cons):
     return np.vstack([c[0] for c in cons]), np.concatenate([c[1] for c in cons])
 
 
+# ---------------------------------------------------------------------------
+# The bounds at one sample: floats (or arrays, elementwise) and no checks; the
+# builders below check their arguments, the dual path is given finite values
+# ---------------------------------------------------------------------------
+
+
+def amplitude_bounds(u_prev, u_min, u_max):
+    """(upper, -lower) bounds on dt L0 eta for u_min <= u(t_i) <= u_max, Eq. (3-46)."""
+    return u_max - u_prev, -(u_min - u_prev)
+
+
+def chain(lower, upper, start, steps):
+    """Bounds (lower, upper) on the derivative len(start) levels up, Eq. (3-48), Eq. (3-49).
+
+    ``start`` holds the samples z, z', ... the chain starts from and ``steps``
+    the step (s) of each level. An infinite bound stays infinite when the
+    samples are finite.
+    """
+    for zk, h in zip(start, steps):
+        # z^(k+1)_max = (z^(k)_max - z^(k)(t_i - dt)) / dt
+        lower = (lower - zk) / h
+        upper = (upper - zk) / h
+    return lower, upper
+
+
+def rate_bounds(lower_rate, upper_rate, ax):
+    """(upper, -lower) bounds on b_j L0 eta from bounds on x_j' and ax = a_j x, Eq. (3-50), Eq. (3-51)."""
+    return upper_rate - ax, -(lower_rate - ax)
+
+
+def error_chain(dt, barrier_time=None):
+    """(steps, from_current) of the error model's chain e -> e' -> e'' -> e''' (module docstring).
+
+    (dt, dt, dt) from the previous samples for the thesis's rule
+    (``barrier_time`` None), (3h, h, h/3) from the current samples for
+    ``barrier_time`` h. The chain starts from e, e', e'': entries 2, 0, 1 of
+    x = [e', e'', e].
+    """
+    if barrier_time is None:
+        dt = positive("dt", dt)
+        return (dt, dt, dt), False
+    h = positive("barrier_time", barrier_time)
+    return (3.0 * h, h, h / 3.0), True
+
+
+# ---------------------------------------------------------------------------
+# Builders: (A_cons, b) at one sample, checked, any limits
+# ---------------------------------------------------------------------------
+
+
 def input_amplitude_constraints(L0, dt, u_prev, u_min, u_max):
-    """Input amplitude limits at one sample, Eqs. (3-44)-(3-46).
+    """Input amplitude limits at one sample, Eq. (3-44) to Eq. (3-46).
 
     Args:
         L0: (m, n_eta) block matrix of Eq. (3-30) (or (n_eta,) for one input).
@@ -135,12 +202,11 @@ def input_amplitude_constraints(L0, dt, u_prev, u_min, u_max):
         raise ValueError("u_min must be <= u_max")
     if not np.all(np.isfinite(u_prev)):
         raise ValueError("u_prev must be finite")
-    # Eq. (3-46)
-    return _rows(dt * L0, u_min - u_prev, u_max - u_prev)
+    return _rows(dt * L0, *amplitude_bounds(u_prev, u_min, u_max))
 
 
 def derivative_bounds(lower, upper, previous, dt):
-    """Bounds on the derivatives of a bounded variable, Eqs. (3-47)-(3-49).
+    """Bounds on the derivatives of a bounded variable, Eq. (3-47) to Eq. (3-49).
 
     Args:
         lower, upper: bounds on z(t_i); +-inf allowed.
@@ -150,7 +216,7 @@ def derivative_bounds(lower, upper, previous, dt):
 
     Returns:
         (lo, hi): arrays of length r with the bounds on z', ..., z^(r) at t_i;
-        an infinite bound stays infinite.
+        an infinite bound stays infinite, whatever the samples.
     """
     previous = np.asarray(previous, dtype=float).reshape(-1)
     steps = np.broadcast_to(np.asarray(dt, dtype=float), previous.shape)
@@ -160,17 +226,18 @@ def derivative_bounds(lower, upper, previous, dt):
     if lo > hi:
         raise ValueError("lower must be <= upper")
     los, his = [], []
-    for zk, h in zip(previous, steps):
-        # Eq. (3-48)/(3-49): z^(k+1)_max = (z^(k)_max - z^(k)(t_i - dt)) / dt
-        lo = (lo - zk) / h if math.isfinite(lo) else lo
-        hi = (hi - zk) / h if math.isfinite(hi) else hi
+    for zk, h in zip(previous.tolist(), steps.tolist()):
+        lo_k, hi_k = chain(lo, hi, (zk,), (h,))  # one level
+        # a non-finite sample would turn an infinite bound into NaN
+        lo = lo_k if math.isfinite(lo) else lo
+        hi = hi_k if math.isfinite(hi) else hi
         los.append(lo)
         his.append(hi)
     return np.array(los), np.array(his)
 
 
 def state_rate_constraints(A, B, L0, x, row, lower_rate, upper_rate):
-    """Eqs. (3-50)-(3-51) for one row j of x' = A x + B L0 eta.
+    """Eq. (3-50), Eq. (3-51) for one row j of x' = A x + B L0 eta.
 
     lower_rate - a_j x <= b_j L0 eta <= upper_rate - a_j x, with x the
     augmented state at the sample.
@@ -185,12 +252,12 @@ def state_rate_constraints(A, B, L0, x, row, lower_rate, upper_rate):
     G = (B[row] @ L0)[None, :]
     if not np.any(G):
         raise ValueError(f"row {row} of the model does not contain the input")
-    ax = float(A[row] @ x)
-    return _rows(G, np.array([lower_rate - ax]), np.array([upper_rate - ax]))
+    b_up, b_dn = rate_bounds(lower_rate, upper_rate, float(A[row] @ x))
+    return _rows(G, np.array([b_up]), np.array([b_dn]))
 
 
 def error_output_constraints(design, x, x_prev, dt, e_min, e_max, *, barrier_time=None):
-    """Output limits e_min <= e <= e_max on the 3-state error model, Eqs. (3-47)-(3-51).
+    """Output limits e_min <= e <= e_max on the 3-state error model, Eq. (3-47) to Eq. (3-51).
 
     Args:
         design: a single-input LaguerreMPCDesign on x = [e', e'', e] with u'
@@ -212,13 +279,9 @@ def error_output_constraints(design, x, x_prev, dt, e_min, e_max, *, barrier_tim
     x_prev = np.asarray(x_prev, dtype=float)
     if x.shape != (3,) or x_prev.shape != (3,):
         raise ValueError("x and x_prev must have shape (3,)")
-    if barrier_time is None:
-        # the chain e -> e' -> e'' -> e''' from the previous samples, step dt
-        start, steps = [x_prev[2], x_prev[0], x_prev[1]], positive("dt", dt)
-    else:
-        h = positive("barrier_time", barrier_time)
-        start, steps = [x[2], x[0], x[1]], [3.0 * h, h, h / 3.0]
-    lo, hi = derivative_bounds(e_min, e_max, start, steps)
+    steps, from_current = error_chain(dt, barrier_time)
+    z = x if from_current else x_prev
+    lo, hi = derivative_bounds(e_min, e_max, [z[2], z[0], z[1]], steps)
     return state_rate_constraints(design.A, design.B, design.L0, x, 1, lo[2], hi[2])
 
 
@@ -365,6 +428,31 @@ class ConstraintSchedule:
 # ---------------------------------------------------------------------------
 
 
+def prioritize(inp, out, solve: Callable, keep: Callable):
+    """The input-priority rule (module docstring) on two constraint families, however held.
+
+    Args:
+        inp, out: the input and the output family (any object ``solve`` takes),
+            either None but not both.
+        solve: ``solve(family) -> answer``, the QP with that family's rows.
+        keep: ``keep(answer, inp) -> bool``: whether the output family's answer
+            stands, i.e. it converged and meets the input rows (to
+            ``VIOLATION_RTOL``).
+
+    Returns:
+        (answer to use, switched, every answer in order); switched is True when
+        the output family's answer was rejected for the input rows.
+    """
+    if out is None:
+        r = solve(inp)
+        return r, False, (r,)
+    r = solve(out)
+    if inp is None or keep(r, inp):
+        return r, False, (r,)
+    r2 = solve(inp)
+    return r2, True, (r, r2)
+
+
 @dataclass(frozen=True, eq=False)
 class PrioritizedSolve:
     """Outcome of ``solve_with_input_priority``.
@@ -386,15 +474,16 @@ class PrioritizedSolve:
 VIOLATION_RTOL = 1e-12
 
 
-def _violates(cons, eta) -> bool:
+def _keep(r: QPResult, cons) -> bool:
+    """Whether the output family's answer ``r`` stands against the input rows ``cons``."""
     A_cons, b = cons
-    return bool(np.any(A_cons @ eta - b > VIOLATION_RTOL * (1.0 + np.abs(b))))
+    return r.converged and not bool(np.any(A_cons @ r.eta - b > VIOLATION_RTOL * (1.0 + np.abs(b))))
 
 
 def solve_with_input_priority(
     E, f, input_cons, output_cons, solve: Callable[..., QPResult]
 ) -> PrioritizedSolve:
-    """Solve the MPC QP with the input limits taking priority (module docstring).
+    """Solve the MPC QP with the input limits taking priority (``prioritize``).
 
     Args:
         E, f: the QP cost, Eq. (3-35).
@@ -403,17 +492,9 @@ def solve_with_input_priority(
         solve: ``solve(E, f, A_cons, b) -> QPResult`` (Hildreth or a
             MathematicalProgram solver).
     """
-    has_in = input_cons is not None and input_cons[0].shape[0] > 0
-    has_out = output_cons is not None and output_cons[0].shape[0] > 0
-    if not (has_in or has_out):
+    inp = input_cons if input_cons is not None and input_cons[0].shape[0] > 0 else None
+    out = output_cons if output_cons is not None and output_cons[0].shape[0] > 0 else None
+    if inp is None and out is None:
         raise ValueError("no constraint rows given")
-    if has_out:
-        r = solve(E, f, *output_cons)
-        if not has_in:
-            return PrioritizedSolve(r, "output", False, (r,))
-        if r.converged and not _violates(input_cons, r.eta):
-            return PrioritizedSolve(r, "output", False, (r,))
-        r2 = solve(E, f, *input_cons)
-        return PrioritizedSolve(r2, "input", True, (r, r2))
-    r = solve(E, f, *input_cons)
-    return PrioritizedSolve(r, "input", False, (r,))
+    r, switched, solves = prioritize(inp, out, lambda cons: solve(E, f, *cons), _keep)
+    return PrioritizedSolve(r, "output" if out is not None and not switched else "input", switched, solves)

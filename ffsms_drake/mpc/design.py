@@ -14,7 +14,7 @@ integrands: one exponential of the block-triangular generator
 
 gives exp(S tau) = [[exp(A tau), Phi(tau)^T], [0, *]], because
 d/dtau Phi_i^T = A Phi_i^T + B_i L_i(tau)^T and L_i(tau)^T = L_i(0)^T exp(A_pi^T tau)
-(Eq. (3-20)/(3-33)). Omega, Psi and Gx are then blocks of the single Gramian
+(Eq. (3-20), Eq. (3-33)). Omega, Psi and Gx are then blocks of the single Gramian
 int_0^Tp exp(S^T tau) Qc exp(S tau) dtau with Qc = Q in the top-left corner,
 computed by Van Loan's block exponential on a short interval followed by
 exact interval doubling (so no exponential of a large-norm matrix is formed
@@ -73,7 +73,7 @@ def error_model(kp: float, kd: float):
 
 
 def augment(A_m, B_m, C_m):
-    """Augmented model with an embedded integrator, Eq. (3-5) / (4-11).
+    """Augmented model with an embedded integrator, Eq. (3-5), Eq. (4-11).
 
     x = [x_m', y], x' = A x + B u', y = C x.
 
@@ -99,7 +99,7 @@ def augment(A_m, B_m, C_m):
 
 
 def error_model_design(kp: float, kd: float, *, N=10, Tp=6.0, R=1e-6, p=None):
-    """Laguerre MPC on the per-axis error model (4-10)-(4-11) with Q = C^T C (4-31)."""
+    """Laguerre MPC on the per-axis error model, Eq. (4-10), Eq. (4-11), with Q = C^T C (Eq. (4-31))."""
     A, B, C = augment(*error_model(kp, kd))
     return design_laguerre_mpc(A, B, C.T @ C, R, p, N, Tp)
 
@@ -195,7 +195,7 @@ class LaguerreMPCDesign:
         return float(x @ self.Gx @ x - (self.Psi @ x) @ (self.Omega_inv_Psi @ x))
 
     def Phi(self, tau: float) -> np.ndarray:
-        """The convolution matrix Phi(tau), (sum N_i) x n, Eq. (3-20)/(3-33).
+        """The convolution matrix Phi(tau), (sum N_i) x n, Eq. (3-20), Eq. (3-33).
 
         Phi(tau)^T = int_0^tau exp(A (tau - g)) B L(g)^T dg, computed exactly as
         the top-right block of exp(S tau).
@@ -358,11 +358,20 @@ def _check_ABQ(A, B, Q):
     return A, B, 0.5 * (Q + Q.T)
 
 
-def _R_diag(R, m) -> np.ndarray:
+def _R_array(R, m) -> np.ndarray:
+    """R as a float array; a 2-D R must be m x m."""
     try:
         a = np.array(R, dtype=float)
     except (TypeError, ValueError):
         raise ValueError("R must be numeric") from None
+    if a.ndim == 2 and a.shape != (m, m):
+        raise ValueError(f"R must have shape ({m}, {m}), got {a.shape}")
+    return a
+
+
+def _R_diag(R, m) -> np.ndarray:
+    """The m diagonal weights of R (a scalar, a vector or a diagonal matrix), all positive."""
+    a = _R_array(R, m)
     if a.ndim == 0:
         r = np.full(m, float(a))
     elif a.ndim == 1:
@@ -370,8 +379,6 @@ def _R_diag(R, m) -> np.ndarray:
             raise ValueError(f"R must have {m} diagonal entries, got shape {a.shape}")
         r = a.copy()
     elif a.ndim == 2:
-        if a.shape != (m, m):
-            raise ValueError(f"R must have shape ({m}, {m}), got {a.shape}")
         if np.abs(a - np.diag(np.diag(a))).max() > 0:
             raise ValueError("R must be diagonal (R_L of Eq. (3-25) assumes it)")
         r = np.diag(a).copy()
@@ -383,19 +390,15 @@ def _R_diag(R, m) -> np.ndarray:
 
 
 def _R_matrix(R, m) -> np.ndarray:
-    try:
-        a = np.array(R, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError("R must be numeric") from None
-    if a.ndim == 2:
-        if a.shape != (m, m):
-            raise ValueError(f"R must have shape ({m}, {m}), got {a.shape}")
-        if not np.all(np.isfinite(a)) or np.abs(a - a.T).max() > 0:
-            raise ValueError("R must be finite and symmetric")
-        if np.linalg.eigvalsh(a).min() <= 0:
-            raise ValueError("R must be positive definite")
-        return a
-    return np.diag(_R_diag(a, m))
+    """R as an m x m matrix: a matrix may be any symmetric positive definite one (LQR only)."""
+    a = _R_array(R, m)
+    if a.ndim != 2:
+        return np.diag(_R_diag(a, m))
+    if not np.all(np.isfinite(a)) or np.abs(a - a.T).max() > 0:
+        raise ValueError("R must be finite and symmetric")
+    if np.linalg.eigvalsh(a).min() <= 0:
+        raise ValueError("R must be positive definite")
+    return a
 
 
 def _per_input(name, v, m, kind) -> tuple:

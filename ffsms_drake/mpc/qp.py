@@ -2,10 +2,12 @@
 
     min_eta  1/2 eta^T E eta + eta^T f   subject to   A_cons eta <= b
 
-with E = Omega and f = Psi x(t_i) (Eq. (3-35), corrected: READING-NOTES
+with E = Omega and f = Psi x(t_i) (Eq. (3-35), corrected: docs/thesis-notes.md
 Section 3). Two solvers return the same ``QPResult``:
 
-* ``hildreth``: the thesis's dual coordinate ascent, Eqs. (3-38)-(3-43);
+* ``hildreth``: the thesis's dual coordinate ascent, Eq. (3-38) to Eq. (3-43),
+  whose constant part (``dual_matrices``) and sweeps (``hildreth_sweeps``) the
+  MPC's dual path (``ffsms_drake.mpc.constrained_step``) uses as well;
 * ``solve_qp_mathprog``: the same QP through pydrake's MathematicalProgram
   with OSQP or Clarabel, as an independent check.
 
@@ -29,7 +31,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-__all__ = ["QPResult", "hildreth", "hildreth_sweeps", "solve_qp_mathprog", "active_set"]
+__all__ = ["QPResult", "active_set", "dual_matrices", "hildreth", "hildreth_sweeps", "solve_qp_mathprog"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +89,7 @@ def hildreth(
     max_iter: int = 1000,
     E_inv=None,
 ) -> QPResult:
-    """Hildreth's quadratic programming procedure, Eqs. (3-38)-(3-43).
+    """Hildreth's quadratic programming procedure, Eq. (3-38) to Eq. (3-43).
 
     Starts from lam = 0; if the unconstrained optimum -E^-1 f is feasible it is
     returned with 0 iterations. Otherwise Gauss-Seidel sweeps of Eq. (3-43)
@@ -123,8 +125,7 @@ def hildreth(
     if nc == 0 or viol.max() <= 0.0:
         return QPResult(eta_unc, np.zeros(nc), 0, True, "unconstrained", "hildreth")
 
-    M = E_inv @ A_cons.T  # E^-1 A^T, so eta = eta_unc - M lam
-    H = A_cons @ M  # Eq. (3-41)
+    M, H, cn = dual_matrices(E_inv, A_cons)
     k = -viol  # k = b + A E^-1 f, Eq. (3-41)
     hd = np.diag(H).copy()
     zero_rows = hd <= 0.0
@@ -135,9 +136,8 @@ def hildreth(
     Hl = H.tolist()
     kl = k.tolist()
     hdl = hd.tolist()
-    cn = np.sqrt(np.einsum("ij,ij->j", M, M)).tolist()  # |d eta / d lam_i|
     thr = tol * (1.0 + float(np.abs(eta_unc).max()))
-    lam, prev, it, converged = hildreth_sweeps(Hl, kl, hdl, cn, thr, max_iter)
+    lam, prev, it, converged = hildreth_sweeps(Hl, kl, hdl, cn.tolist(), thr, max_iter)
     lam_a = np.array(lam)
     eta = eta_unc - M @ lam_a  # Eq. (3-38)
     if converged and not infeasible_row:
@@ -146,6 +146,19 @@ def hildreth(
     if infeasible_row or _farkas(A_cons, b, lam_a - np.array(prev)):
         status = "infeasible"
     return QPResult(eta, lam_a, it, False, status, "hildreth")
+
+
+def dual_matrices(E_inv, A_cons):
+    """(M, H, cn) of Hildreth's dual for the rows A_cons, which do not depend on f or b.
+
+    M = E^-1 A_cons^T, so that eta = eta_unc - M lam (Eq. (3-38)); H = A_cons M
+    (Eq. (3-41)); cn_i = |M e_i|, how far eta moves per unit of lam_i (for the
+    stopping rule).
+    """
+    M = E_inv @ A_cons.T
+    H = A_cons @ M
+    cn = np.sqrt(np.einsum("ij,ij->j", M, M))
+    return M, H, cn
 
 
 def hildreth_sweeps(H, k, hd, cn, thr: float, max_iter: int):

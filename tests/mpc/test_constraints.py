@@ -8,6 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ffsms_drake.control.gains import pd_gains
+from ffsms_drake.mpc import constraints as cons
 from ffsms_drake.mpc.constraints import (
     ActiveFamilies,
     ConstraintSchedule,
@@ -38,7 +39,7 @@ def ffsms():
     return design_laguerre_mpc(A, B, C.T @ C, 1e-6, 5.511, 10, 6.0)
 
 
-# -- input amplitude, Eqs. (3-44)-(3-46) -----------------------------------
+# -- input amplitude, Eq. (3-44) to Eq. (3-46) ------------------------------
 
 
 def test_input_rows_are_eq_3_46_and_exact_for_the_integrated_u(msd):
@@ -68,7 +69,7 @@ def test_input_limit_errors(msd):
         input_amplitude_constraints(msd.L0, 0.0, 0.0, -1.0, 1.0)
 
 
-# -- output / state, Eqs. (3-47)-(3-51) ------------------------------------
+# -- output / state, Eq. (3-47) to Eq. (3-51) -------------------------------
 
 
 def test_derivative_chain_of_eqs_3_48_3_49_by_hand():
@@ -80,6 +81,29 @@ def test_derivative_chain_of_eqs_3_48_3_49_by_hand():
     assert np.all(np.isneginf(lo))
     with pytest.raises(ValueError, match="lower must be <= upper"):
         derivative_bounds(1.0, 0.0, [0.0], 0.1)
+
+
+def test_the_bound_functions_by_hand():
+    assert cons.amplitude_bounds(2.0, -5.0, 5.0) == (3.0, 7.0)  # Eq. (3-46): (u_max - u_prev, u_prev - u_min)
+    np.testing.assert_array_equal(cons.amplitude_bounds(np.array([1.0, -1.0]), -2.0, 4.0)[1], [3.0, 1.0])
+    assert cons.chain(-1.0, 2.0, (0.5, 0.1), (0.1, 0.1)) == pytest.approx((-151.0, 149.0), rel=1e-15)
+    assert cons.chain(-1.0, 2.0, (), ()) == (-1.0, 2.0)
+    assert cons.rate_bounds(-3.0, 5.0, 1.5) == (3.5, 4.5)  # Eq. (3-50): (upper - a x, -(lower - a x))
+    assert cons.error_chain(DT) == ((DT, DT, DT), False)
+    steps, from_current = cons.error_chain(DT, 0.03)
+    assert steps == pytest.approx((0.09, 0.03, 0.01), rel=1e-15) and from_current
+    with pytest.raises(ValueError, match="barrier_time must be positive"):
+        cons.error_chain(DT, 0.0)
+    with pytest.raises(ValueError, match="dt must be positive"):
+        cons.error_chain(-DT)
+
+
+def test_an_infinite_bound_stays_infinite_whatever_the_samples():
+    lo, hi = derivative_bounds(-math.inf, 1.0, [math.nan, 0.0], 0.1)
+    assert np.all(np.isneginf(lo)) and np.all(np.isnan(hi))
+    lo, hi = derivative_bounds(-1.0, math.inf, [0.0, math.inf], 0.1)
+    np.testing.assert_array_equal(lo, [-10.0, -math.inf])
+    assert np.all(np.isposinf(hi))
 
 
 def test_literal_output_row_is_the_chain_to_e_triple_prime(msd):
@@ -240,6 +264,28 @@ def test_siso_priority_rule_equals_solving_both_and_dropping_outputs_on_conflict
         ref = both if both.converged else _solve(msd.Omega, f, *inp)
         assert l @ r.result.eta == pytest.approx(l @ ref.eta, rel=1e-8, abs=1e-6)
     assert 10 < n_switched < 190  # both branches exercised
+
+
+@pytest.mark.parametrize("families, kept, order, switched", [
+    (("in", None), True, ["in"], False),
+    ((None, "out"), False, ["out"], False),
+    (("in", "out"), True, ["out"], False),
+    (("in", "out"), False, ["out", "in"], True),
+])
+def test_prioritize_solves_the_output_rows_first_and_the_inputs_on_conflict(families, kept, order, switched):
+    calls = []
+
+    def solve(family):
+        calls.append(family)
+        return family + "-answer"
+
+    def keep(answer, inp):
+        assert (answer, inp) == ("out-answer", "in")
+        return kept
+
+    answer, sw, answers = cons.prioritize(*families, solve, keep)
+    assert calls == order and sw == switched
+    assert answers == tuple(f + "-answer" for f in order) and answer == answers[-1]
 
 
 def test_priority_needs_rows(msd):

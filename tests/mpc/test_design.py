@@ -19,7 +19,7 @@ from ffsms_drake.mpc.design import (
 
 
 def msd_model(R=1e-6):
-    """Eq. (3-53)/(3-54): m = 10 kg, b = 5 N s/m, k = 5 N/m; Q = C^T C."""
+    """Eq. (3-53), Eq. (3-54): m = 10 kg, b = 5 N s/m, k = 5 N/m; Q = C^T C."""
     A_m = np.array([[0.0, 1.0], [-0.5, -0.5]])
     B_m = np.array([[0.0], [0.1]])
     A, B, C = augment(A_m, B_m, [[1.0, 0.0]])
@@ -27,7 +27,7 @@ def msd_model(R=1e-6):
 
 
 def ffsms_model(kp=None, kd=None):
-    """Eq. (4-10)/(4-11) with the PD gains of Eq. (4-29)."""
+    """Eq. (4-10), Eq. (4-11) with the PD gains of Eq. (4-29)."""
     if kp is None:
         kp, kd = pd_gains(7.532, 0.7)
     A, B, C = augment(*error_model(kp, kd))
@@ -82,7 +82,7 @@ def test_dominant_lqr_pole_msd_is_2_3075():
 
 def test_dominant_lqr_pole_ffsms_is_5_5110():
     assert dominant_lqr_pole(*ffsms_model()) == pytest.approx(5.5110, abs=5e-5)
-    # with the rounded gains the thesis prints, p would be 5.5102 (READING-NOTES 3)
+    # with the rounded gains the thesis prints, p would be 5.5102 (docs/thesis-notes.md Section 3)
     assert dominant_lqr_pole(*ffsms_model(56.73, 10.54)) == pytest.approx(5.5102, abs=5e-5)
 
 
@@ -99,7 +99,7 @@ def test_msd_design_reproduces_section_3_4():
 
 
 def test_msd_with_the_printed_R_1e_5_does_not_give_the_printed_gains():
-    # READING-NOTES 3 says R = 1e-5 gives p = 1.562 and K = [195.13, 57.47, 320.26];
+    # docs/thesis-notes.md Section 3 says R = 1e-5 gives p = 1.562 and K = [195.13, 57.47, 320.26];
     # that K is the one for R = 1e-5 with p = 2.3075 (the R = 1e-6 pole). With its
     # own p = 1.562 it is [191.33, 57.43, 308.75]. Neither is the printed gain.
     A, B, Q, _ = msd_model()

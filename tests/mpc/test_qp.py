@@ -1,9 +1,9 @@
-"""Hildreth's procedure (Eqs. (3-38)-(3-43)) against OSQP and Clarabel through MathematicalProgram."""
+"""Hildreth's procedure (Eq. (3-38) to Eq. (3-43)) against OSQP and Clarabel through MathematicalProgram."""
 
 import numpy as np
 import pytest
 
-from ffsms_drake.mpc.qp import active_set, hildreth, solve_qp_mathprog
+from ffsms_drake.mpc.qp import active_set, dual_matrices, hildreth, solve_qp_mathprog
 
 # Degenerate problems converge slowly under dual coordinate ascent; the cap is
 # raised so that every problem of the set converges (the iteration counts are
@@ -167,6 +167,17 @@ def test_feasible_unconstrained_optimum_is_returned_with_zero_iterations():
     np.testing.assert_array_equal(r.lam, 0.0)
     r0 = hildreth(E, f, np.zeros((0, 5)), np.zeros(0))
     assert r0.iterations == 0 and r0.lam.shape == (0,)
+
+
+def test_dual_matrices_give_eta_of_eq_3_38_from_the_multipliers():
+    kind, strict, E, f, A, b, eta_star, act, _ = next(q for q in QPS if len(q[7]) >= 2)
+    r = hildreth(E, f, A, b, max_iter=MAX_ITER)
+    assert np.count_nonzero(r.lam) >= 2
+    M, H, cn = dual_matrices(np.linalg.inv(E), A)
+    eta_unc = -np.linalg.solve(E, f)
+    np.testing.assert_allclose(eta_unc - M @ r.lam, r.eta, rtol=1e-10, atol=1e-12)  # Eq. (3-38)
+    np.testing.assert_allclose(H, A @ np.linalg.solve(E, A.T), rtol=1e-10, atol=1e-12)  # Eq. (3-41)
+    np.testing.assert_allclose(cn, np.linalg.norm(np.linalg.solve(E, A.T), axis=0), rtol=1e-10)
 
 
 def _infeasible():

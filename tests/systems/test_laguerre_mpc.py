@@ -178,6 +178,44 @@ def test_non_finite_measurement_holds_u_and_is_counted(ffsms):
     assert u2 == u1 and stats(c, ctx)["fallbacks"] == 1
 
 
+# -- which path solves the constrained samples (qp_path) ------------------------
+
+TWO_SIDED = ConstraintSchedule(input_limits=Limits.symmetric([0.5, 0.5]),
+                               output_limits=Limits.symmetric([1e-6, 1e-6]), barrier_time=0.01)
+ONE_SIDED = ConstraintSchedule(input_limits=Limits.symmetric([0.5, 0.5]),
+                               output_limits=Limits([-math.inf, -1e-6], [1e-6, 1e-6]))
+
+
+@pytest.mark.parametrize("schedule, kwargs, paths", [
+    (None, {}, (None, None)),
+    (None, dict(qp_path="dual"), (None, None)),
+    (TWO_SIDED, {}, ("dual", "dual")),
+    (TWO_SIDED, dict(qp_path="auto"), ("dual", "dual")),
+    (TWO_SIDED, dict(on_qp=lambda *a: None), ("general", "general")),
+    (TWO_SIDED, dict(solver="osqp"), ("general", "general")),
+    (TWO_SIDED, dict(qp_path="dual"), ("dual", "dual")),
+    (TWO_SIDED, dict(qp_path="general"), ("general", "general")),
+    (TWO_SIDED, dict(qp_path="general", solver="clarabel", on_qp=lambda *a: None), ("general", "general")),
+    (ONE_SIDED, {}, ("general", "dual")),
+    (ONE_SIDED, dict(qp_path="general"), ("general", "general")),
+])
+def test_qp_path_chooses_the_path_of_each_axis(ffsms, schedule, kwargs, paths):
+    c = LaguerreMPCController([ffsms] * 2, schedule=schedule, **kwargs)
+    assert c.axis_paths == paths
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(qp_path="fast"), r"^qp_path must be one of \('auto', 'dual', 'general'\), got 'fast'$"),
+    (dict(qp_path="dual", solver="osqp"), r"^qp_path='dual' needs solver='hildreth', got 'osqp'$"),
+    (dict(qp_path="dual", on_qp=lambda *a: None), r"^qp_path='dual' does not call on_qp"),
+    (dict(qp_path="dual", schedule=ONE_SIDED), r"^qp_path='dual' needs two-sided limits, axis 0 has"),
+])
+def test_bad_qp_path_is_named_in_one_line(ffsms, kwargs, match):
+    with pytest.raises(ValueError, match=match) as err:
+        LaguerreMPCController([ffsms] * 2, **kwargs)
+    assert "\n" not in str(err.value)
+
+
 @pytest.mark.parametrize("kwargs, match", [
     (dict(designs=[]), "one or more LaguerreMPCDesign"),
     (dict(designs=["x"]), "one or more LaguerreMPCDesign"),

@@ -19,12 +19,13 @@ from typing import Callable, Optional
 import numpy as np
 import scipy.linalg
 import scipy.optimize
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LinearSystem, LogVectorOutput
 
 from ffsms_drake.common.io import atomic_output_dir
+from ffsms_drake.common.yaml_config import ConfigError
+from ffsms_drake.common.yaml_config import load_config as load_checked
 from ffsms_drake.mpc.constraints import ConstraintSchedule, Limits
 from ffsms_drake.mpc.design import augment, design_laguerre_mpc
 from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS, LaguerreMPCController
@@ -71,9 +72,32 @@ class MsdConfig:
     simulator: SimulatorConfig = field(default_factory=_default_simulator_config)
 
 
+    def validate(self) -> None:
+        """Raise ConfigError naming the first field out of its domain."""
+        for name in ("mass", "x_max", "R", "Tp", "dt", "t_final", "log_period"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a finite number > 0, got {v!r}")
+        for name in ("damping", "stiffness"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be a finite number >= 0, got {v!r}")
+        for name in ("u_max", "barrier_time", "p"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be null or a finite number > 0, got {v!r}")
+        if not math.isfinite(self.x_d):
+            raise ConfigError(f"x_d must be a finite number, got {self.x_d!r}")
+        if self.N < 1:
+            raise ConfigError(f"N must be >= 1, got {self.N}")
+
+
 def load_config(filename=CONFIG_FILE) -> MsdConfig:
-    """MsdConfig from a YAML file (default: scenarios/msd.yaml)."""
-    return yaml_load_typed(schema=MsdConfig, filename=str(filename))
+    """MsdConfig from a YAML file (default: scenarios/msd.yaml), through the checked loader:
+    an unknown key, a wrong type or a value out of its domain is named in the error."""
+    cfg = load_checked(MsdConfig, filename=filename)
+    cfg.validate()
+    return cfg
 
 
 def plant_model(cfg: MsdConfig):

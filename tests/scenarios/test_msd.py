@@ -7,6 +7,7 @@ import pytest
 from pydrake.systems.primitives import LinearSystem
 
 from ffsms_drake.common.io import OutputExistsError
+from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.scenarios import msd
 
 DT = 1.0 / 1024.0
@@ -37,7 +38,21 @@ def test_config_is_the_section_3_4_data(cfg):
 def test_unknown_yaml_key_is_rejected(tmp_path):
     f = tmp_path / "c.yaml"
     f.write_text("mass: 10.0\nspring: 3.0\n")
-    with pytest.raises(RuntimeError, match="spring"):
+    with pytest.raises(ConfigError, match="unknown key 'spring'; allowed keys: N, R, Tp"):
+        msd.load_config(f)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("mass: -1.0\n", "mass must be a finite number > 0"),
+    ("damping: -0.5\n", "damping must be a finite number >= 0"),
+    ("u_max: 0.0\n", "u_max must be null or a finite number > 0"),
+    ("N: 0\n", "N must be >= 1"),
+    ("dt: one\n", "dt must be a number"),
+])
+def test_values_out_of_their_domain_are_named(tmp_path, text, message):
+    f = tmp_path / "c.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=message):
         msd.load_config(f)
 
 

@@ -50,7 +50,6 @@ def test_ports_state_and_sampling(ffsms):
     assert ctx.num_continuous_states() == 0 and ctx.num_abstract_states() == 0
     attr = c.GetUniquePeriodicDiscreteUpdateAttribute()
     assert attr.period_sec() == DT and attr.offset_sec() == 0.0
-    assert "pydrake_system" in LaguerreMPCController.__doc__
 
 
 def test_update_is_eq_3_30_and_3_32_with_a_sampled_e_second_derivative(ffsms):

@@ -14,13 +14,10 @@ from ffsms_drake.model.dynamics import (
 )
 from ffsms_drake.model.kinematics import (
     UnreachablePoseError,
-    base_rate,
     det_generalized_jacobian,
     end_effector_pose,
-    end_effector_velocity,
     generalized_jacobian,
     inverse_kinematics,
-    jacobian,
 )
 from ffsms_drake.model.parameters import FFSMSParameters, load_parameters
 from ffsms_drake.model.reduced_model import ReducedModel, reduced_model
@@ -31,17 +28,14 @@ __all__ = [
     "ReducedModel",
     "UnreachablePoseError",
     "Workspace",
-    "base_rate",
     "coriolis_matrix",
     "det_generalized_jacobian",
     "end_effector_pose",
-    "end_effector_velocity",
     "forward_dynamics",
     "generalized_jacobian",
     "in_pdw",
     "inverse_dynamics",
     "inverse_kinematics",
-    "jacobian",
     "kinetic_energy",
     "load_parameters",
     "mass_matrix",

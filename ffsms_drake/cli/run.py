@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import importlib
 import json
 import math
+import multiprocessing
+import os
 from pathlib import Path
 
 from ffsms_drake.cli.main import UsageError
@@ -48,36 +51,77 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
 MANIFEST = "run_all.json"
 
 
+# Longest first, so that with two jobs the short scenarios fill in behind the long ones.
+_LONGEST_FIRST = ("s4", "s2", "s1", "example", "s3", "msd")
+
+
+def _animate_mode(args):
+    return ("2d" if args.top_view else True) if args.animate else False
+
+
+def _print_run(name, target, m) -> None:
+    print(f"{name}: wrote {target}", flush=True)
+    for run_name, c in m.get("controllers", {}).items():
+        e = ", ".join(f"{x:.3e}" for x in c["max_abs_error"])
+        print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s", flush=True)
+
+
 def _run_and_print(args, name, target) -> dict:
-    animate = ("2d" if args.top_view else True) if args.animate else False
-    m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force, animate=animate)
+    m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force,
+                 animate=_animate_mode(args))
     if not args.json:
-        print(f"{name}: wrote {target}")
-        for run_name, c in m.get("controllers", {}).items():
-            e = ", ".join(f"{x:.3e}" for x in c["max_abs_error"])
-            print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s")
+        _print_run(name, target, m)
     return m
 
 
+def _worker(name, target, plant, t_final, force, animate):
+    """One scenario in a worker process (module-level so that a spawned process can import it)."""
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    return _run_one(name, target, plant=plant, t_final=t_final, force=force, animate=animate)
+
+
 def _run_all(args, todo, out) -> dict:
-    """Every scenario into ``out/<name>``, under a lock on ``out``; ``out/run_all.json`` lists
-    what was asked and what is done, so an interrupted run says which scenarios are missing."""
+    """Every scenario into ``out/<name>``, under a lock on ``out``, in ``--jobs`` processes;
+    ``out/run_all.json`` lists what was asked and what is done, so an interrupted run says which
+    scenarios are missing. Each scenario's results do not depend on the number of jobs: every
+    run is deterministic and runs alone in its process."""
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not args.force:  # refuse before anything runs
         raise UsageError(f"output folder {out} exists and is not empty; pass --force to overwrite "
                          "the scenarios' folders in it")
+    jobs = min(args.jobs or os.cpu_count() or 1, len(todo))
     results = {}
     with exclusive_lock(out):
         out.mkdir(parents=True, exist_ok=True)
         manifest = {"scenarios": todo, "done": [], "complete": False}
         write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-        for name in todo:
-            results[name] = _run_and_print(args, name, out / name)
+
+        def finished(name, m):
+            results[name] = m
             manifest["done"].append(name)
             manifest["complete"] = len(manifest["done"]) == len(todo)
             write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-    return results
+            if not args.json:
+                _print_run(name, out / name, m)
+
+        if jobs == 1:
+            for name in todo:
+                finished(name, _run_one(name, out / name, plant=args.plant, t_final=args.t_final,
+                                        force=args.force, animate=_animate_mode(args)))
+        else:
+            order = sorted(todo, key=lambda n: _LONGEST_FIRST.index(n) if n in _LONGEST_FIRST else -1)
+            ctx = multiprocessing.get_context("spawn")
+            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+                futures = {pool.submit(_worker, n, out / n, args.plant, args.t_final, args.force,
+                                       _animate_mode(args)): n for n in order}
+                try:
+                    for f in cf.as_completed(futures):
+                        finished(futures[f], f.result())
+                except BaseException:
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    raise
+    return {name: results[name] for name in todo}
 
 
 def run(args) -> int:
@@ -93,6 +137,10 @@ def run(args) -> int:
         raise UsageError("msd takes neither --plant, --t-final nor --animate")
     if args.top_view and not args.animate:
         raise UsageError("--top-view goes with --animate")
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.jobs is not None and args.scenario != "all":
+        raise UsageError("--jobs goes with 'run all'")
     out = Path(args.out)
     if args.scenario != "all":
         results = {args.scenario: _run_and_print(args, args.scenario, out)}
@@ -112,6 +160,9 @@ def register(subparsers) -> None:
                    help="plant to simulate (default: the scenario's, MultibodyPlant)")
     p.add_argument("--t-final", type=float, default=None, help="shorter horizon, s (for quick checks)")
     p.add_argument("--force", action="store_true", help="replace an existing result folder")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="with 'all': scenarios run in this many processes (default: one per core); "
+                        "the results are the same for any number")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--animate", action="store_true",
                    help="also write animation.html (a Meshcat replay playable offline) and top-view snapshots")

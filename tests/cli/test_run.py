@@ -1,0 +1,39 @@
+"""``ffsms-drake run all --jobs N``: the scenarios in parallel processes, the same results as serially."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analytic", "--t-final", "0.05"]
+
+
+def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):
+    for jobs in (1, 2):
+        r = subprocess.run([*CLI, "--out", f"j{jobs}", "--jobs", str(jobs)], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        # one progress line per scenario as it finishes
+        assert sorted(ln.split(":")[0] for ln in r.stdout.splitlines() if ": wrote " in ln) == \
+            ["example", "msd", "s1", "s2", "s3", "s4"]
+    for name in ("example", "s1", "s2", "s3", "s4"):
+        a = np.load(tmp_path / "j1" / name / "timeseries.npz")
+        b = np.load(tmp_path / "j2" / name / "timeseries.npz")
+        assert sorted(a.files) == sorted(b.files)
+        for k in a.files:
+            assert np.array_equal(a[k], b[k]), (name, k)
+    assert '"complete": true' in (tmp_path / "j2" / "run_all.json").read_text()
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["all", "--jobs", "0"], "--jobs must be >= 1, got 0"),
+    (["s1", "--jobs", "2"], "--jobs goes with 'run all'"),
+])
+def test_edges_bad_jobs_is_refused(tmp_path, args, fragment):
+    r = subprocess.run([sys.executable, "-m", "ffsms_drake.cli", "run", *args, "--out", "r"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and fragment in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "r").exists()

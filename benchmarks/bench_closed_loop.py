@@ -40,22 +40,25 @@ def main(argv=None):
 
 
 def bench_run_all(repeats):
-    import contextlib
-    import io
+    """'ffsms-drake run all' end to end with --jobs 1 and --jobs 2, alternating, in fresh
+    processes (a spawned pool's start-up is part of the cost); medians and their ratio."""
+    import subprocess
+    import sys
     import tempfile
 
-    from ffsms_drake.cli import main as cli
-
-    ts = []
+    ts = {1: [], 2: []}
     for _ in range(repeats):
-        with tempfile.TemporaryDirectory() as d:
-            t = time.perf_counter()
-            with contextlib.redirect_stdout(io.StringIO()):
-                cli(["run", "all", "--out", d + "/r"])
-            ts.append(time.perf_counter() - t)
-    ts = np.array(ts)
-    print(f"ffsms-drake run all: median {np.median(ts):.1f} s (min {ts.min():.1f}, max {ts.max():.1f}, "
-          f"{repeats} runs, figures and files included)")
+        for jobs in (1, 2):
+            with tempfile.TemporaryDirectory() as d:
+                t = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--out", d + "/r",
+                                "--jobs", str(jobs)], check=True, capture_output=True)
+                ts[jobs].append(time.perf_counter() - t)
+    for jobs, v in ts.items():
+        v = np.array(v)
+        print(f"ffsms-drake run all --jobs {jobs}: median {np.median(v):.1f} s (min {v.min():.1f}, "
+              f"max {v.max():.1f}, {repeats} runs, figures and files included)")
+    print(f"--jobs 2 / --jobs 1: {np.median(ts[2]) / np.median(ts[1]):.2f}")
 
 
 def bench_scenario(name, repeats):

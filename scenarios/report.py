@@ -16,6 +16,9 @@ from ffsms_drake.scenarios.thesis import thesis_numbers
 
 AXES = {"joint": ("joint 1", "joint 2", "joint 3"), "cartesian": ("x", "y", "theta")}
 MATERIAL_POINTS = 5.0  # percentage points beyond which a difference is called material
+TORQUE_POINTS = 2.0  # percentage points beyond which a torque change differs from the thesis's
+TV_SIMILAR = 1.5  # torque total-variation ratio up to which two controllers count as alike
+CONVERGED_RATIO = 0.1  # an error converges when its final value is below this share of its max
 
 
 def _load(d: Path, name: str):
@@ -79,7 +82,13 @@ def _section_msd(m):
             f"| unconstrained peak | {th.unconstrained_peak_m} m | {u['x_max_m']:.4f} m (t = {u['t_at_max_s']:.3f} s) | "
             f"{u['x_max_m'] - th.unconstrained_peak_m:+.4f} m |",
             f"| constrained peak (limit {th.constrained_limit_m} m) | <= {th.constrained_limit_m} m | {c['x_max_m']:.4f} m | within the limit |",
-            "", "R = 1e-6 (docs/thesis-notes.md Section 3: the printed 1e-5 does not give the printed gains). The "
+            f"| force drop as x nears the limit (constrained) | at t = {th.force_drop_time_s} s | at t = "
+            f"{c['t_at_u_min_s']:.3f} s ({c['u_min_N']:.1f} N) | {c['t_at_u_min_s'] - th.force_drop_time_s:+.3f} s"
+            f"{' **differs**' if abs(c['t_at_u_min_s'] - th.force_drop_time_s) > 0.02 else ''} |",
+            "", "R = 1e-6 (our inference, docs/thesis-notes.md Section 3: the printed 1e-5 does not give the printed "
+            "gains). Our force drops earlier than the thesis's 1.033 s; a likely cause, not shown, is the barrier "
+            "form of the output rule (h = 0.01 s), which acts before x reaches its limit: the thesis's literal "
+            "chain, which would show it, diverges in our sampled loop (`barrier_time: null`). The "
             "continuous-time loop peaks at "
             f"{m['continuous_time_peak']['x_max_m']:.4f} m; the thesis's {th.unconstrained_peak_m} m is closer to a slower "
             "sampled implementation (1/128 s gives 1.0828 m).", ""]
@@ -95,21 +104,40 @@ def _scenario_section(name, title, m):
     th = m["thesis"]
     if "noise_levels" in m:
         blocks = m["noise_levels"]
+        variation = th.get("torque_variation", {})
         for var, b in blocks.items():
             red = b["reduction_vs_pid"].get("pd_mpc")
             if red:
+                alike = max(abs(x) for x in red) <= MATERIAL_POINTS
+                mark = "" if alike or not th.get("errors_similar") else \
+                    f"**differs**: PD + MPC's errors are {min(red):.0f}-{max(red):.0f} % smaller"
                 out.append(f"| error reduction PD + MPC vs PID, variance {var} | similar errors | "
-                           + ", ".join(f"{x:.0f} %" for x in red) + " | |")
+                           + ", ".join(f"{x:.0f} %" for x in red) + f" | {mark} |")
             tv = [p / q for p, q in zip(b["controllers"]["pid"]["torque_total_variation"],
                                        b["controllers"]["pd_mpc"]["torque_total_variation"])]
-            out.append(f"| torque total variation PID / PD + MPC, variance {var} | PID needs more sudden "
-                       f"changes (at 1e-8) | {', '.join(f'{x:.2f}' for x in tv)} | |")
+            claim = variation.get(var)
+            said = {"similar": "similar torques", "pid_more": "PID needs more sudden changes"}.get(claim, "")
+            if claim == "similar":
+                mark = "" if max(tv) <= TV_SIMILAR else f"**differs**: PID's torques vary {min(tv):.1f}-{max(tv):.1f}x more"
+            elif claim == "pid_more":
+                mark = "agrees" if min(tv) > 1.0 else "**differs**"
+            else:
+                mark = ""
+            out.append(f"| torque total variation PID / PD + MPC, variance {var} | {said} | "
+                       f"{', '.join(f'{x:.2f}' for x in tv)} | {mark} |")
         keys = list(blocks)
         if len(keys) == 2:
             r = [b / a for a, b in zip(blocks[keys[0]]["controllers"]["pid"]["max_abs_error"],
                                        blocks[keys[1]]["controllers"]["pid"]["max_abs_error"])]
+            expected = (float(keys[1]) / float(keys[0])) ** 0.5
             out.append(f"| error ratio variance {keys[1]} / {keys[0]} (PID) | about 10 | "
-                       f"{', '.join(f'{x:.1f}' for x in r)} | |")
+                       f"{', '.join(f'{x:.1f}' for x in r)} | a check, not an agreement: one noise sequence "
+                       f"scaled by sqrt({keys[1]} / {keys[0]}) = {expected:g} in a nearly linear loop |")
+        if any(":" in row and "**differs**" in row for row in out):
+            out += ["", "Scenario 4 at variance 1e-10: the thesis finds the two controllers alike; ours are not "
+                    "(the PD + MPC loop's errors are smaller and its torques smoother at both variances, with "
+                    "the same seeded noise on both). The cause is not established: the thesis gives neither its "
+                    "noise generator nor its sampling.", ""]
     else:
         for run, lab in (("pd_mpc", "PD + MPC"), ("pd_mpc_constrained", "PD + MPC constrained")):
             if run in m["reduction_vs_pid"] and run in th.get("reduction_vs_pid", {}):
@@ -122,8 +150,28 @@ def _scenario_section(name, title, m):
                        + ", ".join(f"{x:+.1f} %" for x in tc) + " | |")
         if "pd_mpc_constrained" in m["controllers"] and th.get("max_torque_change_constrained_vs_pid_percent"):
             tc = _torque_change(m, "pd_mpc_constrained")
-            out.append(f"| max torque change constrained vs PID | {th['max_torque_change_constrained_vs_pid_percent']} % | "
-                       + ", ".join(f"{x:+.1f} %" for x in tc) + " | |")
+            said = th["max_torque_change_constrained_vs_pid_percent"]
+            off = [f"joint {k + 1}" for k, (s, o) in enumerate(zip(said, tc)) if s is not None and abs(o - s) > TORQUE_POINTS]
+            mark = f"**differs** ({', '.join(off)}: about equal torques here)" if off else ""
+            out.append(f"| max torque change constrained vs PID | {said} % | "
+                       + ", ".join(f"{x:+.1f} %" for x in tc) + f" | {mark} |")
+        conv = th.get("converges_constrained")
+        if conv and "pd_mpc_constrained" in m["controllers"]:
+            c = m["controllers"]["pd_mpc_constrained"]
+            for ax, says in conv.items():
+                k = axes.index(ax)
+                ratio = c["final_abs_error"][k] / c["max_abs_error"][k]
+                ours = ratio < CONVERGED_RATIO
+                out.append(f"| {ax} error converges, constrained | {'yes' if says else 'no'} | "
+                           f"{'yes' if ours else 'no'} (final / max = {ratio:.2g}) | "
+                           f"{'agrees' if ours == says else '**differs**'} |")
+        if name == "s2":
+            table = thesis_numbers().montecarlo.max_error
+            for run, lab in (("pid", "PID"), ("pd_mpc", "PD + MPC")):
+                if run in m["controllers"]:
+                    ours, t53 = m["controllers"][run]["max_abs_error"][0], table[run][0]
+                    out.append(f"| max x error, {lab}: S2's model is Table 5-3's worst x sample | "
+                               f"{t53:.4g} m (Table 5-3) | {ours:.4g} m | {100 * (ours / t53 - 1):+.1f} % |")
         for run, bound in th.get("final_error_below", {}).items():
             fe = max(m["controllers"][run]["final_abs_error"])
             out.append(f"| final error {run} | < {bound:g} | {fe:.2e} | {'ok' if fe < bound else '**differs**'} |")

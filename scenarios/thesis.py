@@ -38,6 +38,7 @@ class MsdNumbers:
     closed_loop_poles: list[list[float]] = dataclasses.field(default_factory=list)
     unconstrained_peak_m: float = 0.0
     constrained_limit_m: float = 0.0
+    force_drop_time_s: float = 0.0
     note: str = ""
 
 
@@ -50,6 +51,11 @@ class ScenarioNumbers:
     max_torque_change_constrained_vs_pid_percent: Optional[list[Optional[Number]]] = None
     wall_time_s: Optional[dict[str, Number]] = None
     final_error_below: Optional[dict[str, float]] = None
+    # qualitative claims: which axes' errors converge with the constrained MPC; whether the two
+    # controllers' errors are alike; per noise variance, "similar" or "pid_more" torque variation
+    converges_constrained: Optional[dict[str, bool]] = None
+    errors_similar: Optional[bool] = None
+    torque_variation: Optional[dict[str, str]] = None
     note: str = ""
 
 

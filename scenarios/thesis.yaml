@@ -14,6 +14,7 @@ msd:                                  # Section 3.4
   closed_loop_poles: [[-2.24, 3.97], [-4.61, 0.0]]   # (re, im); a complex pair is given once
   unconstrained_peak_m: 1.082
   constrained_limit_m: 1.081
+  force_drop_time_s: 1.033            # l. 1553: "at t = 1.033 s ... the control force plummets"
   note: "Section 3.4, Figures 3-4 to 3-7; printed R = 1e-5 (see docs/thesis-notes.md Section 3)"
 s1:
   reduction_vs_pid: {pd_mpc: [43, 43, 43], pd_mpc_constrained: [90, 80, 96]}
@@ -24,11 +25,14 @@ s1:
 s2:
   reduction_vs_pid: {pd_mpc: [50, 57, 57], pd_mpc_constrained: [50, 57, 57]}
   max_torque_change_constrained_vs_pid_percent: [4, 4, null]
+  converges_constrained: {x: false, theta: true}   # l. 2426: theta converges smoothly, x does not
   note: "Section 5.3.2, model = Table 5-3 x column, plant nominal"
 s3:
   reduction_vs_pid: {pd_mpc: [52, 52, 56]}
   note: "Section 5.4.2; torques 'almost identical'"
 s4:
+  errors_similar: true                # l. 2592, l. 2602: similar errors at both variances
+  torque_variation: {"1e-10": similar, "1e-08": pid_more}   # l. 2592; l. 2602: PID needs more sudden changes
   note: "Section 5.5.2: similar errors for both controllers; at variance 1e-8 the PID needs more sudden torque changes than PD + MPC for the same error"
 montecarlo:                           # Table 5-3
   max_error: {pid: [7.919e-5, 7.176e-5, 18.0e-4], pd_mpc: [3.925e-5, 3.645e-5, 8.818e-4]}

@@ -1,0 +1,50 @@
+"""REPORT.md's marks for the thesis's qualitative claims, on metrics with known values."""
+
+from __future__ import annotations
+
+import json
+
+from ffsms_drake.scenarios.report import write_report
+from ffsms_drake.scenarios.thesis import published
+
+
+def _controllers(max_err, final_err, torque, tv=(1.0, 1.0, 1.0)):
+    return {"max_abs_error": list(max_err), "final_abs_error": list(final_err),
+            "max_abs_torque": list(torque), "torque_total_variation": list(tv), "wall_time_s": 0.1}
+
+
+def _write(d, name, metrics):
+    (d / name).mkdir()
+    (d / name / "metrics.json").write_text(json.dumps(metrics))
+
+
+def _rows(text, start):
+    return [ln for ln in text.splitlines() if ln.startswith(start)]
+
+
+def test_s4_marks_a_difference_at_1e_10_and_agreement_at_1e_8(tmp_path):
+    def block(red, tv_pid):
+        return {"reduction_vs_pid": {"pd_mpc": red},
+                "controllers": {"pid": _controllers([1e-5] * 3, [0] * 3, [1] * 3, tv_pid),
+                                "pd_mpc": _controllers([1e-5] * 3, [0] * 3, [1] * 3, (1.0, 1.0, 1.0))}}
+    _write(tmp_path, "s4", {"plant": "analytic", "thesis": published("s4"),
+                            "noise_levels": {"1e-10": block([30, 17, 35], (2.2, 2.2, 2.2)),
+                                             "1e-08": block([2, 1, 3], (2.2, 2.2, 2.2))}})
+    text = write_report(tmp_path).read_text()
+    err = _rows(text, "| error reduction PD + MPC vs PID")
+    assert "**differs**: PD + MPC's errors are 17-35 % smaller" in err[0] and "differs" not in err[1]
+    tv = _rows(text, "| torque total variation")
+    assert "**differs**: PID's torques vary 2.2-2.2x more" in tv[0] and tv[1].endswith("| agrees |")
+
+
+def test_s2_marks_torque_change_and_convergence(tmp_path):
+    pid = _controllers([8e-5, 2e-5, 1e-5], [8e-5, 1e-6, 1e-5], [100.0, 10.0, 1.0])
+    con = _controllers([3e-5, 1e-5, 4e-6], [2.9e-5, 1e-6, 3e-6], [100.0, 10.0, 1.0])  # theta does not settle
+    _write(tmp_path, "s2", {"plant": "analytic", "thesis": published("s2"),
+                            "controllers": {"pid": pid, "pd_mpc": pid, "pd_mpc_constrained": con},
+                            "reduction_vs_pid": {"pd_mpc": [50, 57, 57], "pd_mpc_constrained": [50, 57, 57]}})
+    text = write_report(tmp_path).read_text()
+    assert "**differs** (joint 1, joint 2: about equal torques here)" in _rows(text, "| max torque change constrained")[0]
+    conv = _rows(text, "| x error converges") + _rows(text, "| theta error converges")
+    assert conv[0].endswith("| agrees |") and conv[1].endswith("| **differs** |")
+    assert "7.919e-05 m (Table 5-3) | 8e-05 m | +1.0 %" in text

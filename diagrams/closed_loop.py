@@ -14,7 +14,7 @@ import numpy as np
 from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import DiagramBuilder, TriggerType
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, ZeroOrderHold
 
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.control.gains import ControlGains
@@ -64,6 +64,12 @@ def run_loop(diagram, handles, config: ClosedLoopConfig, start, *, on_simulator=
         diagram.SetRandomContext(ctx, RandomGenerator(int(seed)))
     plant = handles["plant"]
     plant.set_initial_state(plant.GetMyMutableContextFromRoot(ctx), *start)
+    hold = handles.get("torque_hold")
+    if hold is not None:
+        # the hold's value before its first sample is only logged (its update at t = 0 precedes the
+        # first step): make it the law's torque at the start rather than zero
+        hctx = hold.GetMyMutableContextFromRoot(ctx)
+        hctx.SetDiscreteState(hold.get_input_port().Eval(hctx))
     sim.Initialize()
     sim.AdvanceTo(config.t_final)
     return sim, ctx
@@ -146,7 +152,8 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     """Wire the closed loop of ``cfg``. Returns (diagram, handles).
 
     handles: "plant", "planner", "controller", "mpc" (or None), "noise" (or
-    None), "disturbance" (or None), and the loggers "log_desired",
+    None), "disturbance" (or None), "torque_hold" (the ZeroOrderHold of
+    ``controller.sampling: zoh``, or None), and the loggers "log_desired",
     "log_measured" (true plant output), "log_measured_used" (what the
     controller sees, with noise), "log_error" (as the controller computes
     it), "log_u_mpc", "log_integral" (PID). The QP counts are
@@ -159,6 +166,14 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     instead (``torque_series``, the same arithmetic). ``log_torque=True`` adds
     the loggers "log_tau" (commanded) and "log_tau_applied" (with the
     disturbance) as well.
+
+    With ``controller.sampling: zoh`` the law's torque goes through a Drake
+    ZeroOrderHold of period ``mpc.dt`` (sampled at t_k, held to t_{k+1}), the
+    PID integral is a forward-Euler sum at that period, and the MPC updates by
+    an unrestricted event, which the Simulator applies before the hold samples,
+    so tau(t_k) uses u_MPC(t_k) (no computational delay). "log_tau" (and
+    "log_tau_applied") are then always added: they log the held torque, which
+    :func:`simulate` returns as ``tau``.
     """
     cfg.validate()
     plant_params = cfg.plant_params.build("plant_params")
@@ -170,10 +185,13 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     planner = h["planner"] = builder.AddNamedSystem("planner", QuinticPlanner(trajectory_of(cfg)))
     gains = gains_of(cfg)
     use_mpc = c.kind == "pd_mpc"
+    zoh = c.sampling == "zoh"
+    integral_step = c.mpc.dt if zoh else None
     if cfg.trajectory.space == "joint":
-        ctrl = JointSpaceController(model_params, gains, use_mpc)
+        ctrl = JointSpaceController(model_params, gains, use_mpc, integral_time_step=integral_step)
     else:
-        ctrl = CartesianController(model_params, gains, use_mpc, c.singularity_threshold)
+        ctrl = CartesianController(model_params, gains, use_mpc, c.singularity_threshold,
+                                   integral_time_step=integral_step)
     ctrl = h["controller"] = builder.AddNamedSystem("controller", ctrl)
     builder.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
 
@@ -187,6 +205,12 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     builder.Connect(measured, ctrl.GetInputPort("measured"))
 
     tau = ctrl.GetOutputPort("tau")
+    h["torque_hold"] = None
+    if zoh:
+        hold = h["torque_hold"] = builder.AddNamedSystem("torque_hold", ZeroOrderHold(c.mpc.dt, 3))
+        builder.Connect(tau, hold.get_input_port())
+        tau = hold.get_output_port()
+        log_torque = True  # the law's output between samples is not what the plant receives
     h["disturbance"] = None
     if np.any(np.asarray(cfg.disturbance) != 0):
         dist = h["disturbance"] = builder.AddNamedSystem("disturbance", TorqueDisturbance(cfg.disturbance))
@@ -200,7 +224,8 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     if use_mpc:
         m = c.mpc
         mpc = h["mpc"] = builder.AddNamedSystem("mpc", LaguerreMPCController(
-            mpc_designs(gains, m), dt=m.dt, schedule=schedule_of(cfg), solver=m.solver))
+            mpc_designs(gains, m), dt=m.dt, schedule=schedule_of(cfg), solver=m.solver,
+            acceleration_error=m.acceleration_error, update_event="unrestricted" if zoh else "discrete"))
         builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
         h["log_u_mpc"] = log_output(mpc.GetOutputPort("u"), builder, cfg.publish_period)
@@ -264,8 +289,11 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         log_torque: take the torque from loggers in the loop instead of
             recomputing it from the law's logged inputs (see
             :func:`build_closed_loop`; the values are the same, bit for bit).
+            Always so with ``controller.sampling: zoh``, where ``tau`` is the
+            held torque: at t_k the value held over (t_{k-1}, t_k].
     """
     diagram, h = build_closed_loop(config, log_torque=log_torque)
+    log_torque = h["log_tau"] is not None  # always with a sampled torque law (see build_closed_loop)
     if initial_state is None:
         q0, qd0, th0 = initial_configuration(config, h["plant_params"])
     else:

@@ -8,7 +8,9 @@ gives for that member alone (bit for bit with the fixed-step integrators that
 its chunks of samples.
 
 Supported: the analytic plant, PD, PID and unconstrained PD + MPC, no
-measurement noise, a fixed-step integrator; members may differ in
+measurement noise, a fixed-step integrator, the default controller sampling
+(``controller.sampling: continuous``, ``controller.mpc.acceleration_error:
+backward_difference``); members may differ in
 ``plant_params``, ``model_params`` and ``name`` only. Anything else is refused
 with :class:`EnsembleError` naming the field. The bit-for-bit claim rests on
 NumPy's elementwise cos and sin returning what ``math`` returns, as they do on
@@ -78,6 +80,12 @@ def check_ensemble(configs) -> None:
         raise EnsembleError(f"plant: ensembles run on the analytic plant, got {c0.plant!r}")
     if c0.noise_variance > 0:
         raise EnsembleError("noise_variance: ensembles run without measurement noise")
+    if c0.controller.sampling != "continuous":
+        raise EnsembleError(f"controller.sampling: ensembles run the continuous torque law only, "
+                            f"got {c0.controller.sampling!r}")
+    if c0.controller.kind == "pd_mpc" and c0.controller.mpc.acceleration_error != "backward_difference":
+        raise EnsembleError(f"controller.mpc.acceleration_error: ensembles form e'' by backward_difference only, "
+                            f"got {c0.controller.mpc.acceleration_error!r}")
     if c0.controller.kind == "pd_mpc" and schedule_of(c0) is not None:
         raise EnsembleError("controller.mpc.constraints: ensembles run the unconstrained MPC only")
     sim = c0.simulator_config()

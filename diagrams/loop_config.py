@@ -24,6 +24,15 @@ INF = math.inf
 
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc")
 
+#: Values of ``controller.mpc.acceleration_error``: how e'' enters the MPC state x = [e', e'', e].
+ACCELERATION_ERRORS = ("backward_difference", "model")
+
+#: Values of ``controller.sampling``: the torque law in continuous time, or sampled and held.
+CONTROLLER_SAMPLINGS = ("continuous", "zoh")
+
+# A loop sampled more slowly than this still integrates its plant at this step (s, exact in binary).
+MAX_SAMPLED_STEP = 1.0 / 1024.0
+
 
 def _f3(default):
     return dataclasses.field(default_factory=lambda: list(default))
@@ -113,33 +122,64 @@ class ConstraintsConfig:
 
 @dataclasses.dataclass
 class MPCConfig:
-    """Laguerre MPC design (Section 4.5.3): N, Tp (s), R, p (1/s; null = LQR dominant pole)."""
+    """Laguerre MPC design (Section 4.5.3): N, Tp (s), R, p (1/s; null = LQR dominant pole).
+
+    The thesis states no sample interval (only an "adequately small" one, Eq. (3-45)) and
+    not how e'' is obtained; these two are the implementation's choices:
+
+    * ``dt``: the MPC's sample period (s), 1/1024 by default; with ``controller.sampling:
+      zoh`` also the period of the torque law. Use periods exact in binary.
+    * ``acceleration_error``: how e'' enters x = [e', e'', e] of Eq. (3-30) at a sample t_k.
+      ``backward_difference`` (default): (e'(t_k) - e'(t_{k-1})) / dt of the measured rate.
+      ``model``: the acceleration error the controller's own model predicts, e'' = x_d'' -
+      x''_model = -K_D e' - K_P e - u_MPC(t_{k-1}), the error model of Eq. (4-9) without the
+      unknown disturbance. With the model-based law (Eq. (4-8), Eq. (4-25)) the model's
+      acceleration is the commanded one, x''_model = x_d'' + K_D e' + K_P e + u_MPC, so a real
+      controller has it from e, e' and its own u_MPC, with no differentiation.
+    """
 
     N: int = 10
     Tp: float = 6.0
     R: float = 1e-6
     p: Optional[float] = None
     dt: float = 1.0 / 1024.0
+    acceleration_error: str = "backward_difference"
     solver: str = "hildreth"
     constraints: Optional[ConstraintsConfig] = None
 
 
 @dataclasses.dataclass
 class ControllerConfig:
-    """Which model-based controller, with gains from (omega_n, zeta) (Eq. (4-29), Eq. (4-33))."""
+    """Which model-based controller, with gains from (omega_n, zeta) (Eq. (4-29), Eq. (4-33)).
+
+    ``sampling``: ``continuous`` (default) evaluates the torque law at every integrator
+    stage, the PID integral is exact and only the MPC is sampled; ``zoh`` runs the whole
+    controller at the period ``mpc.dt`` (also for PID and PD, which have no MPC): the torque
+    is computed at each sample t_k from the measurements at t_k and u_MPC(t_k), held until
+    t_{k+1} (a zero-order hold), and the PID integral is the forward-Euler sum
+    z_k = z_{k-1} + dt e(t_{k-1}) (Simulink's discrete integrator default).
+    """
 
     kind: str = "pid"
     omega_n: float = 7.532
     zeta: float = 0.7
     mpc: MPCConfig = dataclasses.field(default_factory=MPCConfig)
+    sampling: str = "continuous"
     singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
+
+    def sample_period(self) -> Optional[float]:
+        """The period of the controller's sampled parts (s): ``mpc.dt`` when it has any, else None."""
+        return self.mpc.dt if self.kind == "pd_mpc" or self.sampling == "zoh" else None
 
 
 def auto_simulator(cfg) -> SimulatorConfig:
     """The integrator used when a configuration leaves ``simulator`` unset.
 
-    * A loop with sampled parts (the MPC, or measurement noise) steps at their
-      period anyway: RK3 with that fixed step (1/1024 s by default). On the
+    * A loop with sampled parts (the MPC, a sampled torque law, or measurement noise)
+      steps at their period anyway: RK3 with that fixed step (1/1024 s by default),
+      at most ``MAX_SAMPLED_STEP`` = 1/1024 s, so that a loop sampled at 1/16 s is
+      integrated as accurately as the default one (the study of the sample period,
+      ``scenarios/sampling_study.py``, compares controllers, not integrators). On the
       Scenario 1 loop this deviates from RK5 at accuracy 1e-13 by 9e-11 m at
       most (errors there are ~1e-4 m); error-controlled RK3 at 1e-8 costs 50 %
       more and RK2 deviates by 8e-8 m.
@@ -154,13 +194,13 @@ def auto_simulator(cfg) -> SimulatorConfig:
       beyond it. Set ``simulator`` for error control (an unusual, fast-changing loop).
     """
     periods = []
-    if cfg.controller.kind == "pd_mpc":
-        periods.append(cfg.controller.mpc.dt)
+    if cfg.controller.sample_period() is not None:
+        periods.append(cfg.controller.sample_period())
     if cfg.noise_variance > 0:
         periods.append(cfg.noise_sampling_interval)
     if periods:
         return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
-                               max_step_size=min(periods), use_error_control=False)
+                               max_step_size=min(*periods, MAX_SAMPLED_STEP), use_error_control=False)
     # the step scales with the loop's bandwidth (binary fractions keep the step times exact)
     faster = max(1.0, cfg.controller.omega_n / OMEGA_N)  # the thesis's bandwidth, Sections 4.5.3-4.5.4
     h = 1.0 / (128.0 * 2.0 ** math.ceil(math.log2(faster) - 1e-12))
@@ -219,6 +259,8 @@ class ClosedLoopConfig:
         for k in ("omega_n", "zeta"):
             if not getattr(c, k) > 0:
                 bad(f"controller.{k}", f"must be > 0, got {getattr(c, k)}")
+        if c.sampling not in CONTROLLER_SAMPLINGS:
+            bad("controller.sampling", f"must be one of {', '.join(CONTROLLER_SAMPLINGS)}, got {c.sampling!r}")
         if not c.singularity_threshold > 0:
             bad("controller.singularity_threshold", f"must be > 0, got {c.singularity_threshold}")
         m = c.mpc
@@ -230,8 +272,11 @@ class ClosedLoopConfig:
             bad("controller.mpc.R", f"must be > 0, got {m.R}")
         if m.p is not None and not m.p > 0:
             bad("controller.mpc.p", f"must be > 0 or null, got {m.p}")
-        if not m.dt > 0:
-            bad("controller.mpc.dt", f"must be > 0, got {m.dt}")
+        if not (m.dt > 0 and math.isfinite(m.dt)):
+            bad("controller.mpc.dt", f"must be a finite number > 0, got {m.dt}")
+        if m.acceleration_error not in ACCELERATION_ERRORS:
+            bad("controller.mpc.acceleration_error",
+                f"must be one of {', '.join(ACCELERATION_ERRORS)}, got {m.acceleration_error!r}")
         if m.solver not in ("hildreth", "osqp", "clarabel"):
             bad("controller.mpc.solver", f"must be hildreth, osqp or clarabel, got {m.solver!r}")
         if m.constraints is not None:

@@ -12,7 +12,13 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Demultiplexer, Integrator, MatrixGain, Multiplexer
+from pydrake.systems.primitives import (
+    Demultiplexer,
+    DiscreteTimeIntegrator,
+    Integrator,
+    MatrixGain,
+    Multiplexer,
+)
 
 from ffsms_drake.common.checks import positive
 from ffsms_drake.control.control_laws import model_based_torque
@@ -226,10 +232,18 @@ class CartesianTorqueLaw(_TorqueLaw):
 
 
 class _ModelBasedController(Diagram):
-    """Tracking error, optional integral and the torque law, with the ports of a controller."""
+    """Tracking error, optional integral and the torque law, with the ports of a controller.
 
-    def __init__(self, law: _TorqueLaw):
+    ``integral_time_step``: None integrates e exactly (a Drake Integrator, continuous
+    state); a period h (s) sums it by forward Euler, z_{k+1} = z_k + h e(t_k) (a Drake
+    DiscreteTimeIntegrator, discrete state), for a controller sampled at h.
+    """
+
+    def __init__(self, law: _TorqueLaw, integral_time_step: float | None = None):
         super().__init__()
+        if integral_time_step is not None:
+            integral_time_step = positive("integral_time_step", integral_time_step)
+        self.integral_time_step = integral_time_step
         space = law.space
         self.law = law
         self.model_params, self.gains, self.use_mpc, self.space = law.model_params, law.gains, law.use_mpc, space
@@ -242,7 +256,8 @@ class _ModelBasedController(Diagram):
             builder.ConnectInput(builder.ExportInput(stack.get_input_port(i), name), err.GetInputPort(name))
         self._integrator = None
         if law.gains.has_integral:
-            self._integrator = builder.AddNamedSystem("integral", Integrator(3))  # d/dt int e = e
+            self._integrator = builder.AddNamedSystem("integral", Integrator(3) if integral_time_step is None
+                                                      else DiscreteTimeIntegrator(3, integral_time_step))
             builder.Connect(err.GetOutputPort("position_error"), self._integrator.get_input_port())
             builder.Connect(self._integrator.get_output_port(), stack.get_input_port(2))
         if law.use_mpc:
@@ -283,8 +298,10 @@ class JointSpaceController(_ModelBasedController):
     - ``error`` (6): e = q_d - q and e' (rad, rad/s), for the MPC and the logs.
     - ``integral`` (3): int e dt (rad s), the PID state, for the logs.
 
-    Continuous state: int e (3, rad s) when any K_I is non-zero (PID), else none.
-    Evaluated in continuous time (no zero-order hold), as the thesis's Simulink model.
+    Continuous state: int e (3, rad s) when any K_I is non-zero (PID), else none
+    (discrete state instead with ``integral_time_step``).
+    Evaluated in continuous time (no zero-order hold); a sampled controller holds
+    ``tau`` outside (``diagrams/closed_loop.py``, ``controller.sampling: zoh``).
     Internally: :class:`TrackingError` and a Drake Integrator (C++) and
     :class:`JointSpaceTorqueLaw`.
 
@@ -293,12 +310,14 @@ class JointSpaceController(_ModelBasedController):
         gains: ControlGains (ki all zero for PD).
         use_mpc: add the ``u_mpc`` input.
         h_cm: the model's angular momentum for C^*_h and g^_h, kg m^2/s (default 0).
+        integral_time_step: None (exact integral) or the forward-Euler period of int e (s).
     """
 
-    def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
+    def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0,
+                 integral_time_step: float | None = None):
         law = JointSpaceTorqueLaw(model_params, gains, use_mpc, h_cm)
         self.h_cm = law.h_cm
-        super().__init__(law)
+        super().__init__(law, integral_time_step)
 
 
 class CartesianController(_ModelBasedController):
@@ -324,7 +343,7 @@ class CartesianController(_ModelBasedController):
 
     - ``integral`` (3): int e_x dt (PID only).
 
-    Continuous state: int e_x (3) for PID, else none.
+    Continuous state: int e_x (3) for PID, else none (discrete with ``integral_time_step``).
     Near a dynamic singularity (|det J*| < ``singularity_threshold``, m^2) the
     torque calculation raises :class:`DynamicSingularityError` with the time and
     configuration, which stops the simulation, instead of returning torques that
@@ -335,10 +354,12 @@ class CartesianController(_ModelBasedController):
         gains: ControlGains (ki all zero for PD).
         use_mpc: add the ``u_mpc`` input.
         singularity_threshold: m^2, > 0.
+        integral_time_step: None (exact integral) or the forward-Euler period of int e_x (s).
     """
 
     def __init__(self, model_params, gains, use_mpc=False,
-                 singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
+                 singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD,
+                 integral_time_step: float | None = None):
         law = CartesianTorqueLaw(model_params, gains, use_mpc, singularity_threshold)
         self.singularity_threshold = law.singularity_threshold
-        super().__init__(law)
+        super().__init__(law, integral_time_step)

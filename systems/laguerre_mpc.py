@@ -13,13 +13,19 @@ from ffsms_drake.mpc.constrained_step import SOLVERS, DualStep, GeneralStep
 from ffsms_drake.mpc.constraints import ConstraintSchedule, check_error_design
 from ffsms_drake.mpc.design import LaguerreMPCDesign
 
-__all__ = ["LaguerreMPCController", "QP_PATHS", "QP_STATS_FIELDS"]
+__all__ = ["ACCELERATION_ERRORS", "LaguerreMPCController", "QP_PATHS", "QP_STATS_FIELDS", "UPDATE_EVENTS"]
 
 #: Entries of the ``qp_stats`` output port, cumulative since the start.
 QP_STATS_FIELDS = ("solves", "total_iterations", "max_iterations", "nonconverged", "fallbacks")
 
 #: Values of the ``qp_path`` argument (class docstring).
 QP_PATHS = ("auto", "dual", "general")
+
+#: Values of the ``acceleration_error`` argument: how e'' of x = [e', e'', e] is formed.
+ACCELERATION_ERRORS = ("backward_difference", "model")
+
+#: Values of the ``update_event`` argument (class docstring).
+UPDATE_EVENTS = ("discrete", "unrestricted")
 
 
 class LaguerreMPCController(LeafSystem):
@@ -39,7 +45,11 @@ class LaguerreMPCController(LeafSystem):
     example), whose regulated output e_j is driven to 0. At every sample
     t_k = k dt (from t = 0):
 
-    1. e_j'' = (e_j'(t_k) - e_j'(t_{k-1})) / dt (0 at the first sample);
+    1. e_j'' = (e_j'(t_k) - e_j'(t_{k-1})) / dt (0 at the first sample), or with
+       ``acceleration_error="model"`` the design model's own acceleration error
+       e_j'' = A_j[1, 0] e_j + A_j[1, 1] e_j' + B_j[1] u_j(t_{k-1}) + c_j
+       (A, B of the augmented design, c = ``acceleration_offset``): for the error
+       model of Eq. (4-11), -K_P e - K_D e' - u, Eq. (4-9) without the disturbance;
     2. u_j' = -K_j x_j (Eq. (3-30)); if a constraint family of ``schedule`` is
        active and the unconstrained eta_j = -Omega^-1 Psi x_j violates one of
        its rows, the QP of Eq. (3-35) is solved instead with the input
@@ -93,6 +103,15 @@ class LaguerreMPCController(LeafSystem):
         on_qp: optional ``on_qp(t, axis, E, f, A_cons, b, result)`` called for
             every QP solved, for diagnostics; it must not change anything. Only
             the general path calls it (see ``qp_path``).
+        acceleration_error: "backward_difference" (default) or "model" (step 1).
+        acceleration_offset: c_j of step 1 per axis (default 0), the constant of the
+            model's acceleration in the error coordinates (e.g. -k x_d / m for the
+            mass-damper-spring example, whose e = x - x_d); "model" only.
+        update_event: "discrete" (default): a periodic discrete update; "unrestricted":
+            the same update as a periodic unrestricted update, which Drake's Simulator
+            applies before the discrete updates of the same instant, so that a
+            ZeroOrderHold sampling the torque law at t_k sees u(t_k), as in a sampled
+            controller that computes u_MPC and then the torque in one sample.
         qp_path: which path solves the constrained samples:
             "auto" (default): per axis, the dual path when the solver is
             Hildreth, ``on_qp`` is None and that axis's limits are two-sided
@@ -115,6 +134,9 @@ class LaguerreMPCController(LeafSystem):
         u_initial=None,
         on_qp: Callable | None = None,
         qp_path: str = "auto",
+        acceleration_error: str = "backward_difference",
+        acceleration_offset=None,
+        update_event: str = "discrete",
     ):
         super().__init__()
         if isinstance(designs, LaguerreMPCDesign):
@@ -139,6 +161,15 @@ class LaguerreMPCController(LeafSystem):
             raise ValueError(f"qp_path='dual' needs solver='hildreth', got {solver!r}")
         if qp_path == "dual" and on_qp is not None:
             raise ValueError("qp_path='dual' does not call on_qp: use qp_path='general' (or 'auto') with on_qp")
+        if acceleration_error not in ACCELERATION_ERRORS:
+            raise ValueError(f"acceleration_error must be one of {ACCELERATION_ERRORS}, got {acceleration_error!r}")
+        if update_event not in UPDATE_EVENTS:
+            raise ValueError(f"update_event must be one of {UPDATE_EVENTS}, got {update_event!r}")
+        if acceleration_offset is not None and acceleration_error != "model":
+            raise ValueError("acceleration_offset needs acceleration_error='model'")
+        c0 = np.zeros(m) if acceleration_offset is None else np.array(acceleration_offset, dtype=float).reshape(-1)
+        if c0.shape != (m,) or not np.all(np.isfinite(c0)):
+            raise ValueError(f"acceleration_offset must have {m} finite entries")
         u0 = np.zeros(m) if u_initial is None else np.array(u_initial, dtype=float).reshape(-1)
         if u0.shape != (m,) or not np.all(np.isfinite(u0)):
             raise ValueError(f"u_initial must have {m} finite entries")
@@ -149,6 +180,11 @@ class LaguerreMPCController(LeafSystem):
         self._schedule = schedule
         self._on_qp = on_qp
         self._K = [tuple(float(k) for k in d.K[0]) for d in designs]  # (e', e'', e) gains, Eq. (3-30)
+        self._acceleration_error = acceleration_error
+        # "model": per axis (coefficient of e, of e', of u, constant) of the design's e'' row; None
+        # selects the backward difference (one test per sample, so the default adds no arithmetic)
+        self._edd_model = None if acceleration_error == "backward_difference" else [
+            (float(d.A[1, 0]), float(d.A[1, 1]), float(d.B[1, 0]), float(c)) for d, c in zip(designs, c0)]
         lim = schedule.input_limits if schedule is not None else None
         self._u_lo = np.array(lim.lower) if lim is not None else None
         self._u_hi = np.array(lim.upper) if lim is not None else None
@@ -178,9 +214,15 @@ class LaguerreMPCController(LeafSystem):
         self._stats_index = self.DeclareDiscreteState(np.zeros(len(QP_STATS_FIELDS)))
         self._u_port = self.DeclareStateOutputPort("u", self._u_index)
         self._stats_port = self.DeclareStateOutputPort("qp_stats", self._stats_index)
-        self.DeclarePeriodicDiscreteUpdateEvent(
-            period_sec=dt, offset_sec=0.0, update=self._update
-        )
+        self._update_event = update_event
+        if update_event == "discrete":
+            self.DeclarePeriodicDiscreteUpdateEvent(
+                period_sec=dt, offset_sec=0.0, update=self._update
+            )
+        else:
+            self.DeclarePeriodicUnrestrictedUpdateEvent(
+                period_sec=dt, offset_sec=0.0,
+                update=lambda context, state: self._update(context, state.get_mutable_discrete_state()))
 
     @property
     def designs(self) -> tuple:
@@ -191,6 +233,16 @@ class LaguerreMPCController(LeafSystem):
     def dt(self) -> float:
         """Sample period (s)."""
         return self._dt
+
+    @property
+    def acceleration_error(self) -> str:
+        """How e'' is formed: "backward_difference" or "model"."""
+        return self._acceleration_error
+
+    @property
+    def update_event(self) -> str:
+        """"discrete" or "unrestricted" (see the class docstring)."""
+        return self._update_event
 
     @property
     def schedule(self) -> ConstraintSchedule | None:
@@ -215,7 +267,10 @@ class LaguerreMPCController(LeafSystem):
         u_prev, mem = u_view.tolist(), mem_view.tolist()
         e, ed = xm[:m], xm[m:]
         started = mem[3 * m] > 0.5
-        edd = [(ed[j] - mem[m + j]) / dt for j in range(m)] if started else [0.0] * m
+        if self._edd_model is None:
+            edd = [(ed[j] - mem[m + j]) / dt for j in range(m)] if started else [0.0] * m
+        else:  # the model's acceleration error with the u held over the last period
+            edd = [a * e[j] + b * ed[j] + c * u_prev[j] + c0 for j, (a, b, c, c0) in enumerate(self._edd_model)]
         active = self._schedule.active(t) if self._schedule is not None else None
         constrained = active is not None and (active.input or active.output)
         if not constrained:  # the common sample: the loop below without its branches, same arithmetic

@@ -162,3 +162,91 @@ def test_auto_simulator_steps():
     assert (s.integration_scheme, s.max_step_size) == ("runge_kutta3", cfg.controller.mpc.dt)
     cfg.controller.kind, cfg.noise_variance, cfg.noise_sampling_interval = "pid", 1e-10, 1 / 2048
     assert auto_simulator(cfg).max_step_size == 1 / 2048
+
+
+def test_sampling_options_are_validated_naming_the_key():
+    with pytest.raises(ConfigError, match=r"^controller.sampling: must be one of continuous, zoh, got 'foh'$"):
+        load_closed_loop_config(data="controller: {sampling: foh}")
+    with pytest.raises(ConfigError, match=r"^controller.mpc.acceleration_error: must be one of backward_difference, "
+                                          r"model, got 'filtered'$"):
+        load_closed_loop_config(data="controller: {mpc: {acceleration_error: filtered}}")
+    with pytest.raises(ConfigError, match=r"^controller.mpc.dt: must be a finite number > 0, got -1.0$"):
+        load_closed_loop_config(data="controller: {mpc: {dt: -1.0}}")
+    cfg = load_closed_loop_config(data="controller: {kind: pd_mpc, sampling: zoh, mpc: {acceleration_error: model}}")
+    assert (cfg.controller.sampling, cfg.controller.mpc.acceleration_error) == ("zoh", "model")
+
+
+def test_auto_simulator_of_sampled_loops():
+    """A sampled torque law steps at its period like the MPC; a slow one still integrates at 1/1024 s."""
+    from ffsms_drake.diagrams.loop_config import auto_simulator
+
+    cfg = ClosedLoopConfig(controller=ControllerConfig(kind="pid", sampling="zoh", mpc=MPCConfig(dt=1 / 2048)))
+    assert (auto_simulator(cfg).integration_scheme, auto_simulator(cfg).max_step_size) == ("runge_kutta3", 1 / 2048)
+    cfg.controller.mpc.dt = 1 / 16
+    assert auto_simulator(cfg).max_step_size == 1 / 1024
+
+
+def _s1(kind, **controller):
+    return ClosedLoopConfig(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0], t_final=0.5,
+                            controller=ControllerConfig(kind=kind, **controller))
+
+
+@pytest.mark.parametrize("kind", ["pid", "pd_mpc"])
+def test_zoh_torque_is_piecewise_constant_on_the_sample_grid(kind):
+    """controller.sampling: zoh holds tau over each period (logged at t_k: the value held over (t_{k-1}, t_k])."""
+    T = 1.0 / 64.0
+    r = simulate(_s1(kind, sampling="zoh", mpc=MPCConfig(dt=T)))
+    assert np.all(np.diff(r.t) <= 1 / 1024 + 1e-15)  # the plant is still integrated finely
+    k = np.ceil(r.t / T - 1e-9).astype(int)  # the period each logged sample closes
+    for j in np.unique(k[1:]):
+        block = r.tau[k == j]
+        assert np.all(block == block[0])
+    assert len({tuple(v) for v in r.tau[1:]}) >= len(np.unique(k[1:])) - 1  # it changes at the samples
+    # the continuous law does not hold it
+    rc = simulate(_s1(kind, mpc=MPCConfig(dt=T)))
+    kc = np.ceil(rc.t / T - 1e-9).astype(int)
+    assert all(np.any(rc.tau[kc == j] != rc.tau[kc == j][0]) for j in range(2, 10))
+
+
+def test_zoh_torque_uses_the_new_mpc_sample():
+    """The hold samples the law after the MPC's update of the same instant: the held torque equals the
+    law's torque recomputed from the measurements at t_k and u_MPC(t_k)."""
+    T = 1.0 / 64.0
+    cfg = _s1("pd_mpc", sampling="zoh", mpc=MPCConfig(dt=T))
+    r = simulate(cfg)
+    diagram, h = build_closed_loop(cfg)
+    on_grid = np.flatnonzero(np.isclose(r.t / T, np.round(r.t / T), rtol=0, atol=1e-12))[1:-1]
+    nxt = on_grid + 1  # the sample after t_k logs the held value and u(t_k)
+    tau = h["controller"].law.torque_series(r.desired[on_grid], r.measured[on_grid], None, r.u_mpc[nxt])
+    assert np.allclose(r.tau[nxt], tau, rtol=1e-13, atol=1e-10)
+
+
+def test_model_acceleration_error_in_the_loop():
+    """With acceleration_error: model the MPC's stored e'' at a sample is -K_P e - K_D e' - u(t_{k-1})."""
+    from ffsms_drake.diagrams.closed_loop import run_loop
+
+    cfg = _s1("pd_mpc", mpc=MPCConfig(acceleration_error="model"))
+    cfg.t_final = 0.25
+    diagram, h = build_closed_loop(cfg)
+    from ffsms_drake.diagrams.closed_loop import initial_configuration
+
+    sim, ctx = run_loop(diagram, h, cfg, initial_configuration(cfg, h["plant_params"]))
+    mpc = h["mpc"]
+    mem = mpc.GetMyContextFromRoot(ctx).get_discrete_state(1).CopyToVector()
+    e, ed, edd = mem[0:3], mem[3:6], mem[6:9]  # at the last sample t_k = t_final - dt
+    u_log = h["log_u_mpc"].FindLog(ctx)
+    t = u_log.sample_times()
+    u_prev = u_log.data()[:, np.flatnonzero(t == cfg.t_final - cfg.controller.mpc.dt)[0]]  # before t_k's update
+    g = h["gains"]
+    assert np.allclose(edd, -np.asarray(g.kp) * e - np.asarray(g.kd) * ed - u_prev, rtol=1e-13, atol=1e-15)
+    assert np.any(e != 0) and np.any(u_prev != 0)
+
+
+def test_ensemble_refuses_the_sampling_options():
+    from ffsms_drake.diagrams.ensemble import EnsembleError, check_ensemble
+
+    with pytest.raises(EnsembleError, match="^controller.sampling: ensembles run the continuous torque law only"):
+        check_ensemble([_s1("pid", sampling="zoh")])
+    with pytest.raises(EnsembleError, match="^controller.mpc.acceleration_error: ensembles form e'' by "
+                                            "backward_difference only"):
+        check_ensemble([_s1("pd_mpc", mpc=MPCConfig(acceleration_error="model"))])

@@ -166,3 +166,22 @@ def test_set_initial_integral_needs_an_integral_term(nominal):
     c = JointSpaceController(nominal, ControlGains.pd())
     with pytest.raises(ValueError, match="no integral term"):
         c.set_initial_integral(c.CreateDefaultContext(), [1.0, 2.0, 3.0])
+
+
+def test_discrete_integral_is_a_forward_euler_sum():
+    """integral_time_step h: int e becomes discrete state, z_{k+1} = z_k + h e(t_k) (a sampled PID)."""
+    from ffsms_drake.model.parameters import FFSMSParameters
+
+    p, h = FFSMSParameters.nominal(), 1.0 / 64.0
+    c = JointSpaceController(p, ControlGains.pid(), integral_time_step=h)
+    assert c.integral_time_step == h
+    ctx = c.CreateDefaultContext()
+    assert ctx.num_continuous_states() == 0 and ctx.num_discrete_state_groups() == 1
+    assert JointSpaceController(p, ControlGains.pid()).CreateDefaultContext().num_continuous_states() == 3
+    c.GetInputPort("desired").FixValue(ctx, np.r_[0.1, 0.2, 0.3, np.zeros(6)])
+    c.GetInputPort("measured").FixValue(ctx, np.zeros(14))
+    c.set_initial_integral(ctx, [1.0, 0.0, 0.0])
+    values = c.EvalUniquePeriodicDiscreteUpdate(ctx)
+    assert np.allclose(values.get_vector(0).CopyToVector(), [1.0 + 0.1 * h, 0.2 * h, 0.3 * h], rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="integral_time_step"):
+        JointSpaceController(p, ControlGains.pid(), integral_time_step=0.0)

@@ -237,3 +237,54 @@ def test_rejects_a_design_that_is_not_the_error_model(ffsms):
     d = design_laguerre_mpc(A, B, C.T @ C, 1.0, 1.0, 2, 1.0)
     with pytest.raises(ValueError, match="single-input model on x"):
         LaguerreMPCController(d)
+
+
+def test_model_acceleration_error_is_the_error_models_e_second_derivative(ffsms):
+    """acceleration_error="model": e'' = A[1, 0] e + A[1, 1] e' + B[1] u(t_{k-1}), which for the error
+    model of Eq. (4-11) is -K_P e - K_D e' - u (Eq. (4-9) without the disturbance), at every sample."""
+    kp, kd = pd_gains(7.532, 0.7)
+    c = LaguerreMPCController(ffsms, u_initial=[0.25], acceleration_error="model")
+    assert c.acceleration_error == "model"
+    ctx = c.CreateDefaultContext()
+    K = ffsms.K[0]
+    u_prev = 0.25
+    for k, (e, ed) in enumerate([(1e-3, -2e-3), (2e-3, 5e-4), (-1e-3, 3e-3)]):
+        u = step(c, ctx, k * DT, [e, ed])[0]
+        edd = -kp * e - kd * ed - u_prev
+        mem = ctx.get_discrete_state(1).CopyToVector()
+        assert mem[2] == pytest.approx(edd, rel=1e-14)  # the stored e'' is the model's
+        assert u == pytest.approx(u_prev - DT * (K[0] * ed + K[1] * edd + K[2] * e), rel=1e-14)
+        u_prev = u
+
+
+def test_acceleration_offset_and_update_event(ffsms, msd_design):
+    cfg = msd.load_config()
+    A_m, _, _ = msd.plant_model(cfg)
+    c = LaguerreMPCController(msd_design, acceleration_error="model", acceleration_offset=[A_m[1, 0] * cfg.x_d])
+    ctx = c.CreateDefaultContext()
+    step(c, ctx, 0.0, [-1.0, 0.0])  # at rest at x = 0: x'' = 0, e = -x_d
+    assert ctx.get_discrete_state(1).CopyToVector()[2] == pytest.approx(0.0, abs=1e-15)
+    # the unrestricted event applies the same update as the discrete one
+    d = LaguerreMPCController([ffsms] * 3)
+    r = LaguerreMPCController([ffsms] * 3, update_event="unrestricted")
+    assert r.update_event == "unrestricted" and d.update_event == "discrete"
+    from pydrake.systems.analysis import Simulator
+
+    out = []
+    for sys_ in (d, r):
+        cx = sys_.CreateDefaultContext()
+        sys_.GetInputPort("x_m").FixValue(cx, [1e-3, -2e-3, 5e-4, 2e-3, 1e-3, -1e-3])
+        Simulator(sys_, cx).AdvanceTo(0.1)
+        out.append(sys_.GetOutputPort("u").Eval(cx).copy())
+    assert np.array_equal(out[0], out[1]) and np.all(out[0] != 0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"acceleration_error": "filtered"}, "acceleration_error must be one of"),
+    ({"update_event": "forced"}, "update_event must be one of"),
+    ({"acceleration_offset": [1.0]}, "acceleration_offset needs acceleration_error='model'"),
+    ({"acceleration_error": "model", "acceleration_offset": [1.0, 2.0]}, "acceleration_offset must have 1"),
+])
+def test_sampling_options_are_checked(ffsms, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        LaguerreMPCController(ffsms, **kwargs)

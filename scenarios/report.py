@@ -94,7 +94,27 @@ def _section_msd(m):
             "sampled implementation (1/128 s gives 1.0828 m).", ""]
 
 
-def _scenario_section(name, title, m):
+def _sampling_summary(d, name, thesis) -> tuple:
+    """What the sampling study in ``d/sampling`` found for ``name``: the best reading of the
+    sampled controller and whether any reproduces the thesis, read from its JSON (nothing typed in);
+    without the study, the sentence says so. Returns (the end of a sentence, lines after it)."""
+    f = d / "sampling" / f"sampling_{name}.json" if d is not None else None
+    if f is None or not f.is_file():
+        return f": run it to see its result here (this folder has no sampling/sampling_{name}.json).", []
+    rows = [r for r in json.loads(f.read_text())["rows"] if r["run"] == "pd_mpc" and not r.get("failed")]
+    hits = [r for r in rows if all(r["within"])]
+    best = min(rows, key=lambda r: max(abs(a - b) for a, b in zip(r["reduction_percent"], thesis)))
+    red = " / ".join(f"{x:.1f}" for x in best["reduction_percent"])
+    verdict = (f"{len(hits)} of its {len(rows)} settings reproduce the thesis's {' / '.join(map(str, thesis))} % "
+               "within 2 points" if hits else
+               f"none of its {len(rows)} settings reproduces the thesis's {' / '.join(map(str, thesis))} %")
+    return (f": {verdict}; the nearest is {best['sampling']} sampling with e'' by {best['acceleration_error']} "
+            f"at {best['period_label']} s ({red} %). Our default (continuous torque law, e'' by backward "
+            "difference at 1/1024 s) is the reading closest to the continuous-time design the thesis describes.",
+            ["", f"![sampling study]({f.parent.name}/fig_sampling_{name}.png)"])
+
+
+def _scenario_section(name, title, m, d=None):
     if m is None:
         return [f"## {title}", "", f"_not run: {name}/metrics.json missing_", ""]
     space = "joint" if name == "s3" else "cartesian"
@@ -191,11 +211,14 @@ def _scenario_section(name, title, m):
                 f"with u' = -K_mpc x, K_mpc of Eq. (4-32)) then have step-response peaks "
                 f"{lin['pid_peak']:.4g} and {lin['pd_mpc_peak']:.4g}: a reduction of "
                 f"{lin['reduction_percent']:.1f} % on every axis, computed without any simulation "
-                "(`ffsms_drake.control.linear_analysis`). Our nonlinear runs on both plants reproduce that number, "
-                "and it hardly changes with the MPC sample period (35.3 % at 1/64 s, 34.7 % at 1/2048 s). "
-                f"The thesis's {th['reduction_vs_pid']['pd_mpc'][0]} % cannot follow from the published gains on this disturbance; it must come "
-                "from its implementation (Simulink derivative blocks, the Adams co-simulation), which the "
-                "text does not give."]
+                "(`ffsms_drake.control.linear_analysis`). Our nonlinear runs on both plants reproduce that number. "
+                "The thesis states no sample interval and does not say how its MPC forms e'' or whether its torque "
+                "law is sampled; the sampling study (`python -m ffsms_drake.scenarios.sampling_study --scenario s1 "
+                "s2 s3 msd --out DIR/sampling`, docs/thesis-notes.md Section 7) tries every such reading from "
+                "1/2048 s to 1/16 s"]
+        tail, extra = _sampling_summary(d, "s1", th["reduction_vs_pid"]["pd_mpc"])
+        out[-1] += tail
+        out += extra
     if name in ("s1", "s2") and "pd_mpc_constrained" in m.get("controllers", {}):
         out += ["", "Output constraints use the barrier form (1 + h d/dt)^3 e <= e_max, h = 0.01 s "
                 "(the value of the mass-damper-spring example, not tuned per scenario). The thesis's "
@@ -249,7 +272,7 @@ def write_report(out_dir) -> Path:
                         ("s2", "Scenario 2: parametric uncertainty, worst case (Section 5.3.2)"),
                         ("s3", "Scenario 3: captured object of unknown mass (Section 5.4)"),
                         ("s4", "Scenario 4: measurement noise and a moving target (Section 5.5)")):
-        lines += _scenario_section(name, title, found[name])
+        lines += _scenario_section(name, title, found[name], d)
     text = "\n".join(lines) + "\n"
     target = d / "REPORT.md"
     write_text_atomic(target, text)

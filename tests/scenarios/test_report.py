@@ -48,3 +48,21 @@ def test_s2_marks_torque_change_and_convergence(tmp_path):
     conv = _rows(text, "| x error converges") + _rows(text, "| theta error converges")
     assert conv[0].endswith("| agrees |") and conv[1].endswith("| **differs** |")
     assert "7.919e-05 m (Table 5-3) | 8e-05 m | +1.0 %" in text
+
+
+def test_s1_paragraph_reads_the_sampling_study_when_present(tmp_path):
+    from ffsms_drake.scenarios.report import _sampling_summary
+
+    tail, extra = _sampling_summary(tmp_path, "s1", [43, 43, 43])
+    assert "this folder has no sampling/sampling_s1.json" in tail and extra == []
+    rows = [{"run": "pd_mpc", "period_label": lab, "sampling": s, "acceleration_error": "backward_difference",
+             "reduction_percent": red, "within": [abs(x - 43) <= 2 for x in red], "failed": None}
+            for lab, s, red in (("1/1024", "continuous", [34.7, 34.8, 34.8]), ("1/32", "zoh", [38.0, 40.6, 40.7]),
+                                ("1/16", "zoh", [42.0, 44.0, 43.5]))]
+    (tmp_path / "sampling").mkdir()
+    (tmp_path / "sampling" / "sampling_s1.json").write_text(json.dumps({"rows": rows}))
+    tail, extra = _sampling_summary(tmp_path, "s1", [43, 43, 43])
+    assert "1 of its 3 settings reproduce" in tail and "zoh sampling with e'' by backward_difference at 1/16 s" in tail
+    rows[2]["within"] = [False] * 3
+    (tmp_path / "sampling" / "sampling_s1.json").write_text(json.dumps({"rows": rows}))
+    assert "none of its 3 settings reproduces" in _sampling_summary(tmp_path, "s1", [43, 43, 43])[0]

@@ -1,8 +1,16 @@
-"""Analysis of a Monte-Carlo sweep: Table 5-3, Figures 5-11 and 5-12, a REPORT.md section."""
+"""Analysis of a Monte-Carlo sweep: Table 5-3, Figures 5-11 and 5-12, a REPORT.md section.
+
+The report reads the store read-only (``montecarlo.read_store``: checked whole, one snapshot)
+and takes no lock, so it can run on a live sweep: it then covers the rows stored so far and
+says the sweep is incomplete. A damaged store is refused with the file and row named, and
+nothing is written. ``analysis.json`` holds no NaN or Infinity: what is undefined (a
+correlation of a constant error, say) is written as null.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -11,10 +19,28 @@ from ffsms_drake.analysis.sampling import FACTOR_NAMES
 from ffsms_drake.analysis.sensitivity import partial_correlation, pearson, standardized_regression
 from ffsms_drake.common.io import write_text_atomic
 from ffsms_drake.scenarios import figures
-from ffsms_drake.scenarios.montecarlo import DB_NAME, RUNS, export_csv, load_meta, load_rows
+from ffsms_drake.scenarios.montecarlo import DB_NAME, RUNS, export_csv, read_store
 from ffsms_drake.scenarios.thesis import thesis_numbers
 
 AXES = ("x", "y", "theta")
+
+
+def _finite(obj):
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _last_line(text) -> str:
+    lines = (text or "").strip().splitlines()
+    return lines[-1] if lines else "(no message)"
+
+
 def _ok(rows):
     return [r for r in rows if r["status"] == "ok"]
 
@@ -134,19 +160,30 @@ def write_report(out_dir) -> Path:
     """Analyse ``out_dir/montecarlo.sqlite``: figures, table, CSV, analysis.json, REPORT.md section."""
     out = Path(out_dir)
     db = out / DB_NAME
-    if not db.is_file():
+    if not db.exists():
         raise FileNotFoundError(f"{db} does not exist; run 'ffsms-drake montecarlo --out {out}' first")
-    rows, meta = load_rows(db), load_meta(db)
+    meta, rows = read_store(db)  # read-only, checked whole, one snapshot; raises StoreError if damaged
+    if not meta:
+        raise FileNotFoundError(f"{db} holds no sweep yet (a sweep killed as it started); run "
+                                f"'ffsms-drake montecarlo --out {out} --resume' with the sweep's options")
     ok = _ok(rows)
-    export_csv(out)
-    analysis = {"meta": meta, "samples": len(rows), "ok": len(ok), "failed": len(rows) - len(ok),
+    export_csv(out, rows=rows)
+    complete = len(rows) == meta["samples"]
+    analysis = {"meta": meta, "samples": len(rows), "total": meta["samples"], "complete": complete,
+                "ok": len(ok), "failed": len(rows) - len(ok),
                 "failures": [{"id": r["id"], "error": r["error"]} for r in rows if r["status"] != "ok"]}
     lines = ["## Monte-Carlo over parametric uncertainty (Section 5.3.1)", "",
              f"{len(rows)} samples (seed {meta.get('seed')}, {meta.get('perturb')} perturbed per Eq. (5-15), "
              f"{meta.get('plant')} plant, horizon {meta.get('t_final') or 6.0} s): {len(ok)} ok, "
              f"{len(rows) - len(ok)} failed. Error measure: the largest |error| of each run.", ""]
+    if not complete:
+        lines += [f"_Incomplete: {len(rows)} of the sweep's {meta['samples']} samples are stored (the sweep "
+                  "was interrupted or is still running; `ffsms-drake montecarlo ... --resume` with its "
+                  "options completes it)._", ""]
     if len(ok) >= len(FACTOR_NAMES) + 2:
-        tab, sens = table_5_3(rows), sensitivities(rows)
+        tab = table_5_3(rows)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a constant error: its correlations are NaN -> null
+            sens = sensitivities(rows)
         analysis["table_5_3"], analysis["sensitivity"] = tab, sens
         figures.save(_fig_5_11(rows), out / "fig_5_11_errors.png")
         for run in RUNS:
@@ -167,7 +204,8 @@ def write_report(out_dir) -> Path:
                 ours = tab["pid"][k]["params"][key]
                 cells += [str(thesis_numbers().montecarlo.params_at_max[ax][key]), "[" + ", ".join(f"{v:.4g}" for v in ours) + "]"]
             lines.append(f"| {key} at the PID maximum ({unit}) | " + " | ".join(cells) + " | |")
-        red = [100 * (1 - tab["pd_mpc"][k]["max_error"] / tab["pid"][k]["max_error"]) for k in range(3)]
+        red = [100 * (1 - tab["pd_mpc"][k]["max_error"] / tab["pid"][k]["max_error"]) if tab["pid"][k]["max_error"]
+               else math.nan for k in range(3)]
         thred = [100 * (1 - a / b) for a, b in zip(thesis_numbers().montecarlo.max_error["pd_mpc"],
                                                     thesis_numbers().montecarlo.max_error["pid"])]
         lines += ["", f"Worst-case reduction PD + MPC vs PID: thesis {', '.join(f'{x:.0f} %' for x in thred)}; "
@@ -179,7 +217,10 @@ def write_report(out_dir) -> Path:
                   "![Figure 5-12, PD + MPC](fig_5_12_sensitivity_pd_mpc.png)", ""]
         if meta.get("method") == "sobol":
             try:
-                sob = sobol_indices(rows, meta)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    sob = sobol_indices(rows, meta)
+            except ImportError:
+                lines += ["_Sobol indices not computed: SALib is missing (pip install 'ffsms-drake[mc]')_", ""]
             except ValueError as e:
                 lines += [f"_Sobol indices not computed: {e}_", ""]
             else:
@@ -196,6 +237,6 @@ def write_report(out_dir) -> Path:
     else:
         lines += [f"_too few successful samples ({len(ok)}) for the table and the sensitivity analysis_", ""]
     if analysis["failures"]:
-        lines += ["Failed samples:", ""] + [f"- {f['id']}: {f['error'].splitlines()[-1]}" for f in analysis["failures"]] + [""]
-    write_text_atomic(out / "analysis.json", json.dumps(analysis, indent=2) + "\n")
+        lines += ["Failed samples:", ""] + [f"- {f['id']}: {_last_line(f['error'])}" for f in analysis["failures"]] + [""]
+    write_text_atomic(out / "analysis.json", json.dumps(_finite(analysis), indent=2, allow_nan=False) + "\n")
     return write_text_atomic(out / "REPORT.md", "\n".join(lines) + "\n")

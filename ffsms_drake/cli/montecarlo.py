@@ -1,36 +1,95 @@
-"""``ffsms-drake montecarlo`` and ``montecarlo-report``: Section 5.3.1 as a resumable sweep."""
+"""``ffsms-drake montecarlo`` and ``montecarlo-report``: Section 5.3.1 as a resumable sweep.
+
+Exit status: 0 done, 1 the run failed (every sample failed, or the store could not be written),
+2 bad input (an option, a damaged store, an unreachable scheduler, a folder another process is
+working on), 130 SIGINT and 143 SIGTERM. Each ends in one line on standard error; an
+interrupted sweep keeps every row it stored and says how many, and ``--resume`` completes it.
+"""
 
 from __future__ import annotations
+
+import contextlib
+import signal
+import sys
 
 from ffsms_drake.cli.main import UsageError
 
 
-def run(args) -> int:
-    from ffsms_drake.scenarios.montecarlo import SweepConfigError, sweep
-    from ffsms_drake.scenarios.montecarlo_report import write_report
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as a KeyboardInterrupt so the sweep stops its workers exactly as on SIGINT."""
 
+
+@contextlib.contextmanager
+def _signals_interrupt():
+    """SIGINT and SIGTERM raise in the main process only (the sweep's workers are spawned and ignore
+    SIGINT); a second signal while the sweep cleans up is ignored, so the clean-up is not cut short."""
+    def handler(signum, frame):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise _Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        s = sweep(args.out, samples=args.samples, seed=args.seed, workers=args.workers,
-                  scheduler=args.scheduler, resume=args.resume, force=args.force, plant=args.plant,
-                  perturb=args.perturb, t_final=args.t_final, method=args.method, chunk=args.chunk)
-    except SweepConfigError as e:
-        raise UsageError(str(e)) from e
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _interrupted_line(out, terminated: bool) -> str:
+    from ffsms_drake.scenarios.montecarlo import DB_NAME, stored_count
+
+    word = "terminated" if terminated else "interrupted"
+    n = stored_count(out)
+    if n is None:
+        return f"ffsms-drake montecarlo: {word}; no sample stored in {out}"
+    return (f"ffsms-drake montecarlo: {word}; {n[0]} of {n[1]} samples stored in {out}/{DB_NAME}, "
+            "resume with --resume")
+
+
+def run(args) -> int:
+    """Run the sweep, then its report; the exit status (see the module's docstring)."""
+    from ffsms_drake.common.io import OutputError
+    from ffsms_drake.scenarios.montecarlo import SweepConfigError, SweepRunError, sweep
+
+    with _signals_interrupt():  # around the except clauses too: a second signal waits for the message
+        try:
+            s = sweep(args.out, samples=args.samples, seed=args.seed, workers=args.workers,
+                      scheduler=args.scheduler, resume=args.resume, force=args.force, plant=args.plant,
+                      perturb=args.perturb, t_final=args.t_final, method=args.method, chunk=args.chunk,
+                      report=True)
+        except (SweepConfigError, OutputError) as e:  # bad options, a damaged store, a locked folder
+            raise UsageError(str(e)) from e
+        except SweepRunError as e:
+            print(f"ffsms-drake montecarlo: failed: {e}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as e:
+            terminated = isinstance(e, _Terminated)
+            print(_interrupted_line(args.out, terminated), file=sys.stderr)
+            return 143 if terminated else 130
     print(f"montecarlo: {s['ok']} ok, {s['failed']} failed of {s['total']} ({s['ran']} run now in "
           f"{s['wall_time_s']:.1f} s)")
+    if s.get("report") is None:  # a sweep that wrote no report (a stand-in in the tests)
+        from ffsms_drake.scenarios.montecarlo_report import write_report
+
+        s["report"] = write_report(args.out)
     if s["ok"] == 0:
-        print("montecarlo: every sample failed", flush=True)
-        write_report(args.out)
+        print(f"ffsms-drake montecarlo: failed: every one of the {s['total']} samples failed; their errors "
+              f"are in {s['report']}", file=sys.stderr)
         return 1
-    print(f"wrote {write_report(args.out)}")
+    print(f"wrote {s['report']}")
     return 0
 
 
 def report(args) -> int:
+    """Write the report of a sweep folder (read-only on the store; see ``montecarlo_report``)."""
+    from ffsms_drake.common.io import OutputError
+    from ffsms_drake.scenarios.montecarlo import StoreError
     from ffsms_drake.scenarios.montecarlo_report import write_report
 
     try:
         print(f"wrote {write_report(args.out)}")
-    except FileNotFoundError as e:
+    except (FileNotFoundError, StoreError, OutputError) as e:  # no sweep, a damaged store, an unwritable folder
         raise UsageError(str(e)) from e
     return 0
 
@@ -39,17 +98,20 @@ def register(subparsers) -> None:
     """Add the ``montecarlo`` and ``montecarlo-report`` sub-commands."""
     p = subparsers.add_parser("montecarlo", help="Monte-Carlo over parametric uncertainty (Section 5.3.1)")
     p.add_argument("--samples", type=int, default=200)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="sweep seed, 0 .. 2**63 - 1")
     p.add_argument("--out", required=True, help="folder of the sweep (montecarlo.sqlite, report, figures)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", default=None,
-                   help="a Dask scheduler address, or local:N for a LocalCluster of N workers")
+                   help="a Dask scheduler address (tcp://HOST:PORT), or local:N for a LocalCluster of N "
+                        "workers (not with --workers; needs pip install 'ffsms-drake[mc]')")
     p.add_argument("--resume", action="store_true", help="run only the samples missing from DIR")
-    p.add_argument("--force", action="store_true", help="start over, replacing an existing sweep in DIR")
+    p.add_argument("--force", action="store_true",
+                   help="start over, replacing an existing sweep (store and report) in DIR")
     p.add_argument("--plant", choices=("analytic", "multibody"), default="analytic")
     p.add_argument("--perturb", choices=("plant", "model"), default="plant",
                    help="which side gets the sampled parameters: the plant (5.3.1) or the model (5.3.2)")
-    p.add_argument("--t-final", type=float, default=None, help="shorter horizon, s (quick checks)")
+    p.add_argument("--t-final", type=float, default=None,
+                   help="shorter horizon, s (quick checks; at least 1/128 s)")
     p.add_argument("--method", choices=("random", "sobol"), default="random",
                    help="random: uniform samples (thesis); sobol: Saltelli design of --samples base points "
                         "(a power of 2; runs samples x 24 simulations) for Sobol indices")
@@ -58,5 +120,5 @@ def register(subparsers) -> None:
                         "and how much a kill loses")
     p.set_defaults(func=run)
     r = subparsers.add_parser("montecarlo-report", help="analyse a sweep: Table 5-3, Figures 5-11 and 5-12")
-    r.add_argument("out", help="the sweep's folder")
+    r.add_argument("out", help="the sweep's folder (read-only on its store; may be a live sweep)")
     r.set_defaults(func=report)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import importlib
+import io
 import json
 import math
 import multiprocessing
@@ -94,13 +95,14 @@ def _run_all(args, todo, out) -> dict:
     results = {}
     with exclusive_lock(out):
         out.mkdir(parents=True, exist_ok=True)
-        manifest = {"scenarios": todo, "done": [], "complete": False}
+        manifest = {"scenarios": todo, "done": [], "montecarlo": "asked" if args.montecarlo_samples else "left out",
+                    "complete": False}
         write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
 
         def finished(name, m):
             results[name] = m
             manifest["done"].append(name)
-            manifest["complete"] = len(manifest["done"]) == len(todo)
+            manifest["complete"] = len(manifest["done"]) == len(todo) and not args.montecarlo_samples
             write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
             if not args.json:
                 _print_run(name, out / name, m)
@@ -121,7 +123,26 @@ def _run_all(args, todo, out) -> dict:
                 except BaseException:
                     pool.shutdown(wait=True, cancel_futures=True)
                     raise
-    return {name: results[name] for name in todo}
+        if args.montecarlo_samples:
+            results["montecarlo"] = _sweep(args, out / "montecarlo", jobs)
+            manifest["montecarlo"], manifest["complete"] = "done", True
+            write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    return {name: results[name] for name in [*todo, "montecarlo"] if name in results}
+
+
+def _sweep(args, folder, jobs) -> dict:
+    """The Monte-Carlo of Section 5.3.1 (Table 5-3) into ``folder``, with its report section."""
+    from ffsms_drake.scenarios.montecarlo import SweepConfigError, sweep
+
+    try:
+        s = sweep(folder, samples=args.montecarlo_samples, seed=0, workers=jobs, force=folder.exists(),
+                  plant=args.plant or "analytic", t_final=args.t_final, report=True,
+                  progress_stream=io.StringIO())
+    except SweepConfigError as e:
+        raise UsageError(f"montecarlo: {e}") from e
+    if not args.json:
+        print(f"montecarlo: {s['ok']} ok, {s['failed']} failed of {s['total']} samples; wrote {folder}", flush=True)
+    return s
 
 
 def run(args) -> int:
@@ -141,6 +162,8 @@ def run(args) -> int:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if args.jobs is not None and args.scenario != "all":
         raise UsageError("--jobs goes with 'run all'")
+    if args.montecarlo_samples < 0:
+        raise UsageError(f"--montecarlo-samples must be >= 0, got {args.montecarlo_samples}")
     out = Path(args.out)
     if args.scenario != "all":
         results = {args.scenario: _run_and_print(args, args.scenario, out)}
@@ -160,6 +183,9 @@ def register(subparsers) -> None:
                    help="plant to simulate (default: the scenario's, MultibodyPlant)")
     p.add_argument("--t-final", type=float, default=None, help="shorter horizon, s (for quick checks)")
     p.add_argument("--force", action="store_true", help="replace an existing result folder")
+    p.add_argument("--montecarlo-samples", type=int, default=200,
+                   help="with 'all': samples of the Monte-Carlo of Section 5.3.1 run after the scenarios "
+                        "into DIR/montecarlo (default 200, as the thesis; 0 leaves it out)")
     p.add_argument("--jobs", type=int, default=None,
                    help="with 'all': scenarios run in this many processes (default: one per core); "
                         "the results are the same for any number")

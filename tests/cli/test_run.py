@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analytic", "--t-final", "0.05"]
+CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analytic", "--t-final", "0.05",
+       "--montecarlo-samples", "0"]
 
 
 def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):

@@ -66,3 +66,18 @@ def test_s1_paragraph_reads_the_sampling_study_when_present(tmp_path):
     rows[2]["within"] = [False] * 3
     (tmp_path / "sampling" / "sampling_s1.json").write_text(json.dumps({"rows": rows}))
     assert "none of its 3 settings reproduces" in _sampling_summary(tmp_path, "s1", [43, 43, 43])[0]
+
+
+def test_main_report_carries_the_monte_carlo_section_or_says_how_to_add_it(tmp_path):
+    _write(tmp_path, "s3", {"plant": "analytic", "thesis": published("s3"), "controllers": {},
+                            "reduction_vs_pid": {}})
+    text = write_report(tmp_path).read_text()
+    assert "_Not in this folder: example, msd, s1, s2, s4, montecarlo." in text
+    assert "`ffsms-drake montecarlo --samples 200 --out" in text
+    (tmp_path / "montecarlo").mkdir()
+    (tmp_path / "montecarlo" / "REPORT.md").write_text(
+        "## Monte-Carlo over parametric uncertainty (Section 5.3.1)\n\n| Table 5-3 | x |\n\n"
+        "![Figure 5-11](fig_5_11_errors.png)\n")
+    text = write_report(tmp_path).read_text()
+    assert "| Table 5-3 | x |" in text and "![Figure 5-11](montecarlo/fig_5_11_errors.png)" in text
+    assert "montecarlo." not in text.split("_Not in this folder: ")[1].split("\n")[0]

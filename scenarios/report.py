@@ -92,7 +92,7 @@ def _section_msd(m):
             "chain, which would show it, diverges in our sampled loop (`barrier_time: null`). The "
             "continuous-time loop peaks at "
             f"{m['continuous_time_peak']['x_max_m']:.4f} m; the thesis's {th.unconstrained_peak_m} m is closer to a slower "
-            "sampled implementation (1/128 s gives 1.0828 m).", ""]
+            "sampled implementation (the sampling study's msd table, `--scenario msd`, gives the peak per period).", ""]
 
 
 def _sampling_summary(d, name, thesis) -> tuple:
@@ -223,9 +223,8 @@ def _scenario_section(name, title, m, d=None):
     if name in ("s1", "s2") and "pd_mpc_constrained" in m.get("controllers", {}):
         out += ["", "Output constraints use the barrier form (1 + h d/dt)^3 e <= e_max, h = 0.01 s "
                 "(the value of the mass-damper-spring example, not tuned per scenario). The thesis's "
-                "backward-difference chain taken literally is only marginally stable at 1/1024 s: in S2 it "
-                "drives the error to 7.6e-3 m with 437 N m torques and 30 non-converged QPs, and in S1 it "
-                "gives 34 / 31 / 87 % instead of the figures above (`barrier_time: null` reproduces it)."]
+                "backward-difference chain taken literally is only marginally stable at 1/1024 s: a copy of "
+                "the scenario with `barrier_time: null` in its constraints runs it (docs/thesis-notes.md Section 4)."]
     out.append("")
     out += _media(name, m)
     return out

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import concurrent.futures as cf
 import importlib
 import io
@@ -123,6 +124,13 @@ def _run_all(args, todo, out) -> dict:
                 except BaseException:
                     pool.shutdown(wait=True, cancel_futures=True)
                     raise
+        if args.sampling_study:
+            from ffsms_drake.scenarios.sampling_study import write_study
+
+            write_study(out / "sampling", ["s1"], plant=args.plant or "analytic", t_final=args.t_final,
+                        processes=jobs, force=True)
+            if not args.json:
+                print(f"sampling study (S1): wrote {out / 'sampling'}", flush=True)
         if args.montecarlo_samples:
             results["montecarlo"] = _sweep(args, out / "montecarlo", jobs)
             manifest["montecarlo"], manifest["complete"] = "done", True
@@ -186,6 +194,9 @@ def register(subparsers) -> None:
     p.add_argument("--montecarlo-samples", type=int, default=200,
                    help="with 'all': samples of the Monte-Carlo of Section 5.3.1 run after the scenarios "
                         "into DIR/montecarlo (default 200, as the thesis; 0 leaves it out)")
+    p.add_argument("--sampling-study", action=argparse.BooleanOptionalAction, default=True,
+                   help="with 'all': also the S1 sample-period study into DIR/sampling, which the report "
+                        "reads (default on; about 30 s on 2 cores)")
     p.add_argument("--jobs", type=int, default=None,
                    help="with 'all': scenarios run in this many processes (default: one per core); "
                         "the results are the same for any number")

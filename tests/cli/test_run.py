@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analytic", "--t-final", "0.05",
-       "--montecarlo-samples", "0"]
+       "--montecarlo-samples", "0", "--no-sampling-study"]
 
 
 def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):
@@ -38,3 +38,14 @@ def test_edges_bad_jobs_is_refused(tmp_path, args, fragment):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and fragment in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "r").exists()
+
+
+def test_run_all_runs_the_s1_sampling_study_and_the_report_reads_it(tmp_path):
+    cmd = [sys.executable, "-m", "ffsms_drake.cli"]
+    r = subprocess.run([*cmd, "run", "all", "--out", "r", "--plant", "analytic", "--t-final", "0.02",
+                        "--montecarlo-samples", "0"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "r" / "sampling" / "sampling_s1.json").is_file()
+    r = subprocess.run([*cmd, "report", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    text = (tmp_path / "r" / "REPORT.md").read_text()
+    assert "settings reproduce" in text and "![sampling study](sampling/fig_sampling_s1.png)" in text

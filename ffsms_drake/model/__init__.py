@@ -1,4 +1,5 @@
-"""The planar FFSMS model of Chapter 2: parameters, barycentric vectors, kinematics, dynamics.
+"""The FFSMS models: the thesis's planar arm of Chapter 2 (parameters, barycentric vectors,
+kinematics, dynamics) and any free-floating robot from a URDF/SDFormat file (``FreeFloatingModel``).
 
 Pure math (NumPy, no Simulator). The names most users need are re-exported here::
 
@@ -12,6 +13,7 @@ from ffsms_drake.model.dynamics import (
     kinetic_energy,
     mass_matrix,
 )
+from ffsms_drake.model.free_floating import FreeFloatingModel, ModelError
 from ffsms_drake.model.kinematics import (
     UnreachablePoseError,
     det_generalized_jacobian,
@@ -21,16 +23,20 @@ from ffsms_drake.model.kinematics import (
 )
 from ffsms_drake.model.parameters import FFSMSParameters, load_parameters
 from ffsms_drake.model.reduced_model import ReducedModel, reduced_model
+from ffsms_drake.model.urdf import ffsms_urdf
 from ffsms_drake.model.workspace import Workspace, in_pdw, workspace
 
 __all__ = [
     "FFSMSParameters",
+    "FreeFloatingModel",
+    "ModelError",
     "ReducedModel",
     "UnreachablePoseError",
     "Workspace",
     "coriolis_matrix",
     "det_generalized_jacobian",
     "end_effector_pose",
+    "ffsms_urdf",
     "forward_dynamics",
     "generalized_jacobian",
     "in_pdw",

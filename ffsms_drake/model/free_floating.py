@@ -1,0 +1,527 @@
+"""A general free-floating space manipulator on Drake's MultibodyPlant (math only, no Simulator).
+
+The model parses a URDF or SDFormat tree, switches gravity off, puts the root body (the base)
+on a floating joint and evaluates, with the plant's own routines (``CalcMassMatrix``,
+``CalcJacobianSpatialVelocity``, ``CalcBiasTerm``; AutoDiffXd for the one time derivative),
+the arm's dynamics after the base is eliminated by momentum conservation:
+
+    H*(q)     = M_qq - M_qb M_bb^-1 M_bq                       (the thesis's H, Eq. (2-57))
+    J*(q)     = J_q - J_b M_bb^-1 M_bq                         (Eq. (2-37))
+    v_b       = M_bb^-1 (p_b - M_bq q')                        (Eq. (2-28) in general)
+    b*(q, q') = (C v)_q - M_qb M_bb^-1 (C v)_b,  v = [v_b; q'] (C* q' + g_h of Eq. (2-56))
+
+with M the plant's mass matrix, b the base's and q the arm's generalized velocities, and p_b
+the base's generalized momentum. The arm's equation of motion is H* q'' + b* = tau: the base
+rows M_bb v_b' + M_bq q'' + (C v)_b = 0 (no force on the base) give v_b', and substituting
+it in the arm rows gives H* and b*. With v_b as above, the system carries the requested total
+momentum, so b* holds the gyroscopic and momentum-gradient terms of the thesis.
+
+Conventions:
+
+* ``mode="planar"``: the base rides a ``PlanarJoint`` (x, y, theta about world z; velocities
+  (x', y', theta')); every arm joint must be revolute about z. J* has rows (x_E', y_E',
+  theta_E'), m/s and rad/s, and momentum is (P_x, P_y, h_z), or a float h_z (the thesis's
+  h_CM) with zero linear momentum.
+* ``mode="spatial"``: the base rides a ``QuaternionFloatingJoint`` added explicitly (not the
+  one Finalize would add on its own, so the joint, its name and its velocity order are fixed
+  here): a quaternion has no attitude singularity, and its velocities are the base's angular
+  velocity then the velocity of its origin, both in the world frame, so M_bb is the base's
+  physical spatial inertia (an RPY joint's rates would make it depend on the attitude chart).
+  J* has rows [w_E; v_E] (angular then linear, Drake's spatial-velocity order), momentum is
+  [h; P], kg m^2/s then kg m/s.
+* J* is in the world frame by default (the thesis's J = R0(theta0) J* of Eq. (4-13));
+  ``expressed_in="base"`` gives it in the base frame (the thesis's J* of Eq. (2-37)).
+  Momentum is about the system CM, in the world frame.
+* H*, b* and the singularity measure depend only on q; J* also on the base attitude. The
+  base position never matters.
+
+Refused (``ModelError``, one line naming the element): a missing file or text that does not
+parse, a link with a non-positive mass or a non-positive-definite inertia, a closed kinematic
+loop (possible in SDFormat, not in URDF: a joint whose two links are already connected), a
+base that is not the root of the tree, a second tree, a joint attaching a link to the world, a
+massless link on a moving joint, an unknown base or end-effector link, a joint other than
+revolute, continuous, prismatic or fixed, and, in planar mode, a prismatic joint or a revolute
+joint whose axis is not the world z.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import (
+    BodyIndex,
+    FixedOffsetFrame,
+    JacobianWrtVariable,
+    PlanarJoint,
+    QuaternionFloatingJoint,
+)
+
+_MODES = ("planar", "spatial")
+_FILE_TYPES = ("urdf", "sdf")
+_ARM_JOINTS = ("revolute", "prismatic")  # URDF "continuous" is a revolute joint without limits
+_PLANAR_ROWS = [3, 4, 2]  # (x', y', theta') out of Drake's [w; v]
+_AXIS_TOL = 1e-9
+
+
+class ModelError(ValueError):
+    """A model the free-floating model refuses; the one-line message names the element."""
+
+
+def _one_line(text: str) -> str:
+    """The first line of a (Drake) message."""
+    return str(text).strip().splitlines()[0] if str(text).strip() else repr(text)
+
+
+def _inertia_problem(mass: float, I: np.ndarray) -> str | None:
+    """Why (mass kg, inertia about the CM kg m^2) is not a physical rigid body, or None."""
+    if not (math.isfinite(mass) and np.all(np.isfinite(I))):
+        return "has a non-finite mass or inertia"
+    if mass == 0.0 and not np.any(I):
+        return None  # massless: allowed where it moves nothing (checked on the plant)
+    if mass <= 0.0:
+        return f"has mass {mass:g} kg (must be > 0)"
+    if np.abs(I - I.T).max() > 1e-12 * max(1.0, np.abs(I).max()):
+        return "has a non-symmetric inertia"
+    p = np.linalg.eigvalsh(I)
+    if p[0] <= 0.0:
+        return f"has an inertia that is not positive definite (principal moments {p.tolist()} kg m^2)"
+    if p[0] + p[1] < p[2] * (1.0 - 1e-12):
+        return f"has principal moments {p.tolist()} kg m^2 that break the triangle inequality"
+    return None
+
+
+def _inertial_of(inertial: ET.Element, file_type: str):
+    """(mass kg, 3x3 inertia about the CM kg m^2) of an <inertial>, with the format's defaults
+    (URDF: zeros; SDFormat: mass 1, ixx = iyy = izz = 1)."""
+    mass_el, inertia_el = inertial.find("mass"), inertial.find("inertia")
+    keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+    if file_type == "urdf":
+        mass = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
+        values = [float(inertia_el.get(k, 0.0)) if inertia_el is not None else 0.0 for k in keys]
+    else:
+        mass = float(mass_el.text) if mass_el is not None else 1.0
+        subs = [inertia_el.find(k) if inertia_el is not None else None for k in keys]
+        values = [float(e.text) if e is not None else float(i < 3) for i, e in enumerate(subs)]
+    ixx, iyy, izz, ixy, ixz, iyz = values
+    return mass, np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def _check_inertias(root: ET.Element, file_type: str, source: str) -> None:
+    """Refuse a link whose <inertial> is not a physical body (Drake would only warn and replace it)."""
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        try:
+            problem = _inertia_problem(*_inertial_of(inertial, file_type))
+        except (TypeError, ValueError):
+            problem = "has an <inertial> that is not numbers"
+        if problem:
+            raise ModelError(f"{source}: link '{link.get('name')}' {problem}")
+
+
+def _parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
+                path: Path | None = None, package_folder=None) -> None:
+    """Check ``text`` (XML, inertias) and add its models to ``plant`` with Drake's Parser."""
+    if file_type not in _FILE_TYPES:
+        raise ModelError(f"file_type must be one of {_FILE_TYPES}, got {file_type!r}")
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as e:
+        raise ModelError(f"{source} does not parse: {e}") from None
+    _check_inertias(root, file_type, source)
+    parser = Parser(plant)
+    folder = package_folder if package_folder is not None else (path.parent if path else None)
+    if folder is not None:
+        parser.package_map().PopulateFromFolder(str(folder))
+    try:
+        if path is not None:
+            parser.AddModels(str(path))
+        else:
+            parser.AddModelsFromString(text, file_type)
+    except RuntimeError as e:
+        raise ModelError(f"{source} does not parse: {_one_line(e)}") from None
+
+
+class FreeFloatingModel:
+    """H*, J*, J*' q', b*, the base velocity and a singularity measure of a free-floating tree.
+
+    Args:
+        plant: a continuous (time_step 0), not yet finalized MultibodyPlant holding the tree;
+            the model takes it over (turns gravity off, adds the base joint, finalizes).
+        base: the base link's name; default the root of the tree (the first link with no
+            inboard joint).
+        end_effector: (link name, [x, y, z]): the end-effector point in that link's frame, m.
+        mode: "planar" or "spatial" (see the module docstring).
+
+    Raises:
+        ModelError: the model is refused (see the module docstring).
+
+    Arm joints are the 1-dof joints in the plant's joint order (``joint_names``); q is in rad
+    (m for prismatic joints), q' in rad/s (m/s).
+    """
+
+    def __init__(self, plant: MultibodyPlant, *, base: str | None = None,
+                 end_effector=None, mode: str = "spatial"):
+        if mode not in _MODES:
+            raise ModelError(f"mode must be one of {_MODES}, got {mode!r}")
+        if not isinstance(plant, MultibodyPlant) or plant.is_finalized():
+            raise ModelError("plant must be a MultibodyPlant that is not finalized yet")
+        if plant.time_step() != 0.0:
+            raise ModelError(f"plant must be continuous (time_step 0), got {plant.time_step()}")
+        self._mode, self._plant = mode, plant
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+        bodies = [plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())]
+        if not bodies:
+            raise ModelError("the model has no links")
+        joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
+        _check_tree(plant, joints)
+        base_body = self._find_base(plant, bodies, joints, base)
+        ee_link, ee_offset = _end_effector_spec(end_effector)
+        if not plant.HasBodyNamed(ee_link):
+            raise ModelError(f"end-effector link '{ee_link}' does not exist (links: "
+                             f"{', '.join(b.name() for b in bodies)})")
+        arm = []
+        for j in joints:
+            if j.num_velocities() == 0:
+                continue  # fixed (weld) joints merge their links
+            kind = j.type_name()
+            if kind not in _ARM_JOINTS:
+                raise ModelError(f"joint '{j.name()}' is of type {kind}: only revolute, continuous, "
+                                 "prismatic and fixed arm joints are supported")
+            if mode == "planar" and kind != "revolute":
+                raise ModelError(f"joint '{j.name()}' is {kind}: planar mode needs every arm "
+                                 "joint revolute about z")
+            arm.append(j)
+        if mode == "planar":
+            self._base_joint = plant.AddJoint(PlanarJoint("free_floating_base", plant.world_frame(),
+                                                          base_body.body_frame()))
+        else:
+            self._base_joint = plant.AddJoint(QuaternionFloatingJoint(
+                "free_floating_base", plant.world_frame(), base_body.body_frame()))
+        self._ee_frame = plant.AddFrame(FixedOffsetFrame(
+            "free_floating_end_effector", plant.GetBodyByName(ee_link).body_frame(),
+            RigidTransform(ee_offset)))
+        plant.Finalize()
+        self._base_body, self._arm, self._end_effector = base_body, arm, (ee_link, tuple(ee_offset.tolist()))
+        bj = self._base_joint
+        self._bq = np.arange(bj.position_start(), bj.position_start() + bj.num_positions())
+        self._bv = np.arange(bj.velocity_start(), bj.velocity_start() + bj.num_velocities())
+        self._aq = np.array([j.position_start() for j in arm], dtype=int)
+        self._av = np.array([j.velocity_start() for j in arm], dtype=int)
+        self._context = plant.CreateDefaultContext()
+        self._ad = None  # the AutoDiffXd plant and context, built on first use
+        self._check_masses(plant, arm)
+
+    # ---- constructors --------------------------------------------------------------------
+    @classmethod
+    def from_file(cls, path, *, base=None, end_effector=None, mode="spatial",
+                  package_folder=None) -> "FreeFloatingModel":
+        """Parse a .urdf or .sdf file (packages from its folder, or ``package_folder``)."""
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"model file not found: {path}")
+        file_type = path.suffix.lower().lstrip(".")
+        if file_type not in _FILE_TYPES:
+            raise ModelError(f"{path}: unknown model format '{path.suffix}' (use .urdf or .sdf)")
+        plant = MultibodyPlant(time_step=0.0)
+        _parse_into(plant, path.read_text(), file_type, str(path), path, package_folder)
+        return cls(plant, base=base, end_effector=end_effector, mode=mode)
+
+    @classmethod
+    def from_string(cls, text: str, file_type: str = "urdf", *, base=None, end_effector=None,
+                    mode="spatial", package_folder=None) -> "FreeFloatingModel":
+        """Parse URDF (``file_type="urdf"``) or SDFormat (``"sdf"``) text."""
+        plant = MultibodyPlant(time_step=0.0)
+        _parse_into(plant, text, file_type, f"<{file_type} string>", None, package_folder)
+        return cls(plant, base=base, end_effector=end_effector, mode=mode)
+
+    # ---- checks --------------------------------------------------------------------------
+    @staticmethod
+    def _find_base(plant, bodies, joints, base):
+        """The base body: the named one, or the first with no inboard joint; it must be the root."""
+        inboard = {j.child_body().index(): j for j in joints}
+        world = plant.world_body().index()
+        for j in joints:
+            if j.parent_body().index() == world:
+                raise ModelError(f"joint '{j.name()}' attaches link '{j.child_body().name()}' to the "
+                                 "world: a free-floating model must not be jointed to the world")
+        roots = [b for b in bodies if b.index() not in inboard]
+        if base is None:
+            base_body = roots[0]
+        else:
+            if not plant.HasBodyNamed(base):
+                raise ModelError(f"base link '{base}' does not exist (links: "
+                                 f"{', '.join(b.name() for b in bodies)})")
+            base_body = plant.GetBodyByName(base)
+            if base_body.index() in inboard:
+                j = inboard[base_body.index()]
+                raise ModelError(f"base link '{base}' is not the root of the tree: joint '{j.name()}' "
+                                 f"makes it a child of '{j.parent_body().name()}'")
+        for b in roots:
+            if b.index() != base_body.index():
+                raise ModelError(f"link '{b.name()}' is not connected to the base "
+                                 f"'{base_body.name()}' (a second tree)")
+        return base_body
+
+    def _check_masses(self, plant, arm):
+        """Refuse massless moving subtrees and non-planar axes; check M is positive definite."""
+        ctx = self._context
+        for j in arm:
+            moved = plant.GetBodiesKinematicallyAffectedBy([j.index()])
+            if sum(plant.get_body(b).default_mass() for b in moved) == 0.0:
+                raise ModelError(f"joint '{j.name()}' moves only massless links (link "
+                                 f"'{j.child_body().name()}' and outboard): give them an inertia")
+            if self._mode == "planar":
+                R_WF = j.frame_on_parent().CalcPoseInWorld(ctx).rotation().matrix()
+                axis = R_WF @ j.revolute_axis()
+                if abs(abs(axis[2]) - 1.0) > _AXIS_TOL:
+                    raise ModelError(f"joint '{j.name()}' turns about {np.round(axis, 6).tolist()} "
+                                     "in the world: planar mode needs every arm joint revolute about z")
+        try:
+            np.linalg.cholesky(plant.CalcMassMatrix(ctx))
+        except np.linalg.LinAlgError:
+            raise ModelError("the mass matrix is singular at q = 0: check the links' inertias") from None
+
+    # ---- properties ----------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of arm joints."""
+        return len(self._arm)
+
+    @property
+    def mode(self) -> str:
+        """"planar" or "spatial"."""
+        return self._mode
+
+    @property
+    def joint_names(self) -> tuple:
+        """Arm joint names, in the order of q."""
+        return tuple(j.name() for j in self._arm)
+
+    @property
+    def base_body(self) -> str:
+        """The base link's name."""
+        return self._base_body.name()
+
+    @property
+    def end_effector(self) -> tuple:
+        """(link name, (x, y, z) m in that link's frame)."""
+        return self._end_effector
+
+    @property
+    def plant(self) -> MultibodyPlant:
+        """The finalized plant (read it; changing it invalidates the model)."""
+        return self._plant
+
+    # ---- state ---------------------------------------------------------------------------
+    def _positions(self, q, base_pose) -> np.ndarray:
+        """The plant's position vector for arm angles q and a base pose."""
+        q = _vector(q, self.n, "q")
+        x = self._plant.GetDefaultPositions().copy()
+        x[self._aq] = q
+        if base_pose is None:
+            x[self._bq] = [0.0, 0.0, 0.0] if self._mode == "planar" else [1.0, 0, 0, 0, 0, 0, 0]
+        elif self._mode == "planar":
+            x[self._bq] = _vector(base_pose, 3, "base_pose (x m, y m, theta rad)")
+        else:
+            X = base_pose if isinstance(base_pose, RigidTransform) else None
+            if X is None:
+                raise ModelError("base_pose must be a RigidTransform in spatial mode")
+            x[self._bq] = [*X.rotation().ToQuaternion().wxyz(), *X.translation()]
+        return x
+
+    def _set(self, q, base_pose, qdot=None, v_b=None):
+        """Load the state into the model's own context and return it."""
+        ctx = self._context
+        self._plant.SetPositions(ctx, self._positions(q, base_pose))
+        v = np.zeros(self._plant.num_velocities())
+        if qdot is not None:
+            v[self._av] = qdot
+            v[self._bv] = v_b
+        self._plant.SetVelocities(ctx, v)
+        return ctx
+
+    def _blocks(self, M):
+        """(M_bb, M_bq, M_qq) of a mass matrix (or its derivative)."""
+        b, a = self._bv, self._av
+        return M[np.ix_(b, b)], M[np.ix_(b, a)], M[np.ix_(a, a)]
+
+    def _frame(self, expressed_in, plant=None):
+        plant = plant or self._plant
+        if expressed_in == "world":
+            return plant.world_frame()
+        if expressed_in == "base":
+            return plant.get_body(self._base_body.index()).body_frame()
+        raise ModelError(f"expressed_in must be 'world' or 'base', got {expressed_in!r}")
+
+    def _rows(self, J):
+        return J[_PLANAR_ROWS] if self._mode == "planar" else J
+
+    # ---- the reduced model ---------------------------------------------------------------
+    def H_star(self, q, base_pose=None) -> np.ndarray:
+        """H*(q) = M_qq - M_qb M_bb^-1 M_bq, n x n, kg m^2 (Eq. (2-57))."""
+        ctx = self._set(q, base_pose)
+        Mbb, Mbq, Mqq = self._blocks(self._plant.CalcMassMatrix(ctx))
+        return Mqq - Mbq.T @ np.linalg.solve(Mbb, Mbq)
+
+    def J_star(self, q, base_pose=None, expressed_in: str = "world") -> np.ndarray:
+        """J*(q) = J_q - J_b M_bb^-1 M_bq: the end-effector twist at zero momentum is J* q'.
+
+        3 x n (x', y' m/s, theta' rad/s) in planar mode, 6 x n ([w; v]) in spatial mode; in the
+        world frame (the thesis's J of Eq. (4-13)) or the base frame (its J*, Eq. (2-37)).
+        """
+        ctx = self._set(q, base_pose)
+        Mbb, Mbq, _ = self._blocks(self._plant.CalcMassMatrix(ctx))
+        J = self._jacobian(self._plant, ctx, expressed_in)
+        return self._rows(J[:, self._av] - J[:, self._bv] @ np.linalg.solve(Mbb, Mbq))
+
+    def _jacobian(self, plant, ctx, expressed_in):
+        frame = plant.get_frame(self._ee_frame.index())
+        return plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, np.zeros(3),
+                                                 plant.world_frame(), self._frame(expressed_in, plant))
+
+    def base_velocity(self, q, qdot, momentum=None, base_pose=None) -> np.ndarray:
+        """v_b = M_bb^-1 (p_b - M_bq q'): the base velocity that carries the given momentum.
+
+        Planar: (x', y' m/s, theta' rad/s), theta' the thesis's (h_CM - 0Dq q') / 0D of
+        Eq. (2-28); spatial: [w; v] of the base frame in the world, rad/s and m/s. p_b is
+        the base's generalized momentum, N_b^T [h_O; P] with N_b the base twist's Jacobian
+        in v_b and h_O = h_CM + (p_CM - p_O) x P the angular momentum about the base origin O.
+        """
+        qdot = _vector(qdot, self.n, "qdot")
+        ctx = self._set(q, base_pose)
+        Mbb, Mbq, _ = self._blocks(self._plant.CalcMassMatrix(ctx))
+        return np.linalg.solve(Mbb, self._base_momentum(ctx, momentum) - Mbq @ qdot)
+
+    def _base_momentum(self, ctx, momentum) -> np.ndarray:
+        """p_b of a total momentum [h; P] about the system CM (world frame)."""
+        L = self._momentum(momentum)
+        if not np.any(L):
+            return np.zeros(len(self._bv))
+        plant, base_frame = self._plant, self._base_body.body_frame()
+        p_O = base_frame.CalcPoseInWorld(ctx).translation()
+        p_cm = plant.CalcCenterOfMassPositionInWorld(ctx)
+        h_O = L[:3] + np.cross(p_cm - p_O, L[3:])
+        N = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, base_frame, np.zeros(3),
+                                              plant.world_frame(), plant.world_frame())[:, self._bv]
+        return N.T @ np.concatenate([h_O, L[3:]])
+
+    def _momentum(self, momentum) -> np.ndarray:
+        """[h; P] (6) from the mode's form of the momentum (see the module docstring)."""
+        if momentum is None:
+            return np.zeros(6)
+        if self._mode == "planar":
+            if np.ndim(momentum) == 0:
+                momentum = (0.0, 0.0, momentum)
+            px, py, hz = _vector(momentum, 3, "momentum (P_x, P_y kg m/s, h_z kg m^2/s)")
+            return np.array([0.0, 0.0, hz, px, py, 0.0])
+        return _vector(momentum, 6, "momentum [h kg m^2/s; P kg m/s]")
+
+    def reduced_bias(self, q, qdot, momentum=None, base_pose=None) -> np.ndarray:
+        """b* = (C v)_q - M_qb M_bb^-1 (C v)_b at v = [v_b; q'], N m (N for prismatic joints).
+
+        The arm's H* q'' + b* = tau; for the thesis's system b* = C* q' + g_h of Eq. (2-56).
+        """
+        qdot = _vector(qdot, self.n, "qdot")
+        v_b = self.base_velocity(q, qdot, momentum, base_pose)
+        ctx = self._set(q, base_pose, qdot, v_b)
+        Mbb, Mbq, _ = self._blocks(self._plant.CalcMassMatrix(ctx))
+        Cv = self._plant.CalcBiasTerm(ctx)
+        return Cv[self._av] - Mbq.T @ np.linalg.solve(Mbb, Cv[self._bv])
+
+    def J_star_dot(self, q, qdot, momentum=None, base_pose=None, expressed_in="world") -> np.ndarray:
+        """dJ*/dt along (q', v_b), shape of J*, per second (forward-mode AutoDiffXd, exact).
+
+        The base moves at ``base_velocity(q, qdot, momentum)``, which turns a world-frame J*
+        with it (the thesis's R0' J* + R0 J*'); a base-frame J* depends on q alone.
+        """
+        qdot = _vector(qdot, self.n, "qdot")
+        v_b = self.base_velocity(q, qdot, momentum, base_pose)
+        ctx = self._set(q, base_pose, qdot, v_b)
+        plant_ad, ctx_ad = self._autodiff()
+        x = self._plant.GetPositions(ctx)
+        xdot = self._plant.MapVelocityToQDot(ctx, self._plant.GetVelocities(ctx))
+        plant_ad.SetPositions(ctx_ad, InitializeAutoDiff(x, xdot.reshape(-1, 1)))
+        M, dM = _value_and_rate(plant_ad.CalcMassMatrix(ctx_ad))
+        J, dJ = _value_and_rate(self._jacobian(plant_ad, ctx_ad, expressed_in))
+        Mbb, Mbq, _ = self._blocks(M)
+        dMbb, dMbq, _ = self._blocks(dM)
+        X = np.linalg.solve(Mbb, Mbq)
+        dX = np.linalg.solve(Mbb, dMbq - dMbb @ X)
+        b, a = self._bv, self._av
+        return self._rows(dJ[:, a] - dJ[:, b] @ X - J[:, b] @ dX)
+
+    def J_star_dot_times_qdot(self, q, qdot, momentum=None, base_pose=None,
+                              expressed_in="world") -> np.ndarray:
+        """J*' q', m/s^2 and rad/s^2: the end-effector acceleration at q'' = 0."""
+        return self.J_star_dot(q, qdot, momentum, base_pose, expressed_in) @ _vector(qdot, self.n, "qdot")
+
+    def singularity_measure(self, q) -> float:
+        """Product of the singular values of J*: |det J*| if square (m^2 for the thesis's arm,
+        Eq. (2-38)), else sqrt(det(J* J*^T)) (n >= rows) or sqrt(det(J*^T J*)) (n < rows)."""
+        return float(np.prod(np.linalg.svd(self.J_star(q), compute_uv=False)))
+
+    def _autodiff(self):
+        if self._ad is None:
+            plant_ad = self._plant.ToAutoDiffXd()
+            self._ad = (plant_ad, plant_ad.CreateDefaultContext())
+        return self._ad
+
+
+def _check_tree(plant, joints) -> None:
+    """Refuse a closed kinematic loop: a joint whose two links are already connected."""
+    root = list(range(plant.num_bodies()))
+
+    def find(i):
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = root[i]
+        return i
+
+    for j in joints:
+        a, b = find(int(j.parent_body().index())), find(int(j.child_body().index()))
+        if a == b:
+            raise ModelError(f"joint '{j.name()}' closes a kinematic loop ('{j.parent_body().name()}'"
+                             f" to '{j.child_body().name()}'): only trees are supported")
+        root[b] = a
+
+
+def _end_effector_spec(end_effector):
+    """(link name, offset (3,) m) from ("link", [x, y, z])."""
+    if end_effector is None:
+        raise ModelError('end_effector must be given as ("link_name", [x, y, z])')
+    try:
+        name, offset = end_effector
+    except (TypeError, ValueError):
+        raise ModelError(f'end_effector must be ("link_name", [x, y, z]), got {end_effector!r}') from None
+    return str(name), _vector(offset, 3, "end-effector offset")
+
+
+def _vector(x, n: int, name: str) -> np.ndarray:
+    """x as n finite floats."""
+    try:
+        v = np.asarray(x, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(f"{name} must be {n} numbers, got {x!r}") from None
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise ModelError(f"{name} must be {n} finite numbers, got {x!r}")
+    return v
+
+
+def _value_and_rate(A):
+    """(values, first derivatives) of an AutoDiffXd matrix with one derivative (0 if none)."""
+    val = np.vectorize(lambda x: x.value(), otypes=[float])(A)
+    der = np.vectorize(lambda x: x.derivatives()[0] if x.derivatives().size else 0.0,
+                       otypes=[float])(A)
+    return val, der
+
+
+__all__ = ["FreeFloatingModel", "ModelError"]

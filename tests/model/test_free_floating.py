@@ -1,0 +1,293 @@
+"""The general free-floating model: the thesis's arm through it, a spatial arm, refused models."""
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from ffsms_drake.model import dynamics, kinematics
+from ffsms_drake.model.free_floating import FreeFloatingModel, ModelError
+from ffsms_drake.model.urdf import ffsms_urdf
+from tests.helpers import random_parameters
+
+EE = ("end_effector", [0.0, 0.0, 0.0])
+
+
+def _rel(a, b):
+    return np.abs(np.asarray(a) - b).max() / max(np.abs(b).max(), 1e-300)
+
+
+@pytest.fixture(scope="module")
+def thesis_cases():
+    """20 states over 5 random parameter sets: (params, model, q, q', theta0, h_CM)."""
+    rng = np.random.default_rng(17)
+    cases = []
+    for _ in range(5):
+        p = random_parameters(rng)
+        m = FreeFloatingModel.from_string(ffsms_urdf(p), end_effector=EE, mode="planar")
+        for _ in range(4):
+            cases.append((p, m, rng.uniform(-np.pi, np.pi, 3), rng.normal(0, 0.5, 3),
+                          rng.uniform(-np.pi, np.pi), rng.uniform(-50, 50)))
+    return cases
+
+
+def test_thesis_model_properties(thesis_cases):
+    m = thesis_cases[0][1]
+    assert (m.n, m.mode, m.joint_names, m.base_body) == (3, "planar", ("q1", "q2", "q3"), "base")
+    assert m.end_effector == ("end_effector", (0.0, 0.0, 0.0))
+
+
+def test_H_star_is_the_thesis_H(thesis_cases):
+    worst = max(_rel(m.H_star(q, (0.3, -0.2, th)), dynamics.mass_matrix(p, q))
+                for p, m, q, _, th, _ in thesis_cases)
+    assert worst < 1e-12
+
+
+def test_J_star_is_the_thesis_jacobian_in_both_frames(thesis_cases):
+    worst_w = max(_rel(m.J_star(q, (1.0, 2.0, th)), kinematics.jacobian(p, q, th))
+                  for p, m, q, _, th, _ in thesis_cases)
+    worst_b = max(_rel(m.J_star(q, (0, 0, th), expressed_in="base"), kinematics.generalized_jacobian(p, q))
+                  for p, m, q, _, th, _ in thesis_cases)
+    assert worst_w < 1e-12 and worst_b < 1e-12
+
+
+@pytest.mark.parametrize("with_h", [False, True])
+def test_reduced_bias_and_base_rate_are_the_thesis_ones(thesis_cases, with_h):
+    worst_b = worst_v = 0.0
+    for p, m, q, qd, th, h in thesis_cases:
+        h = h if with_h else 0.0
+        ref = dynamics.coriolis_matrix(p, q, qd, h) @ qd + dynamics.momentum_gradient_term(p, q, h)
+        worst_b = max(worst_b, _rel(m.reduced_bias(q, qd, h, (0, 0, th)), ref))
+        th0d = kinematics.base_rate(p, q, qd, h)
+        worst_v = max(worst_v, abs(m.base_velocity(q, qd, h, (0, 0, th))[2] - th0d) / abs(th0d))
+    assert worst_b < 1e-12 and worst_v < 1e-12
+
+
+def test_J_star_dot_is_the_thesis_one(thesis_cases):
+    worst = 0.0
+    for p, m, q, qd, th, h in thesis_cases:
+        th0d = kinematics.base_rate(p, q, qd, h)
+        ref = kinematics.jacobian_dot(p, q, qd, th, th0d)
+        worst = max(worst, _rel(m.J_star_dot(q, qd, h, (0, 0, th)), ref))
+        assert _rel(m.J_star_dot(q, qd, h, expressed_in="base"),
+                    kinematics.generalized_jacobian_dot(p, q, qd)) < 1e-12
+    assert worst < 1e-12
+
+
+def test_singularity_measure_is_abs_det_J_star(thesis_cases):
+    worst = max(_rel(m.singularity_measure(q), abs(kinematics.det_generalized_jacobian(p, q)))
+                for p, m, q, *_ in thesis_cases)
+    assert worst < 1e-12
+
+
+def test_planar_momentum_is_carried(thesis_cases):
+    """v_b gives the plant's own total momentum (P_x, P_y, h_z) about the system CM."""
+    p, m, q, qd, th, h = thesis_cases[3]
+    plant = m.plant
+    ctx = plant.CreateDefaultContext()
+    P = (1.5, -2.0, h)
+    _set_state(m, ctx, q, qd, m.base_velocity(q, qd, P, (0.4, 0.1, th)), base_xyt=(0.4, 0.1, th))
+    L = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, plant.CalcCenterOfMassPositionInWorld(ctx))
+    assert np.allclose([L.translational()[0], L.translational()[1], L.rotational()[2]], P, atol=1e-9)
+
+
+# ---- a spatial example: a 7-joint arm on a 1000 kg box -------------------------------------
+
+def _link(name, mass, size, com):
+    a, b, c = size
+    ixx, iyy, izz = mass * (b * b + c * c) / 12, mass * (a * a + c * c) / 12, mass * (a * a + b * b) / 12
+    return (f'<link name="{name}"><inertial><origin xyz="{com}"/><mass value="{mass}"/>'
+            f'<inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+
+
+def _spatial_urdf():
+    axes = ["0 0 1", "0 1 0", "1 0 0", "0 1 0", "0 0 1", "0 1 0", "1 0 0"]
+    masses = [20, 18, 15, 12, 10, 7, 5]
+    parts = ['<robot name="arm7">', _link("box", 1000.0, (2.0, 1.5, 1.8), "0.05 -0.02 0.01")]
+    parent = "box"
+    for i, (axis, mass) in enumerate(zip(axes, masses), start=1):
+        parts.append(_link(f"l{i}", mass, (0.6, 0.15, 0.12), "0.3 0.01 -0.02"))
+        kind = "continuous" if i == 4 else "revolute"
+        limit = "" if kind == "continuous" else '<limit lower="-3" upper="3" effort="100" velocity="5"/>'
+        origin = '0.9 0.2 0.4" rpy="0.1 -0.2 0.3' if i == 1 else "0.6 0 0"
+        parts.append(f'<joint name="j{i}" type="{kind}"><parent link="{parent}"/><child link="l{i}"/>'
+                     f'<origin xyz="{origin}"/><axis xyz="{axis}"/>{limit}</joint>')
+        parent = f"l{i}"
+    parts.append("</robot>")
+    return "\n".join(parts)
+
+
+@pytest.fixture(scope="module")
+def spatial():
+    return FreeFloatingModel.from_string(_spatial_urdf(), end_effector=("l7", [0.6, 0.0, 0.05]))
+
+
+def _set_state(m, ctx, q, qd, v_b, X=None, base_xyt=None):
+    """Load a state into a context of the model's plant through its public joints."""
+    plant = m.plant
+    for name, qi in zip(m.joint_names, q):
+        plant.GetJointByName(name).set_angle(ctx, qi)
+    base = plant.GetJointByName("free_floating_base")
+    if X is not None:
+        base.SetPose(ctx, X)
+    if base_xyt is not None:
+        base.set_pose(ctx, base_xyt[:2], base_xyt[2])
+    v = np.zeros(plant.num_velocities())
+    v[base.velocity_start():base.velocity_start() + base.num_velocities()] = v_b
+    for name, u in zip(m.joint_names, qd):
+        v[plant.GetJointByName(name).velocity_start()] = u
+    plant.SetVelocities(ctx, v)
+
+
+def _random_states(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        X = RigidTransform(RollPitchYaw(rng.uniform(-np.pi, np.pi, 3)), rng.normal(0, 3, 3))
+        yield rng.uniform(-2.5, 2.5, 7), rng.normal(0, 1.0, 7), X
+
+
+def test_spatial_model_properties(spatial):
+    assert (spatial.n, spatial.mode, spatial.base_body) == (7, "spatial", "box")
+    assert spatial.joint_names == tuple(f"j{i}" for i in range(1, 8))
+
+
+def test_spatial_J_star_times_qdot_is_the_plant_twist(spatial):
+    plant, ctx = spatial.plant, spatial.plant.CreateDefaultContext()
+    ee = plant.GetFrameByName("free_floating_end_effector")
+    worst = 0.0
+    for q, qd, X in _random_states(20, 1):
+        _set_state(spatial, ctx, q, qd, spatial.base_velocity(q, qd, base_pose=X), X)
+        V = ee.CalcSpatialVelocityInWorld(ctx).get_coeffs()  # [w; v]
+        worst = max(worst, _rel(spatial.J_star(q, X) @ qd, V))
+    assert worst < 1e-10
+
+
+def test_spatial_dynamics_match_the_full_plant(spatial):
+    """Forward dynamics of the whole plant with arm torques: q'' = H*^-1 (tau - b*), and the
+    end-effector acceleration J* q'' + J*' q', with momentum conserved (zero and nonzero)."""
+    plant, ctx = spatial.plant, spatial.plant.CreateDefaultContext()
+    ee = plant.GetFrameByName("free_floating_end_effector")
+    rng = np.random.default_rng(2)
+    av = [plant.GetJointByName(n).velocity_start() for n in spatial.joint_names]
+    worst_q = worst_a = worst_L = 0.0
+    for k, (q, qd, X) in enumerate(_random_states(10, 3)):
+        momentum = None if k % 2 == 0 else rng.normal(0, 20, 6)
+        tau = rng.normal(0, 30, 7)
+        _set_state(spatial, ctx, q, qd, spatial.base_velocity(q, qd, momentum, X), X)
+        L = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, plant.CalcCenterOfMassPositionInWorld(ctx))
+        worst_L = max(worst_L, np.abs(L.get_coeffs() - (0 if momentum is None else momentum)).max())
+        u = np.zeros(plant.num_velocities())
+        u[av] = tau
+        vdot = np.linalg.solve(plant.CalcMassMatrix(ctx), u - plant.CalcBiasTerm(ctx))
+        qdd = np.linalg.solve(spatial.H_star(q, X), tau - spatial.reduced_bias(q, qd, momentum, X))
+        worst_q = max(worst_q, _rel(qdd, vdot[av]))
+        if momentum is None:
+            J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, ee, np.zeros(3),
+                                                  plant.world_frame(), plant.world_frame())
+            A_bias = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, ee, np.zeros(3),
+                                                       plant.world_frame(), plant.world_frame())
+            a_E = J @ vdot + A_bias.get_coeffs()
+            mine = spatial.J_star(q, X) @ qdd + spatial.J_star_dot_times_qdot(q, qd, base_pose=X)
+            worst_a = max(worst_a, _rel(mine, a_E))
+    assert worst_q < 1e-10 and worst_a < 1e-10 and worst_L < 1e-9
+
+
+def test_spatial_H_star_is_free_of_the_base_pose(spatial):
+    q, _, X = next(_random_states(1, 4))
+    H = spatial.H_star(q, X)
+    assert _rel(H, spatial.H_star(q)) < 1e-12
+    assert np.all(np.linalg.eigvalsh(H) > 0)
+
+
+def test_spatial_singularity_measure_is_the_manipulability(spatial):
+    q = next(_random_states(1, 5))[0]
+    J = spatial.J_star(q)
+    assert spatial.singularity_measure(q) == pytest.approx(np.sqrt(np.linalg.det(J @ J.T)), rel=1e-9)
+
+
+def test_from_file_resolves_and_parses(tmp_path, nominal):
+    path = tmp_path / "ffsms.urdf"
+    path.write_text(ffsms_urdf(nominal))
+    m = FreeFloatingModel.from_file(path, end_effector=EE, mode="planar")
+    assert m.n == 3 and m.base_body == "base"
+
+
+# ---- refused models (item 6) ---------------------------------------------------------------
+
+_OK_LINK = '<link name="{}"><inertial><mass value="5"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+_JOINT = ('<joint name="{}" type="{}"><parent link="{}"/><child link="{}"/><axis xyz="{}"/>'
+          '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+
+
+def _two_links(kind="revolute", axis="0 0 1", child=None):
+    child = child or _OK_LINK.format("b")
+    return f'<robot name="r">{_OK_LINK.format("a")}{child}{_JOINT.format("j", kind, "a", "b", axis)}</robot>'
+
+
+def _refused(match, text=None, file_type="urdf", **kw):
+    kw.setdefault("end_effector", ("b", [0, 0, 0]))
+    with pytest.raises(ModelError, match=match) as e:
+        FreeFloatingModel.from_string(text if text is not None else _two_links(), file_type, **kw)
+    assert "\n" not in str(e.value)
+    return str(e.value)
+
+
+_SDF_LOOP = """<?xml version="1.0"?><sdf version="1.9"><model name="m">
+<link name="a"><inertial><mass>1</mass></inertial></link>
+<link name="b"><inertial><mass>1</mass></inertial></link>
+<link name="c"><inertial><mass>1</mass></inertial></link>
+<joint name="ab" type="revolute"><parent>a</parent><child>b</child><axis><xyz>0 0 1</xyz></axis></joint>
+<joint name="bc" type="revolute"><parent>b</parent><child>c</child><axis><xyz>0 0 1</xyz></axis></joint>
+<joint name="ca" type="revolute"><parent>c</parent><child>a</child><axis><xyz>0 0 1</xyz></axis></joint>
+</model></sdf>"""
+
+
+@pytest.mark.parametrize("match, kw", [
+    (r"does not parse: .*line 1", dict(text="<robot name='x'><link")),
+    (r"does not parse: .*'zz'", dict(text='<robot name="x"><link name="a"/><joint name="j" type="revolute">'
+                                     '<parent link="a"/><child link="zz"/></joint></robot>')),
+    (r"base link 'b' is not the root of the tree: joint 'j' makes it a child of 'a'", dict(base="b")),
+    (r"base link 'nope' does not exist", dict(base="nope")),
+    (r"end-effector link 'nope' does not exist", dict(end_effector=("nope", [0, 0, 0]))),
+    (r"link 'b' has an inertia that is not positive definite", dict(text=_two_links(child=_OK_LINK.format("b").replace('izz="1"', 'izz="-5"')))),
+    (r"link 'b' has mass -5 kg", dict(text=_two_links(child=_OK_LINK.format("b").replace('value="5"', 'value="-5"')))),
+    (r"link 'b' has principal moments .* triangle", dict(text=_two_links(child=_OK_LINK.format("b").replace('izz="1"', 'izz="3"')))),
+    (r"joint 'j' moves only massless links \(link 'b'", dict(text=_two_links(child='<link name="b"/>'))),
+    (r"joint 'j' is prismatic: planar mode", dict(text=_two_links("prismatic", "1 0 0"), mode="planar")),
+    (r"joint 'j' turns about \[1.0, 0.0, 0.0\] in the world: planar mode", dict(text=_two_links(axis="1 0 0"), mode="planar")),
+    (r"joint 'j' is of type planar", dict(text=_two_links("planar"))),
+    (r"joint 'w' attaches link 'a' to the world", dict(text=_two_links().replace(
+        "</robot>", '<joint name="w" type="fixed"><parent link="world"/><child link="a"/></joint></robot>'))),
+    (r"link 'c' is not connected to the base 'a'", dict(text=_two_links().replace("</robot>", _OK_LINK.format("c") + "</robot>"))),
+    (r"joint 'ca' closes a kinematic loop", dict(text=_SDF_LOOP, file_type="sdf")),
+    (r"file_type must be one of", dict(file_type="mjcf")),
+    (r"mode must be one of", dict(mode="3d")),
+])
+def test_bad_models_are_refused_naming_the_element(match, kw):
+    _refused(match, **kw)
+
+
+def test_missing_and_unknown_files_are_refused(tmp_path):
+    with pytest.raises(ModelError, match="model file not found: .*nope.urdf"):
+        FreeFloatingModel.from_file(tmp_path / "nope.urdf", end_effector=EE)
+    bad = tmp_path / "arm.xml"
+    bad.write_text("<robot/>")
+    with pytest.raises(ModelError, match=r"unknown model format '.xml'"):
+        FreeFloatingModel.from_file(bad, end_effector=EE)
+
+
+def test_planar_accepts_minus_z_and_continuous_and_spatial_accepts_prismatic():
+    assert FreeFloatingModel.from_string(_two_links(axis="0 0 -1"), end_effector=("b", [1, 0, 0]),
+                                         mode="planar").n == 1
+    assert FreeFloatingModel.from_string(_two_links("continuous"), end_effector=("b", [1, 0, 0]),
+                                         mode="planar").n == 1
+    m = FreeFloatingModel.from_string(_two_links("prismatic", "1 0 0"), end_effector=("b", [0, 0, 0]))
+    assert m.n == 1 and m.J_star([0.2]).shape == (6, 1)
+
+
+def test_bad_arguments_are_refused(thesis_cases):
+    m = thesis_cases[0][1]
+    with pytest.raises(ModelError, match="q must be 3 finite numbers"):
+        m.H_star([0.0, 1.0])
+    with pytest.raises(ModelError, match="expressed_in must be"):
+        m.J_star([0, 0, 0], expressed_in="link3")

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from ffsms_drake.cli.main import UsageError
 from ffsms_drake.model.barycentric import abcd
 from ffsms_drake.model.dynamics import mass_matrix
 from ffsms_drake.model.kinematics import (
@@ -63,12 +64,67 @@ def _print_text(r):
     print(f"link-3 barycenter at R = {r['barycenter_radius_m']:.6f} m; PDW annuli {ann} m -> {where}")
 
 
+def robot_report(model, q_deg, qdot_deg) -> dict:
+    """The general model's quantities at (q, q') for ``model --robot`` (degrees at this edge).
+
+    Keys: ``H_star`` (n x n, SI), ``J_star`` (3 x n planar: x, y, theta of the end-effector;
+    6 x n spatial: angular then linear velocity, world frame), ``singularity_measure``, and
+    ``base_velocity`` (the base twist that zero momentum implies for the joint rates).
+    """
+    q, qdot = np.radians(q_deg), np.radians(qdot_deg)
+    return {
+        "mode": model.mode,
+        "joint_names": list(model.joint_names),
+        "q_deg": [float(x) for x in q_deg],
+        "qdot_deg_s": [float(x) for x in qdot_deg],
+        "H_star": model.H_star(q).tolist(),
+        "J_star": model.J_star(q).tolist(),
+        "singularity_measure": float(model.singularity_measure(q)),
+        "base_velocity": np.asarray(model.base_velocity(q, qdot)).tolist(),
+    }
+
+
+def _run_robot(args) -> int:
+    from ffsms_drake.model.free_floating import FreeFloatingModel, ModelError
+
+    if args.params or args.theta0 != 0.0:
+        raise UsageError("--params and --theta0 are for the thesis's arm; with --robot the file is the model")
+    if args.end_effector is None:
+        raise UsageError("--robot needs --end-effector LINK (the link whose frame is the end-effector)")
+    try:
+        model = FreeFloatingModel.from_file(args.robot, base=args.base, mode=args.mode,
+                                            end_effector=(args.end_effector, args.ee_offset))
+    except ModelError as e:
+        raise UsageError(f"--robot {args.robot}: {e}") from None
+    qdot = args.qdot if args.qdot is not None else [0.0] * model.n
+    for name, v in (("--q", args.q), ("--qdot", qdot)):
+        if len(v) != model.n:
+            raise UsageError(f"{name} needs {model.n} values for {args.robot} "
+                             f"(joints {', '.join(model.joint_names)}), got {len(v)}")
+    r = robot_report(model, args.q, qdot)
+    if args.json:
+        print(json.dumps(r, indent=2))
+        return 0
+    print(f"{args.robot}: {model.mode}, {model.n} joints ({', '.join(model.joint_names)}), q = {r['q_deg']} deg")
+    print(_fmt_matrix("H*", r["H_star"]) + "   (SI: kg m^2 for revolute joints)")
+    print(_fmt_matrix("J*", r["J_star"]))
+    print(f"singularity measure = {r['singularity_measure']:.9g}")
+    print(f"base velocity for q' = {r['qdot_deg_s']} deg/s: [{', '.join(f'{x:.6g}' for x in r['base_velocity'])}]")
+    return 0
+
+
 def run(args) -> int:
+    values = args.q + ([] if args.qdot is None else args.qdot) + [args.theta0]
+    if not all(math.isfinite(x) for x in values):
+        raise UsageError("--q, --qdot and --theta0 must be finite numbers (degrees)")
+    if args.robot is not None:
+        return _run_robot(args)
+    if len(args.q) != 3:
+        raise UsageError(f"--q needs 3 joint angles for the thesis's arm, got {len(args.q)}")
+    if args.qdot is not None or args.base or args.end_effector or args.mode != "spatial":
+        raise UsageError("--qdot, --base, --end-effector and --mode go with --robot")
     params = load_parameters(args.params) if args.params else FFSMSParameters.nominal()
-    q = args.q
-    if not all(math.isfinite(x) for x in q + [args.theta0]):
-        raise ValueError("--q and --theta0 must be finite numbers (degrees)")
-    r = model_report(params, q, args.theta0)
+    r = model_report(params, args.q, args.theta0)
     if args.json:
         print(json.dumps(r, indent=2))
     else:
@@ -79,9 +135,18 @@ def run(args) -> int:
 def register(subparsers) -> None:
     """Add the ``model`` sub-command."""
     p = subparsers.add_parser("model", help="kinematics, dynamics and workspace at one configuration")
-    p.add_argument("--q", type=float, nargs=3, required=True, metavar=("Q1", "Q2", "Q3"),
-                   help="joint angles, deg")
+    p.add_argument("--q", type=float, nargs="+", required=True, metavar="Q",
+                   help="joint angles, deg (3 for the thesis's arm, n for --robot)")
     p.add_argument("--theta0", type=float, default=0.0, help="base attitude, deg (default 0)")
     p.add_argument("--params", default=None, help="YAML file of FFSMSParameters (default: Table 5-1)")
+    p.add_argument("--robot", default=None, help="a URDF or SDFormat file: any free-floating robot")
+    p.add_argument("--base", default=None, help="with --robot: the base link (default: the root of the tree)")
+    p.add_argument("--end-effector", default=None, help="with --robot: the end-effector link")
+    p.add_argument("--ee-offset", type=float, nargs=3, default=[0.0, 0.0, 0.0], metavar=("X", "Y", "Z"),
+                   help="with --robot: the end-effector point in that link's frame, m (default 0 0 0)")
+    p.add_argument("--mode", choices=("spatial", "planar"), default="spatial",
+                   help="with --robot: a free base (spatial) or a planar base in the x-y plane")
+    p.add_argument("--qdot", type=float, nargs="+", default=None, metavar="QD",
+                   help="with --robot: joint rates, deg/s, for the base velocity (default 0)")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=run)

@@ -46,6 +46,7 @@ joint whose axis is not the world z.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -138,9 +139,17 @@ def _parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
         raise ModelError(f"{source} does not parse: {e}") from None
     _check_inertias(root, file_type, source)
     parser = Parser(plant)
-    folder = package_folder if package_folder is not None else (path.parent if path else None)
-    if folder is not None:
-        parser.package_map().PopulateFromFolder(str(folder))
+    # package:// URIs: an explicit folder is searched for package.xml files; otherwise the packages
+    # that enclose the file (each package.xml in its folder or above, the ROS layout). Scanning the
+    # file's folder recursively instead would walk whatever else lives there (a venv, a home).
+    if package_folder is not None:
+        parser.package_map().PopulateFromFolder(str(package_folder))
+    elif path is not None:
+        for folder in (path.resolve().parent, *path.resolve().parent.parents):
+            xml = folder / "package.xml"
+            if xml.is_file():
+                with contextlib.suppress(RuntimeError):  # a package already known by that name
+                    parser.package_map().AddPackageXml(str(xml))
     try:
         if path is not None:
             parser.AddModels(str(path))
@@ -224,7 +233,8 @@ class FreeFloatingModel:
     @classmethod
     def from_file(cls, path, *, base=None, end_effector=None, mode="spatial",
                   package_folder=None) -> "FreeFloatingModel":
-        """Parse a .urdf or .sdf file (packages from its folder, or ``package_folder``)."""
+        """Parse a .urdf or .sdf file (``package://`` from the packages that enclose it, or from
+        ``package_folder``)."""
         path = Path(path)
         if not path.is_file():
             raise ModelError(f"model file not found: {path}")

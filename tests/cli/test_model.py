@@ -2,6 +2,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from ffsms_drake.cli import main
@@ -63,3 +64,43 @@ def test_version_and_help(capsys):
     out = capsys.readouterr().out
     for cmd in ("model", "mpc-design", "run", "report", "workspace", "montecarlo"):
         assert cmd in out
+
+
+def test_model_robot_file_gives_the_thesis_quantities_for_the_thesis_arm(tmp_path, capsys):
+    from ffsms_drake.model import FFSMSParameters, ffsms_urdf
+
+    urdf = tmp_path / "ffsms.urdf"
+    urdf.write_text(ffsms_urdf(FFSMSParameters.nominal()))
+    assert main(["model", "--q", "45", "110", "40", "--json"]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    assert main(["model", "--robot", str(urdf), "--end-effector", "end_effector", "--mode", "planar",
+                 "--q", "45", "110", "40", "--qdot", "10", "0", "0", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["joint_names"] == ["q1", "q2", "q3"] and r["mode"] == "planar"
+    assert np.allclose(r["H_star"], ref["H"], rtol=1e-12, atol=0)
+    assert np.allclose(r["J_star"], ref["J_star"], rtol=1e-12, atol=1e-15)  # theta0 = 0: world = base frame
+    assert r["singularity_measure"] == pytest.approx(abs(ref["det_J_star"]), rel=1e-12)
+    # zero momentum: theta0' = -0Dq q' / 0D, Eq. (2-28), with q1' = 10 deg/s
+    assert r["base_velocity"][2] == pytest.approx(-ref["D0q"][0] * np.radians(10.0) / ref["D0"], rel=1e-12)
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--end-effector", "nope", "--q", "1", "2", "3"], "end-effector link 'nope' does not exist"),
+    (["--end-effector", "end_effector", "--q", "1", "2"], "--q needs 3 values"),
+    (["--q", "1", "2", "3"], "--robot needs --end-effector LINK"),
+    (["--end-effector", "end_effector", "--mode", "planar", "--q", "1", "2", "3", "--theta0", "5"],
+     "--params and --theta0 are for the thesis's arm"),
+])
+def test_model_robot_bad_input_is_one_line(tmp_path, capsys, args, fragment):
+    from ffsms_drake.model import FFSMSParameters, ffsms_urdf
+
+    urdf = tmp_path / "ffsms.urdf"
+    urdf.write_text(ffsms_urdf(FFSMSParameters.nominal()))
+    assert main(["model", "--robot", str(urdf), *args]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and len(err.strip().splitlines()) == 1
+
+
+def test_model_robot_file_that_does_not_exist(capsys):
+    assert main(["model", "--robot", "missing.urdf", "--end-effector", "e", "--q", "1"]) == 2
+    assert "model file not found: missing.urdf" in capsys.readouterr().err

@@ -32,3 +32,14 @@ def test_closed_loop_and_ensemble_snippet_runs():
     # member k has its own masses, so the members' errors differ, and none is the nominal run's
     peaks = [np.abs(m.error[:, :3]).max() for m in results]
     assert len(set(peaks)) == 50
+
+
+def test_general_model_snippet_runs_and_equals_the_analytic_model():
+    text = README.read_text()
+    section = text[text.index("## Any robot from a model file"):text.index("## Benchmarks")]
+    (code,) = re.findall(r"```python\n(.*?)```", section, re.S)
+    env = {}
+    exec(compile(code, "README: any robot from a model file", "exec"), env)
+    from ffsms_drake.model import FFSMSParameters, mass_matrix
+
+    assert np.allclose(env["m"].H_star(env["q"]), mass_matrix(FFSMSParameters.nominal(), env["q"]), rtol=1e-12)

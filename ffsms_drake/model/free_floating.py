@@ -128,7 +128,12 @@ def _check_inertias(root: ET.Element, file_type: str, source: str) -> None:
             raise ModelError(f"{source}: link '{link.get('name')}' {problem}")
 
 
-def _parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
+# Names of the joint and frame the model adds to a plant (a plant built around it looks them up).
+BASE_JOINT = "free_floating_base"
+END_EFFECTOR_FRAME = "free_floating_end_effector"
+
+
+def parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
                 path: Path | None = None, package_folder=None) -> None:
     """Check ``text`` (XML, inertias) and add its models to ``plant`` with Drake's Parser."""
     if file_type not in _FILE_TYPES:
@@ -210,13 +215,13 @@ class FreeFloatingModel:
                                  "joint revolute about z")
             arm.append(j)
         if mode == "planar":
-            self._base_joint = plant.AddJoint(PlanarJoint("free_floating_base", plant.world_frame(),
+            self._base_joint = plant.AddJoint(PlanarJoint(BASE_JOINT, plant.world_frame(),
                                                           base_body.body_frame()))
         else:
             self._base_joint = plant.AddJoint(QuaternionFloatingJoint(
-                "free_floating_base", plant.world_frame(), base_body.body_frame()))
+                BASE_JOINT, plant.world_frame(), base_body.body_frame()))
         self._ee_frame = plant.AddFrame(FixedOffsetFrame(
-            "free_floating_end_effector", plant.GetBodyByName(ee_link).body_frame(),
+            END_EFFECTOR_FRAME, plant.GetBodyByName(ee_link).body_frame(),
             RigidTransform(ee_offset)))
         plant.Finalize()
         self._base_body, self._arm, self._end_effector = base_body, arm, (ee_link, tuple(ee_offset.tolist()))
@@ -242,7 +247,7 @@ class FreeFloatingModel:
         if file_type not in _FILE_TYPES:
             raise ModelError(f"{path}: unknown model format '{path.suffix}' (use .urdf or .sdf)")
         plant = MultibodyPlant(time_step=0.0)
-        _parse_into(plant, path.read_text(), file_type, str(path), path, package_folder)
+        parse_into(plant, path.read_text(), file_type, str(path), path, package_folder)
         return cls(plant, base=base, end_effector=end_effector, mode=mode)
 
     @classmethod
@@ -250,7 +255,7 @@ class FreeFloatingModel:
                     mode="spatial", package_folder=None) -> "FreeFloatingModel":
         """Parse URDF (``file_type="urdf"``) or SDFormat (``"sdf"``) text."""
         plant = MultibodyPlant(time_step=0.0)
-        _parse_into(plant, text, file_type, f"<{file_type} string>", None, package_folder)
+        parse_into(plant, text, file_type, f"<{file_type} string>", None, package_folder)
         return cls(plant, base=base, end_effector=end_effector, mode=mode)
 
     # ---- checks --------------------------------------------------------------------------

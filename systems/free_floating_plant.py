@@ -1,0 +1,271 @@
+"""A general free-floating manipulator from a URDF/SDFormat file as a Drake plant.
+
+:class:`FreeFloatingPlant` is the simulated counterpart of ``FreeFloatingModel``
+(``ffsms_drake.model.free_floating``): the same continuous MultibodyPlant (gravity off, the base
+on a ``PlanarJoint`` or a ``QuaternionFloatingJoint``, the end-effector frame), built by the
+model itself on a plant this module has registered with a SceneGraph, so the model's H*, J*
+and base velocity describe exactly the plant that is integrated.
+"""
+
+from __future__ import annotations
+
+import operator
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import SceneGraph
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import MatrixGain
+
+from ffsms_drake.model.free_floating import (
+    BASE_JOINT,
+    END_EFFECTOR_FRAME,
+    FreeFloatingModel,
+    ModelError,
+    parse_into,
+)
+
+
+def _quaternion_wxyz(R: RotationMatrix) -> list:
+    """Unit quaternion (w, x, y, z) of a rotation, sign fixed by w >= 0."""
+    wxyz = R.ToQuaternion().wxyz()
+    return (-wxyz if wxyz[0] < 0.0 else wxyz).tolist()
+
+
+def measured_size(n: int, mode: str) -> int:
+    """Size of ``measured`` for n arm joints: 2n + 12 (planar) or 2n + 26 (spatial)."""
+    return 2 * n + (12 if mode == "planar" else 26)
+
+
+class _FreeFloatingMeasurement(LeafSystem):
+    """The measured signals of a free-floating plant, from the plant's own output ports.
+
+    .. pydrake_system::
+
+        name: _FreeFloatingMeasurement
+        input_ports:
+        - multibody_state
+        - body_poses
+        - body_spatial_velocities
+        output_ports:
+        - measured
+
+    Inputs are the MultibodyPlant's state and its abstract body-pose and body spatial-velocity
+    outputs (so poses and twists come from the plant's cache of the context being evaluated);
+    ``measured`` is described in :class:`FreeFloatingPlant`. No state of its own.
+    """
+
+    def __init__(self, model: FreeFloatingModel):
+        super().__init__()
+        plant = model.plant
+        self._planar = model.mode == "planar"
+        nq = plant.num_positions()
+        arm = [plant.GetJointByName(name) for name in model.joint_names]
+        base = plant.GetJointByName(BASE_JOINT)
+        ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
+        self._base_body = int(plant.GetBodyByName(model.base_body).index())
+        self._ee_body = int(ee.body().index())
+        self._X_BE = ee.GetFixedPoseInBodyFrame()
+        self._p_BE = self._X_BE.translation()
+        picks = [j.position_start() for j in arm] + [nq + j.velocity_start() for j in arm]
+        if self._planar:
+            # (x, y, theta) and their rates straight from the PlanarJoint: theta keeps its winding
+            picks += [base.position_start() + k for k in range(3)]
+            picks += [nq + base.velocity_start() + k for k in range(3)]
+            # theta_E = theta + sum s_i q_i + c: every axis is +-z (s_i its sign), c the EE frame's
+            # angle at theta = 0, q = 0 (a fixed joint may turn it); keeps the winding too.
+            ctx = plant.CreateDefaultContext()
+            self._signs = np.array([
+                np.sign((j.frame_on_parent().CalcPoseInWorld(ctx).rotation().matrix()
+                         @ j.revolute_axis())[2]) for j in arm])
+            R = ee.CalcPoseInWorld(ctx).rotation().matrix()
+            self._theta_offset = float(np.arctan2(R[1, 0], R[0, 0]))
+        self._pick = operator.itemgetter(*picks)
+        self._n = len(arm)
+        self.x_port = self.DeclareVectorInputPort("multibody_state", plant.num_multibody_states())
+        self.poses_port = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate())
+        self.velocities_port = self.DeclareAbstractInputPort(
+            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate())
+        self.DeclareVectorOutputPort("measured", BasicVector(measured_size(self._n, model.mode)),
+                                     self._calc_measured)
+
+    def _calc_measured(self, context, output):
+        poses, twists = self.poses_port.Eval(context), self.velocities_port.Eval(context)
+        X_WB, V_WB = poses[self._ee_body], twists[self._ee_body]
+        X_WE = X_WB.multiply(self._X_BE)
+        V_WE = V_WB.Shift(X_WB.rotation().multiply(self._p_BE)).get_coeffs()  # [w; v], world
+        picked = np.array(self._pick(self.x_port.Eval(context).tolist()))
+        if self._planar:
+            n = self._n
+            theta_E = picked[2 * n + 2] + self._signs @ picked[:n] + self._theta_offset
+            p = X_WE.translation()
+            output.SetFromVector(np.concatenate([picked, [p[0], p[1], theta_E],
+                                                 [V_WE[3], V_WE[4], V_WE[2]]]))
+            return
+        X_W0, V_W0 = poses[self._base_body], twists[self._base_body]
+        output.SetFromVector(np.concatenate([
+            picked, X_W0.translation(), _quaternion_wxyz(X_W0.rotation()), V_W0.get_coeffs(),
+            X_WE.translation(), _quaternion_wxyz(X_WE.rotation()), V_WE]))
+
+
+class FreeFloatingPlant(Diagram):
+    """A free-floating manipulator (URDF or SDFormat) as a continuous MultibodyPlant, gravity off.
+
+    .. pydrake_system::
+
+        name: FreeFloatingPlant
+        input_ports:
+        - tau
+        output_ports:
+        - measured
+        - multibody_state
+        - query_object
+
+    ``tau`` (n): the arm joints' generalized forces in ``model.joint_names`` order, N m (N for a
+    prismatic joint); they enter the plant's applied generalized force input, so the model's
+    own actuators (URDF transmissions), if any, are left at zero and effort limits are not
+    applied. ``measured``, world frame, from the plant's kinematics (q in rad or m):
+
+    * planar (2n + 12): q (n), q' (n), base (x, y, theta), base (x', y', theta'),
+      end-effector (x_E, y_E, theta_E), (x_E', y_E', theta_E'); m, rad, m/s, rad/s. theta
+      and theta_E keep their winding (theta_E = theta + the signed sum of q + a constant);
+    * spatial (2n + 26): q (n), q' (n), base position (3, m), base attitude as a unit
+      quaternion (w, x, y, z) with w >= 0 (4), base twist [w; v] (6, rad/s then m/s),
+      end-effector position (3), quaternion (4) and twist [w; v] (6) likewise.
+
+    The base pose and twist are those of the base link's frame; the end-effector's those of the
+    point and frame ``end_effector`` names. ``multibody_state`` is the MultibodyPlant's state
+    (positions then velocities; spatial: the base's quaternion (w, x, y, z) and position, then
+    its [w; v] in the world); ``query_object`` the SceneGraph's, for visualisation.
+
+    Args:
+        model_file_or_text: a .urdf / .sdf path, or URDF / SDFormat text (a string that starts
+            with ``<``).
+        base: the base link (default the root of the tree).
+        end_effector: (link name, [x, y, z] m in that link's frame).
+        mode: "planar" or "spatial" (see ``ffsms_drake.model.free_floating``).
+        file_type: "urdf" or "sdf"; default from the file's suffix, or for text "sdf" if it
+            has an ``<sdf`` element, else "urdf".
+        package_folder: where ``package://`` URIs are looked up (default: the packages that
+            enclose the file).
+
+    Raises:
+        ModelError: the model is refused (as ``FreeFloatingModel``).
+
+    Attributes: ``model`` (the FreeFloatingModel of this very plant), ``plant``,
+    ``scene_graph``, ``n``, ``mode``.
+    """
+
+    def __init__(self, model_file_or_text, *, base: str | None = None, end_effector=None,
+                 mode: str = "spatial", file_type: str | None = None, package_folder=None):
+        super().__init__()
+        builder = DiagramBuilder()
+        plant = builder.AddNamedSystem("plant", MultibodyPlant(time_step=0.0))
+        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+        text, path, file_type, source = _source(model_file_or_text, file_type)
+        parse_into(plant, text, file_type, source, path, package_folder)
+        # the model takes the registered, not yet finalized plant over: gravity off, base joint,
+        # end-effector frame, Finalize (the same path as FreeFloatingModel.from_file)
+        self.model = FreeFloatingModel(plant, base=base, end_effector=end_effector, mode=mode)
+        n, nv = self.model.n, plant.num_velocities()
+        builder.Connect(plant.get_geometry_pose_output_port(),
+                        scene_graph.get_source_pose_port(plant.get_source_id()))
+        builder.Connect(scene_graph.get_query_output_port(), plant.get_geometry_query_input_port())
+        B = np.zeros((nv, n))
+        for i, name in enumerate(self.model.joint_names):
+            B[plant.GetJointByName(name).velocity_start(), i] = 1.0
+        tau = builder.AddNamedSystem("tau_to_generalized_force", MatrixGain(B))
+        builder.Connect(tau.get_output_port(), plant.get_applied_generalized_force_input_port())
+        meas = self.measurement = builder.AddNamedSystem(
+            "measurement", _FreeFloatingMeasurement(self.model))
+        builder.Connect(plant.get_state_output_port(), meas.x_port)
+        builder.Connect(plant.get_body_poses_output_port(), meas.poses_port)
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), meas.velocities_port)
+        builder.ExportInput(tau.get_input_port(), "tau")
+        builder.ExportOutput(meas.GetOutputPort("measured"), "measured")
+        builder.ExportOutput(plant.get_state_output_port(), "multibody_state")
+        builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+        builder.BuildInto(self)
+        self.plant, self.scene_graph = plant, scene_graph
+        self.n, self.mode = n, mode
+
+    def plant_context(self, context):
+        """The MultibodyPlant's sub-context of this diagram's ``context``."""
+        return self.GetSubsystemContext(self.plant, context)
+
+    def set_initial_state(self, context, q, qdot=None, base_pose=None, momentum=None):
+        """Place the system at (q, q') with the base's attitude from ``base_pose``, the system CM
+        at the world origin and total momentum ``momentum`` about it.
+
+        Args:
+            q, qdot: arm positions (rad, m) and rates (rad/s, m/s; default zero).
+            base_pose: planar: (x, y, theta) or theta, rad; spatial: a RigidTransform or
+                RotationMatrix. Only the attitude is used: the base is translated so that the
+                system CM is at the origin. Default: the identity.
+            momentum: as ``FreeFloatingModel.base_velocity``: planar (P_x, P_y kg m/s,
+                h_z kg m^2/s) or a float h_z; spatial [h; P]. Default zero.
+
+        The base velocity is ``model.base_velocity`` (the generalization of Eq. (2-28)).
+        """
+        model, plant, pc = self.model, self.plant, self.plant_context(context)
+        n = model.n
+        q = np.asarray(q, float).reshape(-1)
+        qdot = np.zeros(n) if qdot is None else np.asarray(qdot, float).reshape(-1)
+        if q.shape != (n,) or qdot.shape != (n,):
+            raise ModelError(f"q and qdot must have {n} entries, got {q.shape} and {qdot.shape}")
+        base = plant.GetJointByName(BASE_JOINT)
+        if model.mode == "planar":
+            theta = 0.0 if base_pose is None else (
+                float(base_pose) if np.ndim(base_pose) == 0 else float(np.asarray(base_pose)[2]))
+            pose = np.array([0.0, 0.0, theta])
+        else:
+            R = RotationMatrix() if base_pose is None else (
+                base_pose.rotation() if isinstance(base_pose, RigidTransform) else base_pose)
+            if not isinstance(R, RotationMatrix):
+                raise ModelError("base_pose must be a RigidTransform or RotationMatrix in spatial mode")
+            pose = RigidTransform(R, np.zeros(3))
+        x = plant.GetDefaultPositions().copy()
+        for name, qi in zip(model.joint_names, q):
+            x[plant.GetJointByName(name).position_start()] = qi
+        i0 = base.position_start()
+        if model.mode == "planar":
+            x[i0:i0 + 3] = pose
+        else:
+            x[i0:i0 + 7] = [*R.ToQuaternion().wxyz(), 0.0, 0.0, 0.0]
+        plant.SetPositions(pc, x)
+        p_cm = plant.CalcCenterOfMassPositionInWorld(pc)
+        if model.mode == "planar":
+            x[i0:i0 + 2] -= p_cm[:2]
+        else:
+            x[i0 + 4:i0 + 7] -= p_cm
+        plant.SetPositions(pc, x)
+        v = np.zeros(plant.num_velocities())
+        for name, ui in zip(model.joint_names, qdot):
+            v[plant.GetJointByName(name).velocity_start()] = ui
+        j0 = base.velocity_start()
+        v[j0:j0 + base.num_velocities()] = model.base_velocity(q, qdot, momentum, pose)
+        plant.SetVelocities(pc, v)
+
+
+def _source(model_file_or_text, file_type):
+    """(text, path or None, file type, source name) of a file path or model text."""
+    if isinstance(model_file_or_text, str) and model_file_or_text.lstrip().startswith("<"):
+        text = model_file_or_text
+        if file_type is None:
+            file_type = "sdf" if "<sdf" in text else "urdf"
+        return text, None, file_type, f"<{file_type} string>"
+    path = Path(model_file_or_text)
+    if not path.is_file():
+        raise ModelError(f"model file not found: {path}")
+    if file_type is None:
+        file_type = path.suffix.lower().lstrip(".")
+        if file_type not in ("urdf", "sdf"):
+            raise ModelError(f"{path}: unknown model format '{path.suffix}' (use .urdf or .sdf)")
+    return path.read_text(), path, file_type, str(path)
+
+
+__all__ = ["FreeFloatingPlant", "measured_size"]

@@ -51,7 +51,7 @@ BAD = [
     (["mpc-design", "--N", "100000"], "--N must be an integer in [1, 100]"),
     (["mpc-design", "--Tp", "1e9"], "--Tp must be in (0, 1000]"),
     (["mpc-design", "--p", "0"], "--p must be a positive finite number"),
-    (["model", "--q", "1", "2", "nan"], "--q and --theta0 must be finite"),
+    (["model", "--q", "1", "2", "nan"], "--q, --qdot and --theta0 must be finite numbers"),
     (["model", "--q", "1", "2", "3", "--params", "missing.yaml"], "missing.yaml does not exist"),
     (["workspace", "--out", "/sys/ws"], "cannot write in /sys"),
     (["workspace", "--out", "ws", "--run", "missing_run"], "--run: missing_run/timeseries.npz does not exist"),

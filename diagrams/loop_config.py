@@ -18,6 +18,8 @@ from ffsms_drake.common.yaml_config import ConfigError, load_config
 from ffsms_drake.control.gains import OMEGA_N
 from ffsms_drake.model.parameters import FFSMSParameters, FFSMSParametersConfig
 from ffsms_drake.model.signals import SPACES
+from ffsms_drake.mpc.constrained_step import SOLVERS
+from ffsms_drake.systems.laguerre_mpc import ACCELERATION_ERRORS
 
 Optional = typing.Optional
 INF = math.inf
@@ -25,7 +27,6 @@ INF = math.inf
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc")
 
 #: Values of ``controller.mpc.acceleration_error``: how e'' enters the MPC state x = [e', e'', e].
-ACCELERATION_ERRORS = ("backward_difference", "model")
 
 #: Values of ``controller.sampling``: the torque law in continuous time, or sampled and held.
 CONTROLLER_SAMPLINGS = ("continuous", "zoh")
@@ -277,7 +278,7 @@ class ClosedLoopConfig:
         if m.acceleration_error not in ACCELERATION_ERRORS:
             bad("controller.mpc.acceleration_error",
                 f"must be one of {', '.join(ACCELERATION_ERRORS)}, got {m.acceleration_error!r}")
-        if m.solver not in ("hildreth", "osqp", "clarabel"):
+        if m.solver not in SOLVERS:
             bad("controller.mpc.solver", f"must be hildreth, osqp or clarabel, got {m.solver!r}")
         if m.constraints is not None:
             for fam in ("output", "input"):

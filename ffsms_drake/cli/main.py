@@ -23,6 +23,8 @@ import os
 import signal
 import sys
 
+from ffsms_drake.common.io import OutputError
+
 # Modules that contribute commands; each must define register(subparsers).
 _COMMAND_MODULES = (
     "ffsms_drake.cli.model",
@@ -75,7 +77,7 @@ def main(argv=None) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return int(args.func(args) or 0)
-    except (UsageError, ValueError, FileExistsError) as e:
+    except (UsageError, ValueError, FileExistsError, OutputError) as e:
         print(f"{prefix}: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -85,11 +87,6 @@ def main(argv=None) -> int:
         print(f"{prefix}: terminated; nothing half-written was left", file=sys.stderr)
         return 143
     except Exception as e:  # noqa: BLE001 - the one place that turns a failure into one line
-        from ffsms_drake.common.io import OutputError
-
-        if isinstance(e, OutputError):
-            print(f"{prefix}: error: {e}", file=sys.stderr)
-            return 2
         if os.environ.get("FFSMS_DRAKE_TRACEBACK"):
             raise
         what = str(e).strip().splitlines()

@@ -44,7 +44,7 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
         from ffsms_drake.scenarios import chapter5
 
         return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
-    module = importlib.import_module(available()[name])
+    module = importlib.import_module(SCENARIOS[name])
     if name == "msd":  # the Chapter 3 example has no FFSMS plant, horizon or animation
         return module.run(out_dir, force=force)
     return module.run(out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
@@ -98,13 +98,17 @@ def _run_all(args, todo, out) -> dict:
         out.mkdir(parents=True, exist_ok=True)
         manifest = {"scenarios": todo, "done": [], "montecarlo": "asked" if args.montecarlo_samples else "left out",
                     "complete": False}
-        write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+
+        def save():
+            write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+
+        save()
 
         def finished(name, m):
             results[name] = m
             manifest["done"].append(name)
             manifest["complete"] = len(manifest["done"]) == len(todo) and not args.montecarlo_samples
-            write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+            save()
             if not args.json:
                 _print_run(name, out / name, m)
 
@@ -134,7 +138,7 @@ def _run_all(args, todo, out) -> dict:
         if args.montecarlo_samples:
             results["montecarlo"] = _sweep(args, out / "montecarlo", jobs)
             manifest["montecarlo"], manifest["complete"] = "done", True
-            write_text_atomic(out / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+            save()
     return {name: results[name] for name in [*todo, "montecarlo"] if name in results}
 
 

@@ -47,5 +47,6 @@ def test_run_all_runs_the_s1_sampling_study_and_the_report_reads_it(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "r" / "sampling" / "sampling_s1.json").is_file()
     r = subprocess.run([*cmd, "report", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
     text = (tmp_path / "r" / "REPORT.md").read_text()
     assert "settings reproduce" in text and "![sampling study](sampling/fig_sampling_s1.png)" in text

@@ -38,7 +38,7 @@ from ffsms_drake.mpc.constraints import ConstraintSchedule, Limits, TimeWindow
 from ffsms_drake.mpc.design import error_model_design
 from ffsms_drake.mpc.discrete_laguerre import error_model_discrete_design
 from ffsms_drake.planning.quintic import QuinticTrajectory
-from ffsms_drake.systems.controllers import CartesianController, JointSpaceController
+from ffsms_drake.systems.controllers import CartesianController, JointSpaceController, TrackingError
 from ffsms_drake.systems.discrete_laguerre_mpc import DiscreteLaguerreMPCController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.estimators import KalmanEstimator
@@ -236,6 +236,65 @@ def make_estimator(cfg: ClosedLoopConfig, model_params, zoh: bool = False):
     return est
 
 
+def make_nmpc(cfg: ClosedLoopConfig, model_params, gains: ControlGains):
+    """The NonlinearMPCController of ``cfg.controller.nmpc`` on the controller's model, tracking the
+    configured quintic (SI units); the PD law of ``gains`` is its fallback."""
+    # imported here: SNOPT / IPOPT programs only when a run asks for the NMPC
+    from ffsms_drake.mpc.nmpc import NMPCSettings, NonlinearMPC
+    from ffsms_drake.systems.nmpc import NonlinearMPCController
+
+    n = cfg.controller.nmpc
+    ocp = NonlinearMPC(model_params, control_space(cfg), NMPCSettings(**n.settings_kwargs()),
+                       h_cm=cfg.controller_h_cm())
+    kw = {} if n.disturbance_gain is None else {"disturbance_gain": float(n.disturbance_gain)}
+    return NonlinearMPCController(ocp, trajectory_of(cfg).evaluate, period=n.period, fallback_gains=gains, **kw)
+
+
+def tube_designs(cfg: ClosedLoopConfig, model_params, gains: ControlGains) -> list:
+    """One tube-MPC design per axis (``ffsms_drake.mpc.tube``) for ``cfg``: the error model at
+    ``mpc.dt`` with the PD gains and ``mpc.R``, the disturbance set from ``controller.tube``'s
+    declared uncertainty (``disturbance_set.disturbance_bounds`` on the controller's model along the
+    planned path; cached) unless ``w_bar`` / ``delta_bar`` are given."""
+    from ffsms_drake.mpc.tube import design_tube_mpc
+
+    t, m, tr = cfg.controller.tube, cfg.controller.mpc, cfg.trajectory
+    if t.w_bar is not None:
+        w_bar, delta_bar = np.asarray(t.w_bar, float), np.asarray(t.delta_bar, float)
+    else:
+        b = tube_disturbance_bounds(cfg, model_params, gains)
+        w_bar, delta_bar = b.w_bar, b.delta_bar
+    e_max = None if t.e_max is None else tr.si(t.e_max)
+    u_max = None if t.u_max is None else np.asarray(t.u_max, float)
+    kw = {} if t.horizon is None else {"horizon": int(t.horizon)}
+    return [design_tube_mpc(gains.kp[j], gains.kd[j], m.dt, R=m.R, e_max=None if e_max is None else float(e_max[j]),
+                            w_bar=float(w_bar[j]), delta_bar=float(delta_bar[j]), tighten=t.tighten,
+                            u_max=None if u_max is None else float(u_max[j]), **kw)
+            for j in range(3)]
+
+
+def tube_disturbance_bounds(cfg: ClosedLoopConfig, model_params, gains: ControlGains):
+    """The disturbance set of ``cfg.controller.tube`` (``disturbance_set.disturbance_bounds``), cached by
+    its inputs: every sample of a sweep with the same declared uncertainty reuses it."""
+    from ffsms_drake.mpc.disturbance_set import disturbance_bounds
+
+    t, tr = cfg.controller.tube, cfg.trajectory
+    key = (model_params, control_space(cfg), tuple(tr.si(tr.start)), tuple(tr.si(tr.end)), tuple(tr.si(tr.vf)),
+           float(tr.t_f), tuple(gains.kp), tuple(gains.kd), float(cfg.controller.mpc.dt), tuple(t.torque_bound),
+           float(t.parameter_spread), t.samples, int(t.seed), t.safety_factor, float(tr.theta0), int(tr.elbow),
+           float(cfg.controller_h_cm()))
+    if key not in _BOUNDS:
+        kw = {k: v for k, v in (("samples", t.samples), ("safety_factor", t.safety_factor)) if v is not None}
+        _BOUNDS[key] = disturbance_bounds(model_params, control_space(cfg), trajectory_of(cfg), gains,
+                                          cfg.controller.mpc.dt, torque_bound=tuple(t.torque_bound),
+                                          parameter_spread=float(t.parameter_spread), seed=int(t.seed),
+                                          theta0=float(np.radians(tr.theta0)), elbow=int(tr.elbow),
+                                          h_cm=cfg.controller_h_cm(), **kw)
+    return _BOUNDS[key]
+
+
+_BOUNDS: dict = {}  # disturbance sets by their inputs (each takes seconds)
+
+
 def momentum_law(model_params, gains: ControlGains, h_cm: float) -> FreeFloatingLaw:
     """The general Cartesian law on the thesis's arm (its URDF from ``model_params``) at momentum h_CM."""
     model = FreeFloatingModel.from_string(ffsms_urdf(model_params), mode="planar")
@@ -292,11 +351,14 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     else:
         planner = h["planner"] = builder.AddNamedSystem("planner", QuinticPlanner(trajectory_of(cfg)))
     gains = gains_of(cfg)
-    use_mpc = c.kind in ("pd_mpc", "pd_dmpc")
+    use_mpc = c.kind in ("pd_mpc", "pd_dmpc", "tube_mpc")
     zoh = c.sampling == "zoh"
     integral_step = c.mpc.dt if zoh else None
     h_model = cfg.controller_h_cm()
-    if control_space(cfg) == "joint":
+    if c.kind == "nmpc":
+        ctrl = make_nmpc(cfg, model_params, gains)
+        log_torque = True  # its torque is a held discrete state, no law to recompute it from
+    elif control_space(cfg) == "joint":
         ctrl = JointSpaceController(model_params, gains, use_mpc, h_cm=h_model,  # Eq. (4-3) with C*_h, g_h
                                     integral_time_step=integral_step)
     elif h_model == 0.0:
@@ -309,6 +371,13 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
         log_torque = True  # its torque_series reads the general signal layout, not the logged 14
     ctrl = h["controller"] = builder.AddNamedSystem("controller", ctrl)
     builder.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
+    if c.kind == "nmpc":
+        # the error the run logs: the NMPC computes none of its own (it tracks a reference over a horizon)
+        err = builder.AddNamedSystem("tracking_error", TrackingError(control_space(cfg)))
+        builder.Connect(planner.GetOutputPort("desired"), err.GetInputPort("desired"))
+        error_port = err.GetOutputPort("error")
+    else:
+        error_port = ctrl.GetOutputPort("error")
 
     measured = plant.GetOutputPort("measured")
     h["noise"] = None
@@ -325,6 +394,8 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
         measured = est.GetOutputPort("measured_estimate")  # the controller reads the estimate
         log_torque = True  # the law's inputs are the estimate's, not the logged measurements
     builder.Connect(measured, ctrl.GetInputPort("measured"))
+    if c.kind == "nmpc":
+        builder.Connect(measured, err.GetInputPort("measured"))
 
     tau = ctrl.GetOutputPort("tau")
     if cfg.estimator.feedforward:
@@ -368,11 +439,16 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
         if c.kind == "pd_dmpc":
             mpc = h["mpc"] = builder.AddNamedSystem("mpc", DiscreteLaguerreMPCController(
                 discrete_mpc_designs(gains, m), dt=m.dt))
+        elif c.kind == "tube_mpc":
+            from ffsms_drake.systems.tube_mpc import TubeMPCController
+
+            mpc = h["mpc"] = builder.AddNamedSystem("mpc", TubeMPCController(
+                tube_designs(cfg, model_params, gains), dt=m.dt))
         else:
             mpc = h["mpc"] = builder.AddNamedSystem("mpc", LaguerreMPCController(
                 mpc_designs(gains, m), dt=m.dt, schedule=schedule_of(cfg), solver=m.solver,
                 acceleration_error=m.acceleration_error, update_event=mpc_event))
-        builder.Connect(ctrl.GetOutputPort("error"), mpc.GetInputPort("x_m"))
+        builder.Connect(error_port, mpc.GetInputPort("x_m"))
         builder.Connect(mpc.GetOutputPort("u"), ctrl.GetInputPort("u_mpc"))
         h["log_u_mpc"] = log_output(mpc.GetOutputPort("u"), builder, cfg.publish_period)
 
@@ -387,7 +463,7 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
     h["log_integral"] = log_output(ctrl.GetOutputPort("integral"), builder, period) if gains.has_integral else None
     h["log_tau"] = log_output(tau, builder, period) if log_torque else None
     h["log_tau_applied"] = log_output(tau_applied, builder, period) if log_torque and h["disturbance"] else None
-    h["log_error"] = log_output(ctrl.GetOutputPort("error"), builder, period)
+    h["log_error"] = log_output(error_port, builder, period)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{cfg.name}")
     h["plant_params"], h["model_params"], h["gains"] = plant_params, model_params, gains
@@ -420,6 +496,10 @@ class ClosedLoopResult:
     estimate: np.ndarray | None = None
     covariance: np.ndarray | None = None
     nis: np.ndarray | None = None
+    # the NMPC's cumulative counts by name (NMPC_STATS_FIELDS) and the wall time of each of its
+    # solves, s (one per control step); None for the other controllers
+    nmpc_stats: dict | None = None
+    solve_times: np.ndarray | None = None
 
     @property
     def tracked(self) -> np.ndarray:
@@ -466,6 +546,14 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         # the disturbance source adds a constant, elementwise, as here
         tau_applied = tau + np.asarray(config.disturbance, float) if h["disturbance"] else tau
     wall = time.perf_counter() - t_start  # the run and its logs, the torque recomputation included
+    nmpc_stats = solve_times = None
+    if config.controller.kind == "nmpc":
+        from ffsms_drake.systems.nmpc import NMPC_STATS_FIELDS
+
+        ctrl = h["controller"]
+        counts = ctrl.GetOutputPort("stats").Eval(ctrl.GetMyContextFromRoot(ctx))
+        nmpc_stats = {k: int(v) for k, v in zip(NMPC_STATS_FIELDS, counts)}
+        solve_times = np.asarray(ctrl.solve_times, float)
     return ClosedLoopResult(
         config=config, t=t, desired=desired, measured=measured, measured_used=measured_used,
         tau=tau, tau_applied=tau_applied,
@@ -474,5 +562,5 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         u_mpc=u_mpc, qp_stats=qp,
         wall_time_s=wall, q0=np.asarray(q0),
         estimate=logged(h, ctx, "log_estimate"), covariance=logged(h, ctx, "log_covariance"),
-        nis=logged(h, ctx, "log_nis"),
+        nis=logged(h, ctx, "log_nis"), nmpc_stats=nmpc_stats, solve_times=solve_times,
     )

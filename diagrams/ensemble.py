@@ -80,8 +80,9 @@ def check_ensemble(configs) -> None:
         raise EnsembleError(f"plant: ensembles run on the analytic plant, got {c0.plant!r}")
     if c0.noise_variance > 0:
         raise EnsembleError("noise_variance: ensembles run without measurement noise")
-    if c0.controller.kind == "pd_dmpc":
-        raise EnsembleError("controller.kind: ensembles run the continuous-time Laguerre MPC only, not pd_dmpc")
+    if c0.controller.kind not in ("pd", "pid", "pd_mpc"):
+        raise EnsembleError(f"controller.kind: ensembles run pd, pid and pd_mpc (simulate() runs the others), "
+                            f"not {c0.controller.kind}")
     if c0.estimator.kind != "none":
         raise EnsembleError("estimator: ensembles run without a state estimator")
     if c0.h_cm != 0.0 or c0.controller_h_cm() != 0.0:

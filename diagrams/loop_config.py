@@ -24,7 +24,12 @@ from ffsms_drake.systems.laguerre_mpc import ACCELERATION_ERRORS
 Optional = typing.Optional
 INF = math.inf
 
-CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc")  # pd_dmpc: PD + discrete Laguerre MPC (Wang Ch. 3)
+# pd_dmpc: PD + discrete Laguerre MPC (Wang Ch. 3); nmpc: nonlinear MPC on Eq. (2-56); tube_mpc: PD + a
+# tube MPC on the per-axis error model (issue #21)
+CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
+#: Kinds built on the thesis's arm alone (its analytic model), not on robots from files.
+THESIS_ONLY_KINDS = ("pd_dmpc", "nmpc", "tube_mpc")
+NMPC_SOLVERS = ("snopt", "ipopt")
 
 #: Values of ``controller.mpc.acceleration_error``: how e'' enters the MPC state x = [e', e'', e].
 
@@ -176,6 +181,76 @@ class MPCConfig:
     constraints: Optional[ConstraintsConfig] = None
 
 
+@dataclasses.dataclass
+class NMPCConfig:
+    """The nonlinear MPC of ``controller.kind: nmpc`` (``ffsms_drake.mpc.nmpc``, issue #21).
+
+    It predicts with the controller's model (``model_params``, ``model_h_cm``) over ``horizon``
+    seconds in ``intervals`` shooting intervals of ``substeps`` RK4 steps, and is re-solved every
+    ``period`` seconds (its torque held in between). Weights: ``q_position``, ``q_rate`` on the
+    tracked coordinates' error and rate error, ``r_rate`` on torque changes, the last node's
+    weighted ``terminal_factor`` times. ``tau_max``: joint-torque limits, N m (null: none).
+    ``disturbance_gain``: the gain of its offset-free joint-torque estimate. Every field left
+    null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
+    are justified (``benchmarks/bench_nmpc.py``).
+    """
+
+    period: float = 1.0 / 64.0
+    horizon: Optional[float] = None
+    intervals: Optional[int] = None
+    substeps: Optional[int] = None
+    q_position: Optional[list[float]] = None
+    q_rate: Optional[list[float]] = None
+    r_rate: Optional[list[float]] = None
+    terminal_factor: Optional[float] = None
+    tau_max: Optional[list[float]] = None
+    solver: Optional[str] = None
+    max_iterations: Optional[int] = None
+    tolerance: Optional[float] = None
+    time_budget: Optional[float] = None
+    disturbance_gain: Optional[float] = None
+
+    def settings_kwargs(self) -> dict:
+        """The fields set here that ``NMPCSettings`` takes (tuples for its vectors)."""
+        keys = ("horizon", "intervals", "substeps", "q_position", "q_rate", "r_rate", "terminal_factor",
+                "tau_max", "solver", "max_iterations", "tolerance", "time_budget")
+        out = {}
+        for k in keys:
+            v = getattr(self, k)
+            if v is not None:
+                out[k] = tuple(float(x) for x in v) if isinstance(v, list) else v
+        return out
+
+
+@dataclasses.dataclass
+class TubeConfig:
+    """The tube MPC of ``controller.kind: tube_mpc`` (``ffsms_drake.mpc.tube``, docs/tube-mpc.md).
+
+    PD + an MPC on the per-axis error model at ``controller.mpc.dt`` with the weight
+    ``controller.mpc.R``: a nominal MPC with tightened constraints and an ancillary feedback.
+    ``e_max``: the error constraint per axis (joint: deg; Cartesian: m, m, deg; null: none, the
+    ancillary law alone); ``u_max``: limits on u_MPC (SI, null: none); ``horizon``: prediction
+    samples (null: the design's default). The disturbance set comes from the declared
+    uncertainty, never from the run's true plant: ``torque_bound`` (N m per joint, |d_i| <= it),
+    ``parameter_spread`` (the Eq. (5-15) ranges, a fraction: 0.2 = +-20 %), evaluated on
+    ``samples`` parameter sets (seed ``seed``) and scaled by ``safety_factor``
+    (``ffsms_drake.mpc.disturbance_set``); or given directly as ``w_bar`` / ``delta_bar`` (SI
+    accelerations per axis). ``tighten: false`` gives the nominal MPC (no margins), for comparison.
+    """
+
+    e_max: Optional[list[float]] = None
+    u_max: Optional[list[float]] = None
+    horizon: Optional[int] = None
+    torque_bound: list[float] = _f3([0.0, 0.0, 0.0])
+    parameter_spread: float = 0.0
+    samples: Optional[int] = None
+    seed: int = 0
+    safety_factor: Optional[float] = None
+    w_bar: Optional[list[float]] = None
+    delta_bar: Optional[list[float]] = None
+    tighten: bool = True
+
+
 ESTIMATOR_KINDS = ("none", "ekf", "ukf")
 
 
@@ -217,8 +292,10 @@ class ControllerConfig:
     """Which model-based controller, with gains from (omega_n, zeta) (Eq. (4-29), Eq. (4-33)).
 
     ``kind``: ``pd``, ``pid``, ``pd_mpc`` (the thesis's continuous-time Laguerre MPC, sampled at
-    ``mpc.dt``) or ``pd_dmpc`` (the discrete-time Laguerre MPC of Wang Chapter 3 on the exact ZOH
-    error model at ``mpc.dt``, the same N, Tp, R; unconstrained).
+    ``mpc.dt``), ``pd_dmpc`` (the discrete-time Laguerre MPC of Wang Chapter 3 on the exact ZOH
+    error model at ``mpc.dt``, the same N, Tp, R; unconstrained), ``nmpc`` (a nonlinear MPC on the
+    full reduced dynamics, ``nmpc``: it commands the torque itself, sampled at ``nmpc.period``) or
+    ``tube_mpc`` (PD + a tube MPC on the error model at ``mpc.dt``, ``tube``).
 
     ``sampling``: ``continuous`` (default) evaluates the torque law at every integrator
     stage, the PID integral is exact and only the MPC is sampled; ``zoh`` runs the whole
@@ -232,12 +309,17 @@ class ControllerConfig:
     omega_n: float = 7.532
     zeta: float = 0.7
     mpc: MPCConfig = dataclasses.field(default_factory=MPCConfig)
+    nmpc: NMPCConfig = dataclasses.field(default_factory=NMPCConfig)
+    tube: TubeConfig = dataclasses.field(default_factory=TubeConfig)
     sampling: str = "continuous"
     singularity_threshold: float = 0.1  # m^2, Cartesian only (see systems.controllers)
 
     def sample_period(self) -> Optional[float]:
-        """The period of the controller's sampled parts (s): ``mpc.dt`` when it has any, else None."""
-        return self.mpc.dt if self.kind in ("pd_mpc", "pd_dmpc") or self.sampling == "zoh" else None
+        """The period of the controller's sampled parts (s): ``nmpc.period`` for the NMPC, ``mpc.dt``
+        for the other MPCs and sampled laws, else None."""
+        if self.kind == "nmpc":
+            return self.nmpc.period
+        return self.mpc.dt if self.kind in ("pd_mpc", "pd_dmpc", "tube_mpc") or self.sampling == "zoh" else None
 
 
 def auto_simulator(cfg) -> SimulatorConfig:
@@ -318,6 +400,53 @@ class ClosedLoopConfig:
         """``simulator`` or, when unset, :func:`auto_simulator`."""
         return self.simulator if self.simulator is not None else auto_simulator(self)
 
+    def _validate_nmpc(self, bad) -> None:
+        n = self.controller.nmpc
+        if not (math.isfinite(n.period) and n.period > 0):
+            bad("controller.nmpc.period", f"must be a finite number > 0 (s), got {n.period}")
+        for k in ("horizon", "terminal_factor", "tolerance", "time_budget", "disturbance_gain"):
+            v = getattr(n, k)
+            if v is not None and not (math.isfinite(v) and v >= 0 and (v > 0 or k == "disturbance_gain")):
+                bad(f"controller.nmpc.{k}", f"must be a finite number {'>= 0' if k == 'disturbance_gain' else '> 0'} "
+                    f"or null, got {v}")
+        for k in ("intervals", "substeps", "max_iterations"):
+            v = getattr(n, k)
+            if v is not None and v < 1:
+                bad(f"controller.nmpc.{k}", f"must be an integer >= 1 or null, got {v}")
+        for k in ("q_position", "q_rate", "r_rate", "tau_max"):
+            v = getattr(n, k)
+            if v is not None and (len(v) != 3 or not all(math.isfinite(x) and x >= 0 for x in v)
+                                  or (k == "tau_max" and not all(x > 0 for x in v))):
+                bad(f"controller.nmpc.{k}", f"must be 3 finite numbers {'> 0' if k == 'tau_max' else '>= 0'} "
+                    f"or null, got {v}")
+        if n.solver is not None and n.solver not in NMPC_SOLVERS:
+            bad("controller.nmpc.solver", f"must be one of {', '.join(NMPC_SOLVERS)} or null, got {n.solver!r}")
+        try:  # the OCP's own checks (e.g. a horizon shorter than one interval's steps)
+            from ffsms_drake.mpc.nmpc import NMPCSettings
+
+            NMPCSettings(**n.settings_kwargs())
+        except (TypeError, ValueError) as e:
+            bad("controller.nmpc", str(e))
+
+    def _validate_tube(self, bad) -> None:
+        t = self.controller.tube
+        for k in ("e_max", "u_max", "w_bar", "delta_bar"):
+            v = getattr(t, k)
+            if v is not None and (len(v) != 3 or not all(math.isfinite(x) and x > 0 for x in v)):
+                bad(f"controller.tube.{k}", f"must be 3 finite numbers > 0 or null, got {v}")
+        if (t.w_bar is None) != (t.delta_bar is None):
+            bad("controller.tube", "w_bar and delta_bar go together (or both null: derived from the uncertainty)")
+        if len(t.torque_bound) != 3 or not all(math.isfinite(x) and x >= 0 for x in t.torque_bound):
+            bad("controller.tube.torque_bound", f"must be 3 finite numbers >= 0 (N m), got {t.torque_bound}")
+        if not (math.isfinite(t.parameter_spread) and 0 <= t.parameter_spread < 1):
+            bad("controller.tube.parameter_spread", f"must be a fraction in [0, 1), got {t.parameter_spread}")
+        if t.horizon is not None and t.horizon < 1:
+            bad("controller.tube.horizon", f"must be an integer >= 1 or null, got {t.horizon}")
+        if t.samples is not None and t.samples < 1:
+            bad("controller.tube.samples", f"must be an integer >= 1 or null, got {t.samples}")
+        if t.safety_factor is not None and not (math.isfinite(t.safety_factor) and t.safety_factor >= 1):
+            bad("controller.tube.safety_factor", f"must be a finite number >= 1 or null, got {t.safety_factor}")
+
     def validate(self) -> None:
         """Raise ConfigError naming the first bad field (before anything runs)."""
         from ffsms_drake.diagrams.plants import PLANT_KINDS
@@ -394,6 +523,15 @@ class ClosedLoopConfig:
                     bad("controller.mpc.constraints.barrier_time", f"must be > 0 or null, got {m.constraints.barrier_time}")
                 if len(win) != 2 or not win[0] < win[1]:
                     bad(f"controller.mpc.constraints.{fam}_window", f"must be [t_on, t_off] with t_on < t_off, got {win}")
+        if c.kind == "nmpc":
+            self._validate_nmpc(bad)
+        if c.kind == "tube_mpc":
+            self._validate_tube(bad)
+        if c.kind in ("nmpc", "tube_mpc") and m.constraints is not None:
+            bad("controller.mpc.constraints", f"belong to pd_mpc; {c.kind} has its own limits "
+                f"({'nmpc.tau_max' if c.kind == 'nmpc' else 'tube.e_max, tube.u_max'})")
+        if c.kind == "nmpc" and self.trajectory.planner == "optimized":
+            bad("trajectory.planner", "nmpc tracks the quintic reference (an optimized plan is not wired for it)")
         d = np.asarray(self.disturbance, float)
         if d.shape != (3,):
             bad("disturbance", f"must have 3 entries, got {d.size}")
@@ -422,6 +560,8 @@ class ClosedLoopConfig:
             for k in ("disturbance_rate_std", "initial_disturbance_std"):
                 if not (math.isfinite(getattr(e, k)) and getattr(e, k) > 0):
                     bad(f"estimator.{k}", f"must be a finite number > 0, got {getattr(e, k)}")
+        if e.kind != "none" and c.kind == "nmpc":
+            bad("estimator", "is not wired for nmpc (it reads the measurements and keeps its own disturbance estimate)")
         if e.kind != "none":
             if self.controller.sampling != "zoh":
                 bad("estimator", "needs controller.sampling: zoh: the estimate is sampled, and a continuous-time "

@@ -20,6 +20,7 @@ from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.control.gains import pd_gains, pid_gains
 from ffsms_drake.diagrams.loop_config import (
     CONTROLLER_KINDS,
+    THESIS_ONLY_KINDS,
     CONTROLLER_SAMPLINGS,
     ControllerConfig,
     auto_simulator,
@@ -181,7 +182,7 @@ class RobotLoopConfig:
             if not all(math.isfinite(x) for x in getattr(tr, k)):
                 bad(f"trajectory.{k}", "must be finite numbers")
         c = self.controller
-        kinds = [k for k in CONTROLLER_KINDS if k != "pd_dmpc"]  # the discrete MPC: the thesis's arm only
+        kinds = [k for k in CONTROLLER_KINDS if k not in THESIS_ONLY_KINDS]  # built on the thesis's model
         if c.kind not in kinds:
             bad("controller.kind", f"must be one of {', '.join(kinds)}, got {c.kind!r}")
         for k in ("omega_n", "zeta"):

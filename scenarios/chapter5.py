@@ -108,14 +108,16 @@ def _summary(results):
     return {"controllers": m, "reduction_vs_pid": reductions_vs(m)}
 
 
-def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dict:
+def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, runs=None) -> dict:
     """Run scenario ``name`` (s1..s4, or a path to a scenario YAML file) and write its
     results folder; returns the metrics. A user scenario gets the generic figures
-    (motion, det J*, errors and torques of all runs)."""
+    (motion, det J*, errors and torques of all runs). ``runs``: the runs to do (names of the
+    scenario's ``controllers``; default: its ``default_runs``, else all)."""
     scenario = load_scenario(name)
     if name not in THESIS_SCENARIOS:
         name = scenario.name
-    check_scenario(scenario, plant, t_final)
+    runs = scenario.runs(runs)
+    check_scenario(scenario, plant, t_final, runs=runs)
     plant_name = plant or scenario.base.plant
     with atomic_output_dir(out_dir, force=force) as tmp:
         names = []
@@ -129,7 +131,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) 
         if scenario.noise_levels:
             blocks, all_results = {}, {}
             for var in scenario.noise_levels:
-                res = run_scenario(scenario, plant=plant, t_final=t_final, noise_variance=var)
+                res = run_scenario(scenario, plant=plant, t_final=t_final, noise_variance=var, runs=runs)
                 key = f"{var:g}"
                 blocks[key] = _summary(res)
                 all_results.update({f"{r}@{key}": v for r, v in res.items()})
@@ -141,7 +143,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False) 
             metrics["noise_levels"] = blocks
             results = all_results
         else:
-            results = run_scenario(scenario, plant=plant, t_final=t_final)
+            results = run_scenario(scenario, plant=plant, t_final=t_final, runs=runs)
             metrics.update(_summary(results))
             _common_figures(name, scenario, results, put)
             generic = [("errors", "errors", tuple(results)), ("torques", "torques", tuple(results))]

@@ -10,9 +10,17 @@ from ffsms_drake.analysis.metrics import reduction_percent, run_metrics
 
 
 def metrics_of(results: dict) -> dict:
-    """{run: metrics} for a dict of ClosedLoopResult."""
-    return {name: run_metrics(r.t, r.error, r.tau, wall_time_s=r.wall_time_s, qp_stats=r.qp_stats)
-            for name, r in results.items()}
+    """{run: metrics} for a dict of ClosedLoopResult; an NMPC run adds its counts and solve times."""
+    out = {}
+    for name, r in results.items():
+        m = run_metrics(r.t, r.error, r.tau, wall_time_s=r.wall_time_s, qp_stats=r.qp_stats)
+        if getattr(r, "nmpc_stats", None) is not None:
+            m["nmpc"] = dict(r.nmpc_stats)
+            st = np.asarray(r.solve_times, float)
+            m["nmpc"]["solve_time_s"] = ({"median": float(np.median(st)), "p95": float(np.percentile(st, 95)),
+                                          "max": float(st.max()), "count": int(st.size)} if st.size else None)
+        out[name] = m
+    return out
 
 
 def reductions_vs(metrics: dict, reference: str = "pid") -> dict:

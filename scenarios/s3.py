@@ -3,6 +3,6 @@
 from ffsms_drake.scenarios import chapter5
 
 
-def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dict:
-    """Run Scenario 3 and write its results folder (see ``chapter5.run``)."""
-    return chapter5.run("s3", out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
+def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, runs=None) -> dict:
+    """Run Scenario 3 and write its results folder (see ``chapter5.run``; ``runs`` picks runs by name)."""
+    return chapter5.run("s3", out_dir, plant=plant, force=force, t_final=t_final, animate=animate, runs=runs)

@@ -44,6 +44,22 @@ class ScenarioConfig:
     momentum_levels: list[float] = dataclasses.field(default_factory=list)
     model_momentum_factors: list[float] = dataclasses.field(default_factory=lambda: [1.0])
     target: typing.Optional[TargetConfig] = None
+    # The runs done when none are asked for (``run --controllers``); empty: every run. The thesis's
+    # scenarios list their own runs here, so the comparison's controllers (nmpc, tube_mpc, issue #21)
+    # run only when named (or by ``run comparison``).
+    default_runs: list[str] = dataclasses.field(default_factory=list)
+
+    def runs(self, asked=None) -> list:
+        """The runs to do: ``asked`` (names of ``controllers``), else ``default_runs``, else all.
+
+        Raises:
+            ConfigError: an asked run is not one of the scenario's controllers.
+        """
+        names = list(asked) if asked else (list(self.default_runs) or list(self.controllers))
+        for run in names:
+            if run not in self.controllers:
+                raise ConfigError(f"scenario {self.name!r} has no run {run!r}; runs: {', '.join(self.controllers)}")
+        return names
 
     def run_config(self, run: str, *, plant=None, t_final=None, noise_variance=None, h_cm=None,
                    model_factor=None) -> ClosedLoopConfig:
@@ -77,6 +93,9 @@ class ScenarioConfig:
         for k in ("momentum_levels", "model_momentum_factors"):
             if not all(math.isfinite(v) for v in getattr(self, k)):
                 raise ConfigError(f"{k}: must be finite numbers, got {getattr(self, k)}")
+        for run in self.default_runs:
+            if run not in self.controllers:
+                raise ConfigError(f"default_runs: {run!r} is not one of controllers ({', '.join(self.controllers)})")
         if not self.model_momentum_factors:
             raise ConfigError("model_momentum_factors: at least one factor is needed (1 = the model knows h)")
         for run in self.controllers:
@@ -100,6 +119,6 @@ def run_scenario(scenario: ScenarioConfig, *, plant=None, t_final=None, runs=Non
                  noise_variance=None) -> dict:
     """Simulate each run of ``scenario``; returns {run name: ClosedLoopResult}."""
     scenario.validate(plant=plant, t_final=t_final)
-    names = list(scenario.controllers) if runs is None else list(runs)
+    names = scenario.runs(runs)
     return {run: simulate(scenario.run_config(run, plant=plant, t_final=t_final, noise_variance=noise_variance))
             for run in names}

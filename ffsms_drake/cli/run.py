@@ -48,15 +48,26 @@ def available() -> dict:
     return out
 
 
-def _run_one(name, out_dir, *, plant, t_final, force, animate=False):
+# the drivers that take ``--controllers`` (the scenarios of a ScenarioConfig on the thesis's arm)
+TAKES_CONTROLLERS = ("s1", "s2", "s3", "s4")
+
+
+def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None):
     if name.endswith((".yaml", ".yml")):  # a user's scenario file: the thesis's arm or a robot's file
         from ffsms_drake.scenarios import robot
 
         if robot.is_robot_scenario(name):
+            if runs:
+                raise UsageError("--controllers: a robot scenario runs all of its controllers")
             return robot.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
         from ffsms_drake.scenarios import chapter5
 
-        return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
+        return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate, runs=runs)
+    if name in TAKES_CONTROLLERS:
+        return importlib.import_module(SCENARIOS[name]).run(out_dir, plant=plant, force=force, t_final=t_final,
+                                                            animate=animate, runs=runs)
+    if runs:
+        raise UsageError(f"--controllers goes with {', '.join(TAKES_CONTROLLERS)} or a scenario file, not {name}")
     module = importlib.import_module(SCENARIOS[name])
     if SCENARIOS[name] == ROBOT_DRIVER:
         return module.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
@@ -89,9 +100,19 @@ def _print_run(name, target, m) -> None:
         print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s", flush=True)
 
 
+def _controllers(args):
+    """The runs ``--controllers`` names (comma-separated), or None."""
+    if args.controllers is None:
+        return None
+    runs = [r.strip() for r in args.controllers.split(",")]
+    if not all(runs):
+        raise UsageError(f"--controllers must be run names separated by commas, got {args.controllers!r}")
+    return runs
+
+
 def _run_and_print(args, name, target) -> dict:
     m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force,
-                 animate=_animate_mode(args))
+                 animate=_animate_mode(args), runs=_controllers(args))
     if not args.json:
         _print_run(name, target, m)
     return m
@@ -195,6 +216,8 @@ def run(args) -> int:
         raise UsageError(f"--jobs must be >= 1, got {args.jobs}")
     if args.jobs is not None and args.scenario != "all":
         raise UsageError("--jobs goes with 'run all'")
+    if args.controllers is not None and args.scenario == "all":
+        raise UsageError("--controllers goes with one scenario, not 'all' (run comparison compares them all)")
     if args.montecarlo_samples < 0:
         raise UsageError(f"--montecarlo-samples must be >= 0, got {args.montecarlo_samples}")
     out = Path(args.out)
@@ -225,6 +248,9 @@ def register(subparsers) -> None:
     p.add_argument("--jobs", type=int, default=None,
                    help="with 'all': scenarios run in this many processes (default: one per core); "
                         "the results are the same for any number")
+    p.add_argument("--controllers", default=None, metavar="RUN,RUN,...",
+                   help="the scenario's runs to do, by name, e.g. pid,pd_mpc,nmpc,tube_mpc "
+                        "(default: the scenario's default runs, for s1-s4 the thesis's)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--animate", action="store_true",
                    help="also write animation.html (a Meshcat replay playable offline) and top-view snapshots")

@@ -1,5 +1,2 @@
-"""State estimation for the FFSMS (issue #19): the discrete-time model and its Jacobians."""
-
-from ffsms_drake.estimation.discrete_model import DiscreteFFSMSModel
-
-__all__ = ["DiscreteFFSMSModel"]
+"""State estimation for the FFSMS (issue #19): EKF, UKF and their consistency tests, on the
+discrete-time model of ``ffsms_drake.model.discrete_model`` (shared with the nonlinear MPC)."""

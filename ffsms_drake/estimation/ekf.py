@@ -1,7 +1,7 @@
 """The Extended Kalman Filter on a discrete-time model, and what the filters share.
 
 The filters work on any object with the interface of
-:class:`ffsms_drake.estimation.discrete_model.DiscreteFFSMSModel` (a duck type)::
+:class:`ffsms_drake.model.discrete_model.DiscreteFFSMSModel` (a duck type)::
 
     model.n_x, model.n_u, model.n_y, model.Ts
     model.f(x, u) -> x_next     model.F(x, u) -> df/dx (n_x x n_x)

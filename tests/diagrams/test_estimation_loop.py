@@ -21,7 +21,7 @@ from ffsms_drake.diagrams.loop_config import (
     MPCConfig,
     load_closed_loop_config,
 )
-from ffsms_drake.estimation.discrete_model import DiscreteFFSMSModel
+from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.scenarios import estimation_study as es
 from ffsms_drake.scenarios.scenario import load_scenario
 from ffsms_drake.systems.discrete_laguerre_mpc import DiscreteLaguerreMPCController

@@ -12,7 +12,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from scipy.integrate import solve_ivp
 
-from ffsms_drake.estimation import DiscreteFFSMSModel
+from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.model.kinematics import momentum_terms
 from ffsms_drake.model.reduced_model import ReducedModel
 from ffsms_drake.model.signals import MEASURED_NAMES, measured_from_state

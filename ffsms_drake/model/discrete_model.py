@@ -268,6 +268,17 @@ class DiscreteFFSMSModel:
 
     # -- the interface --------------------------------------------------------------------
 
+    def step_scalar(self, x, u) -> list:
+        """x_{k+1} as a list from lists ``x`` (n_x) and ``u`` (3) of one scalar type (float,
+        complex or AutoDiffXd), unchecked: the scalar code of ``f`` for callers that seed their
+        own derivatives (the nonlinear MPC)."""
+        return self._step(list(x), list(u))
+
+    def measured_scalar(self, x) -> list:
+        """The 14 measured signals as a list from a list ``x`` of one scalar type, unchecked:
+        the scalar code of ``h`` for callers that seed their own derivatives."""
+        return self._output(list(x))
+
     def rates(self, x, u) -> np.ndarray:
         """dx/dt at (x, u): (theta0', q', q'' [, d' = 0]), Eq. (2-28), Eq. (2-56)."""
         x, u = self._x(x).tolist(), self._u(u).tolist()

@@ -263,27 +263,36 @@ def tube_designs(cfg: ClosedLoopConfig, model_params, gains: ControlGains) -> li
     else:
         b = tube_disturbance_bounds(cfg, model_params, gains)
         w_bar, delta_bar = b.w_bar, b.delta_bar
-    e_max = None if t.e_max is None else tr.si(t.e_max)
     u_max = None if t.u_max is None else np.asarray(t.u_max, float)
-    kw = {} if t.horizon is None else {"horizon": int(t.horizon)}
-    return [design_tube_mpc(gains.kp[j], gains.kd[j], m.dt, R=m.R, e_max=None if e_max is None else float(e_max[j]),
-                            w_bar=float(w_bar[j]), delta_bar=float(delta_bar[j]), tighten=t.tighten,
-                            u_max=None if u_max is None else float(u_max[j]), **kw)
-            for j in range(3)]
+    kw = {"cost": t.cost} if t.horizon is None else {"cost": t.cost, "horizon": int(t.horizon)}
+    designs = []
+    for j in range(3):
+        args = (gains.kp[j], gains.kd[j], m.dt)
+        common = dict(R=m.R, w_bar=float(w_bar[j]), delta_bar=float(delta_bar[j]),
+                      u_max=None if u_max is None else float(u_max[j]), **kw)
+        if t.e_max_factor is not None:
+            # the tube's largest tightening (the nominal MPC gets the same constraint, untightened)
+            e_j = t.e_max_factor * design_tube_mpc(*args, e_max=None, tighten=True, **common).t_first_max
+        else:
+            e_j = None if t.e_max is None else float(tr.si(t.e_max)[j])
+        designs.append(design_tube_mpc(*args, e_max=e_j, tighten=t.tighten, **common))
+    return designs
 
 
 def tube_disturbance_bounds(cfg: ClosedLoopConfig, model_params, gains: ControlGains):
     """The disturbance set of ``cfg.controller.tube`` (``disturbance_set.disturbance_bounds``), cached by
     its inputs: every sample of a sweep with the same declared uncertainty reuses it."""
-    from ffsms_drake.mpc.disturbance_set import disturbance_bounds
+    from ffsms_drake.mpc.disturbance_set import EQ_5_15_RANGES, disturbance_bounds
 
     t, tr = cfg.controller.tube, cfg.trajectory
     key = (model_params, control_space(cfg), tuple(tr.si(tr.start)), tuple(tr.si(tr.end)), tuple(tr.si(tr.vf)),
            float(tr.t_f), tuple(gains.kp), tuple(gains.kd), float(cfg.controller.mpc.dt), tuple(t.torque_bound),
-           float(t.parameter_spread), t.samples, int(t.seed), t.safety_factor, float(tr.theta0), int(tr.elbow),
+           float(t.parameter_spread), t.parameter_ranges, t.samples, int(t.seed), t.safety_factor, float(tr.theta0), int(tr.elbow),
            float(cfg.controller_h_cm()))
     if key not in _BOUNDS:
         kw = {k: v for k, v in (("samples", t.samples), ("safety_factor", t.safety_factor)) if v is not None}
+        if t.parameter_ranges == "eq_5_15":
+            kw["parameter_ranges"] = EQ_5_15_RANGES
         _BOUNDS[key] = disturbance_bounds(model_params, control_space(cfg), trajectory_of(cfg), gains,
                                           cfg.controller.mpc.dt, torque_bound=tuple(t.torque_bound),
                                           parameter_spread=float(t.parameter_spread), seed=int(t.seed),
@@ -500,6 +509,8 @@ class ClosedLoopResult:
     # solves, s (one per control step); None for the other controllers
     nmpc_stats: dict | None = None
     solve_times: np.ndarray | None = None
+    # the tube MPC's error constraint per axis (SI; its designs' e_max), or None
+    tube_e_max: np.ndarray | None = None
 
     @property
     def tracked(self) -> np.ndarray:
@@ -554,6 +565,9 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         counts = ctrl.GetOutputPort("stats").Eval(ctrl.GetMyContextFromRoot(ctx))
         nmpc_stats = {k: int(v) for k, v in zip(NMPC_STATS_FIELDS, counts)}
         solve_times = np.asarray(ctrl.solve_times, float)
+    tube_e_max = None
+    if config.controller.kind == "tube_mpc" and all(d.e_max is not None for d in h["mpc"].designs):
+        tube_e_max = np.array([d.e_max for d in h["mpc"].designs])
     return ClosedLoopResult(
         config=config, t=t, desired=desired, measured=measured, measured_used=measured_used,
         tau=tau, tau_applied=tau_applied,
@@ -562,5 +576,5 @@ def simulate(config: ClosedLoopConfig, *, initial_state=None, on_simulator=None,
         u_mpc=u_mpc, qp_stats=qp,
         wall_time_s=wall, q0=np.asarray(q0),
         estimate=logged(h, ctx, "log_estimate"), covariance=logged(h, ctx, "log_covariance"),
-        nis=logged(h, ctx, "log_nis"), nmpc_stats=nmpc_stats, solve_times=solve_times,
+        nis=logged(h, ctx, "log_nis"), nmpc_stats=nmpc_stats, solve_times=solve_times, tube_e_max=tube_e_max,
     )

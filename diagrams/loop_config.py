@@ -30,6 +30,7 @@ CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
 #: Kinds built on the thesis's arm alone (its analytic model), not on robots from files.
 THESIS_ONLY_KINDS = ("pd_dmpc", "nmpc", "tube_mpc")
 NMPC_SOLVERS = ("snopt", "ipopt")
+TUBE_COSTS = ("lqr", "effort")
 
 #: Values of ``controller.mpc.acceleration_error``: how e'' enters the MPC state x = [e', e'', e].
 
@@ -229,20 +230,27 @@ class TubeConfig:
     PD + an MPC on the per-axis error model at ``controller.mpc.dt`` with the weight
     ``controller.mpc.R``: a nominal MPC with tightened constraints and an ancillary feedback.
     ``e_max``: the error constraint per axis (joint: deg; Cartesian: m, m, deg; null: none, the
-    ancillary law alone); ``u_max``: limits on u_MPC (SI, null: none); ``horizon``: prediction
-    samples (null: the design's default). The disturbance set comes from the declared
+    ancillary law alone), or ``e_max_factor``: that many times the tube's own largest tightening
+    per axis (> 1; the smallest constraint the set admits, scaled); ``u_max``: limits on u_MPC (SI,
+    null: none); ``horizon``: prediction samples (null: the design's default). ``cost``: ``lqr``
+    (the LQR cost increase: the ancillary law unless a constraint binds) or ``effort`` (the
+    increments of u_MPC: the PD law alone unless the error constraint needs the MPC). The disturbance set comes from the declared
     uncertainty, never from the run's true plant: ``torque_bound`` (N m per joint, |d_i| <= it),
-    ``parameter_spread`` (the Eq. (5-15) ranges, a fraction: 0.2 = +-20 %), evaluated on
+    ``parameter_spread`` (+- that fraction on every mass, length and radius, each inertia with
+    its mass) or ``parameter_ranges: eq_5_15`` (Scenario 2's ranges, Eq. (5-15)), evaluated on
     ``samples`` parameter sets (seed ``seed``) and scaled by ``safety_factor``
     (``ffsms_drake.mpc.disturbance_set``); or given directly as ``w_bar`` / ``delta_bar`` (SI
     accelerations per axis). ``tighten: false`` gives the nominal MPC (no margins), for comparison.
     """
 
     e_max: Optional[list[float]] = None
+    e_max_factor: Optional[float] = None
     u_max: Optional[list[float]] = None
     horizon: Optional[int] = None
+    cost: str = "lqr"
     torque_bound: list[float] = _f3([0.0, 0.0, 0.0])
     parameter_spread: float = 0.0
+    parameter_ranges: Optional[str] = None
     samples: Optional[int] = None
     seed: int = 0
     safety_factor: Optional[float] = None
@@ -434,12 +442,20 @@ class ClosedLoopConfig:
             v = getattr(t, k)
             if v is not None and (len(v) != 3 or not all(math.isfinite(x) and x > 0 for x in v)):
                 bad(f"controller.tube.{k}", f"must be 3 finite numbers > 0 or null, got {v}")
+        if t.e_max is not None and t.e_max_factor is not None:
+            bad("controller.tube", "give e_max or e_max_factor, not both")
+        if t.e_max_factor is not None and not (math.isfinite(t.e_max_factor) and t.e_max_factor > 1):
+            bad("controller.tube.e_max_factor", f"must be a finite number > 1 or null, got {t.e_max_factor}")
+        if t.cost not in TUBE_COSTS:
+            bad("controller.tube.cost", f"must be one of {', '.join(TUBE_COSTS)}, got {t.cost!r}")
         if (t.w_bar is None) != (t.delta_bar is None):
             bad("controller.tube", "w_bar and delta_bar go together (or both null: derived from the uncertainty)")
         if len(t.torque_bound) != 3 or not all(math.isfinite(x) and x >= 0 for x in t.torque_bound):
             bad("controller.tube.torque_bound", f"must be 3 finite numbers >= 0 (N m), got {t.torque_bound}")
         if not (math.isfinite(t.parameter_spread) and 0 <= t.parameter_spread < 1):
             bad("controller.tube.parameter_spread", f"must be a fraction in [0, 1), got {t.parameter_spread}")
+        if t.parameter_ranges not in (None, "eq_5_15"):
+            bad("controller.tube.parameter_ranges", f"must be eq_5_15 or null, got {t.parameter_ranges!r}")
         if t.horizon is not None and t.horizon < 1:
             bad("controller.tube.horizon", f"must be an integer >= 1 or null, got {t.horizon}")
         if t.samples is not None and t.samples < 1:

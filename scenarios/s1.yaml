@@ -13,6 +13,7 @@ base:
     elbow: 1
   disturbance: [12.0, 6.0, 4.0]
   t_final: 6.0
+default_runs: [pid, pd_mpc, pd_mpc_constrained]   # the thesis's runs; the others on request
 controllers:
   pid: {kind: pid, omega_n: 7.532, zeta: 0.7}                      # Eqs. (5-6)-(5-8)
   pd_mpc: {kind: pd_mpc, omega_n: 7.532, zeta: 0.7,                 # Eqs. (5-9)-(5-12)
@@ -31,3 +32,11 @@ controllers:
         input_max: [0.5, 0.5, 0.5]             # u_MPC, SI; priority over the output limits
         barrier_time: 0.01   # s: (1 + h d/dt)^3 e <= e_max; the thesis's literal chain diverges (see REPORT)
         input_window: [0.0, 0.01]
+  # issue #21: the comparison's controllers (run them with --controllers, or run comparison)
+  nmpc: {kind: nmpc}                          # the defaults of controller.nmpc (ffsms_drake.mpc.nmpc)
+  nmpc_constrained:                           # torque limits just below PID's peaks (86.5, 21.0, 5.45 N m)
+    kind: nmpc
+    nmpc: {tau_max: [80.0, 20.0, 5.2]}
+  tube_mpc:                                   # PD + tube MPC; the set from S1's torque bound (docs/tube-mpc.md)
+    kind: tube_mpc
+    tube: {torque_bound: [12.0, 6.0, 4.0], e_max_factor: 1.2}

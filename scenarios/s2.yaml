@@ -16,6 +16,7 @@ base:
     start: [0.2675, 1.9220, 195.0]
     end: [-2.0, 1.8, 170.0]
   t_final: 6.0
+default_runs: [pid, pd_mpc, pd_mpc_constrained]   # the thesis's runs; the others on request
 controllers:
   pid: {kind: pid}
   pd_mpc: {kind: pd_mpc, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
@@ -31,3 +32,14 @@ controllers:
         input_max: [2.0, 2.0, 2.0]
         barrier_time: 0.01   # s: (1 + h d/dt)^3 e <= e_max; the thesis's literal chain diverges (see REPORT)
         input_window: [4.5, .inf]
+  # issue #21: the comparison's controllers (run them with --controllers, or run comparison)
+  nmpc: {kind: nmpc}
+  tube_mpc:                                   # PD + tube MPC; the set from the Eq. (5-15) ranges
+    kind: tube_mpc
+    tube: {parameter_ranges: eq_5_15, e_max_factor: 1.2}
+  tube_mpc_effort:                            # the same set and constraint, the MPC acting only when it binds
+    kind: tube_mpc
+    tube: {parameter_ranges: eq_5_15, e_max_factor: 1.2, cost: effort}
+  tube_mpc_nominal:                           # tube_mpc_effort without the tightening: the nominal MPC
+    kind: tube_mpc
+    tube: {parameter_ranges: eq_5_15, e_max_factor: 1.2, cost: effort, tighten: false}

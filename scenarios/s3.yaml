@@ -14,6 +14,12 @@ base:
     start: [45.0, 110.0, -60.0]   # deg
     end: [20.0, 60.0, -70.0]
   t_final: 6.0
+default_runs: [pid, pd_mpc]   # the thesis's runs; the others on request
 controllers:
   pid: {kind: pid}
   pd_mpc: {kind: pd_mpc, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
+  # issue #21: the comparison's controllers (run them with --controllers, or run comparison)
+  nmpc: {kind: nmpc}
+  tube_mpc:                                   # PD + tube MPC; the set from +-10 % on the model's parameters
+    kind: tube_mpc                            # (the object's estimate is 10 % off in mass and inertia)
+    tube: {parameter_spread: 0.1, e_max_factor: 1.2}

@@ -17,6 +17,11 @@ noise_levels: [1.0e-10, 1.0e-8]
 target:                              # Table 5-6, drawn in the replay
   position: [-2.30, 1.85]            # m at t = 0
   velocity: [0.0492, -0.0087]        # m/s
+default_runs: [pid, pd_mpc]   # the thesis's runs; the others on request
 controllers:
   pid: {kind: pid}
   pd_mpc: {kind: pd_mpc, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
+  # issue #21: the comparison's controllers (run them with --controllers, or run comparison)
+  nmpc: {kind: nmpc}
+  tube_mpc:                                   # S4 declares no uncertainty: an empty set, the ancillary law alone
+    kind: tube_mpc

@@ -65,7 +65,8 @@ class NonlinearMPCController(LeafSystem):
     ``settings.time_budget``, the controller applies the last successful plan's input for the
     current time (the plan shifted), if it has one left and it is finite; otherwise the PD
     model-based torque of ``fallback_gains`` (``model_based_torque`` on the ``desired`` and
-    ``measured`` inputs), clipped to tau_max; if even that is not finite, the torque held. The
+    ``measured`` inputs); if even that is not finite, the torque held. Whatever is applied is
+    clipped to tau_max (the solver holds the box to its tolerance only). The
     torque is never NaN. A non-finite measurement skips the solve (the PD law, then the hold);
     a state the OCP refuses as diverged (``ffsms_drake.mpc.nmpc.MAX_STATE``) is a failed solve.
 
@@ -216,10 +217,12 @@ class NonlinearMPCController(LeafSystem):
                                                 h_cm=ocp.h_cm), dtype=float)
             except (ValueError, ArithmeticError, np.linalg.LinAlgError):
                 u = np.full(3, np.nan)
-            if self._tau_max is not None:
-                u = np.clip(u, -self._tau_max, self._tau_max)
             if not np.all(np.isfinite(u)):
                 u = u_prev  # finite: it is a state that only ever receives finite values
+        if self._tau_max is not None:
+            # the box holds to the solver's tolerance only (IPOPT relaxes bounds by 1e-8
+            # relative): the actuator saturates exactly at the limit
+            u = np.clip(u, -self._tau_max, self._tau_max)
         tau_view[:] = u
 
         if x is not None:

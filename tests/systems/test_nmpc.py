@@ -116,7 +116,7 @@ def test_torque_limit_holds_in_the_loop():
     tm = 20.0
     t, des, meas, taus, stats, _ = run_loop(0.25, trajectory=S1_TRAJECTORY, disturbance=S1_DISTURBANCE,
                                             settings=NMPCSettings(tau_max=(tm, tm, tm)))
-    assert np.abs(taus).max() <= tm + 1e-6
+    assert np.abs(taus).max() <= tm  # exactly: the applied torque is clipped (IPOPT relaxes its bounds by 1e-8)
     assert np.abs(taus).max() > 0.99 * tm  # binding: the disturbance alone needs 12 N m plus the path
     assert stats["failures"] == 0
 

@@ -24,9 +24,9 @@ import time
 import numpy as np
 
 from ffsms_drake.diagrams import closed_loop as cl
-from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.estimation.ekf import ExtendedKalmanFilter, default_covariances
 from ffsms_drake.estimation.ukf import UnscentedKalmanFilter
+from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.scenarios.scenario import load_scenario
 

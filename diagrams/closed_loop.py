@@ -22,9 +22,9 @@ from ffsms_drake.control.free_floating_law import FreeFloatingLaw
 from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.diagrams.loop_config import ClosedLoopConfig
 from ffsms_drake.diagrams.plants import make_plant
-from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.estimation.ekf import ExtendedKalmanFilter, default_covariances
 from ffsms_drake.estimation.ukf import UnscentedKalmanFilter
+from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.model.kinematics import (
     UnreachablePoseError,

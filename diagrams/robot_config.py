@@ -20,8 +20,8 @@ from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.control.gains import pd_gains, pid_gains
 from ffsms_drake.diagrams.loop_config import (
     CONTROLLER_KINDS,
-    THESIS_ONLY_KINDS,
     CONTROLLER_SAMPLINGS,
+    THESIS_ONLY_KINDS,
     ControllerConfig,
     auto_simulator,
 )

@@ -42,9 +42,9 @@ import pytest
 
 from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.estimation import consistency as cons
-from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.estimation.ekf import ExtendedKalmanFilter, default_covariances
 from ffsms_drake.estimation.ukf import UnscentedKalmanFilter
+from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.scenarios.scenario import load_scenario
 
 TS = 1.0 / 1024.0

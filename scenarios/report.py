@@ -243,7 +243,7 @@ def _media(name, m):
     return out
 
 
-SCENARIOS = ("example", "msd", "s1", "s2", "s3", "s4", "s5", "estimation", "s6")
+SCENARIOS = ("example", "msd", "s1", "s2", "s3", "s4", "s5", "estimation", "s6", "comparison")
 
 
 MONTECARLO = "montecarlo"  # run all's sweep folder; its REPORT.md section joins the main report
@@ -358,6 +358,66 @@ def _section_s6(d: Path) -> list:
     return out
 
 
+_COMPARISON_TITLES = {"s1": "Scenario 1 (constant disturbances)", "s2": "Scenario 2, worst case (Table 5-3 model)",
+                      "s3": "Scenario 3 (captured object)", "s4@1e-10": "Scenario 4, noise variance 1e-10",
+                      "s4@1e-08": "Scenario 4, noise variance 1e-8"}
+
+
+def _ms(x) -> str:
+    return "n/a" if x is None else f"{1e3 * x:.3g}"
+
+
+def _violations(v) -> str:
+    if not v:
+        return "(none set)"
+    parts = [f"{k} {v[k]}" for k in ("error", "u_mpc", "torque") if k in v]
+    return ", ".join(parts) + f" of {v['checked']}" if "checked" in v else ", ".join(parts)
+
+
+def _section_comparison(d: Path) -> list:
+    """The controllers side by side (#21): PID, PD + Laguerre MPC, NMPC, tube MPC; no thesis numbers."""
+    m = _load(d, "comparison")
+    title = "## The controllers side by side: PID, PD + Laguerre MPC, nonlinear MPC, tube MPC (beyond the thesis)"
+    if not m:
+        return [title, "", f"_not run: comparison/metrics.json missing; `ffsms-drake run comparison --out "
+                f"{d}/comparison` runs it_", ""]
+    out = [title, "",
+           "The thesis compares PID with PD + Laguerre MPC and names nonlinear and robust MPC as the next "
+           "comparisons. `nmpc` is a multiple-shooting nonlinear MPC on the reduced dynamics (Eq. (2-56)) of the "
+           "controller's model, commanding the torques itself (`ffsms_drake.mpc.nmpc`); `tube_mpc` is PD + a tube "
+           "MPC on the per-axis error model whose error constraint holds for every disturbance of a set derived "
+           "from the declared uncertainty (docs/tube-mpc.md). Errors: max and RMS over the run of |desired - "
+           "actual| per axis (x_E, y_E m, theta_E rad; joints rad in Scenario 3). Violations: logged samples "
+           "beyond a run's own limit (error, u_MPC or torque). Step time: one control step's compute time "
+           "(the NMPC's solves as they ran; the others replayed on the run's logged inputs), median / max, in "
+           f"ms; load = median step time / sample period. RTF: simulated / wall time of the whole run. Plant: "
+           f"{m['plant']}.", ""]
+    for key, block in m["scenarios"].items():
+        out += [f"### {_COMPARISON_TITLES.get(key, key)}", "",
+                "| run | max abs error | RMS error | max abs torque (N m) | max torque rate (N m/s) | violations | "
+                "step time median / max (ms) | load | RTF |", "|---|---|---|---|---|---|---|---|---|"]
+        for run, c in block.items():
+            st, load = c["step_time_s"], c.get("control_load")
+            load_text = "n/a" if not load else f"{load['median']:.2g}"
+            out.append(f"| {run} | {_fmt(c['max_abs_error'])} | {_fmt(c['rms_error'])} | {_fmt(c['max_abs_torque'])} | "
+                       f"{_fmt(c['max_abs_torque_rate'])} | {_violations(c.get('violations'))} | "
+                       f"{_ms(st['median'])} / {_ms(st['max'])} | {load_text} | {c['real_time_factor']:.3g} |")
+        out.append("")
+    mc = m.get("montecarlo")
+    if mc:
+        out += [f"### Scenario 2 Monte-Carlo: {mc['samples']} samples (Eq. (5-15) model, nominal {mc['plant']} plant)", "",
+                "| run | worst max abs error | mean max abs error | samples violating the error limit | "
+                "worst max abs torque (N m) | step time median / max (ms) |", "|---|---|---|---|---|---|"]
+        for run, s_ in mc["summary"].items():
+            v = s_.get("samples_with_error_violations")
+            out.append(f"| {run} | {_fmt(s_['worst_max_abs_error'])} | {_fmt(s_['mean_max_abs_error'])} | "
+                       f"{'(none set)' if v is None else v} | {_fmt(s_['worst_max_abs_torque'])} | "
+                       f"{_ms(s_['median_step_time_s'])} / {_ms(s_['max_step_time_s'])} |")
+        out.append("")
+    out += _media("comparison", m)
+    return out
+
+
 def _fmt(values) -> str:
     return ", ".join("n/a" if v is None else f"{v:.3g}" for v in values)
 
@@ -427,6 +487,7 @@ def write_report(out_dir) -> Path:
     lines += _section_s5(d)
     lines += _section_estimation(d)
     lines += _section_s6(d)
+    lines += _section_comparison(d)
     lines += _section_robots(d)
     text = "\n".join(lines) + "\n"
     target = d / "REPORT.md"

@@ -27,6 +27,7 @@ SCENARIOS = {
     "s5": "ffsms_drake.scenarios.s5",  # beyond the thesis: residual angular momentum (#18)
     "estimation": "ffsms_drake.scenarios.estimation_study",  # EKF / UKF and a disturbance observer (#19)
     "s6": "ffsms_drake.scenarios.s6",  # a target in the PDW by an optimized plan (#20)
+    "comparison": "ffsms_drake.scenarios.comparison",  # PID, PD + MPC, NMPC, tube MPC side by side (#21)
     # robots from model files (#17): one driver, the scenario's name picks its YAML
     "planar4_joint": "ffsms_drake.scenarios.robot",
     "planar4_cartesian": "ffsms_drake.scenarios.robot",
@@ -52,7 +53,7 @@ def available() -> dict:
 TAKES_CONTROLLERS = ("s1", "s2", "s3", "s4")
 
 
-def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None):
+def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None, comparison_samples=None):
     if name.endswith((".yaml", ".yml")):  # a user's scenario file: the thesis's arm or a robot's file
         from ffsms_drake.scenarios import robot
 
@@ -66,6 +67,9 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None):
     if name in TAKES_CONTROLLERS:
         return importlib.import_module(SCENARIOS[name]).run(out_dir, plant=plant, force=force, t_final=t_final,
                                                             animate=animate, runs=runs)
+    if name == "comparison":
+        kw = {} if comparison_samples is None else {"mc_samples": comparison_samples}
+        return importlib.import_module(SCENARIOS[name]).run(out_dir, plant=plant, force=force, t_final=t_final, **kw)
     if runs:
         raise UsageError(f"--controllers goes with {', '.join(TAKES_CONTROLLERS)} or a scenario file, not {name}")
     module = importlib.import_module(SCENARIOS[name])
@@ -85,7 +89,7 @@ MANIFEST = "run_all.json"
 
 
 # Longest first, so that with two jobs the short scenarios fill in behind the long ones.
-_LONGEST_FIRST = ("estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "s2", "spatial7_joint", "planar4_joint", "s1",
+_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "s2", "spatial7_joint", "planar4_joint", "s1",
                   "example", "s3", "msd")
 
 
@@ -112,16 +116,17 @@ def _controllers(args):
 
 def _run_and_print(args, name, target) -> dict:
     m = _run_one(name, target, plant=args.plant, t_final=args.t_final, force=args.force,
-                 animate=_animate_mode(args), runs=_controllers(args))
+                 animate=_animate_mode(args), runs=_controllers(args), comparison_samples=args.comparison_samples)
     if not args.json:
         _print_run(name, target, m)
     return m
 
 
-def _worker(name, target, plant, t_final, force, animate):
+def _worker(name, target, plant, t_final, force, animate, comparison_samples=None):
     """One scenario in a worker process (module-level so that a spawned process can import it)."""
     os.environ.setdefault("MPLBACKEND", "Agg")
-    return _run_one(name, target, plant=plant, t_final=t_final, force=force, animate=animate)
+    return _run_one(name, target, plant=plant, t_final=t_final, force=force, animate=animate,
+                    comparison_samples=comparison_samples)
 
 
 def _run_all(args, todo, out) -> dict:
@@ -157,13 +162,14 @@ def _run_all(args, todo, out) -> dict:
         if jobs == 1:
             for name in todo:
                 finished(name, _run_one(name, out / name, plant=_plant_for(name, args.plant), t_final=args.t_final,
-                                        force=args.force, animate=_animate_mode(args)))
+                                        force=args.force, animate=_animate_mode(args),
+                                        comparison_samples=args.comparison_samples))
         else:
             order = sorted(todo, key=lambda n: _LONGEST_FIRST.index(n) if n in _LONGEST_FIRST else -1)
             ctx = multiprocessing.get_context("spawn")
             with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
                 futures = {pool.submit(_worker, n, out / n, _plant_for(n, args.plant), args.t_final, args.force,
-                                       _animate_mode(args)): n for n in order}
+                                       _animate_mode(args), args.comparison_samples): n for n in order}
                 try:
                     for f in cf.as_completed(futures):
                         finished(futures[f], f.result())
@@ -218,6 +224,8 @@ def run(args) -> int:
         raise UsageError("--jobs goes with 'run all'")
     if args.controllers is not None and args.scenario == "all":
         raise UsageError("--controllers goes with one scenario, not 'all' (run comparison compares them all)")
+    if args.comparison_samples < 1:
+        raise UsageError(f"--comparison-samples must be >= 1, got {args.comparison_samples}")
     if args.montecarlo_samples < 0:
         raise UsageError(f"--montecarlo-samples must be >= 0, got {args.montecarlo_samples}")
     out = Path(args.out)
@@ -245,6 +253,9 @@ def register(subparsers) -> None:
     p.add_argument("--sampling-study", action=argparse.BooleanOptionalAction, default=True,
                    help="with 'all': also the S1 sample-period study into DIR/sampling, which the report "
                         "reads (default on; about 30 s on 2 cores)")
+    p.add_argument("--comparison-samples", type=int, default=10,
+                   help="the comparison's Scenario 2 Monte-Carlo samples, every controller on each "
+                        "(default 10: the NMPC costs about 10 s a sample)")
     p.add_argument("--jobs", type=int, default=None,
                    help="with 'all': scenarios run in this many processes (default: one per core); "
                         "the results are the same for any number")

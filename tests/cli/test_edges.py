@@ -119,7 +119,7 @@ def test_edges_atomic_file_follows_the_umask(tmp_path):
 
 
 def test_edges_report_warns_about_missing_scenarios(tmp_path):
-    r = _cli("run", "all", "--out", "all", *QUICK, "--montecarlo-samples", "4", "--no-sampling-study",
+    r = _cli("run", "all", "--out", "all", *QUICK, "--montecarlo-samples", "4", "--no-sampling-study", "--comparison-samples", "1",
              cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stderr
     manifest = (tmp_path / "all" / "run_all.json").read_text()

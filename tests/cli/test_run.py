@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analytic", "--t-final", "0.05",
-       "--montecarlo-samples", "0", "--no-sampling-study"]
+       "--montecarlo-samples", "0", "--no-sampling-study", "--comparison-samples", "1"]
 
 
 # the robots from model files run on their MultibodyPlant whatever --plant says
@@ -23,9 +23,9 @@ def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):
         assert r.returncode == 0, r.stderr
         # one progress line per scenario as it finishes
         assert sorted(ln.split(":")[0] for ln in r.stdout.splitlines() if ": wrote " in ln) == \
-            ["estimation", "example", "msd", *sorted(ROBOTS[:2]), "s1", "s2", "s3", "s4", "s5", "s6",
+            ["comparison", "estimation", "example", "msd", *sorted(ROBOTS[:2]), "s1", "s2", "s3", "s4", "s5", "s6",
              *sorted(ROBOTS[2:])]
-    for name in ("example", "s1", "s2", "s3", "s4", "s5", "s6", "estimation", *ROBOTS):
+    for name in ("example", "s1", "s2", "s3", "s4", "s5", "s6", "estimation", "comparison", *ROBOTS):
         a = np.load(tmp_path / "j1" / name / "timeseries.npz")
         b = np.load(tmp_path / "j2" / name / "timeseries.npz")
         assert sorted(a.files) == sorted(b.files)
@@ -48,7 +48,7 @@ def test_edges_bad_jobs_is_refused(tmp_path, args, fragment):
 def test_run_all_runs_the_s1_sampling_study_and_the_report_reads_it(tmp_path):
     cmd = [sys.executable, "-m", "ffsms_drake.cli"]
     r = subprocess.run([*cmd, "run", "all", "--out", "r", "--plant", "analytic", "--t-final", "0.02",
-                        "--montecarlo-samples", "0"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+                        "--montecarlo-samples", "0", "--comparison-samples", "1"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "r" / "sampling" / "sampling_s1.json").is_file()
     r = subprocess.run([*cmd, "report", "--out", "r"], cwd=tmp_path, capture_output=True, text=True, timeout=120)

@@ -374,6 +374,17 @@ def _violations(v) -> str:
     return ", ".join(parts) + f" of {v['checked']}" if "checked" in v else ", ".join(parts)
 
 
+def _fallbacks(c) -> str:
+    """A run's solver trouble: the NMPC's failed solves and PD fallbacks, or the QP MPCs' counts."""
+    if c.get("nmpc"):
+        n = c["nmpc"]
+        return f"{n['failures']} failed of {n['solves']}, {n['fallbacks']} PD"
+    q = c.get("qp")
+    if q:
+        return f"{q['nonconverged']} not converged of {q['solves']} QPs, {q['fallbacks']} fallbacks"
+    return "n/a"
+
+
 def _section_comparison(d: Path) -> list:
     """The controllers side by side (#21): PID, PD + Laguerre MPC, NMPC, tube MPC; no thesis numbers."""
     m = _load(d, "comparison")
@@ -388,19 +399,21 @@ def _section_comparison(d: Path) -> list:
            "MPC on the per-axis error model whose error constraint holds for every disturbance of a set derived "
            "from the declared uncertainty (docs/tube-mpc.md). Errors: max and RMS over the run of |desired - "
            "actual| per axis (x_E, y_E m, theta_E rad; joints rad in Scenario 3). Violations: logged samples "
-           "beyond a run's own limit (error, u_MPC or torque). Step time: one control step's compute time "
+           "beyond a run's own limit (error, u_MPC or torque). Solver trouble: the NMPC's solves that failed (their "
+           "step applies the last plan shifted) and the samples that fell back to the PD law; the QP MPCs' QPs "
+           "that did not converge and their fallbacks (docs/nmpc.md, docs/tube-mpc.md). Step time: one control step's compute time "
            "(the NMPC's solves as they ran; the others replayed on the run's logged inputs), median / max, in "
            f"ms; load = median step time / sample period. RTF: simulated / wall time of the whole run. Plant: "
            f"{m['plant']}.", ""]
     for key, block in m["scenarios"].items():
         out += [f"### {_COMPARISON_TITLES.get(key, key)}", "",
                 "| run | max abs error | RMS error | max abs torque (N m) | max torque rate (N m/s) | violations | "
-                "step time median / max (ms) | load | RTF |", "|---|---|---|---|---|---|---|---|---|"]
+                "solver trouble | step time median / max (ms) | load | RTF |", "|---|---|---|---|---|---|---|---|---|---|"]
         for run, c in block.items():
             st, load = c["step_time_s"], c.get("control_load")
             load_text = "n/a" if not load else f"{load['median']:.2g}"
             out.append(f"| {run} | {_fmt(c['max_abs_error'])} | {_fmt(c['rms_error'])} | {_fmt(c['max_abs_torque'])} | "
-                       f"{_fmt(c['max_abs_torque_rate'])} | {_violations(c.get('violations'))} | "
+                       f"{_fmt(c['max_abs_torque_rate'])} | {_violations(c.get('violations'))} | {_fallbacks(c)} | "
                        f"{_ms(st['median'])} / {_ms(st['max'])} | {load_text} | {c['real_time_factor']:.3g} |")
         out.append("")
     mc = m.get("montecarlo")

@@ -1,7 +1,8 @@
 """NMPC benchmark (issue #21): SNOPT against IPOPT, and the (period, horizon, intervals) study.
 
-All runs are closed loops built here: QuinticPlanner -> NonlinearMPCController -> constant
-disturbance -> plant, integrated like ``auto_simulator`` (RK3, fixed step 1/1024 s), on an
+All runs are ``simulate`` of a closed loop with ``controller.kind: nmpc`` (QuinticPlanner ->
+NonlinearMPCController -> constant disturbance -> plant, integrated by ``auto_simulator``: RK3,
+fixed step 1/1024 s), on an
 S1-like problem: Scenario 1's Cartesian path (Table 5-2: (0.2675 m, 1.9220 m, 195 deg) to
 (-2.0 m, 1.8 m, 170 deg) in 6 s, theta0 = 0, elbow +1) with its constant joint-torque
 disturbance d = (12, 6, 4) N m, the controller's model exact (Table 5-1).
@@ -31,24 +32,16 @@ no disturbance).
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import statistics
-import time
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
-from ffsms_drake.control.gains import ControlGains
-from ffsms_drake.diagrams.closed_loop import initial_configuration, trajectory_of
-from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, TrajectoryConfig
-from ffsms_drake.diagrams.plants import make_plant
-from ffsms_drake.model.parameters import FFSMSParameters
-from ffsms_drake.mpc.nmpc import NMPCSettings, NonlinearMPC
-from ffsms_drake.systems.disturbance import TorqueDisturbance
-from ffsms_drake.systems.nmpc import NMPC_STATS_FIELDS, NonlinearMPCController
-from ffsms_drake.systems.planner import QuinticPlanner
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, ParametersSpec, TrajectoryConfig
+from ffsms_drake.model.parameters import FFSMSParameters, FFSMSParametersConfig
+from ffsms_drake.mpc.nmpc import NMPCSettings
 
 S1 = TrajectoryConfig(space="cartesian", t_f=6.0, start=[0.2675, 1.9220, 195.0], end=[-2.0, 1.8, 170.0],
                       theta0=0.0, elbow=1)
@@ -64,45 +57,36 @@ STUDY = (  # (period, horizon, intervals), s
 )
 
 
+def _spec(params):
+    """A ParametersSpec holding ``params`` (the configuration's way to name a parameter set)."""
+    return ParametersSpec(params=FFSMSParametersConfig(m=list(params.m), I=list(params.I), l=list(params.l),
+                                                       r=list(params.r)))
+
+
 def run_s1(t_final, settings, period, plant="analytic", disturbance_gain=0.5, *, trajectory=S1,
            disturbance=DISTURBANCE, plant_params=None, model_params=None):
-    """One S1-like run (or another trajectory); returns dict(err (3,), late (3,), wall, stats, summary)."""
-    cfg = dataclasses.replace(ClosedLoopConfig(), trajectory=trajectory)
-    space = trajectory.space
-    plant_params = plant_params or FFSMSParameters.nominal()
-    model_params = model_params or FFSMSParameters.nominal()
-    traj = trajectory_of(cfg)
-    b = DiagramBuilder()
-    pl = b.AddNamedSystem("plant", make_plant(plant, plant_params))
-    planner = b.AddNamedSystem("planner", QuinticPlanner(traj))
-    ctrl = b.AddNamedSystem("nmpc", NonlinearMPCController(
-        NonlinearMPC(model_params, space, settings), traj.evaluate, period=period,
-        fallback_gains=ControlGains.pd(), disturbance_gain=disturbance_gain))
-    b.Connect(pl.GetOutputPort("measured"), ctrl.GetInputPort("measured"))
-    b.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
-    tau = ctrl.GetOutputPort("tau")
-    if disturbance is not None:
-        dist = b.AddNamedSystem("disturbance", TorqueDisturbance(disturbance))
-        b.Connect(tau, dist.GetInputPort("tau"))
-        tau = dist.GetOutputPort("tau_total")
-    b.Connect(tau, pl.GetInputPort("tau"))
-    log_d = LogVectorOutput(planner.GetOutputPort("desired"), b, 1.0 / 256.0)
-    log_m = LogVectorOutput(pl.GetOutputPort("measured"), b, 1.0 / 256.0)
-    diagram = b.Build()
-    sim = Simulator(diagram)
-    ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
-                                         max_step_size=min(period, 1.0 / 1024.0), use_error_control=False), sim)
-    ctx = sim.get_mutable_context()
-    pl.set_initial_state(pl.GetMyMutableContextFromRoot(ctx), *initial_configuration(cfg, plant_params))
-    t0 = time.perf_counter()
-    sim.AdvanceTo(t_final)
-    wall = time.perf_counter() - t0
-    t = log_d.FindLog(ctx).sample_times()
-    pos = slice(0, 3) if space == "joint" else slice(8, 11)
-    e = np.abs(log_d.FindLog(ctx).data().T[:, 0:3] - log_m.FindLog(ctx).data().T[:, pos])
-    stats = dict(zip(NMPC_STATS_FIELDS, ctrl.GetOutputPort("stats").Eval(ctrl.GetMyContextFromRoot(ctx))))
-    return dict(err=e.max(axis=0), late=e[t >= t_final / 2].max(axis=0), wall=wall, stats=stats,
-                summary=ctrl.solve_time_summary(), evals=stats["total_iterations"] / max(stats["solves"], 1))
+    """One S1-like run (or another trajectory) through ``simulate`` with ``controller.kind: nmpc``;
+    returns dict(err (3,), late (3,), wall, stats, summary, evals)."""
+    cfg = ClosedLoopConfig(plant=plant, trajectory=copy.deepcopy(trajectory), t_final=float(t_final),
+                           disturbance=list(disturbance or (0.0, 0.0, 0.0)))
+    if plant_params is not None:
+        cfg.plant_params = _spec(plant_params)
+    if model_params is not None:
+        cfg.model_params = _spec(model_params)
+    cfg.controller.kind = "nmpc"
+    n = cfg.controller.nmpc
+    n.period, n.disturbance_gain = float(period), float(disturbance_gain)
+    for f in dataclasses.fields(settings):
+        v = getattr(settings, f.name)
+        setattr(n, f.name, list(v) if isinstance(v, tuple) else v)
+    r = simulate(cfg)
+    t = r.t
+    e = np.abs(r.error[:, 0:3])
+    st = np.asarray(r.solve_times, float)
+    summary = dict(median=float(np.median(st)), p95=float(np.percentile(st, 95)), max=float(st.max()))
+    stats = r.nmpc_stats
+    return dict(err=e.max(axis=0), late=e[t >= t_final / 2].max(axis=0), wall=r.wall_time_s, stats=stats,
+                summary=summary, evals=stats["total_iterations"] / max(stats["solves"], 1))
 
 
 def _fmt(v):

@@ -128,16 +128,21 @@ def montecarlo(samples: int = MC_SAMPLES, *, plant: str = "analytic", t_final=No
             "rows": rows}
 
 
+# the tube MPC's LQR ancillary law is the Laguerre design's limit: dashed, so that PD + MPC shows beneath it
+_STYLES = {"tube_mpc": {"ls": "--"}}
+
+
 def _figures(results, put):
     s1 = results.get("s1", {})
     runs = [r for r in ("pid", "pd_mpc", "nmpc", "tube_mpc") if r in s1]
     if len(runs) >= 2:
         r0 = s1[runs[0]]
         put(figures.three_panel(r0.t, {r: (s1[r].t, s1[r].error[:, 0:3]) for r in runs}, figures.CART_LABELS,
-                                ["e_x (m)", "e_y (m)", "e_theta (rad)"], "Scenario 1: errors of the four controllers"),
+                                ["e_x (m)", "e_y (m)", "e_theta (rad)"], "Scenario 1: errors of the four controllers",
+                                _STYLES),
             "fig_s1_errors.png")
         put(figures.three_panel(r0.t, {r: (s1[r].t, s1[r].tau) for r in runs}, figures.JOINT_LABELS,
-                                ["tau (N m)"] * 3, "Scenario 1: joint torques of the four controllers"),
+                                ["tau (N m)"] * 3, "Scenario 1: joint torques of the four controllers", _STYLES),
             "fig_s1_torques.png")
 
 

@@ -18,7 +18,7 @@ from ffsms_drake.mpc.discrete_laguerre import (
     input_constraints,
 )
 from ffsms_drake.mpc.qp import hildreth
-from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS
+from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS, per_axis_designs, per_axis_vector
 
 __all__ = ["DiscreteLaguerreMPCController", "QP_STATS_FIELDS"]
 
@@ -102,14 +102,7 @@ class DiscreteLaguerreMPCController(LeafSystem):
         u_initial=None,
     ):
         super().__init__()
-        if isinstance(designs, DiscreteLaguerreMPCDesign):
-            designs = (designs,)
-        try:
-            designs = tuple(designs)
-        except TypeError:
-            raise ValueError("designs must be one or more DiscreteLaguerreMPCDesign") from None
-        if not designs or not all(isinstance(d, DiscreteLaguerreMPCDesign) for d in designs):
-            raise ValueError("designs must be one or more DiscreteLaguerreMPCDesign")
+        designs = per_axis_designs(designs, DiscreteLaguerreMPCDesign)
         for d in designs:
             check_incremental_error_design(d)
         m = len(designs)
@@ -124,9 +117,7 @@ class DiscreteLaguerreMPCController(LeafSystem):
                 or not isinstance(constraint_samples, (int, np.integer)) or constraint_samples < 1):
             raise ValueError(
                 f"constraint_samples must be an integer >= 1, got {constraint_samples!r}")
-        u0 = np.zeros(m) if u_initial is None else np.array(u_initial, dtype=float).reshape(-1)
-        if u0.shape != (m,) or not np.all(np.isfinite(u0)):
-            raise ValueError(f"u_initial must have {m} finite entries")
+        u0 = per_axis_vector("u_initial", u_initial, m)
 
         self._designs = designs
         self._m = m

@@ -18,6 +18,28 @@ __all__ = ["ACCELERATION_ERRORS", "LaguerreMPCController", "QP_PATHS", "QP_STATS
 #: Entries of the ``qp_stats`` output port, cumulative since the start.
 QP_STATS_FIELDS = ("solves", "total_iterations", "max_iterations", "nonconverged", "fallbacks")
 
+
+def per_axis_designs(designs, kind: type) -> tuple:
+    """``designs`` (one ``kind`` or several) as a non-empty tuple of ``kind``: the per-axis designs
+    every sampled MPC system takes; else a ValueError naming the type."""
+    if isinstance(designs, kind):
+        return (designs,)
+    try:
+        designs = tuple(designs)
+    except TypeError:
+        raise ValueError(f"designs must be one or more {kind.__name__}") from None
+    if not designs or not all(isinstance(d, kind) for d in designs):
+        raise ValueError(f"designs must be one or more {kind.__name__}")
+    return designs
+
+
+def per_axis_vector(name: str, value, m: int) -> np.ndarray:
+    """``value`` as m finite floats (None: zeros), else a ValueError naming ``name``."""
+    v = np.zeros(m) if value is None else np.array(value, dtype=float).reshape(-1)
+    if v.shape != (m,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must have {m} finite entries")
+    return v
+
 #: Values of the ``qp_path`` argument (class docstring).
 QP_PATHS = ("auto", "dual", "general")
 
@@ -139,11 +161,7 @@ class LaguerreMPCController(LeafSystem):
         update_event: str = "discrete",
     ):
         super().__init__()
-        if isinstance(designs, LaguerreMPCDesign):
-            designs = (designs,)
-        designs = tuple(designs)
-        if not designs or not all(isinstance(d, LaguerreMPCDesign) for d in designs):
-            raise ValueError("designs must be one or more LaguerreMPCDesign")
+        designs = per_axis_designs(designs, LaguerreMPCDesign)
         for d in designs:
             check_error_design(d)
         m = len(designs)
@@ -167,12 +185,8 @@ class LaguerreMPCController(LeafSystem):
             raise ValueError(f"update_event must be one of {UPDATE_EVENTS}, got {update_event!r}")
         if acceleration_offset is not None and acceleration_error != "model":
             raise ValueError("acceleration_offset needs acceleration_error='model'")
-        c0 = np.zeros(m) if acceleration_offset is None else np.array(acceleration_offset, dtype=float).reshape(-1)
-        if c0.shape != (m,) or not np.all(np.isfinite(c0)):
-            raise ValueError(f"acceleration_offset must have {m} finite entries")
-        u0 = np.zeros(m) if u_initial is None else np.array(u_initial, dtype=float).reshape(-1)
-        if u0.shape != (m,) or not np.all(np.isfinite(u0)):
-            raise ValueError(f"u_initial must have {m} finite entries")
+        c0 = per_axis_vector("acceleration_offset", acceleration_offset, m)
+        u0 = per_axis_vector("u_initial", u_initial, m)
 
         self._designs = designs
         self._m = m

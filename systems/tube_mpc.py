@@ -11,7 +11,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ffsms_drake.common.checks import positive
 from ffsms_drake.mpc.tube import TubeMPCDesign, solve_tube_step
-from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS
+from ffsms_drake.systems.laguerre_mpc import QP_STATS_FIELDS, per_axis_designs, per_axis_vector
 
 __all__ = ["QP_STATS_FIELDS", "TubeMPCController"]
 
@@ -62,14 +62,7 @@ class TubeMPCController(LeafSystem):
     def __init__(self, designs: TubeMPCDesign | Sequence[TubeMPCDesign], *, dt: float | None = None,
                  u_initial=None):
         super().__init__()
-        if isinstance(designs, TubeMPCDesign):
-            designs = (designs,)
-        try:
-            designs = tuple(designs)
-        except TypeError:
-            raise ValueError("designs must be one or more TubeMPCDesign") from None
-        if not designs or not all(isinstance(d, TubeMPCDesign) for d in designs):
-            raise ValueError("designs must be one or more TubeMPCDesign")
+        designs = per_axis_designs(designs, TubeMPCDesign)
         m = len(designs)
         periods = {d.dt for d in designs}
         if dt is None:
@@ -80,9 +73,7 @@ class TubeMPCController(LeafSystem):
             dt = positive("dt", dt)
             if any(p != dt for p in periods):
                 raise ValueError(f"dt={dt} differs from a design's dt={sorted(periods)}")
-        u0 = np.zeros(m) if u_initial is None else np.array(u_initial, dtype=float).reshape(-1)
-        if u0.shape != (m,) or not np.all(np.isfinite(u0)):
-            raise ValueError(f"u_initial must have {m} finite entries")
+        u0 = per_axis_vector("u_initial", u_initial, m)
         self._designs, self._m, self._dt = designs, m, float(dt)
         self._x_port = self.DeclareVectorInputPort("x_m", BasicVector(2 * m))
         self._u_index = self.DeclareDiscreteState(u0)

@@ -397,7 +397,9 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
         measured = noise.GetOutputPort("noisy")
     h["estimator"] = None
     if cfg.estimator.kind != "none":
-        est = h["estimator"] = builder.AddNamedSystem("estimator", make_estimator(cfg, model_params, zoh))
+        # the NMPC is sampled like a zoh law: the estimate must be ready when it samples
+        est = h["estimator"] = builder.AddNamedSystem("estimator", make_estimator(cfg, model_params,
+                                                                                zoh or c.kind == "nmpc"))
         h["estimator_P0"] = est.P0
         builder.Connect(measured, est.GetInputPort("measured"))
         measured = est.GetOutputPort("measured_estimate")  # the controller reads the estimate

@@ -577,8 +577,14 @@ class ClosedLoopConfig:
                 if not (math.isfinite(getattr(e, k)) and getattr(e, k) > 0):
                     bad(f"estimator.{k}", f"must be a finite number > 0, got {getattr(e, k)}")
         if e.kind != "none" and c.kind == "nmpc":
-            bad("estimator", "is not wired for nmpc (it reads the measurements and keeps its own disturbance estimate)")
-        if e.kind != "none":
+            # the NMPC samples itself: it reads the filter's x_{k|k} at every nmpc.period, which the
+            # filter's period must divide (the filter updates first, an unrestricted event)
+            Ts, P = self.estimator_period(), c.nmpc.period
+            if not (Ts <= P * (1 + 1e-12) and abs(round(P / Ts) * Ts - P) <= 1e-12 * P):
+                bad("estimator.sample_period", f"must divide controller.nmpc.period = {P:g} s, got {Ts:g} s")
+            if e.feedforward:
+                bad("estimator.feedforward", "is not for nmpc (it plans with its own disturbance estimate)")
+        elif e.kind != "none":
             if self.controller.sampling != "zoh":
                 bad("estimator", "needs controller.sampling: zoh: the estimate is sampled, and a continuous-time "
                     "law would read it up to one sample late (an error of the path's speed times the period)")

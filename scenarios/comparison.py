@@ -3,7 +3,7 @@
     ffsms-drake run comparison --out DIR [--plant analytic] [--t-final T] [--force]
 
 Runs Scenarios 1 to 4 with each controller (``COMPARISON_RUNS``: the runs of each scenario's
-YAML, the constrained variants included) and a Monte-Carlo of Scenario 2 (the controller's
+YAML, the constrained variants included; ``DERIVED_RUNS``: S4's NMPC behind an EKF) and a Monte-Carlo of Scenario 2 (the controller's
 model drawn from the Eq. (5-15) ranges, the plant nominal, the analytic plant, as Section 5.3.1)
 with ``MC_RUNS``. Per run: max and RMS errors, max torque and torque rate, constraint
 violations, compute time per control step (median, max; ``diagrams.step_timing``) against the
@@ -33,6 +33,10 @@ COMPARISON_RUNS = {
     "s3": ("pid", "pd_mpc", "nmpc", "tube_mpc"),
     "s4": ("pid", "pd_mpc", "nmpc", "tube_mpc"),
 }
+#: Runs derived from a scenario's own: {scenario: {name: (run, estimator kind)}}. Scenario 4's
+#: NMPC also reads an EKF's estimate (``estimator:``, docs/estimation.md), as a deadbeat law on raw
+#: noisy signals passes the noise on.
+DERIVED_RUNS = {"s4": {"nmpc_ekf": ("nmpc", "ekf")}}
 #: The Scenario 2 Monte-Carlo's runs and its default size (the NMPC costs most of it).
 MC_RUNS = ("pid", "pd_mpc", "nmpc", "tube_mpc", "tube_mpc_effort", "tube_mpc_nominal")
 MC_SAMPLES = 10
@@ -154,6 +158,10 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, mc_sam
     for name, sc in scenarios.items():  # every configuration checked before anything runs
         sc.validate(plant=plant, t_final=t_final)
         sc.runs(COMPARISON_RUNS[name])
+        for run, estimator in DERIVED_RUNS.get(name, {}).values():
+            cfg = sc.run_config(run, plant=plant, t_final=t_final, noise_variance=(sc.noise_levels or [None])[0])
+            cfg.estimator.kind = estimator
+            cfg.validate()
     with atomic_output_dir(out_dir, force=force) as tmp:
         names, blocks, every = [], {}, {}
 
@@ -167,10 +175,13 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, mc_sam
             for var in levels:
                 key = name if var is None else f"{name}@{var:g}"
                 block, res = {}, {}
-                for run in COMPARISON_RUNS[name]:
+                runs = {run: (run, "none") for run in COMPARISON_RUNS[name]}
+                runs.update(DERIVED_RUNS.get(name, {}))
+                for label, (run, estimator) in runs.items():
                     cfg = sc.run_config(run, plant=plant, t_final=t_final, noise_variance=var)
-                    res[run] = simulate(cfg)
-                    block[run] = compare_metrics(cfg, res[run])
+                    cfg.estimator.kind = estimator
+                    res[label] = simulate(cfg)
+                    block[label] = compare_metrics(cfg, res[label])
                 blocks[key] = block
                 results[key] = res
                 every.update({f"{key}/{r}": v for r, v in res.items()})

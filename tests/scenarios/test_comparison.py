@@ -116,8 +116,10 @@ def test_bad_controllers_are_one_line_errors(tmp_path, args, fragment):
     ("controller: {kind: nmpc, nmpc: {solver: osqp}}", "controller.nmpc.solver: must be one of snopt, ipopt"),
     ("controller: {kind: nmpc, nmpc: {period: 0}}", "controller.nmpc.period: must be a finite number > 0"),
     ("controller: {kind: nmpc, nmpc: {tau_max: [1, 2]}}", "controller.nmpc.tau_max: must be 3 finite numbers > 0"),
-    ("controller: {kind: nmpc, sampling: zoh, mpc: {dt: 0.015625}}\nnoise_variance: 1.0e-10\n"
-     "estimator: {kind: ekf, sample_period: 0.015625}", "estimator: is not wired for nmpc"),
+    ("controller: {kind: nmpc}\nnoise_variance: 1.0e-10\nestimator: {kind: ekf, sample_period: 0.01}",
+     "estimator.sample_period: must divide controller.nmpc.period = 0.015625 s, got 0.01 s"),
+    ("controller: {kind: nmpc}\nnoise_variance: 1.0e-10\nestimator: {kind: ekf, disturbance: true, "
+     "feedforward: true}", "estimator.feedforward: is not for nmpc"),
     ("controller: {kind: tube_mpc, tube: {w_bar: [1, 1, 1]}}", "controller.tube: w_bar and delta_bar go together"),
     ("controller: {kind: tube_mpc, tube: {parameter_spread: 1.5}}", "controller.tube.parameter_spread: must be"),
     ("controller: {kind: tube_mpc, tube: {e_max: [1, 0, 1]}}", "controller.tube.e_max: must be 3 finite numbers"),

@@ -92,14 +92,12 @@ def _mc_configs(index: int, plant: str, t_final):
     """S2's runs with the controller's model drawn as the Section 5.3.1 Monte-Carlo's sample ``index``."""
     from ffsms_drake.analysis.sampling import apply_factors, sample_factors
     from ffsms_drake.model.parameters import FFSMSParameters
+    from ffsms_drake.scenarios.montecarlo import put_parameters
 
     sc = load_scenario("s2")
     factors = sample_factors(MC_SEED, index)
     params = apply_factors(FFSMSParameters.nominal(), factors)
-    spec = sc.base.model_params
-    spec.params.m, spec.params.I, spec.params.l, spec.params.r = (list(params.m), list(params.I),
-                                                                  list(params.l), list(params.r))
-    spec.scale_inertias_with_mass = False  # the sampled inertias are the sample's own (Eq. (5-15))
+    put_parameters(sc.base.model_params, params)  # the sampled inertias are the sample's own (Eq. (5-15))
     return {run: sc.run_config(run, plant=plant, t_final=t_final) for run in MC_RUNS}, factors
 
 

@@ -108,6 +108,13 @@ class SweepRunError(RuntimeError):
 # ---------------------------------------------------------------------------
 
 
+def put_parameters(spec, params) -> None:
+    """Make the ParametersSpec ``spec`` hold ``params`` (a sample's own inertias: none scaled)."""
+    spec.params.m, spec.params.I, spec.params.l, spec.params.r = (list(params.m), list(params.I),
+                                                                  list(params.l), list(params.r))
+    spec.scale_inertias_with_mass = False
+
+
 def sample_config(task: dict):
     """The two ClosedLoopConfigs (pid, pd_mpc) and the sampled parameters of ``task``; with the
     task's "h_range" or "model_h" the configs' h_cm (plant) and model_h_cm too (:func:`task_h_cm`)."""
@@ -122,9 +129,7 @@ def sample_config(task: dict):
     params = apply_factors(FFSMSParameters.nominal(), factors)
     sc = load_scenario("s1")
     sc.base.disturbance = [0.0, 0.0, 0.0]  # Section 5.3: parametric uncertainty only
-    spec = sc.base.plant_params if task["perturb"] == "plant" else sc.base.model_params
-    spec.params.m, spec.params.I, spec.params.l, spec.params.r = (list(params.m), list(params.I),
-                                                                  list(params.l), list(params.r))
+    put_parameters(sc.base.plant_params if task["perturb"] == "plant" else sc.base.model_params, params)
     if task.get("h_range") is not None or task.get("model_h") is not None:
         sc.base.h_cm, sc.base.model_h_cm = task_h_cm(task)
     if task.get("fault") == "singular":  # testing aid: a path through a dynamic singularity

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import DiscreteStateIndex, LeafSystem
 
+from ffsms_drake.common.checks import finite_vector
 from ffsms_drake.estimation.ekf import (
     ExtendedKalmanFilter,
     FilterStep,
     KalmanFilterBase,
     check_covariance,
-    check_vector,
 )
 from ffsms_drake.estimation.ukf import UnscentedKalmanFilter
 
@@ -135,7 +135,7 @@ class KalmanEstimator(LeafSystem):
         P = check_covariance("P0", P0, n)
         if x0 is None:
             return np.zeros(n), P, np.array([0.0, 0.0, 1.0])
-        return check_vector("x0", x0, n), P, np.array([0.0, 0.0, 0.0])
+        return finite_vector("x0", x0, n), P, np.array([0.0, 0.0, 0.0])
 
     def set_initial_estimate(self, context, x0, P0, *, from_first_measurement: bool = False) -> None:
         """Restart the filter in ``context`` (this system's or its diagram's root context) from
@@ -176,7 +176,7 @@ class KalmanEstimator(LeafSystem):
             # the first estimate IS the first measurement's state: updating it with that same y again
             # would count y_0 twice and make P overconfident (NEES 10.9 against a bound of 8.1 on S4)
             if flags[_FROM_MEASURED] == 1.0:
-                x = check_vector("model.state_from_measured(y)", self.model.state_from_measured(y), n)
+                x = finite_vector("model.state_from_measured(y)", self.model.state_from_measured(y), n)
             return FilterStep(x=x, P=P, x_pred=x.copy(), P_pred=P.copy(), innovation=np.zeros(self.m),
                               S=None, nis=0.0)
         return self.filter._step(x, P, None, y)

@@ -27,3 +27,16 @@ def joint_vector(q, name: str = "q") -> np.ndarray:
     if q.shape != (3,):
         raise ValueError(f"{name} must have 3 entries, got shape {q.shape}")
     return q
+
+
+def finite_vector(name: str, v, n: int) -> np.ndarray:
+    """``v`` as a finite float vector of length n, or ValueError naming ``name``."""
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a vector of {n} numbers, got {v!r}") from None
+    if a.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a!r}")
+    return a

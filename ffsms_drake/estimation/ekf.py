@@ -40,6 +40,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ffsms_drake.common.checks import finite_vector
+
 __all__ = [
     "FFSMS_VELOCITY_PAIRS",
     "ExtendedKalmanFilter",
@@ -85,17 +87,6 @@ class FilterStep(NamedTuple):
 # -- checks ----------------------------------------------------------------------------------
 
 
-def check_vector(name: str, v, n: int) -> np.ndarray:
-    """``v`` as a finite float vector of length n, or ValueError naming ``name``."""
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a vector of {n} numbers, got {v!r}") from None
-    if a.shape != (n,):
-        raise ValueError(f"{name} must have shape ({n},), got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite, got {a!r}")
-    return a
 
 
 def check_covariance(name: str, A, n: int, *, definite: bool = False) -> np.ndarray:
@@ -209,9 +200,9 @@ def predict(x, P, u, model, Q):
         or (P, Q) is not symmetric PSD.
     """
     n = model.n_x
-    x = check_vector("x", x, n)
+    x = finite_vector("x", x, n)
     P = check_covariance("P", P, n)
-    u = check_vector("u", u, model.n_u)
+    u = finite_vector("u", u, model.n_u)
     Q = check_covariance("Q", Q, n)
     return _ekf_predict(x, P, u, model, Q)
 
@@ -244,9 +235,9 @@ def update(x, P, y, model, R, measurement_indices=None) -> Update:
         ValueError naming ``x``, ``P``, ``y``, ``R`` or ``measurement_indices``.
     """
     n = model.n_x
-    x = check_vector("x", x, n)
+    x = finite_vector("x", x, n)
     P = check_covariance("P", P, n)
-    y = check_vector("y", y, model.n_y)
+    y = finite_vector("y", y, model.n_y)
     idx = check_indices(measurement_indices, model.n_y)
     R = measurement_covariance(R, idx, model.n_y)
     return _ekf_update(x, P, y, model, R, idx)
@@ -319,22 +310,22 @@ class KalmanFilterBase:
 
     def predict(self, x, P, u):
         """(x_{k+1|k}, P_{k+1|k}) from (x, P) at k and u held over [t_k, t_{k+1})."""
-        return self._predict(check_vector("x", x, self.n_x), check_covariance("P", P, self.n_x),
-                             check_vector("u", u, self.n_u))
+        return self._predict(finite_vector("x", x, self.n_x), check_covariance("P", P, self.n_x),
+                             finite_vector("u", u, self.n_u))
 
     def update(self, x, P, y) -> Update:
         """The measurement update with the full measured vector y (n_y): :class:`Update`."""
-        return self._update(check_vector("x", x, self.n_x), check_covariance("P", P, self.n_x),
-                            check_vector("y", y, self.n_y))
+        return self._update(finite_vector("x", x, self.n_x), check_covariance("P", P, self.n_x),
+                            finite_vector("y", y, self.n_y))
 
     def step(self, x, P, u, y) -> FilterStep:
         """One cycle at t_k: predict (x, P) at k-1 with ``u`` (applied over [t_{k-1}, t_k)),
         then update with y_k. ``u=None``: no prediction, (x, P) is already the prior at t_k
         (the first sample)."""
-        x = check_vector("x", x, self.n_x)
+        x = finite_vector("x", x, self.n_x)
         P = check_covariance("P", P, self.n_x)
-        y = check_vector("y", y, self.n_y)
-        return self._step(x, P, None if u is None else check_vector("u", u, self.n_u), y)
+        y = finite_vector("y", y, self.n_y)
+        return self._step(x, P, None if u is None else finite_vector("u", u, self.n_u), y)
 
     def _step(self, x, P, u, y) -> FilterStep:
         """:meth:`step` on arrays already checked (float, right sizes, finite, P symmetric PSD)."""

@@ -39,6 +39,7 @@ import numbers
 
 import numpy as np
 
+from ffsms_drake.common.checks import finite_vector
 from ffsms_drake.estimation.ekf import (
     KalmanFilterBase,
     Update,
@@ -47,7 +48,6 @@ from ffsms_drake.estimation.ekf import (
     _symmetric,
     check_covariance,
     check_indices,
-    check_vector,
     measurement_covariance,
 )
 
@@ -104,7 +104,7 @@ def sigma_points(x, P, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0
 
     Raises ValueError naming ``x``, ``P`` (not symmetric PSD) or the UT parameters.
     """
-    x = check_vector("x", x, np.size(x))
+    x = finite_vector("x", x, np.size(x))
     P = check_covariance("P", P, x.size)
     c, Wm, Wc = ut_weights(x.size, alpha, beta, kappa)
     return _points(x, P, c), Wm, Wc
@@ -156,8 +156,8 @@ def predict(x, P, u, model, Q, alpha: float = 1.0, beta: float = 2.0, kappa: flo
     """
     n = model.n_x
     c, Wm, Wc = ut_weights(n, alpha, beta, kappa)
-    return _ukf_predict(check_vector("x", x, n), check_covariance("P", P, n),
-                        check_vector("u", u, model.n_u), model, check_covariance("Q", Q, n), c, Wm, Wc)
+    return _ukf_predict(finite_vector("x", x, n), check_covariance("P", P, n),
+                        finite_vector("u", u, model.n_u), model, check_covariance("Q", Q, n), c, Wm, Wc)
 
 
 def update(x, P, y, model, R, measurement_indices=None, alpha: float = 1.0, beta: float = 2.0,
@@ -168,8 +168,8 @@ def update(x, P, y, model, R, measurement_indices=None, alpha: float = 1.0, beta
     c, Wm, Wc = ut_weights(n, alpha, beta, kappa)
     idx = check_indices(measurement_indices, model.n_y)
     R = measurement_covariance(R, idx, model.n_y)
-    return _ukf_update(check_vector("x", x, n), check_covariance("P", P, n),
-                       check_vector("y", y, model.n_y), model, R, idx, c, Wm, Wc)
+    return _ukf_update(finite_vector("x", x, n), check_covariance("P", P, n),
+                       finite_vector("y", y, model.n_y), model, R, idx, c, Wm, Wc)
 
 
 class UnscentedKalmanFilter(KalmanFilterBase):

@@ -34,7 +34,7 @@ import numbers
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
-from ffsms_drake.common.checks import positive
+from ffsms_drake.common.checks import finite_vector, positive
 from ffsms_drake.model.barycentric import end_effector_lengths, inertia_coefficients
 from ffsms_drake.model.parameters import FFSMSParameters
 
@@ -221,15 +221,7 @@ class DiscreteFFSMSModel:
 
     @staticmethod
     def _vector(v, n, name):
-        try:
-            a = np.asarray(v, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a vector of {n} numbers, got {v!r}") from None
-        if a.shape != (n,):
-            raise ValueError(f"{name} must have shape ({n},), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite, got {a!r}")
-        return a
+        return finite_vector(name, v, n)
 
     def _x(self, x):
         return self._vector(x, self.n_x, "x")

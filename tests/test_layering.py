@@ -74,3 +74,52 @@ def test_a_back_import_breaks_the_contract(tmp_path, module, back_import):
     assert r.returncode != 0
     assert "0 kept, 1 broken" in r.stdout
     assert back_import.split()[-1] in r.stdout
+
+
+# Below the systems layer the code is math: no Drake systems framework (no LeafSystem, Diagram or
+# Simulator) and no plotting. import-linter forbids external packages only by their top-level name
+# (all of pydrake), so this part of the contract is checked on the syntax tree. The one exception is
+# Drake's LQR, a matrix function that happens to live in pydrake.systems.controllers (the brief asks
+# for Drake's (Discrete)LinearQuadraticRegulator rather than a hand-written Riccati solver).
+MATH_PACKAGES = ("common", "model", "mpc", "planning", "control", "analysis", "estimation")
+FORBIDDEN_BELOW_SYSTEMS = ("pydrake.systems", "matplotlib")
+ALLOWED_NAMES = {"pydrake.systems.controllers": {"LinearQuadraticRegulator", "DiscreteTimeLinearQuadraticRegulator"}}
+
+
+def _forbidden_imports(root: Path) -> list:
+    import ast
+
+    found = []
+    for package in MATH_PACKAGES:
+        for path in sorted((root / "ffsms_drake" / package).rglob("*.py")):
+            tree = ast.parse(path.read_text(), filename=str(path))
+            for node in ast.walk(tree):  # function-level imports count as much as top-level ones
+                if isinstance(node, ast.Import):
+                    pairs = [(a.name, None) for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module:
+                    pairs = [(node.module, {a.name for a in node.names})]
+                else:
+                    continue
+                for module, names in pairs:
+                    if not any(module == f or module.startswith(f + ".") for f in FORBIDDEN_BELOW_SYSTEMS):
+                        continue
+                    if names is not None and names <= ALLOWED_NAMES.get(module, set()):
+                        continue
+                    found.append(f"{path.relative_to(root)}:{node.lineno}: {module}")
+    return found
+
+
+def test_no_systems_framework_or_plotting_below_the_systems_layer():
+    assert _forbidden_imports(ROOT) == []
+
+
+@pytest.mark.parametrize("line", ["from pydrake.systems.framework import LeafSystem",
+                                  "import matplotlib.pyplot as plt",
+                                  "from pydrake.systems.controllers import LinearQuadraticRegulator, LinearSystem"])
+def test_a_planted_systems_import_is_found(tmp_path, line):
+    package = tmp_path / "ffsms_drake" / "model"
+    package.mkdir(parents=True)
+    (package / "planted.py").write_text(f"def f():\n    {line}\n")
+    for other in MATH_PACKAGES:
+        (tmp_path / "ffsms_drake" / other).mkdir(parents=True, exist_ok=True)
+    assert _forbidden_imports(tmp_path) == [f"ffsms_drake/model/planted.py:2: {line.split()[1]}"]

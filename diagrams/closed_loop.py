@@ -42,7 +42,7 @@ from ffsms_drake.systems.controllers import CartesianController, JointSpaceContr
 from ffsms_drake.systems.discrete_laguerre_mpc import DiscreteLaguerreMPCController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.estimators import KalmanEstimator
-from ffsms_drake.systems.free_floating_controllers import ThesisMomentumCartesianController
+from ffsms_drake.systems.free_floating_controllers import FreeFloatingController
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 from ffsms_drake.systems.noise import MeasurementNoise
 from ffsms_drake.systems.planner import JointTrajectoryPlanner, QuinticPlanner
@@ -374,10 +374,11 @@ def build_closed_loop(cfg: ClosedLoopConfig, *, log_torque: bool = False):
         ctrl = CartesianController(model_params, gains, use_mpc, c.singularity_threshold,
                                    integral_time_step=integral_step)
     else:
-        # the thesis's Cartesian law holds at h_CM = 0 only (Eq. (4-18)): the general law on its URDF
-        ctrl = ThesisMomentumCartesianController(momentum_law(model_params, gains, h_model), use_mpc,
-                                                 c.singularity_threshold, integral_time_step=integral_step)
-        log_torque = True  # its torque_series reads the general signal layout, not the logged 14
+        # the thesis's Cartesian law holds at h_CM = 0 only (Eq. (4-18)): the general law on its URDF,
+        # which reads the same 14 signals (one measured layout, ``model.signals``)
+        ctrl = FreeFloatingController(momentum_law(model_params, gains, h_model), use_mpc,
+                                      c.singularity_threshold, integral_time_step=integral_step)
+        log_torque = True  # the general law's torque is not recomputed from the logs
     ctrl = h["controller"] = builder.AddNamedSystem("controller", ctrl)
     builder.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
     if c.kind == "nmpc":

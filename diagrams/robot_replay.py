@@ -41,11 +41,14 @@ def _check_measured(robot: FreeFloatingPlant, measured) -> np.ndarray:
     return measured
 
 
-def plant_positions(robot: FreeFloatingPlant, measured) -> np.ndarray:
+def plant_positions(robot: FreeFloatingPlant, measured, t=None, cm_velocity=None) -> np.ndarray:
     """The MultibodyPlant positions (rows, nq) of logged ``measured`` rows of ``robot``.
 
-    Arm joints take q, the base joint the logged base pose: planar (x, y, theta), spatial the
-    quaternion (w, x, y, z) and position. Positions of no logged joint keep their defaults.
+    Arm joints take q, the base joint the logged base pose: spatial the quaternion (w, x, y, z)
+    and position; planar the attitude theta0 and the position that puts the system CM where it
+    is at time ``t``: at the origin plus ``cm_velocity`` (2, m/s: the linear momentum over the
+    total mass; default zero) times t (the planar layout measures no base position, and with no
+    external force the CM moves uniformly). Positions of no logged joint keep their defaults.
 
     Raises:
         ValueError: ``measured`` is not (rows, ``measured_size(n, mode)``) of finite values.
@@ -57,7 +60,12 @@ def plant_positions(robot: FreeFloatingPlant, measured) -> np.ndarray:
     x[:, arm] = measured[:, :n]
     i0 = plant.GetJointByName(BASE_JOINT).position_start()
     if robot.mode == "planar":
-        x[:, i0:i0 + 3] = measured[:, 2 * n:2 * n + 3]
+        drift = np.zeros(2) if cm_velocity is None else np.asarray(cm_velocity, float).reshape(2)
+        times = np.zeros(len(measured)) if t is None else np.asarray(t, float).reshape(-1)
+        for k, row in enumerate(measured):
+            centered = robot.model.centered_positions(row[:n], float(row[2 * n]))
+            x[k, i0:i0 + 3] = centered[i0:i0 + 3]
+            x[k, i0:i0 + 2] += drift * times[k]
     else:
         quat = measured[:, 2 * n + 3:2 * n + 7]
         # a logged quaternion is unit only to rounding; the joint expects it exactly
@@ -77,7 +85,7 @@ def _end_effector_path(robot: FreeFloatingPlant, measured: np.ndarray, z_plane: 
     """(3, rows) logged end-effector positions; planar logs have no z: the arm's plane."""
     n = robot.n
     if robot.mode == "planar":
-        xy = measured[:, 2 * n + 6:2 * n + 8]
+        xy = measured[:, 2 * n + 2:2 * n + 4]
         return np.vstack([xy.T, np.full(len(xy), z_plane)])
     return measured[:, 2 * n + 13:2 * n + 16].T
 
@@ -116,13 +124,14 @@ def _look_at(meshcat, points: np.ndarray, planar: bool) -> None:
 
 
 def robot_replay_html(robot: FreeFloatingPlant, t, measured, *, desired_path=None,
-                      fps: float = 32.0, meshcat=None) -> str:
+                      fps: float = 32.0, meshcat=None, cm_velocity=None) -> str:
     """Record a logged run of ``robot`` in Meshcat and return the replay page (``StaticHtml``).
 
     Args:
         robot: the FreeFloatingPlant that was simulated (left untouched).
-        t: (rows,) log times, s; measured: (rows, 2n + 12 planar / 2n + 26 spatial) its
+        t: (rows,) log times, s; measured: (rows, 2n + 8 planar / 2n + 26 spatial) its
             logged ``measured`` output.
+        cm_velocity: planar: the system CM's velocity (2, m/s), as ``plant_positions``.
         desired_path: optional (k, 3) points, m (planar: (k, 2) also, in the arm's plane),
             drawn as a line beside the logged end-effector path.
         fps: frames per second of the recording; each frame shows the latest logged row.
@@ -134,8 +143,7 @@ def robot_replay_html(robot: FreeFloatingPlant, t, measured, *, desired_path=Non
             ``measured``, fps <= 0.
         RuntimeError: Meshcat could not start (one line).
     """
-    x = plant_positions(robot, measured)
-    measured = np.asarray(measured, float)
+    measured = _check_measured(robot, measured)
     t = np.asarray(t, float).reshape(-1)
     if t.shape != (len(measured),) or not np.all(np.diff(t) >= 0):
         raise ValueError(f"t must be ({len(measured)},) non-decreasing times, got shape {t.shape}")
@@ -176,6 +184,8 @@ def robot_replay_html(robot: FreeFloatingPlant, t, measured, *, desired_path=Non
     bodies = [plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())]  # 0: the world
     frames = frame_times(t, fps)
     rows = np.searchsorted(t, frames, side="right") - 1  # the latest row at or before each frame
+    x = plant_positions(robot, measured[rows], t[rows], cm_velocity)  # the frames' rows only
+    rows = np.arange(len(rows))
     # positions only: the visualizer reads poses, so velocities need not be set
     viz.StartRecording(set_transforms_while_recording=False)
     for tf, i in zip(frames, rows):

@@ -32,8 +32,8 @@ class FreeFloatingTorqueLaw(LeafSystem):
         - error
 
     - ``desired`` (3m): [x_d, x_d', x_d''] of the m tracked axes (``FreeFloatingLaw``).
-    - ``measured``: the plant's measured vector (``FreeFloatingPlant``: 2n + 12 planar,
-      2n + 26 spatial).
+    - ``measured``: the plant's measured vector (``model.signals.MeasuredLayout``: 2n + 8 planar,
+      2n + 26 spatial; for the thesis's arm its 14 signals).
     - ``integral`` (m): int e dt; ``u_mpc`` (m): the MPC's auxiliary acceleration.
     - ``tau`` (n): N m (N for a prismatic joint); ``error`` (2m): [e, e'].
 
@@ -153,70 +153,4 @@ class FreeFloatingController(Diagram):
         builder.BuildInto(self)
 
 
-def thesis_to_general_matrix() -> np.ndarray:
-    """G (18 x 14): the thesis's 14 measured signals (Section 4.4) in the general planar layout of a
-    3-joint ``FreeFloatingPlant`` (q, q', base (x, y, theta), base rates, end-effector pose, rates).
-
-    The base's x, y and their rates, which the 14 signals do not carry, are set to zero: the laws
-    read the base pose only for the world-frame J*, which does not depend on the base position.
-    """
-    G = np.zeros((18, 14))
-    for i in range(6):
-        G[i, i] = 1.0  # q, q'
-    G[8, 6] = G[11, 7] = 1.0  # theta0, theta0'
-    for i in range(6):
-        G[12 + i, 8 + i] = 1.0  # end-effector pose and rates
-    return G
-
-
-class ThesisMomentumCartesianController(Diagram):
-    """The thesis's arm in Cartesian space with angular momentum: the general law on its URDF.
-
-    .. pydrake_system::
-
-        name: ThesisMomentumCartesianController
-        input_ports:
-        - desired
-        - measured
-        - u_mpc (only with use_mpc)
-        output_ports:
-        - tau
-        - error
-        - integral (only with K_I)
-
-    The thesis derives its Cartesian law for h_CM = 0 (Eq. (4-18)). With h_CM != 0 the
-    end-effector moves with the drifting base even at q' = 0 (x' = J q' + (h / D) [-y_E, x_E, 1]),
-    so this controller runs the general law (``FreeFloatingLaw``: x'' = J* q'' + a_0, with a_0 and
-    b* at the model's momentum) on a FreeFloatingModel of the controller's parameters
-    (``ffsms_urdf``), fed the 14 signals of Section 4.4 through :func:`thesis_to_general_matrix`.
-    Ports as ``CartesianController`` (measured: the 14 signals). At h_CM = 0 it equals the
-    thesis's law to rounding (``tests/diagrams/test_robot_loop.py``: Scenario 1 to 3e-10 N m).
-
-    Args:
-        law: a Cartesian FreeFloatingLaw on the thesis's arm (3 joints, planar).
-        use_mpc, singularity_threshold, integral_time_step: as ``FreeFloatingController``.
-    """
-
-    def __init__(self, law: FreeFloatingLaw, use_mpc: bool = False, singularity_threshold: float = 0.1,
-                 integral_time_step: float | None = None):
-        super().__init__()
-        if law.n != 3 or law.mode != "planar" or law.space != "cartesian":
-            raise ValueError("law must be a planar Cartesian FreeFloatingLaw of a 3-joint arm")
-        builder = DiagramBuilder()
-        inner = self.inner = builder.AddNamedSystem("general", FreeFloatingController(
-            law, use_mpc, singularity_threshold, integral_time_step))
-        self.law = inner.law
-        adapt = builder.AddNamedSystem("signals", MatrixGain(thesis_to_general_matrix()))
-        builder.Connect(adapt.get_output_port(), inner.GetInputPort("measured"))
-        builder.ExportInput(inner.GetInputPort("desired"), "desired")
-        builder.ExportInput(adapt.get_input_port(), "measured")
-        if use_mpc:
-            builder.ExportInput(inner.GetInputPort("u_mpc"), "u_mpc")
-        for name in ("tau", "error") + (("integral",) if law.has_integral else ()):
-            builder.ExportOutput(inner.GetOutputPort(name), name)
-        builder.BuildInto(self)
-        self.space, self.use_mpc, self.singularity_threshold = "cartesian", bool(use_mpc), singularity_threshold
-
-
-__all__ = ["FreeFloatingController", "FreeFloatingTorqueLaw", "ThesisMomentumCartesianController",
-           "thesis_to_general_matrix"]
+__all__ = ["FreeFloatingController", "FreeFloatingTorqueLaw"]

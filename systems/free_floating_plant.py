@@ -27,6 +27,7 @@ from ffsms_drake.model.free_floating import (
     apply_inertia_factors,
     parse_into,
 )
+from ffsms_drake.model.signals import MeasuredLayout
 
 
 def _quaternion_wxyz(R: RotationMatrix) -> list:
@@ -36,8 +37,9 @@ def _quaternion_wxyz(R: RotationMatrix) -> list:
 
 
 def measured_size(n: int, mode: str) -> int:
-    """Size of ``measured`` for n arm joints: 2n + 12 (planar) or 2n + 26 (spatial)."""
-    return 2 * n + (12 if mode == "planar" else 26)
+    """Size of ``measured`` for n arm joints: 2n + 8 (planar) or 2n + 26 (spatial)
+    (``ffsms_drake.model.signals.MeasuredLayout``)."""
+    return MeasuredLayout(n, mode).size
 
 
 class _FreeFloatingMeasurement(LeafSystem):
@@ -72,9 +74,9 @@ class _FreeFloatingMeasurement(LeafSystem):
         self._p_BE = self._X_BE.translation()
         picks = [j.position_start() for j in arm] + [nq + j.velocity_start() for j in arm]
         if self._planar:
-            # (x, y, theta) and their rates straight from the PlanarJoint: theta keeps its winding
-            picks += [base.position_start() + k for k in range(3)]
-            picks += [nq + base.velocity_start() + k for k in range(3)]
+            # theta and theta' straight from the PlanarJoint (theta keeps its winding); the layout
+            # has no base position (``MeasuredLayout``)
+            picks += [base.position_start() + 2, nq + base.velocity_start() + 2]
             self._theta_E = model.theta_E  # the model's theta + sum s_i q_i + c, winding kept
         self._pick = operator.itemgetter(*picks)
         self._n = len(arm)
@@ -94,7 +96,7 @@ class _FreeFloatingMeasurement(LeafSystem):
         picked = np.array(self._pick(self.x_port.Eval(context).tolist()))
         if self._planar:
             n = self._n
-            theta_E = self._theta_E(picked[2 * n + 2], picked[:n])
+            theta_E = self._theta_E(picked[2 * n], picked[:n])
             p = X_WE.translation()
             output.SetFromVector(np.concatenate([picked, [p[0], p[1], theta_E],
                                                  [V_WE[3], V_WE[4], V_WE[2]]]))
@@ -124,9 +126,9 @@ class FreeFloatingPlant(Diagram):
     own actuators (URDF transmissions), if any, are left at zero and effort limits are not
     applied. ``measured``, world frame, from the plant's kinematics (q in rad or m):
 
-    * planar (2n + 12): q (n), q' (n), base (x, y, theta), base (x', y', theta'),
-      end-effector (x_E, y_E, theta_E), (x_E', y_E', theta_E'); m, rad, m/s, rad/s. theta
-      and theta_E keep their winding (theta_E = theta + the signed sum of q + a constant);
+    * planar (2n + 8): q (n), q' (n), theta0, theta0', end-effector (x_E, y_E, theta_E),
+      (x_E', y_E', theta_E'); m, rad, m/s, rad/s (for 3 joints the thesis's 14 signals). theta0
+      and theta_E keep their winding (theta_E = theta0 + the signed sum of q + a constant);
     * spatial (2n + 26): q (n), q' (n), base position (3, m), base attitude as a unit
       quaternion (w, x, y, z) with w >= 0 (4), base twist [w; v] (6, rad/s then m/s),
       end-effector position (3), quaternion (4) and twist [w; v] (6) likewise.

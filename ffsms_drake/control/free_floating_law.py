@@ -40,38 +40,10 @@ from ffsms_drake.control.task_space import (
     orientation_error,
 )
 from ffsms_drake.model.free_floating import FreeFloatingModel
-
-SPACES = ("joint", "cartesian")
+from ffsms_drake.model.signals import SPACES, MeasuredLayout
 
 # spatial J* rows are Drake's [w; v]; the task's axes are [v; w] (position first, as the error)
 _POSITION_FIRST = [3, 4, 5, 0, 1, 2]
-
-
-class MeasuredLayout:
-    """Where each signal sits in a ``FreeFloatingPlant``'s measured vector (n joints, a mode).
-
-    ``joint_only``: the plant's ``joint_measured`` vector instead, [q, q'] (2n): all a joint-space
-    law reads (the encoders), picked from the plant's state in C++.
-    """
-
-    def __init__(self, n: int, mode: str, joint_only: bool = False):
-        self.n, self.mode = n, mode
-        self.q, self.qdot = slice(0, n), slice(n, 2 * n)
-        b = 2 * n
-        if mode not in ("planar", "spatial"):
-            raise ValueError(f"mode must be 'planar' or 'spatial', got {mode!r}")
-        if joint_only:
-            self.size = b
-        elif mode == "planar":
-            self.base_pose, self.base_rate = slice(b, b + 3), slice(b + 3, b + 6)
-            self.ee_pose, self.ee_rate = slice(b + 6, b + 9), slice(b + 9, b + 12)
-            self.size = b + 12
-        elif mode == "spatial":
-            self.base_position, self.base_quaternion = slice(b, b + 3), slice(b + 3, b + 7)
-            self.base_twist = slice(b + 7, b + 13)
-            self.ee_position, self.ee_quaternion = slice(b + 13, b + 16), slice(b + 16, b + 20)
-            self.ee_twist = slice(b + 20, b + 26)
-            self.size = b + 26
 
 
 def task_size(space: str, mode: str, n: int) -> int:
@@ -135,11 +107,12 @@ class FreeFloatingLaw:
 
     # ---- pieces of the measured vector -----------------------------------------------------
     def base_pose(self, y):
-        """The base pose the model needs for a world-frame J* (Cartesian space): planar (x, y, theta),
-        spatial a RigidTransform."""
+        """The base pose the model needs for a world-frame J* (Cartesian space): planar (0, 0, theta0),
+        spatial a RigidTransform. The planar layout carries no base position: J* and a_0 do not
+        depend on it (a translation of the whole system)."""
         L = self.layout
         if self.mode == "planar":
-            return y[L.base_pose]
+            return (0.0, 0.0, y[L.theta0])
         return RigidTransform(RotationMatrix(_rotation(y[L.base_quaternion])), y[L.base_position])
 
     def tracked(self, y):

@@ -13,21 +13,18 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from ffsms_drake.control.control_laws import model_based_torque
-from ffsms_drake.control.free_floating_law import FreeFloatingLaw, MeasuredLayout, task_size
+from ffsms_drake.control.free_floating_law import FreeFloatingLaw, task_size
 from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.control.task_space import RedundancyRule
 from ffsms_drake.model.free_floating import END_EFFECTOR_FRAME, FreeFloatingModel
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
-from ffsms_drake.model.signals import measured_from_state
+from ffsms_drake.model.signals import MEASURED_NAMES, MeasuredLayout, measured_from_state
 from ffsms_drake.model.urdf import ffsms_urdf
 from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant
 
 ROBOTS = Path(__file__).parents[2] / "scenarios" / "robots"
 EE = ("end_effector", [0.0, 0.0, 0.0])
-# the 14 thesis signals inside the general planar vector of n = 3 (2n + 12 = 18): q, q', theta0,
-# theta0', x_E, y_E, theta_E and their rates
-THESIS_IN_GENERAL = [0, 1, 2, 3, 4, 5, 8, 11, 12, 13, 14, 15, 16, 17]
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +37,8 @@ def thesis():
 
 
 def _thesis_states(rng, thesis, count):
-    """(q, q', theta0, 14 thesis signals, 2n + 12 general signals) away from singularities."""
+    """(q, q', theta0, the 14 thesis signals from the closed forms, the plant's measured vector)
+    away from singularities."""
     p, model, plant, ctx, _ = thesis
     out = []
     while len(out) < count:
@@ -55,7 +53,10 @@ def _thesis_states(rng, thesis, count):
 
 
 def test_layouts_and_sizes():
-    assert MeasuredLayout(3, "planar").size == 18 and MeasuredLayout(7, "spatial").size == 40
+    assert MeasuredLayout(3, "planar").size == 14 and MeasuredLayout(7, "spatial").size == 40
+    assert MeasuredLayout(3, "planar").names == MEASURED_NAMES  # the thesis's 14, in its order
+    assert MeasuredLayout(4, "planar").names[8:] == ("theta0", "theta0dot", "x_E", "y_E", "theta_E",
+                                                    "x_Edot", "y_Edot", "theta_Edot")
     assert task_size("joint", "spatial", 7) == 7 and task_size("cartesian", "planar", 4) == 3
     assert task_size("cartesian", "spatial", 7) == 6
     with pytest.raises(ValueError, match="space must be one of"):
@@ -68,7 +69,7 @@ def test_plants_agree_on_the_thesis_state(rng, thesis):
     """Precondition of the comparison: both plants describe the same physical state (x_E, y_E
     from the system CM in both)."""
     for *_, y14, y in _thesis_states(rng, thesis, 10):
-        assert np.abs(y[THESIS_IN_GENERAL] - y14).max() <= 1e-13
+        assert np.abs(y - y14).max() <= 1e-13
 
 
 @pytest.mark.parametrize("space", ["joint", "cartesian"])

@@ -34,7 +34,7 @@ from ffsms_drake.model.reduced_model import reduced_model
 from ffsms_drake.model.signals import THETA0, THETA0DOT, XDOT, X, measured_from_state
 from ffsms_drake.scenarios.scenario import load_scenario
 from ffsms_drake.systems.controllers import CartesianController
-from ffsms_drake.systems.free_floating_controllers import ThesisMomentumCartesianController
+from ffsms_drake.systems.free_floating_controllers import FreeFloatingController
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
 
 NOMINAL = FFSMSParameters.nominal()
@@ -234,7 +234,7 @@ def _cases(rng, h, count=20):
 def test_general_law_at_zero_momentum_is_the_thesis_law(rng):
     """PID gains with u_MPC and int e set, 20 random states: measured 3.6e-15 relative."""
     thesis = CartesianController(NOMINAL, GAINS, use_mpc=True)
-    general = ThesisMomentumCartesianController(momentum_law(NOMINAL, GAINS, 0.0), use_mpc=True)
+    general = FreeFloatingController(momentum_law(NOMINAL, GAINS, 0.0), use_mpc=True, singularity_threshold=0.1)
     worst = 0.0
     for _, _, _, y, d, z, u in _cases(rng, 0.0):
         t1, t2 = _torque(thesis, d, y, z, u), _torque(general, d, y, z, u)
@@ -259,7 +259,7 @@ def test_general_law_gives_the_commanded_acceleration_with_momentum(rng, h):
     """At h != 0 the general law's torque makes the true x'' = x_d'' + K_D e' + K_P e + K_I int e + u_MPC.
     Measured (20 states): 7.2e-11 (h = 20), 1.3e-10 (h = -35) relative; the thesis's h = 0 law
     misses by 7.4e-3 and 1.1e-2 relative."""
-    general = ThesisMomentumCartesianController(momentum_law(NOMINAL, GAINS, h), use_mpc=True)
+    general = FreeFloatingController(momentum_law(NOMINAL, GAINS, h), use_mpc=True, singularity_threshold=0.1)
     thesis = CartesianController(NOMINAL, GAINS, use_mpc=True)
     kp, kd, ki = (np.asarray(g, float) for g in (GAINS.kp, GAINS.kd, GAINS.ki))
     worst = worst_thesis = 0.0

@@ -49,11 +49,9 @@ def test_s1_through_the_general_path_equals_todays_logs(thesis_urdf, run):
     cfg = load_scenario("s1").run_config(run, plant="multibody")
     a, b = simulate(cfg), simulate_robot(_s1_as_robot(cfg, thesis_urdf))
     assert np.array_equal(a.t, b.t)
-    n = 3  # general planar layout: q, q', base (x, y, theta), base rates, end-effector pose, rates
     assert np.abs(a.desired - b.desired).max() < 1e-12
-    assert np.abs(a.measured[:, 0:6] - b.measured[:, 0:2 * n]).max() < 1e-9
-    assert np.abs(a.measured[:, 6] - b.measured[:, 2 * n + 2]).max() < 1e-9  # theta0
-    assert np.abs(a.measured[:, 8:14] - b.measured[:, 2 * n + 6:2 * n + 12]).max() < 1e-9
+    assert a.measured.shape == b.measured.shape  # one layout: the thesis's 14 signals for n = 3
+    assert np.abs(a.measured - b.measured).max() < 1e-9
     assert np.abs(a.error - b.error).max() < 1e-9
     assert np.abs(a.tau - b.tau).max() < 1e-9
     if a.u_mpc is not None:

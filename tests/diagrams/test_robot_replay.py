@@ -50,7 +50,7 @@ def _log(robot, rows=4):
 def _ee_position(robot, measured):
     n = robot.n
     if robot.mode == "planar":
-        return np.column_stack([measured[:, 2 * n + 6:2 * n + 8], np.zeros(len(measured))])
+        return np.column_stack([measured[:, 2 * n + 2:2 * n + 4], np.zeros(len(measured))])
     return measured[:, 2 * n + 13:2 * n + 16]
 
 
@@ -177,8 +177,8 @@ def test_frames_cover_the_whole_log():
 def test_wrong_shapes_are_refused():
     robot = FreeFloatingPlant(ROBOTS / "planar4.urdf", end_effector=EE, mode="planar")
     measured = _log(robot, 2)
-    for bad in (np.hstack([measured, measured[:, :1]]), measured[:, :-1], measured[0], np.zeros((0, 20))):
-        with pytest.raises(ValueError, match=r"measured must be \(rows, 20\) for 4 joints in planar mode"):
+    for bad in (np.hstack([measured, measured[:, :1]]), measured[:, :-1], measured[0], np.zeros((0, 16))):
+        with pytest.raises(ValueError, match=r"measured must be \(rows, 16\) for 4 joints in planar mode"):
             robot_replay_html(robot, T[:2], bad)
     nan = measured.copy()
     nan[1, 3] = np.nan

@@ -25,7 +25,7 @@ def test_run_writes_metrics_figures_and_logs(tmp_path):
     pc = m["path_check"]
     assert pc["min_singularity_measure"] > pc["threshold"] > 0
     z = np.load(tmp_path / "p4" / "timeseries.npz")
-    assert z["pd_mpc/measured"].shape[1] == 2 * 4 + 12 and z["pd_mpc/tau"].shape[1] == 4
+    assert z["pd_mpc/measured"].shape[1] == 2 * 4 + 8 and z["pd_mpc/tau"].shape[1] == 4
     with pytest.raises(Exception, match="exists"):  # not overwritten without force
         robot.run("planar4_cartesian", tmp_path / "p4", t_final=0.5)
 

@@ -74,7 +74,7 @@ def test_ports_and_tau_against_the_law(rng, name, space, kind):
     n, m = law.n, law.m
     sys = FreeFloatingTorqueLaw(law, use_mpc=kind == "pd+mpc", singularity_threshold=1e-3)
     # a joint-space law reads the plant's joint_measured [q, q'], a Cartesian one the whole vector
-    size = 2 * n if space == "joint" else 2 * n + (12 if law.mode == "planar" else 26)
+    size = 2 * n if space == "joint" else 2 * n + (8 if law.mode == "planar" else 26)
     assert sys.GetInputPort("desired").size() == 3 * m and sys.GetInputPort("measured").size() == size
     assert sys.HasInputPort("integral") == (kind == "pid")
     assert sys.HasInputPort("u_mpc") == (kind == "pd+mpc")

@@ -17,6 +17,7 @@ from pydrake.systems.primitives import LogVectorOutput, Sine
 from ffsms_drake.model import kinematics
 from ffsms_drake.model.free_floating import FreeFloatingModel, ModelError
 from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.model.signals import MeasuredLayout
 from ffsms_drake.model.urdf import ffsms_urdf
 from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant, measured_size
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
@@ -65,7 +66,7 @@ def test_ports_and_sizes(name, mode, n):
     assert sys.n == n == sys.model.n and sys.mode == mode
     assert sys.num_input_ports() == 1 and sys.GetInputPort("tau").size() == n
     assert sys.GetOutputPort("measured").size() == measured_size(n, mode) == \
-        2 * n + (12 if mode == "planar" else 26)
+        2 * n + (8 if mode == "planar" else 26)
     nx = 2 * (n + 3) if mode == "planar" else 2 * n + 13
     assert sys.GetOutputPort("multibody_state").size() == nx == ctx.num_continuous_states()
     assert sys.HasOutputPort("query_object") and ctx.num_discrete_state_groups() == 0
@@ -207,9 +208,6 @@ def _thesis_pair(params, h_cm):
     return old, new
 
 
-# the 14 signals of MultibodyFFSMSPlant out of FreeFloatingPlant's 18 (n = 3): q, q', theta0,
-# theta0', x_E, y_E, theta_E, x_E', y_E', theta_E'
-THESIS_PICK = [0, 1, 2, 3, 4, 5, 8, 11, 12, 13, 14, 15, 16, 17]
 
 
 def test_thesis_arm_measured_equals_multibody_plant():
@@ -223,7 +221,7 @@ def test_thesis_arm_measured_equals_multibody_plant():
         old.set_initial_state(c_old, q, qd, th0)
         new.set_initial_state(c_new, q, qd, (0.0, 0.0, th0), h_cm)
         a = old.GetOutputPort("measured").Eval(c_old)
-        b = new.GetOutputPort("measured").Eval(c_new)[THESIS_PICK]
+        b = new.GetOutputPort("measured").Eval(c_new)  # one layout: for n = 3 the thesis's 14 signals
         worst = max(worst, np.abs(a - b).max())
     print(f"thesis arm, measured vs MultibodyFFSMSPlant: {worst:.2e}")
     assert worst < 1e-12
@@ -237,7 +235,7 @@ def test_thesis_arm_open_loop_agrees_with_multibody_plant():
         (old, lambda s, c: s.set_initial_state(c, q0, qd0, th0)),
         (new, lambda s, c: s.set_initial_state(c, q0, qd0, (0.0, 0.0, th0), h_cm)),
     ], AMPLITUDES["thesis"])
-    a, b = m_old.data(), m_new.data()[THESIS_PICK]
+    a, b = m_old.data(), m_new.data()
     err = np.abs(a - b).max()
     print(f"thesis arm, 6 s open loop vs MultibodyFFSMSPlant: {err:.2e} (signals up to {np.abs(a).max():.3g})")
     assert np.abs(a[:3, -1] - q0).max() > 0.3 and err < 1e-9
@@ -250,7 +248,8 @@ def test_set_initial_state_and_sources(tmp_path):
     pc = sys.plant_context(ctx)
     np.testing.assert_allclose(sys.plant.CalcCenterOfMassPositionInWorld(pc), 0.0, atol=1e-14)
     y = sys.GetOutputPort("measured").Eval(ctx)
-    assert y[10] == 0.7 and np.all(y[4:8] == 0.0)
+    lay = MeasuredLayout(4, "planar")
+    assert y[lay.theta0] == 0.7 and np.all(y[lay.qdot] == 0.0)
     with pytest.raises(ModelError, match="4 entries"):
         sys.set_initial_state(ctx, [0.1, 0.2])
     with pytest.raises(ModelError, match="RotationMatrix"):
@@ -320,12 +319,13 @@ def test_model_end_effector_pose_is_the_measured_one(name, mode):
         y = sys.GetOutputPort("measured").Eval(ctx)
         pose = sys.model.end_effector_pose(q, att)
         if mode == "planar":
-            err = np.abs(y[2 * n + 6:2 * n + 9] - pose).max()
+            err = np.abs(y[MeasuredLayout(n, mode).ee_pose] - pose).max()
             if name == "thesis":
                 ref = kinematics.end_effector_pose(FFSMSParameters.nominal(), q, att)
                 err = max(err, np.abs(pose - ref).max())
         else:
-            p, quat = y[2 * n + 13:2 * n + 16], y[2 * n + 16:2 * n + 20]
+            lay = MeasuredLayout(n, mode)
+            p, quat = y[lay.ee_position], y[lay.ee_quaternion]
             err = max(np.abs(p - pose.translation()).max(),
                       np.abs(RotationMatrix(Quaternion(quat)).matrix() - pose.rotation().matrix()).max())
         worst = max(worst, err)

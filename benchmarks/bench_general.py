@@ -4,13 +4,13 @@ The run is ``scenarios/spatial7_joint.yaml``, controller ``pd`` (6 s): a 7-joint
 satellite (quaternion base), the model-based joint-space PD law (``FreeFloatingLaw.torque``,
 H* a_cmd + b* from the controller's FreeFloatingModel) evaluated at every integrator stage.
 
-* ours: ``simulate_robot`` (Drake Simulator over planner -> FreeFloatingController ->
+* ours: ``simulate`` (Drake Simulator over planner -> FreeFloatingController ->
   FreeFloatingPlant, loggers at every step) with its automatic integrator,
-  ``RobotLoopConfig.simulator_config()``: RK5 (Dormand-Prince), fixed step 1/128 s, no error
-  control. Timed: ``RobotLoopResult.wall_time_s`` (the Simulator, the run and the results; the
+  ``LoopConfig.simulator_config()``: RK5 (Dormand-Prince), fixed step 1/128 s, no error
+  control. Timed: ``LoopResult.wall_time_s`` (the Simulator, the run and the results; the
   diagram's build is excluded, as in ``bench_closed_loop.py``).
 * SciPy: a plain loop over the same functions. The plant, the law and the start come from
-  ``build_robot_loop`` of the same configuration (the very FreeFloatingPlant's MultibodyPlant
+  ``build_loop`` of the same configuration (the very FreeFloatingPlant's MultibodyPlant
   and the very FreeFloatingLaw object); the state x is the MultibodyPlant's positions and
   velocities (27: base quaternion and position, 7 joints; base [w; v], 7 rates). rhs(t, x) sets
   a context of that MultibodyPlant of its own (a copy of the plant's parameters), builds the
@@ -55,7 +55,7 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 from scipy.integrate import RK45, solve_ivp
 
-from ffsms_drake.diagrams.robot_loop import build_robot_loop, simulate_robot
+from ffsms_drake.diagrams.closed_loop import build_loop, simulate
 from ffsms_drake.model.free_floating import BASE_JOINT
 from ffsms_drake.scenarios.robot import load_robot_scenario
 
@@ -66,18 +66,11 @@ def config(t_final=None):
     return load_robot_scenario(SCENARIO).run_config(RUN, t_final=t_final)
 
 
-def _momentum(value):
-    """The plant's momentum as ``FreeFloatingPlant.set_initial_state`` takes it (as simulate_robot)."""
-    if not value:
-        return None
-    return float(value[0]) if len(value) == 1 else list(value)
-
-
 # ---- ours --------------------------------------------------------------------------------------
 def ours_run(cfg):
     """(wall s, derivative evaluations, logged t, logged q (rows per step))."""
     sims = []
-    r = simulate_robot(cfg, on_simulator=sims.append)
+    r = simulate(cfg, on_simulator=sims.append)
     n = len(r.joint_names)
     return r.wall_time_s, sims[0].get_integrator().get_num_derivative_evaluations(), r.t, r.measured[:, :n]
 
@@ -95,7 +88,7 @@ class PlainLoop:
     """The closed loop of ``cfg`` as x0 and rhs(t, x) over the same MultibodyPlant and law."""
 
     def __init__(self, cfg):
-        _, h = build_robot_loop(cfg)  # the very plant, law and start ours runs on (diagram unused)
+        _, h = build_loop(cfg)  # the very plant, law and start ours runs on (diagram unused)
         ffp, self.law, start = h["plant"], h["law"], h["start"]
         self.traj = start.trajectory
         mbp = self.mbp = ffp.plant
@@ -108,10 +101,10 @@ class PlainLoop:
         self.bq = np.arange(base.position_start(), base.position_start() + 7)  # w x y z, x y z
         self.bv = nq + np.arange(base.velocity_start(), base.velocity_start() + 6)  # [w; v]
         self.avx = nq + self.av
-        # the initial state exactly as simulate_robot sets it, on the plant diagram's own context
+        # the initial state exactly as simulate (run_loop) sets it, on the plant diagram's own context
         dctx = ffp.CreateDefaultContext()
-        ffp.set_inertia_factors(dctx, cfg.plant_inertia_factors or None)
-        ffp.set_initial_state(dctx, start.q0, np.zeros(self.n), start.base_attitude, _momentum(cfg.momentum))
+        ffp.set_inertia_factors(dctx, cfg.robot.inertia_factors or None)
+        ffp.set_initial_state(dctx, start.q0, np.zeros(self.n), start.base_attitude, cfg.plant_momentum())
         pc = ffp.plant_context(dctx)
         self.x0 = mbp.GetPositionsAndVelocities(pc).copy()
         self.ffp, self.dctx = ffp, dctx

@@ -39,8 +39,9 @@ import statistics
 import numpy as np
 
 from ffsms_drake.diagrams.closed_loop import simulate
-from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, ParametersSpec, TrajectoryConfig
-from ffsms_drake.model.parameters import FFSMSParameters, FFSMSParametersConfig
+from ffsms_drake.diagrams.loop_config import LoopConfig, TrajectoryConfig
+from ffsms_drake.diagrams.robot_spec import ThesisArmConfig
+from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.mpc.nmpc import NMPCSettings
 
 S1 = TrajectoryConfig(space="cartesian", t_f=6.0, start=[0.2675, 1.9220, 195.0], end=[-2.0, 1.8, 170.0],
@@ -57,22 +58,16 @@ STUDY = (  # (period, horizon, intervals), s
 )
 
 
-def _spec(params):
-    """A ParametersSpec holding ``params`` (the configuration's way to name a parameter set)."""
-    return ParametersSpec(params=FFSMSParametersConfig(m=list(params.m), I=list(params.I), l=list(params.l),
-                                                       r=list(params.r)))
-
-
 def run_s1(t_final, settings, period, plant="analytic", disturbance_gain=0.5, *, trajectory=S1,
            disturbance=DISTURBANCE, plant_params=None, model_params=None):
     """One S1-like run (or another trajectory) through ``simulate`` with ``controller.kind: nmpc``;
     returns dict(err (3,), late (3,), wall, stats, summary, evals)."""
-    cfg = ClosedLoopConfig(plant=plant, trajectory=copy.deepcopy(trajectory), t_final=float(t_final),
+    cfg = LoopConfig(plant=plant, trajectory=copy.deepcopy(trajectory), t_final=float(t_final),
                            disturbance=list(disturbance or (0.0, 0.0, 0.0)))
     if plant_params is not None:
-        cfg.plant_params = _spec(plant_params)
+        cfg.robot.thesis_arm = ThesisArmConfig.of(plant_params)
     if model_params is not None:
-        cfg.model_params = _spec(model_params)
+        cfg.model.thesis_arm = ThesisArmConfig.of(model_params)
     cfg.controller.kind = "nmpc"
     n = cfg.controller.nmpc
     n.period, n.disturbance_gain = float(period), float(disturbance_gain)

@@ -111,8 +111,8 @@ def _desired(traj):
 def scipy_run(cfg, rtol=1e-10, atol=1e-12):
     """The closed loop of ``cfg`` integrated by solve_ivp; returns (t_grid, tracked, nfev, wall)."""
     t0 = time.perf_counter()
-    plant_p, model_p = cfg.plant_params.build("p"), cfg.model_params.build("m")
-    traj, gains = cl.trajectory_of(cfg), cl.gains_of(cfg)
+    plant_p, model_p = cfg.plant_parameters(), cfg.model_parameters()
+    traj, gains = cl.trajectory_of(cfg), cl.cfg.gains()
     desired = _desired(traj)
     plant = _Plant(cfg.plant, plant_p)
     model = ReducedModel(model_p)

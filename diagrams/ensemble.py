@@ -2,7 +2,7 @@
 
 ``simulate_ensemble(configs)`` wires the members into one diagram of the
 ensemble systems (``ffsms_drake.systems.ensemble``), runs it once and returns
-one :class:`ClosedLoopResult` per member, the same numbers ``simulate(config)``
+one :class:`LoopResult` per member, the same numbers ``simulate(config)``
 gives for that member alone (bit for bit with the fixed-step integrators that
 ``auto_simulator`` chooses; the tests check it). The Monte-Carlo uses it for
 its chunks of samples.
@@ -27,20 +27,13 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Integrator
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import (
-    ClosedLoopResult,
-    gains_of,
-    initial_configuration,
-    log_output,
-    mpc_designs,
-    read_logs,
-    run_loop,
-    schedule_of,
-    trajectory_of,
-)
-from ffsms_drake.diagrams.loop_config import ClosedLoopConfig
+from ffsms_drake.diagrams.closed_loop import THESIS_JOINTS, run_loop
+from ffsms_drake.diagrams.controller_parts import mpc_designs, schedule_of
+from ffsms_drake.diagrams.loop_config import LoopConfig
+from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output, read_logs
+from ffsms_drake.diagrams.loop_start import initial_configuration, trajectory_of
 from ffsms_drake.model.reduced_model import ReducedModel
-from ffsms_drake.model.signals import tracking_error
+from ffsms_drake.model.signals import THESIS_LAYOUT, tracking_error
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.ensemble import (
     EnsembleAnalyticPlant,
@@ -50,7 +43,7 @@ from ffsms_drake.systems.ensemble import (
 )
 from ffsms_drake.systems.planner import QuinticPlanner
 
-_FREE_FIELDS = ("name", "plant_params", "model_params")
+_FREE_FIELDS = ("name", "robot", "model")  # the members' thesis-arm parameters (momenta are checked apart)
 _EXPLICIT_SCHEMES = ("explicit_euler", "runge_kutta2", "runge_kutta3", "runge_kutta5")
 
 
@@ -58,7 +51,7 @@ class EnsembleError(ConfigError):
     """The configurations cannot run as one ensemble (the message names why)."""
 
 
-def _comparable(cfg: ClosedLoopConfig):
+def _comparable(cfg: LoopConfig):
     c = copy.deepcopy(cfg)
     for f in _FREE_FIELDS:
         setattr(c, f, None)
@@ -72,10 +65,12 @@ def check_ensemble(configs) -> None:
     if not configs:
         raise EnsembleError("configs: an ensemble needs at least one configuration")
     for i, cfg in enumerate(configs):
-        if not isinstance(cfg, ClosedLoopConfig):
-            raise EnsembleError(f"configs[{i}] must be a ClosedLoopConfig, got {type(cfg).__name__}")
+        if not isinstance(cfg, LoopConfig):
+            raise EnsembleError(f"configs[{i}] must be a LoopConfig, got {type(cfg).__name__}")
         cfg.validate()
     c0 = configs[0]
+    if not all(cfg.is_thesis_arm for cfg in configs):
+        raise EnsembleError("robot: ensembles run the thesis's arm (its closed forms); simulate() runs a model file")
     if c0.plant != "analytic":
         raise EnsembleError(f"plant: ensembles run on the analytic plant, got {c0.plant!r}")
     if c0.noise_variance > 0:
@@ -85,7 +80,7 @@ def check_ensemble(configs) -> None:
                             f"not {c0.controller.kind}")
     if c0.estimator.kind != "none":
         raise EnsembleError("estimator: ensembles run without a state estimator")
-    if c0.h_cm != 0.0 or c0.controller_h_cm() != 0.0:
+    if any(cfg.plant_h_cm() != 0.0 or cfg.controller_h_cm() != 0.0 for cfg in configs):
         raise EnsembleError("h_cm: ensembles run at zero angular momentum (simulate() runs h_CM != 0)")
     if c0.controller.sampling != "continuous":
         raise EnsembleError(f"controller.sampling: ensembles run the continuous torque law only, "
@@ -115,17 +110,17 @@ def build_ensemble_loop(configs):
     handles: "plant", "planner", "law", "tracking_error", "mpc" (or None),
     "disturbance" (or None), "plant_params" and "model_params" (lists), "gains", "n", and the loggers
     "log_desired", "log_measured", "log_u_mpc", "log_integral" (PID). The torque is
-    recomputed after the run from these, as in :func:`build_closed_loop` (a logger on it would
+    recomputed after the run from these, as in :func:`build_loop` (a logger on it would
     evaluate the law once more per step)."""
     configs = list(configs)
     check_ensemble(configs)
     c0 = configs[0]
     n = len(configs)
-    plant_params = [c.plant_params.build(f"configs[{i}].plant_params") for i, c in enumerate(configs)]
-    model_params = [c.model_params.build(f"configs[{i}].model_params") for i, c in enumerate(configs)]
+    plant_params = [c.plant_parameters() for i, c in enumerate(configs)]
+    model_params = [c.model_parameters() for i, c in enumerate(configs)]
     model = (ReducedModel(model_params[0]) if all(p == model_params[0] for p in model_params)
              else ReducedModel.stack(model_params))
-    gains = gains_of(c0)
+    gains = c0.gains()
     use_mpc = c0.controller.kind == "pd_mpc"
     space = c0.trajectory.space
     builder = DiagramBuilder()
@@ -133,7 +128,7 @@ def build_ensemble_loop(configs):
     plant = h["plant"] = builder.AddNamedSystem("plant", EnsembleAnalyticPlant(plant_params))
     planner = h["planner"] = builder.AddNamedSystem("planner", QuinticPlanner(trajectory_of(c0)))
     law = h["law"] = builder.AddNamedSystem("law", EnsembleTorqueLaw(
-        model, n, gains, use_mpc, space, c0.controller.singularity_threshold))
+        model, n, gains, use_mpc, space, c0.singularity_threshold()))
     err = h["tracking_error"] = builder.AddNamedSystem("tracking_error", EnsembleTrackingError(space, n))
     for consumer in (law, err):
         builder.Connect(planner.GetOutputPort("desired"), consumer.GetInputPort("desired"))
@@ -166,7 +161,7 @@ def build_ensemble_loop(configs):
 
 
 def simulate_ensemble(configs) -> list:
-    """Run the ensemble of ``configs`` once; one :class:`ClosedLoopResult` per member.
+    """Run the ensemble of ``configs`` once; one :class:`LoopResult` per member.
 
     Each member starts on its own planned start (inverse kinematics with its
     own plant parameters in Cartesian space). ``wall_time_s`` of each result is
@@ -190,9 +185,12 @@ def simulate_ensemble(configs) -> list:
         y = measured[:, i::n]  # the 14 signals of member i
         tau_i = tau[:, i::n]
         error = tracking_error(desired, y, space)
-        results.append(ClosedLoopResult(
+        results.append(LoopResult(
             config=cfg, t=t, desired=desired, measured=y, measured_used=y, tau=tau_i, tau_applied=tau_applied[:, i::n],
             error=error, error_seen=error, u_mpc=None if u_mpc is None else u_mpc[:, i::n],
-            qp_stats=qp, wall_time_s=wall, q0=np.asarray(starts[i][0]),
+            qp_stats=qp, wall_time_s=wall, q0=np.asarray(starts[i][0]), layout=THESIS_LAYOUT,
+            joint_names=THESIS_JOINTS, axis_names=axis_names(cfg, THESIS_JOINTS, cfg.trajectory.space),
+            space=cfg.trajectory.space, singularity_threshold=cfg.singularity_threshold()
+            if cfg.trajectory.space == "cartesian" else None,
         ))
     return results

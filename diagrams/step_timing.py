@@ -6,7 +6,7 @@ laws with an MPC that is the MPC's periodic update (its QP, when constraints bin
 evaluation of the torque law; for PID and PD the torque law alone. ``controller_step_times``
 rebuilds the run's controller systems, fixes their input ports to the values the run logged at
 evenly spaced samples, and times those evaluations one by one. The NMPC times its own solves
-during the run (``ClosedLoopResult.solve_times``): a replay could not reproduce its warm starts.
+during the run (``LoopResult.solve_times``): a replay could not reproduce its warm starts.
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ import time
 
 import numpy as np
 
-from ffsms_drake.diagrams.closed_loop import ClosedLoopResult, build_closed_loop
+from ffsms_drake.diagrams.closed_loop import build_loop
+from ffsms_drake.diagrams.loop_result import LoopResult
 
 
-def controller_step_times(result: ClosedLoopResult, *, samples: int = 200) -> np.ndarray:
+def controller_step_times(result: LoopResult, *, samples: int = 200) -> np.ndarray:
     """Wall time (s) of one control step of ``result``'s controller at ``samples`` logged instants.
 
     NMPC runs return their recorded solve times instead. The inputs at sample k are the logged
@@ -34,7 +35,7 @@ def controller_step_times(result: ClosedLoopResult, *, samples: int = 200) -> np
     cfg = result.config
     if cfg.controller.kind == "nmpc":
         return np.asarray(result.solve_times, float)
-    _, h = build_closed_loop(cfg)
+    _, h = build_loop(cfg)
     ctrl, mpc = h["controller"], h["mpc"]
     cctx = ctrl.CreateDefaultContext()
     mctx = None if mpc is None else mpc.CreateDefaultContext()

@@ -44,12 +44,12 @@ def write_animation(out, scenario, result, run_name: str, *, mode_2d: bool = Fal
     Returns the file names written. The snapshots are drawn from the same logged
     samples whose end-effector pose ``snapshots.json`` records.
     """
-    params = scenario.base.plant_params.build("plant_params")
+    params = scenario.base.plant_parameters()
     target = None
     if getattr(scenario, "target", None) is not None:
         target = (scenario.target.position, scenario.target.velocity)
     html = replay_html(params, result.t, result.measured, target=target,
-                       captured_object=scenario.base.plant_params.captured_object is not None, mode_2d=mode_2d)
+                       captured_object=scenario.base.robot.arm().captured_object is not None, mode_2d=mode_2d)
     (out / "animation.html").write_text(html)
     names, snaps = ["animation.html"], []
     for ts in SNAPSHOT_TIMES:

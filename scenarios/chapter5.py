@@ -12,7 +12,7 @@ import numpy as np
 
 from ffsms_drake.common.io import atomic_output_dir
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import initial_configuration, planned_path, trajectory_of
+from ffsms_drake.diagrams.loop_start import initial_configuration, planned_path, trajectory_of
 from ffsms_drake.model.kinematics import det_generalized_jacobian
 from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesian_path
 from ffsms_drake.scenarios import figures
@@ -69,8 +69,8 @@ def _draw(kind, fid, results, runs, space, title_suffix=""):
 
 
 def _common_figures(name, scenario, results, put):
-    params = scenario.base.plant_params.build("plant_params")
-    model = scenario.base.model_params.build("model_params")
+    params = scenario.base.plant_parameters()
+    model = scenario.base.model_parameters()
     first = results.get("pd_mpc") or next(iter(results.values()))
     space = scenario.base.trajectory.space
     fid = {"s1": "5_4", "s2": "5_4", "s3": "5_17", "s4": "5_21"}.get(name, "motion")
@@ -88,16 +88,16 @@ def check_scenario(scenario, plant=None, t_final=None, *, runs=None):
     planned Cartesian path meets a dynamic singularity (ConfigError naming the cause)."""
     scenario.validate(plant=plant, t_final=t_final)
     base = scenario.run_config(next(iter(runs or scenario.controllers)), plant=plant, t_final=t_final)
-    params = base.plant_params.build("plant_params")
+    params = base.plant_parameters()
     q0, _, th0 = initial_configuration(base, params)
     if base.trajectory.planner == "optimized":
         return planned_path(base)  # the planner refuses (ConfigError) what it cannot reach within its margin
     if base.trajectory.space == "cartesian":
-        thr = min(c.singularity_threshold for c in scenario.controllers.values())
+        thr = min(scenario.run_config(r, plant=plant).singularity_threshold() for r in scenario.controllers)
         try:
             horizon = max(base.t_final, base.trajectory.t_f)  # the whole plan, even for a short run
             return predict_cartesian_path(params, trajectory_of(base), q0, th0, horizon, threshold=thr,
-                                          h_cm=base.h_cm)
+                                          h_cm=base.plant_h_cm())
         except InfeasiblePathError as e:
             raise ConfigError(f"trajectory: {e}") from e
     return None

@@ -97,7 +97,7 @@ def _mc_configs(index: int, plant: str, t_final):
     sc = load_scenario("s2")
     factors = sample_factors(MC_SEED, index)
     params = apply_factors(FFSMSParameters.nominal(), factors)
-    put_parameters(sc.base.model_params, params)  # the sampled inertias are the sample's own (Eq. (5-15))
+    put_parameters(sc.base.model, params)  # the sampled inertias are the sample's own (Eq. (5-15))
     return {run: sc.run_config(run, plant=plant, t_final=t_final) for run in MC_RUNS}, factors
 
 

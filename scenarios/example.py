@@ -30,7 +30,7 @@ def closed_loop_poles(omega_n=OMEGA_N, zeta=ZETA, N=10, Tp=6.0, R=1e-6):
 
 def write_figures(out, scenario, results, poles) -> list:
     """Figures 4-10 ... 4-14 as PNG; returns the file names."""
-    params = scenario.base.plant_params.build("plant_params")
+    params = scenario.base.plant_parameters()
     names = []
 
     def put(fig, name):

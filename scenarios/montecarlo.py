@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import functools
 import json
 import math
@@ -109,10 +110,10 @@ class SweepRunError(RuntimeError):
 
 
 def put_parameters(spec, params) -> None:
-    """Make the ParametersSpec ``spec`` hold ``params`` (a sample's own inertias: none scaled)."""
-    spec.params.m, spec.params.I, spec.params.l, spec.params.r = (list(params.m), list(params.I),
-                                                                  list(params.l), list(params.r))
-    spec.scale_inertias_with_mass = False
+    """Make the thesis arm of ``spec`` (a loop's ``robot`` or ``model``) hold ``params``: a sample's
+    own inertias, none scaled; a captured object stays."""
+    spec.thesis_arm = dataclasses.replace(spec.arm(), m=list(params.m), I=list(params.I), l=list(params.l),
+                                          r=list(params.r), scale_inertias_with_mass=False)
 
 
 def sample_config(task: dict):
@@ -129,9 +130,9 @@ def sample_config(task: dict):
     params = apply_factors(FFSMSParameters.nominal(), factors)
     sc = load_scenario("s1")
     sc.base.disturbance = [0.0, 0.0, 0.0]  # Section 5.3: parametric uncertainty only
-    put_parameters(sc.base.plant_params if task["perturb"] == "plant" else sc.base.model_params, params)
+    put_parameters(sc.base.robot if task["perturb"] == "plant" else sc.base.model, params)
     if task.get("h_range") is not None or task.get("model_h") is not None:
-        sc.base.h_cm, sc.base.model_h_cm = task_h_cm(task)
+        sc.base.set_h_cm(*task_h_cm(task))
     if task.get("fault") == "singular":  # testing aid: a path through a dynamic singularity
         sc.base.trajectory.end = [-3.5, 2.5, 150.0]
     cfgs = {run: sc.run_config(run, plant=task["plant"], t_final=task.get("t_final")) for run in RUNS}
@@ -233,7 +234,7 @@ def run_sample(task: dict) -> dict:
 
 
 def _prepare(task, row) -> dict:
-    """The sample's configs {run: ClosedLoopConfig}; fills the row's factors and parameters and
+    """The sample's configs {run: LoopConfig}; fills the row's factors and parameters and
     refuses an unreachable start or a singular path (raises)."""
     from ffsms_drake.scenarios.chapter5 import check_scenario
 
@@ -241,7 +242,7 @@ def _prepare(task, row) -> dict:
     row["factors"] = [float(x) for x in factors]
     row["params"] = params.as_dict()
     if task.get("h_range") is not None:  # the sample's drawn h_CM (a sweep without it: rows as before)
-        row["params"]["h_cm"] = float(cfgs["pid"].h_cm)
+        row["params"]["h_cm"] = float(cfgs["pid"].plant_h_cm())
     check_scenario(sc, task["plant"], task.get("t_final"), runs=RUNS)  # reachability, singular paths
     return cfgs
 

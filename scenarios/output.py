@@ -10,7 +10,7 @@ from ffsms_drake.analysis.metrics import reduction_percent, run_metrics
 
 
 def metrics_of(results: dict) -> dict:
-    """{run: metrics} for a dict of ClosedLoopResult; an NMPC run adds its counts and solve times."""
+    """{run: metrics} for a dict of LoopResult; an NMPC run adds its counts and solve times."""
     out = {}
     for name, r in results.items():
         m = run_metrics(r.t, r.error, r.tau, wall_time_s=r.wall_time_s, qp_stats=r.qp_stats)

@@ -12,7 +12,7 @@ base:
   trajectory:
     space: joint
     t_f: 6.0
-    q0: [30.0, 60.0, -30.0, 20.0]   # deg
+    start: [30.0, 60.0, -30.0, 20.0]   # deg
     end: [10.0, 90.0, -60.0, 40.0]  # deg
   t_final: 6.0
 controllers:

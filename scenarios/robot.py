@@ -3,27 +3,26 @@
     ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian --out DIR
     ffsms-drake run my_robot.yaml --out DIR
 
-A robot scenario is a scenario file whose ``base`` has a ``robot:`` entry (a
-:class:`~ffsms_drake.diagrams.robot_config.RobotLoopConfig`); ``controllers`` are as in the
-thesis's scenarios. The error measure is the thesis's: the largest absolute error over the run
+A robot scenario is a scenario file (``scenario.ScenarioConfig``, the same schema as the thesis's)
+whose ``base.robot`` names a model ``file``. The error measure is the thesis's: the largest absolute error over the run
 per axis, and ``reduction_vs_pid`` is 100 (1 - max|e|_run / max|e|_PID).
 Note: no ``from __future__ import annotations`` here (pydrake's typed loader reads the types).
 """
 
 import copy
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 from pydrake.common.yaml import yaml_load
 
 from ffsms_drake.common.io import atomic_output_dir
-from ffsms_drake.common.yaml_config import ConfigError, load_config
-from ffsms_drake.diagrams.loop_config import ControllerConfig
-from ffsms_drake.diagrams.robot_config import RobotLoopConfig
-from ffsms_drake.diagrams.robot_loop import robot_model, simulate_robot
+from ffsms_drake.common.yaml_config import ConfigError
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.controller_config import ControllerConfig
+from ffsms_drake.diagrams.loop_start import file_model
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, reductions_vs, write_json, write_timeseries
+from ffsms_drake.scenarios.scenario import ScenarioConfig, load_scenario, scenario_path
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 
@@ -31,73 +30,35 @@ SCENARIO_DIR = Path(__file__).resolve().parent
 ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian")
 
 
-@dataclasses.dataclass
-class RobotScenarioConfig:
-    """A named set of runs on one robot, sharing everything but the controller."""
-
-    name: str = "robot_scenario"
-    description: str = ""
-    base: RobotLoopConfig = dataclasses.field(default_factory=RobotLoopConfig)
-    controllers: dict[str, ControllerConfig] = dataclasses.field(default_factory=dict)
-
-    def run_config(self, run: str, *, t_final=None) -> RobotLoopConfig:
-        """The full configuration of run ``run`` (optionally a shorter horizon)."""
-        if run not in self.controllers:
-            raise ConfigError(f"scenario {self.name!r} has no run {run!r}; runs: {', '.join(self.controllers)}")
-        cfg = copy.deepcopy(self.base)
-        cfg.name = f"{self.name}_{run}"
-        cfg.controller = copy.deepcopy(self.controllers[run])
-        if t_final is not None:
-            cfg.t_final = float(t_final)
-        return cfg
-
-    def validate(self, *, t_final=None) -> None:
-        """Validate every run's configuration (ConfigError naming the field)."""
-        if not self.controllers:
-            raise ConfigError(f"scenario {self.name!r}: controllers: at least one run is needed")
-        for run in self.controllers:
-            try:
-                self.run_config(run, t_final=t_final).validate()
-            except ConfigError as e:
-                raise ConfigError(f"controllers.{run}: {e}" if "controller." in str(e) else str(e)) from e
-
-
-def scenario_path(name_or_path) -> Path:
-    """A shipped robot scenario's file by name, or the given path."""
-    p = Path(name_or_path)
-    if not p.suffix and (SCENARIO_DIR / f"{name_or_path}.yaml").is_file():
-        return SCENARIO_DIR / f"{name_or_path}.yaml"
-    return p
-
-
 def is_robot_scenario(path) -> bool:
-    """Whether a scenario file's ``base`` names a ``robot:`` (so it runs on a model file)."""
+    """Whether a scenario file's ``base.robot`` names a model ``file`` (so it runs on that robot)."""
     try:
         data = yaml_load(filename=str(path))
     except Exception:  # noqa: BLE001 - a broken file is reported by the loader that owns it
         return False
-    return isinstance(data, dict) and isinstance(data.get("base"), dict) and "robot" in data["base"]
+    base = data.get("base") if isinstance(data, dict) else None
+    robot = base.get("robot") if isinstance(base, dict) else None
+    return isinstance(robot, dict) and bool(robot.get("file"))
 
 
-def load_robot_scenario(name_or_path) -> RobotScenarioConfig:
-    """Load and validate a robot scenario; ``robot.file`` is relative to the scenario's folder."""
+def load_robot_scenario(name_or_path) -> ScenarioConfig:
+    """Load and validate a scenario on a robot from a model file (ConfigError if it is the thesis's arm)."""
     p = scenario_path(name_or_path)
     if not p.is_file():
         raise ConfigError(f"scenario file {p} does not exist")
-    cfg = load_config(RobotScenarioConfig, filename=p)
-    cfg.base.source_dir = str(p.resolve().parent)
-    cfg.validate()
-    return cfg
+    scenario = load_scenario(p)
+    if scenario.base.is_thesis_arm:
+        raise ConfigError(f"{p}: base.robot names no model file (this is the thesis's arm)")
+    return scenario
 
 
-def run_robot_scenario(scenario: RobotScenarioConfig, *, t_final=None, runs=None) -> dict:
-    """Simulate each run; returns {run name: RobotLoopResult}."""
+def run_robot_scenario(scenario: ScenarioConfig, *, t_final=None, runs=None) -> dict:
+    """Simulate each run; returns {run name: LoopResult}."""
     scenario.validate(t_final=t_final)
-    names = list(scenario.controllers) if runs is None else list(runs)
-    return {run: simulate_robot(scenario.run_config(run, t_final=t_final)) for run in names}
+    return {run: simulate(scenario.run_config(run, t_final=t_final)) for run in scenario.runs(runs)}
 
 
-def check_robot_scenario(scenario: RobotScenarioConfig, *, t_final=None) -> dict | None:
+def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | None:
     """Refuse, before anything is written, a Cartesian path that meets a dynamic singularity.
 
     The planned path is followed as a perfect controller would follow it: the same loop with the
@@ -117,17 +78,17 @@ def check_robot_scenario(scenario: RobotScenarioConfig, *, t_final=None) -> dict
 
     cfg = copy.deepcopy(base)
     cfg.name = f"{scenario.name}_path_check"
-    cfg.controller = ControllerConfig(kind="pd", omega_n=next(iter(scenario.controllers.values())).omega_n)
-    cfg.model_inertia_factors, cfg.model_momentum = dict(cfg.plant_inertia_factors), None
+    first = next(iter(scenario.controllers.values()))
+    cfg.controller = ControllerConfig(kind="pd", omega_n=first.omega_n, singularity_threshold=first.singularity_threshold)
+    cfg.model.inertia_factors, cfg.model.momentum = dict(cfg.robot.inertia_factors), None
     cfg.disturbance, cfg.noise_variance = [], 0.0
     cfg.t_final = max(t_final or base.t_final, base.trajectory.t_f)
     cfg.publish_period = None
     try:
-        result = simulate_robot(cfg)
+        result = simulate(cfg)
     except DynamicSingularityError as e:
         raise ConfigError(f"trajectory: the planned path meets a {e}") from e
-    model = robot_model(cfg)
-    model.set_inertia_factors(cfg.plant_inertia_factors or None)
+    model = file_model(cfg, cfg.robot.inertia_factors)
     n = model.n
     every = max(1, len(result.t) // 400)
     measure = min(model.singularity_measure(y[:n]) for y in result.measured[::every])
@@ -135,14 +96,12 @@ def check_robot_scenario(scenario: RobotScenarioConfig, *, t_final=None) -> dict
 
 
 def _axis_labels(result):
-    cfg = result.config
     m = result.error.shape[1] // 2
-    if cfg.trajectory.space == "joint":
-        return list(result.joint_names), ["e (rad or m)"] * m
-    if cfg.robot.mode == "planar":
-        return ["x_E", "y_E", "theta_E"], ["e_x (m)", "e_y (m)", "e_theta (rad)"]
-    return (["x_E", "y_E", "z_E", "attitude x", "attitude y", "attitude z"],
-            ["e (m)"] * 3 + ["e_R (rad)"] * 3)
+    if result.space == "joint":
+        return list(result.axis_names), ["e (rad or m)"] * m
+    if m == 3:
+        return list(result.axis_names), ["e_x (m)", "e_y (m)", "e_theta (rad)"]
+    return list(result.axis_names), ["e (m)"] * 3 + ["e_R (rad)"] * 3
 
 
 def write_figures(results: dict, put, name: str) -> None:
@@ -179,7 +138,7 @@ def run(name, out_dir, *, force=False, t_final=None, animate=False, plant=None) 
         first = next(iter(results.values()))
         base = scenario.base
         metrics = {"scenario": scenario.name, "plant": "multibody (model file)", "description": scenario.description,
-                   "robot": {"file": base.robot.file, "mode": base.robot.mode, "joints": list(first.joint_names),
+                   "robot": {"file": base.robot.file, "mode": base.robot.resolved_mode, "joints": list(first.joint_names),
                              "end_effector": base.robot.end_effector.link},
                    "space": base.trajectory.space, "controllers": m, "reduction_vs_pid": reductions_vs(m)}
         write_figures(results, put, scenario.name)
@@ -203,5 +162,5 @@ def final_errors(results: dict) -> dict:
     return {r: np.abs(v.error[-1, : v.error.shape[1] // 2]).tolist() for r, v in results.items()}
 
 
-__all__ = ["ROBOT_SCENARIOS", "RobotScenarioConfig", "is_robot_scenario", "load_robot_scenario", "run",
+__all__ = ["ROBOT_SCENARIOS", "is_robot_scenario", "load_robot_scenario", "run",
            "run_robot_scenario"]

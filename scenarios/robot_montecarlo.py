@@ -4,7 +4,7 @@
 
 Every sample scales the simulated plant's links by uniform factors drawn as in Eq. (5-15): the
 base's mass in [0.80, 1.05] x its file value, every other link with mass in [0.95, 1.05], each
-rotational inertia with its link's mass (``RobotLoopConfig.plant_inertia_factors``). The
+rotational inertia with its link's mass (``robot.inertia_factors`` of the loop's configuration). The
 controller keeps the file's nominal model, so each run meets a plant it was not designed on.
 Every run (controller) of the scenario is simulated on every sample, as the scenario file
 writes it (its trajectory, disturbance and noise included), to its ``t_final`` or a shorter one.
@@ -124,14 +124,14 @@ def _finite(values) -> list:
 def run_one(scenario, run: str, factors: dict, t_final=None, fault=None) -> dict:
     """Simulate run ``run`` of ``scenario`` on a plant scaled by ``factors``; never raises for a
     failed simulation: {status, error, max_abs_error, final_abs_error, max_abs_torque}."""
-    from ffsms_drake.diagrams.robot_loop import simulate_robot
+    from ffsms_drake.diagrams.closed_loop import simulate
 
     out = {"status": "failed", "error": None, "max_abs_error": None, "final_abs_error": None,
            "max_abs_torque": None}
     try:
         cfg = scenario.run_config(run, t_final=t_final)
-        cfg.plant_inertia_factors = dict(factors)
-        r = simulate_robot(cfg, on_simulator=_fault_hook(fault))
+        cfg.robot.inertia_factors = dict(factors)
+        r = simulate(cfg, on_simulator=_fault_hook(fault))
         m = r.error.shape[1] // 2
         e = np.abs(r.error[:, :m])
         out.update(max_abs_error=_finite(e.max(axis=0)), final_abs_error=_finite(e[-1]),
@@ -205,7 +205,7 @@ def _is_int(v) -> bool:
 
 
 def _load(scenario):
-    """(the scenario file's path, its RobotScenarioConfig); RobotSweepError naming --robot-scenario."""
+    """(the scenario file's path, its ScenarioConfig); RobotSweepError naming --robot-scenario."""
     from ffsms_drake.common.yaml_config import ConfigError
     from ffsms_drake.scenarios.robot import (
         ROBOT_SCENARIOS,
@@ -277,7 +277,7 @@ def axis_labels(sc, model) -> list:
     """The error axes of ``sc``: the joints, or the planar/spatial end-effector axes."""
     if sc.base.trajectory.space == "joint":
         return list(model.joint_names)
-    if sc.base.robot.mode == "planar":
+    if sc.base.robot.resolved_mode == "planar":
         return ["x_E", "y_E", "theta_E"]
     return ["x_E", "y_E", "z_E", "attitude x", "attitude y", "attitude z"]
 
@@ -415,7 +415,8 @@ def robot_sweep(scenario, out_dir, *, samples, seed=0, workers=1, runs=None, t_f
         OutputLockedError: another process is writing ``out_dir``.
     """
     from ffsms_drake.common.io import atomic_output_dir, write_text_atomic
-    from ffsms_drake.diagrams.robot_loop import make_law, plan, robot_model
+    from ffsms_drake.diagrams.controller_parts import file_law
+    from ffsms_drake.diagrams.loop_start import file_model, loop_start
 
     path, sc = _load(scenario)
     runs = _check(sc, samples=samples, seed=seed, workers=workers, runs=runs, t_final=t_final, out_dir=out_dir)
@@ -423,10 +424,10 @@ def robot_sweep(scenario, out_dir, *, samples, seed=0, workers=1, runs=None, t_f
 
     try:  # what the loop builder would refuse in every sample (a length that does not fit the model)
         sc.validate(t_final=t_final)
-        model = robot_model(sc.base)
+        model = file_model(sc.base)
         for run in runs:
             cfg = sc.run_config(run, t_final=t_final)
-            make_law(cfg, model, plan(cfg, model))
+            file_law(cfg, model, loop_start(cfg, model))
     except ConfigError as e:
         raise RobotSweepError(f"--robot-scenario {scenario}: {e}") from e
     bodies, axes = list(model.body_names), axis_labels(sc, model)

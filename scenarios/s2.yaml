@@ -4,12 +4,12 @@ name: s2
 description: "Scenario 2: parametric uncertainty, worst case of Table 5-3 (x column) as the model"
 base:
   plant: multibody
-  model_params:
-    params:
+  model:
+    thesis_arm:
       m: [540.9, 39.81, 41.80, 20.98]
       l: [1.042, 0.993, 0.244]
       r: [1.384, 1.019, 1.046, 0.2576]
-    scale_inertias_with_mass: true
+      scale_inertias_with_mass: true
   trajectory:
     space: cartesian
     t_f: 6.0

@@ -4,10 +4,12 @@ name: s3
 description: "Scenario 3: captured object of unknown mass, joint-space motion (Table 5-5)"
 base:
   plant: multibody
-  plant_params:
-    captured_object: {m_s: 200.0, I_s: 100.0, r_s: 0.8}
-  model_params:
-    captured_object: {m_s: 220.0, I_s: 110.0, r_s: 0.76}
+  robot:
+    thesis_arm:
+      captured_object: {m_s: 200.0, I_s: 100.0, r_s: 0.8}
+  model:
+    thesis_arm:
+      captured_object: {m_s: 220.0, I_s: 110.0, r_s: 0.76}
   trajectory:
     space: joint
     t_f: 6.0

@@ -14,7 +14,8 @@ import numpy as np
 
 from ffsms_drake.common.io import atomic_output_dir
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import initial_configuration, simulate, trajectory_of
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.loop_start import initial_configuration, trajectory_of
 from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesian_path
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import metrics_of, reductions_vs, write_json, write_timeseries
@@ -33,9 +34,9 @@ def check(scenario, plant=None, t_final=None) -> dict:
     out = {}
     for h in scenario.momentum_levels:
         cfg = scenario.run_config(run, plant=plant, t_final=t_final, h_cm=h)
-        params = cfg.plant_params.build("plant_params")
+        params = cfg.plant_parameters()
         q0, _, th0 = initial_configuration(cfg, params)
-        thr = min(c.singularity_threshold for c in scenario.controllers.values())
+        thr = min(scenario.run_config(r).singularity_threshold() for r in scenario.controllers)
         try:
             pc = predict_cartesian_path(params, trajectory_of(cfg), q0, th0, max(cfg.t_final, cfg.trajectory.t_f),
                                         threshold=thr, h_cm=h)

@@ -21,7 +21,8 @@ import numpy as np
 
 from ffsms_drake.common.io import atomic_output_dir
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import planned_path, simulate
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.loop_start import planned_path
 from ffsms_drake.model.kinematics import end_effector_pose
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.chapter5 import check_scenario
@@ -55,7 +56,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dic
         cfg = scenario.run_config(runs[0], plant=plant, t_final=t_final)
         cfg.trajectory.plan.cost = cost
         plans[cost] = planned_path(cfg)
-    params = scenario.base.plant_params.build("plant_params")
+    params = scenario.base.plant_parameters()
     tr = scenario.base.trajectory
     target = tr.si(tr.end)
     with atomic_output_dir(out_dir, force=force) as tmp:
@@ -65,7 +66,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False) -> dic
             figures.save(fig, tmp / fname)
             names.append(fname)
 
-        margin = tr.plan.margin_factor * min(c.singularity_threshold for c in scenario.controllers.values())
+        margin = tr.plan.margin_factor * min(scenario.run_config(r).singularity_threshold() for r in scenario.controllers)
         for cost, path in plans.items():
             res = {}
             for r in runs:

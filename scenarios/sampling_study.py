@@ -44,7 +44,7 @@ import numpy as np
 from ffsms_drake.common.io import OutputError, atomic_output_dir, write_text_atomic
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import simulate
-from ffsms_drake.diagrams.loop_config import ACCELERATION_ERRORS, CONTROLLER_SAMPLINGS
+from ffsms_drake.diagrams.controller_config import ACCELERATION_ERRORS, CONTROLLER_SAMPLINGS
 from ffsms_drake.diagrams.plants import PLANT_KINDS
 from ffsms_drake.scenarios.scenario import load_scenario
 from ffsms_drake.scenarios.thesis import published

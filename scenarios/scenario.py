@@ -1,7 +1,7 @@
 """A scenario: one base closed-loop configuration run with several controllers.
 
 Scenario files are YAML (see ``example.yaml``): ``base`` is a full
-:class:`~ffsms_drake.diagrams.loop_config.ClosedLoopConfig` (only the keys that
+:class:`~ffsms_drake.diagrams.loop_config.LoopConfig` (only the keys that
 differ from the defaults need to be given) and ``controllers`` maps a run name
 (``pid``, ``pd_mpc``, ...) to the ``ControllerConfig`` of that run. A user
 writes a new scenario as a new file; no code changes. Note: no ``from
@@ -16,7 +16,8 @@ from pathlib import Path
 
 from ffsms_drake.common.yaml_config import ConfigError, load_config
 from ffsms_drake.diagrams.closed_loop import simulate
-from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, ControllerConfig
+from ffsms_drake.diagrams.controller_config import ControllerConfig
+from ffsms_drake.diagrams.loop_config import LoopConfig
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 
@@ -35,7 +36,7 @@ class ScenarioConfig:
 
     name: str = "scenario"
     description: str = ""
-    base: ClosedLoopConfig = dataclasses.field(default_factory=ClosedLoopConfig)
+    base: LoopConfig = dataclasses.field(default_factory=LoopConfig)
     controllers: dict[str, ControllerConfig] = dataclasses.field(default_factory=dict)
     # If given, every run is repeated once per measurement-noise variance (Scenario 4).
     noise_levels: list[float] = dataclasses.field(default_factory=list)
@@ -62,7 +63,7 @@ class ScenarioConfig:
         return names
 
     def run_config(self, run: str, *, plant=None, t_final=None, noise_variance=None, h_cm=None,
-                   model_factor=None) -> ClosedLoopConfig:
+                   model_factor=None) -> LoopConfig:
         """The full configuration of run ``run`` (optionally another plant, horizon, noise variance,
         plant momentum ``h_cm`` and model momentum ``model_factor * h_cm``)."""
         if run not in self.controllers:
@@ -78,8 +79,7 @@ class ScenarioConfig:
             cfg.noise_variance = float(noise_variance)
             cfg.name += f"_noise{noise_variance:g}"
         if h_cm is not None:
-            cfg.h_cm = float(h_cm)
-            cfg.model_h_cm = float(h_cm) * (1.0 if model_factor is None else float(model_factor))
+            cfg.set_h_cm(h_cm, float(h_cm) * (1.0 if model_factor is None else float(model_factor)))
             cfg.name += f"_h{h_cm:g}_model{1.0 if model_factor is None else model_factor:g}"
         return cfg
 
@@ -105,19 +105,27 @@ class ScenarioConfig:
                 raise ConfigError(f"controllers.{run}: {e}" if "controller." in str(e) else str(e)) from e
 
 
-def load_scenario(name_or_path) -> ScenarioConfig:
-    """Load a shipped scenario by name (``example``, ``s1``, ...) or a YAML file by path."""
+def scenario_path(name_or_path) -> Path:
+    """A shipped scenario's file by name (``example``, ``s1``, ``planar4_joint``, ...), or the given path."""
     p = Path(name_or_path)
     if not p.suffix and (SCENARIO_DIR / f"{name_or_path}.yaml").is_file():
-        p = SCENARIO_DIR / f"{name_or_path}.yaml"
+        return SCENARIO_DIR / f"{name_or_path}.yaml"
+    return p
+
+
+def load_scenario(name_or_path) -> ScenarioConfig:
+    """Load and validate a shipped scenario by name or a YAML file by path, for any robot: a
+    ``robot.file`` is looked up relative to the scenario file's folder."""
+    p = scenario_path(name_or_path)
     cfg = load_config(ScenarioConfig, filename=p)
+    cfg.base.source_dir = str(p.resolve().parent)
     cfg.validate()
     return cfg
 
 
 def run_scenario(scenario: ScenarioConfig, *, plant=None, t_final=None, runs=None,
                  noise_variance=None) -> dict:
-    """Simulate each run of ``scenario``; returns {run name: ClosedLoopResult}."""
+    """Simulate each run of ``scenario``; returns {run name: LoopResult}."""
     scenario.validate(plant=plant, t_final=t_final)
     names = scenario.runs(runs)
     return {run: simulate(scenario.run_config(run, plant=plant, t_final=t_final, noise_variance=noise_variance))

@@ -40,6 +40,11 @@ def _check(schema, data, path: str) -> None:
         hints = typing.get_type_hints(schema)
         names = {f.name for f in dataclasses.fields(schema)}
         unknown = sorted(set(data) - names)
+        moved = getattr(schema, "MOVED_KEYS", {})  # keys a schema change moved, with their new place
+        for key in unknown:
+            if key in moved:
+                raise ConfigError(f"{'.'.join(filter(None, [path, key]))}: this key moved to "
+                                  f"{'.'.join(filter(None, [path, moved[key]]))}")
         if unknown:
             where = f" in {path}" if path else ""
             raise ConfigError(

@@ -2,15 +2,9 @@ import numpy as np
 import pytest
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import build_closed_loop, simulate
-from ffsms_drake.diagrams.loop_config import (
-    ClosedLoopConfig,
-    ConstraintsConfig,
-    ControllerConfig,
-    MPCConfig,
-    TrajectoryConfig,
-    load_closed_loop_config,
-)
+from ffsms_drake.diagrams.closed_loop import build_loop, simulate
+from ffsms_drake.diagrams.controller_config import ConstraintsConfig, ControllerConfig, MPCConfig
+from ffsms_drake.diagrams.loop_config import LoopConfig, TrajectoryConfig, load_loop_config
 from ffsms_drake.systems.controllers import DynamicSingularityError
 
 S1_TRAJECTORY = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-2.0, 1.8, 170.0])
@@ -18,7 +12,7 @@ S1_TRAJECTORY = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0
 
 def test_pd_error_obeys_second_order_law():
     """Perfect model, no disturbance: e'' + K_D e' + K_P e = 0 from a perturbed start (Eq. (4-5))."""
-    cfg = ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pd"), t_final=3.0)
+    cfg = LoopConfig(plant="analytic", controller=ControllerConfig(kind="pd"), t_final=3.0)
     q_d0 = np.radians([45.0, 110.0, 40.0])
     delta = np.array([0.01, -0.02, 0.015])
     r = simulate(cfg, initial_state=(q_d0 + delta, np.zeros(3), 0.0))
@@ -32,7 +26,7 @@ def test_pd_error_obeys_second_order_law():
 
 @pytest.mark.parametrize("kind", ["pid", "pd_mpc"])
 def test_section_4_5_example_both_plants(kind):
-    runs = {plant: simulate(ClosedLoopConfig(plant=plant, controller=ControllerConfig(kind=kind)))
+    runs = {plant: simulate(LoopConfig(plant=plant, controller=ControllerConfig(kind=kind)))
             for plant in ("multibody", "analytic")}
     for r in runs.values():
         assert np.abs(r.error[:, :3]).max() < 1e-6  # thesis: about 1e-8 rad
@@ -49,11 +43,11 @@ def test_section_4_5_example_both_plants(kind):
 
 def test_empty_schedule_gives_unconstrained_torques():
     base = dict(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0], t_final=0.5)
-    free = simulate(ClosedLoopConfig(**base, controller=ControllerConfig(kind="pd_mpc")))
+    free = simulate(LoopConfig(**base, controller=ControllerConfig(kind="pd_mpc")))
     never = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[10.0, 20.0],
                               input_max=[0.5, 0.5, 0.5], input_window=[10.0, 20.0])
-    cfg = ClosedLoopConfig(**base, controller=ControllerConfig(kind="pd_mpc", mpc=MPCConfig(constraints=never)))
-    diagram, h = build_closed_loop(cfg)
+    cfg = LoopConfig(**base, controller=ControllerConfig(kind="pd_mpc", mpc=MPCConfig(constraints=never)))
+    diagram, h = build_loop(cfg)
     assert h["mpc"] is not None
     con = simulate(cfg)
     assert np.abs(free.u_mpc).max() > 1e-3  # the MPC is working against the disturbance
@@ -74,7 +68,7 @@ _OUT = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[0.0, 0.01
 ], ids=["joint-pid", "joint-mpc-multibody", "cartesian-mpc-constrained-disturbed", "cartesian-pid-noise"])
 def test_recomputed_torque_equals_logged_torque(case):
     """The torque recomputed from the law's logged inputs is what a logger in the loop records."""
-    cfg = ClosedLoopConfig(**case, t_final=0.3)
+    cfg = LoopConfig(**case, t_final=0.3)
     logged = simulate(cfg, log_torque=True)
     recomputed = simulate(cfg)
     assert np.abs(logged.tau).max() > 1.0
@@ -82,12 +76,12 @@ def test_recomputed_torque_equals_logged_torque(case):
     assert np.array_equal(logged.measured, recomputed.measured)  # the loggers do not change the run
     assert np.array_equal(logged.tau, recomputed.tau)
     assert np.array_equal(logged.tau_applied, recomputed.tau_applied)
-    if cfg.disturbance != [0.0, 0.0, 0.0]:
+    if np.any(cfg.disturbance):
         assert not np.array_equal(recomputed.tau, recomputed.tau_applied)
 
 
 def test_torque_series_checks_its_inputs():
-    _, h = build_closed_loop(ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pid")))
+    _, h = build_loop(LoopConfig(plant="analytic", controller=ControllerConfig(kind="pid")))
     law = h["controller"].law
     d, y, z = np.zeros((4, 9)), np.zeros((4, 14)), np.zeros((4, 3))
     with pytest.raises(ValueError, match="integral"):
@@ -100,9 +94,9 @@ def test_torque_series_checks_its_inputs():
 
 def test_noise_same_seed_same_run():
     base = dict(plant="analytic", controller=ControllerConfig(kind="pid"), noise_variance=1e-8, t_final=0.3)
-    a = simulate(ClosedLoopConfig(**base, noise_seed=3))
-    b = simulate(ClosedLoopConfig(**base, noise_seed=3))
-    c = simulate(ClosedLoopConfig(**base, noise_seed=4))
+    a = simulate(LoopConfig(**base, noise_seed=3))
+    b = simulate(LoopConfig(**base, noise_seed=3))
+    c = simulate(LoopConfig(**base, noise_seed=4))
     assert np.array_equal(a.tau, b.tau) and not np.array_equal(a.tau, c.tau)
     noise = a.measured_used - a.measured
     assert np.std(noise) == pytest.approx(1e-4, rel=0.1)
@@ -111,20 +105,22 @@ def test_noise_same_seed_same_run():
 def test_target_through_singularity_stops_with_documented_error():
     tr = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-3.5, 2.5, 150.0])
     with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s"):
-        simulate(ClosedLoopConfig(plant="analytic", trajectory=tr, t_final=3.5))
+        simulate(LoopConfig(plant="analytic", trajectory=tr, t_final=3.5))
 
 
 def test_config_errors_name_the_key():
     with pytest.raises(ConfigError, match="unknown key 'controller.gain'"):
-        load_closed_loop_config(data="controller: {gain: 3}")
+        load_loop_config(data="controller: {gain: 3}")
     with pytest.raises(ConfigError, match=r"trajectory.t_f must be a number"):
-        load_closed_loop_config(data="trajectory: {t_f: fast}")
+        load_loop_config(data="trajectory: {t_f: fast}")
     with pytest.raises(ConfigError, match="plant: must be one of"):
-        load_closed_loop_config(data="plant: adams")
-    with pytest.raises(ConfigError, match=r"model_params: m\[0\] must be > 0"):
-        load_closed_loop_config(data="model_params: {params: {m: [-600, 40, 40, 20]}}")
+        load_loop_config(data="plant: adams")
+    with pytest.raises(ConfigError, match=r"model.thesis_arm: m\[0\] must be > 0"):
+        load_loop_config(data="model: {thesis_arm: {m: [-600, 40, 40, 20]}}")
+    with pytest.raises(ConfigError, match=r"robot.thesis_arm: m\[0\] must be > 0"):
+        load_loop_config(data="robot: {thesis_arm: {m: [-600, 40, 40, 20]}}")
     with pytest.raises(ConfigError, match="trajectory.start: .*unreachable"):
-        simulate(ClosedLoopConfig(trajectory=TrajectoryConfig(space="cartesian", start=[9.0, 0.0, 0.0],
+        simulate(LoopConfig(trajectory=TrajectoryConfig(space="cartesian", start=[9.0, 0.0, 0.0],
                                                               end=[-2.0, 1.8, 170.0])))
 
 
@@ -150,9 +146,9 @@ def test_mpc_outputs_zero_for_zero_error():
 def test_auto_simulator_steps():
     """Sampled loops step at their period with RK3; continuous ones use fixed-step RK5 whose
     step shrinks with the loop's bandwidth (1/128 s at the thesis's omega_n)."""
-    from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, auto_simulator
+    from ffsms_drake.diagrams.loop_config import LoopConfig, auto_simulator
 
-    cfg = ClosedLoopConfig()
+    cfg = LoopConfig()
     s = auto_simulator(cfg)
     assert (s.integration_scheme, s.max_step_size, s.use_error_control) == ("runge_kutta5", 1 / 128, False)
     cfg.controller.omega_n = 4 * 7.532
@@ -166,13 +162,13 @@ def test_auto_simulator_steps():
 
 def test_sampling_options_are_validated_naming_the_key():
     with pytest.raises(ConfigError, match=r"^controller.sampling: must be one of continuous, zoh, got 'foh'$"):
-        load_closed_loop_config(data="controller: {sampling: foh}")
+        load_loop_config(data="controller: {sampling: foh}")
     with pytest.raises(ConfigError, match=r"^controller.mpc.acceleration_error: must be one of backward_difference, "
                                           r"model, got 'filtered'$"):
-        load_closed_loop_config(data="controller: {mpc: {acceleration_error: filtered}}")
+        load_loop_config(data="controller: {mpc: {acceleration_error: filtered}}")
     with pytest.raises(ConfigError, match=r"^controller.mpc.dt: must be a finite number > 0, got -1.0$"):
-        load_closed_loop_config(data="controller: {mpc: {dt: -1.0}}")
-    cfg = load_closed_loop_config(data="controller: {kind: pd_mpc, sampling: zoh, mpc: {acceleration_error: model}}")
+        load_loop_config(data="controller: {mpc: {dt: -1.0}}")
+    cfg = load_loop_config(data="controller: {kind: pd_mpc, sampling: zoh, mpc: {acceleration_error: model}}")
     assert (cfg.controller.sampling, cfg.controller.mpc.acceleration_error) == ("zoh", "model")
 
 
@@ -180,14 +176,14 @@ def test_auto_simulator_of_sampled_loops():
     """A sampled torque law steps at its period like the MPC; a slow one still integrates at 1/1024 s."""
     from ffsms_drake.diagrams.loop_config import auto_simulator
 
-    cfg = ClosedLoopConfig(controller=ControllerConfig(kind="pid", sampling="zoh", mpc=MPCConfig(dt=1 / 2048)))
+    cfg = LoopConfig(controller=ControllerConfig(kind="pid", sampling="zoh", mpc=MPCConfig(dt=1 / 2048)))
     assert (auto_simulator(cfg).integration_scheme, auto_simulator(cfg).max_step_size) == ("runge_kutta3", 1 / 2048)
     cfg.controller.mpc.dt = 1 / 16
     assert auto_simulator(cfg).max_step_size == 1 / 1024
 
 
 def _s1(kind, **controller):
-    return ClosedLoopConfig(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0], t_final=0.5,
+    return LoopConfig(plant="analytic", trajectory=S1_TRAJECTORY, disturbance=[12.0, 6.0, 4.0], t_final=0.5,
                             controller=ControllerConfig(kind=kind, **controller))
 
 
@@ -214,7 +210,7 @@ def test_zoh_torque_uses_the_new_mpc_sample():
     T = 1.0 / 64.0
     cfg = _s1("pd_mpc", sampling="zoh", mpc=MPCConfig(dt=T))
     r = simulate(cfg)
-    diagram, h = build_closed_loop(cfg)
+    diagram, h = build_loop(cfg)
     on_grid = np.flatnonzero(np.isclose(r.t / T, np.round(r.t / T), rtol=0, atol=1e-12))[1:-1]
     nxt = on_grid + 1  # the sample after t_k logs the held value and u(t_k)
     tau = h["controller"].law.torque_series(r.desired[on_grid], r.measured[on_grid], None, r.u_mpc[nxt])
@@ -227,8 +223,8 @@ def test_model_acceleration_error_in_the_loop():
 
     cfg = _s1("pd_mpc", mpc=MPCConfig(acceleration_error="model"))
     cfg.t_final = 0.25
-    diagram, h = build_closed_loop(cfg)
-    from ffsms_drake.diagrams.closed_loop import initial_configuration
+    diagram, h = build_loop(cfg)
+    from ffsms_drake.diagrams.loop_start import initial_configuration
 
     sim, ctx = run_loop(diagram, h, cfg, initial_configuration(cfg, h["plant_params"]))
     mpc = h["mpc"]
@@ -250,3 +246,31 @@ def test_ensemble_refuses_the_sampling_options():
     with pytest.raises(EnsembleError, match="^controller.mpc.acceleration_error: ensembles form e'' by "
                                             "backward_difference only"):
         check_ensemble([_s1("pd_mpc", mpc=MPCConfig(acceleration_error="model"))])
+
+
+@pytest.mark.parametrize("text, moved", [
+    ("plant_params: {params: {m: [600, 40, 40, 20]}}", "plant_params: this key moved to robot.thesis_arm"),
+    ("model_params: {captured_object: {m_s: 1.0}}", "model_params: this key moved to model.thesis_arm"),
+    ("h_cm: 20.0", r"h_cm: this key moved to momentum: \[h_cm\]"),
+    ("model_h_cm: 20.0", r"model_h_cm: this key moved to model.momentum"),
+    ("plant_inertia_factors: {base: 0.9}", "plant_inertia_factors: this key moved to robot.inertia_factors"),
+    ("singularity_threshold: 0.2", "singularity_threshold: this key moved to controller.singularity_threshold"),
+])
+def test_a_key_of_the_old_schemas_says_where_it_moved(text, moved):
+    """The thesis's and the files' loop schemas merged into one (issue #26): an old key is refused with
+    one line that names its new place, not as an unknown key."""
+    with pytest.raises(ConfigError, match=f"^{moved}"):
+        load_loop_config(data=text)
+
+
+def test_one_schema_for_both_robots():
+    """robot: {thesis_arm: ...} and robot: {file: ...} load into the same LoopConfig; each refuses the
+    other's keys by name."""
+    arm = load_loop_config(data="robot: {thesis_arm: {captured_object: {m_s: 200.0}}}")
+    assert arm.is_thesis_arm and arm.plant_parameters().m[3] > 200.0
+    with pytest.raises(ConfigError, match="robot.inertia_factors: belong to a model file"):
+        load_loop_config(data="robot: {inertia_factors: {base: 0.9}}")
+    with pytest.raises(ConfigError, match="robot: give thesis_arm or file, not both"):
+        load_loop_config(data="robot: {thesis_arm: {}, file: x.urdf}")
+    with pytest.raises(ConfigError, match="trajectory.q0: is a file robot's start configuration"):
+        load_loop_config(data="trajectory: {q0: [1.0, 2.0, 3.0]}")

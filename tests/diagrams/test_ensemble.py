@@ -9,6 +9,7 @@ from pydrake.systems.analysis import SimulatorConfig
 from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.ensemble import EnsembleError, check_ensemble, simulate_ensemble
+from ffsms_drake.diagrams.robot_spec import ThesisArmConfig
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import ReducedModel
 from ffsms_drake.model.signals import measured_from_state
@@ -27,8 +28,8 @@ def _members(rng, scenario, run, side, n=3):
     for _ in range(n):
         c = copy.deepcopy(base)
         p = random_parameters(rng, spread=0.05)
-        spec = (c.plant_params if side == "plant" else c.model_params).params
-        spec.m, spec.I, spec.l, spec.r = list(p.m), list(p.I), list(p.l), list(p.r)
+        spec = c.robot if side == "plant" else c.model
+        spec.thesis_arm = ThesisArmConfig.of(p)
         cfgs.append(c)
     return cfgs
 

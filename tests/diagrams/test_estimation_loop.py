@@ -11,16 +11,15 @@ import numpy as np
 import pytest
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import build_closed_loop, simulate
-from ffsms_drake.diagrams.ensemble import EnsembleError, check_ensemble, simulate_ensemble
-from ffsms_drake.diagrams.loop_config import (
-    ClosedLoopConfig,
+from ffsms_drake.diagrams.closed_loop import build_loop, simulate
+from ffsms_drake.diagrams.controller_config import (
     ConstraintsConfig,
     ControllerConfig,
     EstimatorConfig,
     MPCConfig,
-    load_closed_loop_config,
 )
+from ffsms_drake.diagrams.ensemble import EnsembleError, check_ensemble, simulate_ensemble
+from ffsms_drake.diagrams.loop_config import LoopConfig, load_loop_config
 from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.scenarios import estimation_study as es
 from ffsms_drake.scenarios.scenario import load_scenario
@@ -46,7 +45,7 @@ def _sampled(**kw):
     base = dict(plant="analytic", controller=ControllerConfig(kind="pid", sampling="zoh"), noise_variance=1e-8,
                 estimator=EstimatorConfig(kind="ekf"), t_final=0.1)
     base.update(kw)
-    return ClosedLoopConfig(**base)
+    return LoopConfig(**base)
 
 
 # -- configuration ----------------------------------------------------------------------------
@@ -57,7 +56,7 @@ def test_a_valid_estimator_configuration_passes_and_loads_from_yaml():
     _sampled(estimator=EstimatorConfig(kind="ukf", disturbance=True, feedforward=True)).validate()
     # R from measurement_variance: no noise needed
     _sampled(noise_variance=0.0, estimator=EstimatorConfig(kind="ekf", measurement_variance=1e-10)).validate()
-    cfg = load_closed_loop_config(data="""
+    cfg = load_loop_config(data="""
 plant: analytic
 noise_variance: 1.0e-8
 controller: {kind: pid, sampling: zoh}
@@ -89,7 +88,7 @@ estimator: {kind: ukf, disturbance: true, feedforward: true, sample_period: 0.00
     (_sampled(estimator=EstimatorConfig(kind="ekf", initial_disturbance_std=float("nan"))),
      "estimator.initial_disturbance_std"),
     # the discrete MPC has no constraints yet
-    (ClosedLoopConfig(plant="analytic", controller=ControllerConfig(
+    (LoopConfig(plant="analytic", controller=ControllerConfig(
         kind="pd_dmpc", mpc=MPCConfig(constraints=ConstraintsConfig(input_max=[0.5, 0.5, 0.5])))),
      "controller.mpc.constraints"),
 ], ids=["continuous-pid", "continuous-pd_mpc", "period", "noise-period", "mpc-dt", "negative-period", "R0",
@@ -110,7 +109,7 @@ def test_messages_say_what_is_wrong():
 
 def test_build_refuses_what_validate_refuses():
     with pytest.raises(ConfigError, match=r"^estimator: needs controller.sampling: zoh"):
-        build_closed_loop(_sampled(controller=ControllerConfig(kind="pid")))
+        build_loop(_sampled(controller=ControllerConfig(kind="pid")))
 
 
 # -- ensembles --------------------------------------------------------------------------------
@@ -118,26 +117,26 @@ def test_build_refuses_what_validate_refuses():
 
 def test_ensembles_refuse_an_estimator_and_the_discrete_mpc():
     # valid as single runs (R from measurement_variance, no noise: the ensemble's noise check passes)
-    est = ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pid", sampling="zoh"),
+    est = LoopConfig(plant="analytic", controller=ControllerConfig(kind="pid", sampling="zoh"),
                            estimator=EstimatorConfig(kind="ekf", measurement_variance=1e-8), t_final=0.1)
     est.validate()
     with pytest.raises(EnsembleError, match=r"^estimator: ensembles run without a state estimator$"):
         check_ensemble([est, copy.deepcopy(est)])
     with pytest.raises(EnsembleError, match=r"^estimator: "):
         simulate_ensemble([est])
-    dmpc = ClosedLoopConfig(plant="analytic", controller=ControllerConfig(kind="pd_dmpc"), t_final=0.1)
+    dmpc = LoopConfig(plant="analytic", controller=ControllerConfig(kind="pd_dmpc"), t_final=0.1)
     dmpc.validate()
     with pytest.raises(EnsembleError, match=r"^controller.kind: .*not pd_dmpc$"):
         check_ensemble([dmpc])
     assert issubclass(EnsembleError, ConfigError)
-    check_ensemble([ClosedLoopConfig(plant="analytic", t_final=0.1)])  # the plain loop is still accepted
+    check_ensemble([LoopConfig(plant="analytic", t_final=0.1)])  # the plain loop is still accepted
 
 
 # -- wiring -----------------------------------------------------------------------------------
 
 
 def test_wiring_of_an_estimator_and_the_feed_forward():
-    diagram, h = build_closed_loop(_sampled(estimator=EstimatorConfig(kind="ukf", disturbance=True,
+    diagram, h = build_loop(_sampled(estimator=EstimatorConfig(kind="ukf", disturbance=True,
                                                                       feedforward=True)))
     est = h["estimator"]
     assert isinstance(est, KalmanEstimator) and est.n_x == 10 and est.Ts == TS
@@ -147,7 +146,7 @@ def test_wiring_of_an_estimator_and_the_feed_forward():
     names = {s.get_name() for s in diagram.GetSystems()}
     assert {"estimator", "disturbance_feedforward", "torque_with_feedforward", "torque_hold", "noise"} <= names
     assert h["log_estimate"] is not None and h["log_nis"] is not None and h["log_tau"] is not None
-    _, h0 = build_closed_loop(_sampled(estimator=EstimatorConfig(kind="none")))
+    _, h0 = build_loop(_sampled(estimator=EstimatorConfig(kind="none")))
     assert h0["estimator"] is None and "log_estimate" not in h0
 
 
@@ -164,7 +163,7 @@ def _s4(run, estimator, noise, t_final=1.0):
 
 def _truth(r):
     """The true state (theta0, q, q') at each logged time, from the plant's noise-free output."""
-    m = DiscreteFFSMSModel(r.config.model_params.build("model_params"), TS)
+    m = DiscreteFFSMSModel(r.config.model_parameters(), TS)
     return np.array([m.state_from_measured(y) for y in r.measured])
 
 
@@ -226,7 +225,7 @@ def test_pd_mpc_with_the_ekf_tracks_as_well_as_with_the_raw_signals():
     against 1.50e-6, 6.5e-7 m, 1.1e-6 rad raw; the EKF's start is its first measurement, whose
     rate error (sigma) it forgets only over the first tenths of a second."""
     raw, ekf = (simulate(_s4("pd_mpc", est, 1e-10)) for est in ("none", "ekf"))
-    _, h = build_closed_loop(_s4("pd_mpc", "ekf", 1e-10))
+    _, h = build_loop(_s4("pd_mpc", "ekf", 1e-10))
     assert h["mpc"] is not None and h["estimator"] is not None
     e_raw, e_ekf = (np.abs(r.error[:, :3]).max(axis=0) for r in (raw, ekf))
     assert np.all(e_ekf < 3e-6), (e_ekf, e_raw)  # the lagging MPC gave 2e-4 m
@@ -287,7 +286,7 @@ def test_pd_dmpc_tracks_s1_as_pd_mpc_does_and_better_than_pid(sampling):
         cfg = s1.run_config("pid" if kind == "pid" else "pd_mpc", plant="analytic", t_final=1.0)
         cfg.controller.kind, cfg.controller.sampling = kind, sampling
         if kind == "pd_dmpc":
-            _, h = build_closed_loop(cfg)
+            _, h = build_loop(cfg)
             assert isinstance(h["mpc"], DiscreteLaguerreMPCController)
         r = simulate(cfg)
         err[kind] = np.abs(r.error[:, :3]).max(axis=0)

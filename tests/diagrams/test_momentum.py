@@ -15,12 +15,9 @@ import numpy as np
 import pytest
 
 from ffsms_drake.control.gains import ControlGains
-from ffsms_drake.diagrams.closed_loop import (
-    initial_configuration,
-    momentum_law,
-    simulate,
-    trajectory_of,
-)
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.controller_parts import momentum_law
+from ffsms_drake.diagrams.loop_start import initial_configuration, trajectory_of
 from ffsms_drake.diagrams.open_loop import simulate_open_loop
 from ffsms_drake.diagrams.plants import make_plant
 from ffsms_drake.model.kinematics import (
@@ -145,7 +142,7 @@ def test_closed_loop_plants_agree_with_momentum(run, bound):
     """S1 (with its disturbance) at h = 20, the model exact (the general Cartesian law). Measured:
     analytic vs multibody 5.4e-12 (PID), 6.6e-11 (PD + MPC) over the 14 signals."""
     a, m = (_closed("s1", run, p, 20.0) for p in ("analytic", "multibody"))
-    assert a.config.controller_h_cm() == a.config.h_cm == 20.0
+    assert a.config.controller_h_cm() == a.config.plant_h_cm() == 20.0
     assert np.array_equal(a.t, m.t) and a.t[-1] == pytest.approx(6.0)
     d = np.abs(a.measured - m.measured).max()
     assert d < bound, f"{run}: plants apart by {d:.2e}"
@@ -184,7 +181,7 @@ def test_misestimated_momentum_cartesian():
     pid = _max_e(_closed("s1", "pid", "analytic", 20.0, 0.8, disturbance=False))
     mpc = _max_e(_closed("s1", "pd_mpc", "analytic", 20.0, 0.8, disturbance=False))
     ignored = _closed("s1", "pid", "analytic", 20.0, 0.0, disturbance=False)
-    assert ignored.config.controller_h_cm() == 0.0 and ignored.config.h_cm == 20.0
+    assert ignored.config.controller_h_cm() == 0.0 and ignored.config.plant_h_cm() == 20.0
     numbers = f"exact {exact}, PID 0.8h {pid}, PD+MPC 0.8h {mpc}, PID h ignored {_max_e(ignored)}"
     assert np.all(pid > 1e4 * exact), numbers
     assert np.all(mpc < 0.6 * pid), numbers
@@ -281,10 +278,10 @@ def test_initial_configuration_starts_on_the_planned_velocity(kind, v0):
     x_d'(0), measured to 2.8e-17; at q' = 0 it would be h momentum_drift (0.036, 0.005, 0.019)."""
     cfg = load_scenario("s1").run_config("pid", plant=kind, h_cm=20.0)
     cfg.trajectory.v0 = list(v0)
-    params = cfg.plant_params.build("plant_params")
+    params = cfg.plant_parameters()
     q0, qd0, th0 = initial_configuration(cfg, params)
     pose, vel, _ = trajectory_of(cfg).evaluate(0.0)
-    plant = make_plant(kind, params, cfg.h_cm)
+    plant = make_plant(kind, params, cfg.plant_h_cm())
     ctx = plant.CreateDefaultContext()
     plant.set_initial_state(ctx, q0, qd0, th0)
     y = plant.GetOutputPort("measured").Eval(ctx)

@@ -1,5 +1,6 @@
-"""Closed loops on robots from model files: the thesis's S1 through the general path, perfect-model
-tracking of the shipped examples, and configurations refused before anything runs."""
+"""Closed loops on robots from model files, through the one loop builder: the thesis's S1 with its arm
+given as a URDF file, perfect-model tracking of the shipped examples, and configurations refused
+before anything runs."""
 
 import copy
 
@@ -7,14 +8,10 @@ import numpy as np
 import pytest
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import initial_configuration, simulate
-from ffsms_drake.diagrams.robot_config import (
-    EndEffectorConfig,
-    RobotConfig,
-    RobotLoopConfig,
-    RobotTrajectoryConfig,
-)
-from ffsms_drake.diagrams.robot_loop import build_robot_loop, simulate_robot
+from ffsms_drake.diagrams.closed_loop import build_loop, simulate
+from ffsms_drake.diagrams.loop_config import LoopConfig, TrajectoryConfig
+from ffsms_drake.diagrams.loop_start import initial_configuration
+from ffsms_drake.diagrams.robot_spec import EndEffectorConfig, RobotConfig
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.urdf import ffsms_urdf
 from ffsms_drake.scenarios.robot import ROBOT_SCENARIOS, load_robot_scenario
@@ -30,16 +27,17 @@ def thesis_urdf(tmp_path_factory):
 
 
 def _s1_as_robot(cfg, urdf):
-    """Scenario 1's run ``cfg`` as a robot-file configuration: the same start, path and disturbance."""
-    q0, _, th0 = initial_configuration(cfg, cfg.plant_params.build("plant_params"))
+    """Scenario 1's run ``cfg`` with the arm as a model file: the same start, path and disturbance."""
+    q0, _, th0 = initial_configuration(cfg, cfg.plant_parameters())
     tr = cfg.trajectory
-    return RobotLoopConfig(
+    controller = copy.deepcopy(cfg.controller)
+    controller.singularity_threshold = cfg.singularity_threshold()
+    return LoopConfig(
         name="s1_general", robot=RobotConfig(file=str(urdf), mode="planar",
                                              end_effector=EndEffectorConfig("end_effector", [0.0, 0.0, 0.0])),
-        trajectory=RobotTrajectoryConfig(space="cartesian", t_f=tr.t_f, q0=list(np.degrees(q0)),
-                                         end=list(tr.end), base_attitude=[float(np.degrees(th0))]),
-        controller=copy.deepcopy(cfg.controller), disturbance=list(cfg.disturbance),
-        singularity_threshold=cfg.controller.singularity_threshold, t_final=cfg.t_final)
+        trajectory=TrajectoryConfig(space="cartesian", t_f=tr.t_f, q0=list(np.degrees(q0)),
+                                    end=list(tr.end), theta0=float(np.degrees(th0))),
+        controller=controller, disturbance=list(cfg.disturbance), t_final=cfg.t_final)
 
 
 @pytest.mark.parametrize("run", ["pid", "pd_mpc"])
@@ -47,7 +45,7 @@ def test_s1_through_the_general_path_equals_todays_logs(thesis_urdf, run):
     """The thesis's system as a URDF, its MultibodyPlant, the n-joint law and the same MPC: the S1
     logs of today's MultibodyPlant loop to 1e-9 (tracked pose, joints, base, torques, u_MPC)."""
     cfg = load_scenario("s1").run_config(run, plant="multibody")
-    a, b = simulate(cfg), simulate_robot(_s1_as_robot(cfg, thesis_urdf))
+    a, b = simulate(cfg), simulate(_s1_as_robot(cfg, thesis_urdf))
     assert np.array_equal(a.t, b.t)
     assert np.abs(a.desired - b.desired).max() < 1e-12
     assert a.measured.shape == b.measured.shape  # one layout: the thesis's 14 signals for n = 3
@@ -72,7 +70,7 @@ def _perfect(name, kind, t_final=None):
 def test_perfect_model_tracks_to_rounding(name):
     """Each shipped example with a perfect model and no disturbance: final error below 1e-6 (it is
     ~1e-12: the model-based law cancels the dynamics exactly)."""
-    r = simulate_robot(_perfect(name, "pid"))
+    r = simulate(_perfect(name, "pid"))
     m = r.error.shape[1] // 2
     assert np.abs(r.error[-1, :m]).max() < 1e-6
     assert np.abs(r.error[:, :m]).max() < 1e-9
@@ -81,14 +79,14 @@ def test_perfect_model_tracks_to_rounding(name):
 
 
 def test_pd_mpc_tracks_a_spatial_pose_with_a_perfect_model():
-    r = simulate_robot(_perfect("spatial7_cartesian", "pd_mpc", t_final=2.0))
+    r = simulate(_perfect("spatial7_cartesian", "pd_mpc", t_final=2.0))
     assert r.error.shape[1] == 12 and r.tau.shape[1] == 7
     assert np.abs(r.error[:, :6]).max() < 1e-9
 
 
 def test_disturbance_degrades_and_pd_mpc_recovers_part_of_it():
     s = load_robot_scenario("planar4_cartesian")
-    pid, mpc = (simulate_robot(s.run_config(r, t_final=2.0)) for r in ("pid", "pd_mpc"))
+    pid, mpc = (simulate(s.run_config(r, t_final=2.0)) for r in ("pid", "pd_mpc"))
     e_pid, e_mpc = np.abs(pid.error[:, :3]).max(axis=0), np.abs(mpc.error[:, :3]).max(axis=0)
     assert np.all(e_pid > 1e-5)  # the disturbance moves the end-effector
     assert np.all(e_mpc < 0.8 * e_pid)  # PD + MPC cuts the peak by a third, as in the thesis's S1
@@ -96,8 +94,8 @@ def test_disturbance_degrades_and_pd_mpc_recovers_part_of_it():
 
 def test_plant_inertia_factors_make_the_model_imperfect():
     cfg = _perfect("planar4_joint", "pid", t_final=1.0)
-    cfg.plant_inertia_factors = {"base": 0.8, "link1": 1.05}
-    r = simulate_robot(cfg)
+    cfg.robot.inertia_factors = {"base": 0.8, "link1": 1.05}
+    r = simulate(cfg)
     assert np.abs(r.error[:, :4]).max() > 1e-7  # no longer rounding
 
 
@@ -107,7 +105,7 @@ def test_a_singular_path_stops_with_time_and_configuration():
     cfg.trajectory.end = [1.2, 2.3, 110.0]  # drives joint 2 through the stretched arm
     cfg.disturbance = []
     with pytest.raises(DynamicSingularityError, match=r"t = [0-9.]+ s.*q = \["):
-        simulate_robot(cfg)
+        simulate(cfg)
 
 
 @pytest.mark.parametrize("change, fragment", [
@@ -118,15 +116,18 @@ def test_a_singular_path_stops_with_time_and_configuration():
     (lambda c: setattr(c.trajectory, "end", [1.0, 2.0]), "trajectory.end"),
     (lambda c: setattr(c, "disturbance", [1.0]), "disturbance: the robot has 4 joints"),
     (lambda c: setattr(c.controller, "kind", "lqr"), "controller.kind"),
-    (lambda c: setattr(c, "plant_inertia_factors", {"base": -1.0}), "plant_inertia_factors.base"),
-    (lambda c: setattr(c, "model_inertia_factors", {"wing": 1.1}), "link 'wing': no such link"),
+    (lambda c: setattr(c.robot, "inertia_factors", {"base": -1.0}), "robot.inertia_factors.base"),
+    (lambda c: setattr(c.model, "inertia_factors", {"wing": 1.1}), "link 'wing': no such link"),
     (lambda c: setattr(c, "momentum", [1.0, 2.0]), "momentum"),
-    (lambda c: setattr(c, "singularity_threshold", 0.0), "singularity_threshold"),
+    (lambda c: setattr(c.controller, "singularity_threshold", 0.0), "controller.singularity_threshold"),
+    (lambda c: setattr(c, "plant", "analytic"), "plant: a robot from a model file runs on its MultibodyPlant"),
+    (lambda c: setattr(c.controller, "kind", "nmpc"), "controller.kind: nmpc runs on the thesis's arm only"),
+    (lambda c: setattr(c.trajectory, "start", [1.0, 2.0, 3.0]), "trajectory.start: a file robot's Cartesian"),
 ])
 def test_bad_configurations_are_refused_naming_the_field(change, fragment):
     cfg = load_robot_scenario("planar4_cartesian").run_config("pid")
     change(cfg)
     with pytest.raises(ConfigError) as e:
-        build_robot_loop(cfg)
+        build_loop(cfg)
     msg = str(e.value)
     assert fragment in msg and "\n" not in msg

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffsms_drake.diagrams.closed_loop import gains_of, simulate, tube_designs
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.controller_parts import tube_designs
 from ffsms_drake.scenarios.scenario import load_scenario
 
 
@@ -12,8 +13,8 @@ def test_the_nominal_mpc_gets_the_tubes_constraint_without_its_margins():
     sc = load_scenario("s2")
     tube = sc.run_config("tube_mpc_effort", plant="analytic", t_final=0.5)
     nominal = sc.run_config("tube_mpc_nominal", plant="analytic", t_final=0.5)
-    model = tube.model_params.build("model_params")
-    dt, dn = tube_designs(tube, model, gains_of(tube)), tube_designs(nominal, model, gains_of(nominal))
+    model = tube.model_parameters()
+    dt, dn = tube_designs(tube, model, tube.gains()), tube_designs(nominal, model, nominal.gains())
     for a, b in zip(dt, dn):
         assert a.e_max == b.e_max
         # e_max_factor: 1.2 times the tube's largest tightening, which the nominal does not subtract

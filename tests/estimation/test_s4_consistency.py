@@ -70,7 +70,7 @@ def record():
     cfg = _s4_pid((START + T) / 1024.0)
     r = simulate(cfg)
     assert np.allclose(np.diff(r.t), TS, rtol=0, atol=1e-12) and len(r.t) == START + T + 1
-    model = DiscreteFFSMSModel(cfg.model_params.build("model_params"), TS)
+    model = DiscreteFFSMSModel(cfg.model_parameters(), TS)
     X = np.array([model.state_from_measured(y) for y in r.measured[START:START + T]])
     # the log's tau at t_k is the value held over (t_{k-1}, t_k]: the torque over [t_k, t_{k+1}) is tau[k + 1]
     U = r.tau[START + 1:START + T]
@@ -191,7 +191,7 @@ def test_the_loops_first_estimates_are_not_overconfident():
         cfg.estimator.kind = "ekf"
         cfg.noise_seed = seed
         r = simulate(cfg)
-        model = DiscreteFFSMSModel(cfg.model_params.build("model_params"), TS)
+        model = DiscreteFFSMSModel(cfg.model_parameters(), TS)
         x = np.array([model.state_from_measured(y) for y in r.measured])
         P = r.covariance.reshape(-1, 7, 7)
         E.append(cons.nees(x[:-1] - r.estimate[1:], P[1:]))  # the estimate logged at t_{k+1} is x_{k|k}

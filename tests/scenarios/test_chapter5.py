@@ -88,8 +88,8 @@ def test_s4_one_block_per_noise_level(tmp_path):
 BAD = {
     "unknown key": ("name: bad\nbase: {trajectori: {}}\ncontrollers: {pid: {kind: pid}}\n",
                     "unknown key 'base.trajectori'"),
-    "negative mass": ("name: bad\nbase: {model_params: {params: {m: [600, -40, 40, 20]}}}\n"
-                      "controllers: {pid: {kind: pid}}\n", r"model_params: m\[1\] must be > 0"),
+    "negative mass": ("name: bad\nbase: {model: {thesis_arm: {m: [600, -40, 40, 20]}}}\n"
+                      "controllers: {pid: {kind: pid}}\n", r"model.thesis_arm: m\[1\] must be > 0"),
     "unreachable": ("name: bad\nbase: {trajectory: {space: cartesian, start: [9.0, 0.0, 0.0], end: [-2, 1.8, 170]}}\n"
                     "controllers: {pid: {kind: pid}}\n", "trajectory.start: .*unreachable"),
     "singular path": ("name: bad\nbase: {trajectory: {space: cartesian, start: [0.2675, 1.9220, 195.0], "

@@ -11,11 +11,8 @@ import numpy as np
 import pytest
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.loop_config import (
-    ClosedLoopConfig,
-    ConstraintsConfig,
-    load_closed_loop_config,
-)
+from ffsms_drake.diagrams.controller_config import ConstraintsConfig
+from ffsms_drake.diagrams.loop_config import LoopConfig, load_loop_config
 from ffsms_drake.scenarios.comparison import compare_metrics, violations
 from ffsms_drake.scenarios.scenario import load_scenario
 
@@ -34,7 +31,7 @@ def test_violations_count_the_samples_beyond_each_runs_own_limit():
     e[1, 0] = 2e-6   # beyond 1e-6 m, inside the window [0, 1.2)
     e[3, 1] = 5e-6   # beyond, but outside the window
     e[2, 2] = np.radians(2e-4)  # theta: the limit is 1e-4 deg
-    cfg = ClosedLoopConfig()
+    cfg = LoopConfig()
     cfg.trajectory.space = "cartesian"
     cfg.controller.kind = "pd_mpc"
     cfg.controller.mpc.constraints = ConstraintsConfig(output_max=[1e-6, 1e-6, 1e-4], output_window=[0.0, 1.2],
@@ -128,7 +125,7 @@ def test_bad_controllers_are_one_line_errors(tmp_path, args, fragment):
 ])
 def test_bad_nmpc_and_tube_settings_name_the_field(yaml, fragment):
     with pytest.raises(ConfigError, match=None) as err:
-        load_closed_loop_config(data=yaml)
+        load_loop_config(data=yaml)
     assert fragment in str(err.value)
 
 

@@ -44,10 +44,10 @@ def small(tmp_path_factory):
 
 
 def _body_names(name):
-    from ffsms_drake.diagrams.robot_loop import robot_model
+    from ffsms_drake.diagrams.loop_start import file_model
     from ffsms_drake.scenarios.robot import load_robot_scenario
 
-    return robot_model(load_robot_scenario(name).base).body_names
+    return file_model(load_robot_scenario(name).base).body_names
 
 
 # ---------------------------------------------------------------------------

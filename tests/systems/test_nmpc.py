@@ -13,8 +13,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from ffsms_drake.control.gains import ControlGains
-from ffsms_drake.diagrams.closed_loop import initial_configuration, trajectory_of
-from ffsms_drake.diagrams.loop_config import ClosedLoopConfig, TrajectoryConfig
+from ffsms_drake.diagrams.loop_config import LoopConfig, TrajectoryConfig
+from ffsms_drake.diagrams.loop_start import initial_configuration, trajectory_of
 from ffsms_drake.diagrams.plants import make_plant
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.mpc.nmpc import NMPCSettings, NonlinearMPC
@@ -32,7 +32,7 @@ def run_loop(t_final, *, trajectory=None, settings=None, disturbance=None, gain=
     """Planner -> NMPC -> (+ disturbance) -> plant, integrated like auto_simulator (RK3, 1/1024 s).
 
     Returns (t, desired (n, 9), measured (n, 14), tau (n, 3), stats dict, controller)."""
-    cfg = ClosedLoopConfig()
+    cfg = LoopConfig()
     if trajectory is not None:
         cfg = dataclasses.replace(cfg, trajectory=trajectory)
     traj = trajectory_of(cfg)
@@ -134,7 +134,7 @@ def test_s1_disturbance_is_rejected_by_the_estimate():
 
 def test_bad_controller_arguments():
     ocp = NonlinearMPC(PARAMS, "joint", NMPCSettings())
-    traj = trajectory_of(ClosedLoopConfig())
+    traj = trajectory_of(LoopConfig())
     with pytest.raises(ValueError, match="period"):
         NonlinearMPCController(ocp, traj.evaluate, period=0.0, fallback_gains=ControlGains.pd())
     with pytest.raises(ValueError, match="disturbance_gain"):

@@ -12,7 +12,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.diagrams.closed_loop import initial_configuration, simulate, trajectory_of
+from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.loop_start import initial_configuration, trajectory_of
 from ffsms_drake.model.kinematics import det_generalized_jacobian, jacobian, momentum_terms
 from ffsms_drake.model.signals import THETA0, Q
 from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesian_path
@@ -36,7 +37,7 @@ def _s1(h, *, end=None, kind="pid"):
 
 
 def _predict(cfg, h=None, **kw):
-    params = cfg.plant_params.build("plant_params")
+    params = cfg.plant_parameters()
     q0, _, th0 = initial_configuration(cfg, params)
     extra = {} if h is None else {"h_cm": h}
     return predict_cartesian_path(params, trajectory_of(cfg), q0, th0, cfg.t_final, **extra, **kw)
@@ -58,7 +59,7 @@ def _old_prediction(params, trajectory, q0, theta0, t_final, n=601):
 
 def test_zero_momentum_is_the_old_prediction():
     cfg = _s1(0.0)
-    params = cfg.plant_params.build("plant_params")
+    params = cfg.plant_parameters()
     q0, _, th0 = initial_configuration(cfg, params)
     t, q, th = _old_prediction(params, trajectory_of(cfg), q0, th0, cfg.t_final)
     for pc in (_predict(cfg), _predict(cfg, 0.0)):
@@ -116,6 +117,6 @@ def test_check_scenario_refuses_the_momentum():
     s.base.plant = "analytic"
     s.base.trajectory.end = list(NEAR_REACH_END)
     assert chapter5.check_scenario(s).min_abs_det > 0.25  # h = 0: feasible
-    s.base.h_cm = -20.0
+    s.base.momentum = [-20.0]
     with pytest.raises(ConfigError, match=r"^trajectory: the planned path meets a dynamic singularity.*t = 5\.5"):
         chapter5.check_scenario(s)

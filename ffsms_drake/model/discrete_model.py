@@ -16,147 +16,27 @@ seven (theta0, q, q') states; d is carried over unchanged, so its block of the J
 identity exactly. The output is the 14 measured signals of Section 4.4 in the order of
 ``ffsms_drake.model.signals.MEASURED_NAMES`` (what the analytic plant outputs at that state).
 
-The rates and the signals are written once, in scalar operations that take floats, complex
-numbers (for complex-step checks) or ``AutoDiffXd``: the same lines give x_{k+1} and y_k on
-floats and, with forward-mode AutoDiffXd seeds, the exact Jacobians F = df/dx, G = df/du and
-H = dh/dx (no finite differences). The formulas are those of
-``ffsms_drake.model.reduced_model`` (the Euler-Lagrange bias in absolute body angles, reduced
-by the base row), written here without its memo, which compares values only and so would hand
-out stale derivatives for AutoDiffXd arguments of equal value.
+The rates and the signals are the closed forms of ``ffsms_drake.model.thesis_arm``, scalar
+operations that take floats, complex numbers (for complex-step checks) or ``AutoDiffXd``: the
+same lines give x_{k+1} and y_k on floats and, with forward-mode AutoDiffXd seeds, the exact
+Jacobians F = df/dx, G = df/du and H = dh/dx (no finite differences). They are called without
+``ReducedModel``'s memo, which compares values only and so would hand out stale derivatives
+for AutoDiffXd arguments of equal value.
 """
 
 from __future__ import annotations
 
-import cmath
 import math
 import numbers
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from ffsms_drake.common.checks import finite_vector, positive
-from ffsms_drake.model.barycentric import end_effector_lengths, inertia_coefficients
+from ffsms_drake.model import thesis_arm as arm
 from ffsms_drake.model.parameters import FFSMSParameters
 
 N_Y = 14  # the measured signals of Section 4.4
-# pairs (i, j), i < j, of the bodies 0..3; psi_j - psi_i = q_{i+1} + ... + q_j
-_PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
-
-
-def _trig(v):
-    """(cos, sin) for the scalar type of ``v``: AutoDiffXd's, cmath's for complex, else math's."""
-    if isinstance(v, AutoDiffXd):
-        return AutoDiffXd.cos, AutoDiffXd.sin
-    if isinstance(v, complex):
-        return cmath.cos, cmath.sin
-    return math.cos, math.sin
-
-
-def _pair_trig(q1, q2, q3, cos, sin):
-    """(cos, sin) of psi_j - psi_i for the pairs ``_PAIRS``: angles free of theta0."""
-    d = (q1, q1 + q2, q1 + q2 + q3, q2, q2 + q3, q3)
-    return [cos(v) for v in d], [sin(v) for v in d]
-
-
-def _generalized_inertia(alpha, c):
-    """H* = S^T A S of Eq. (2-48) (4x4 nested lists), A_ij = alpha_ij cos(psi_i - psi_j), Eq. (2-46).
-
-    H*_kl = sum_{i >= k} sum_{j >= l} A_ij (S lower-triangular ones).
-    """
-    A = [[alpha[i][i] if i == j else None for j in range(4)] for i in range(4)]
-    for p, (i, j) in enumerate(_PAIRS):
-        A[i][j] = A[j][i] = alpha[i][j] * c[p]
-    P = [None] * 4  # P[k][j] = sum_{i >= k} A_ij
-    P[3] = A[3]
-    for k in (2, 1, 0):
-        P[k] = [P[k + 1][j] + A[k][j] for j in range(4)]
-    Hs = []
-    for k in range(4):
-        row = [None] * 4
-        row[3] = P[k][3]
-        for l in (2, 1, 0):
-            row[l] = row[l + 1] + P[k][l]
-        Hs.append(row)
-    return Hs
-
-
-def _solve_sym3(H, r):
-    """y with H y = r for a symmetric 3x3 H (nested lists), by the adjugate."""
-    (a, b, c), (_, e, f), (_, _, i) = H
-    A = e * i - f * f
-    B = c * f - b * i
-    C = b * f - c * e
-    det = a * A + b * B + c * C
-    E = a * i - c * c
-    F = b * c - a * f
-    I_ = a * e - b * b
-    r1, r2, r3 = r
-    return [(A * r1 + B * r2 + C * r3) / det,
-            (B * r1 + E * r2 + F * r3) / det,
-            (C * r1 + F * r2 + I_ * r3) / det]
-
-
-def _base_rate(Hs, h_cm, qd):
-    """theta0' = (h_CM - 0Dq q') / 0D, Eq. (2-28), with 0D, 0Dq the first row of H*."""
-    return (h_cm - (Hs[0][1] * qd[0] + Hs[0][2] * qd[1] + Hs[0][3] * qd[2])) / Hs[0][0]
-
-
-def _rates(alpha, h_cm, q, qd, tau):
-    """(theta0', q'') at (q, q') under joint torque ``tau``: Eq. (2-28), Eq. (2-56).
-
-    The Euler-Lagrange equations in the absolute body angles psi_i read
-    sum_j alpha_ij [cos(psi_i - psi_j) w_j' + sin(psi_i - psi_j) w_j^2] = Q_i, w = S [theta0', q'];
-    in [theta0, q] they are H* [theta0''; q''] + b* = [0; tau], b* = S^T n. Eliminating
-    theta0'' with the base row gives H q'' + b = tau with H = H*_qq - 0Dq 0Dq^T / 0D
-    (Eq. (2-57)) and b = b*_q - 0Dq b*_0 / 0D = C* q' + g_h (Eq. (2-56)).
-    """
-    cos, sin = _trig(q[0])
-    c, s = _pair_trig(q[0], q[1], q[2], cos, sin)
-    Hs = _generalized_inertia(alpha, c)
-    th0d = _base_rate(Hs, h_cm, qd)  # Eq. (2-28)
-    w0 = th0d
-    w = (w0, w0 + qd[0], w0 + qd[0] + qd[1], w0 + qd[0] + qd[1] + qd[2])  # absolute body rates
-    p = [wi * wi for wi in w]
-    # n_i = sum_j alpha_ij sin(psi_i - psi_j) w_j^2, and sin(psi_i - psi_j) = -s_p for pair p = (i, j)
-    n = [0.0, 0.0, 0.0, 0.0]
-    for k, (i, j) in enumerate(_PAIRS):
-        a_s = alpha[i][j] * s[k]
-        n[i] = n[i] - a_s * p[j]
-        n[j] = n[j] + a_s * p[i]
-    bs = [None] * 4  # b*_k = sum_{i >= k} n_i
-    bs[3] = n[3]
-    for k in (2, 1, 0):
-        bs[k] = bs[k + 1] + n[k]
-    D = Hs[0][0]
-    g = [Hs[0][1] / D, Hs[0][2] / D, Hs[0][3] / D]
-    H = [[Hs[a + 1][b + 1] - Hs[0][a + 1] * g[b] for b in range(3)] for a in range(3)]  # Eq. (2-57)
-    k0 = bs[0] / D
-    rhs = [tau[a] - (bs[a + 1] - Hs[0][a + 1] * k0) for a in range(3)]  # tau - C* q' - g_h, Eq. (2-56)
-    return th0d, _solve_sym3(H, rhs)
-
-
-def _measured(alpha, e, h_cm, theta0, q, qd):
-    """The 14 measured signals of Section 4.4 at (theta0, q, q') (order ``signals.MEASURED_NAMES``).
-
-    End-effector pose from the system CM, Eq. (2-9), and its rates, Eq. (2-20) to Eq. (2-21),
-    with theta0' from Eq. (2-28): computed in the base frame and rotated by theta0.
-    """
-    cos, sin = _trig(q[0])
-    c, s = _pair_trig(q[0], q[1], q[2], cos, sin)
-    th0d = _base_rate(_generalized_inertia(alpha, c), h_cm, qd)  # Eq. (2-28)
-    w = (th0d, th0d + qd[0], th0d + qd[0] + qd[1], th0d + qd[0] + qd[1] + qd[2])
-    # body i's angle from the base is psi_i = psi_i - psi_0: the pairs (0, i)
-    ec = [e[i] * c[i - 1] for i in (1, 2, 3)]
-    es = [e[i] * s[i - 1] for i in (1, 2, 3)]
-    xb = e[0] + ec[0] + ec[1] + ec[2]  # Eq. (2-9) in the base frame
-    yb = es[0] + es[1] + es[2]
-    vxb = -(es[0] * w[1] + es[1] * w[2] + es[2] * w[3])  # Eq. (2-20) in the base frame
-    vyb = e[0] * w[0] + ec[0] * w[1] + ec[1] * w[2] + ec[2] * w[3]
-    cos0, sin0 = _trig(theta0)
-    ct, st = cos0(theta0), sin0(theta0)
-    return [q[0], q[1], q[2], qd[0], qd[1], qd[2], theta0, th0d,
-            ct * xb - st * yb, st * xb + ct * yb, theta0 + q[0] + q[1] + q[2],  # Eq. (2-9)
-            ct * vxb - st * vyb, st * vxb + ct * vyb, w[3]]  # Eq. (2-21)
 
 
 class DiscreteFFSMSModel:
@@ -208,8 +88,7 @@ class DiscreteFFSMSModel:
         self.with_disturbance = bool(with_disturbance)
         self.substeps = int(substeps)
         self.n_x = 10 if self.with_disturbance else 7
-        self._alpha = tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params))
-        self._e = tuple(float(v) for v in end_effector_lengths(params))  # (a, b, c, d), Eq. (2-10)
+        self._coef = arm.coefficients(params)
         self._jac_key = None  # (x, u) of the last F/G pass, and its (F, G)
         self._jac = None
 
@@ -233,7 +112,8 @@ class DiscreteFFSMSModel:
 
     def _continuous(self, z, tau):
         """(theta0', q', q'') of the seven integrated states z under torque ``tau`` (lists)."""
-        th0d, qdd = _rates(self._alpha, self.h_cm, z[1:4], z[4:7], tau)  # Eq. (2-28), Eq. (2-56)
+        c = arm.evaluate(self._coef, z[1], z[2], z[3], z[4], z[5], z[6], self.h_cm)
+        th0d, *qdd = arm.rates(c, tau)  # Eq. (2-28), Eq. (2-56)
         return [th0d, z[4], z[5], z[6], *qdd]
 
     def _step(self, x, u):
@@ -256,7 +136,8 @@ class DiscreteFFSMSModel:
 
     def _output(self, x):
         """The 14 measured signals (a list) at x (a list of one scalar type)."""
-        return _measured(self._alpha, self._e, self.h_cm, x[0], x[1:4], x[4:7])
+        c = arm.evaluate(self._coef, x[1], x[2], x[3], x[4], x[5], x[6], self.h_cm)
+        return arm.measured(self._coef, c, x[0], x[1:4], x[4:7])
 
     # -- the interface --------------------------------------------------------------------
 

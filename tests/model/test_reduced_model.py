@@ -113,6 +113,6 @@ def test_model_is_immutable_and_stack_builds_a_new_one(nominal, rng):
     assert ReducedModel(nominal).bias(q, qd) == before == single.bias(q, qd)
     # stacked coefficients cannot be written through, so no member's numbers can drift
     with pytest.raises(ValueError, match="read-only"):
-        stacked._a[0][1][0] = 0.0
+        stacked.coefficients.a[0][1][0] = 0.0
     H, _, _ = stacked.bias([np.array([v, v]) for v in q], [np.array([v, v]) for v in qd])
     assert H[0][0] == before[0][0]

@@ -1,12 +1,12 @@
-"""Reduced dynamics of the planar FFSMS, Eq. (2-53) to Eq. (2-57).
+"""Reduced dynamics of the planar FFSMS as arrays, Eq. (2-53) to Eq. (2-57).
 
     H(q) q'' + C*(q, q', h_CM) q' + g_h(q, h_CM) = tau          Eq. (2-56)
 
-theta0 is cyclic and eliminated through the angular momentum h_CM (Routhian,
-Eq. (2-55)). C is built from the Christoffel symbols of H, so H' - 2C is
-skew-symmetric; C_h = h_CM (W - W^T) with W = d(0Dq^T / 0D)/dq is the
-gyroscopic part and g_h = (h_CM^2 / 2) d(1/0D)/dq, both zero for h_CM = 0.
-All derivatives are analytic.
+theta0 is cyclic and eliminated through the angular momentum h_CM (Routhian, Eq. (2-55)).
+C is the Christoffel matrix of H, so H' - 2C is skew-symmetric; C_h = h_CM (W - W^T) with
+W = d(0Dq^T / 0D)/dq is the gyroscopic part and g_h = (h_CM^2 / 2) d(1/0D)/dq, both zero
+for h_CM = 0. The numbers are ``ffsms_drake.model.thesis_arm``'s closed forms (all derivatives
+analytic); these functions give them as NumPy arrays, for floats or AutoDiffXd entries.
 """
 
 from __future__ import annotations
@@ -14,112 +14,99 @@ from __future__ import annotations
 import numpy as np
 
 from ffsms_drake.common.checks import joint_vector
-from ffsms_drake.model.inertia import generalized_inertia_and_derivatives
+from ffsms_drake.model import thesis_arm as arm
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
+
+
+def scalars(v, name: str = "q") -> list:
+    """The 3 entries of ``v`` as Python scalars: floats, or AutoDiffXd / symbolic as given."""
+    v = joint_vector(v, name)
+    return v.tolist() if v.dtype != object else list(v)
+
+
+def _array(values):
+    """An array of ``values``: float unless an entry is not a number (AutoDiffXd)."""
+    a = np.array(values, dtype=object)
+    return a.astype(float) if all(isinstance(x, float) for x in a.ravel()) else a
+
+
+def core(params: FFSMSParameters, q, qdot=None, h_cm=0.0) -> arm.Core:
+    """The ``thesis_arm.Core`` of ``params`` at (q, q', h_CM), arrays or lists of 3 (q' default 0)."""
+    u = (0.0, 0.0, 0.0) if qdot is None else scalars(qdot, "qdot")
+    return arm.evaluate(arm.coefficients(params), *scalars(q), *u, h_cm)
+
+
+def _sym(H):
+    H11, H12, H13, H22, H23, H33 = H
+    return _array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
+
+
+def _joint_rates(qdot):
+    """Body rates relative to the base, (0, q1', q1' + q2', q1' + q2' + q3'): the direction of d/dt at fixed theta0."""
+    u1, u2, u3 = qdot
+    r2 = u1 + u2
+    return (0.0, u1, r2, r2 + u3)
 
 
 def reduced_terms(params: FFSMSParameters, q):
     """(H, dH, D, Dq, dD, dDq) at q: H (3x3) of Eq. (2-57), dH[k] = dH/dq_k (3x3x3),
     0D (scalar) and 0Dq (3,) of Eq. (2-29) with their q-derivatives dD (3,) and
     dDq[k] = d0Dq/dq_k (3x3)."""
-    Hs, dHs = generalized_inertia_and_derivatives(params, joint_vector(q))
-    D, Dq, Dqq = Hs[0, 0], Hs[0, 1:], Hs[1:, 1:]
-    dD, dDq, dDqq = dHs[:, 0, 0], dHs[:, 0, 1:], dHs[:, 1:, 1:]
-    H = Dqq - np.outer(Dq, Dq) / D  # Eq. (2-57)
-    dH = (
-        dDqq
-        - (dDq[:, :, None] * Dq[None, None, :] + Dq[None, :, None] * dDq[:, None, :]) / D
-        + np.outer(Dq, Dq)[None] * (dD / D**2)[:, None, None]
-    )
-    return H, dH, D, Dq, dD, dDq
+    c = core(params, q)
+    rows = [arm.star_rates(c, w)[:4] for w in arm.UNIT_RATES]
+    return (_sym(c.H), np.array([_sym(arm.mass_matrix_rate(c, w)) for w in arm.UNIT_RATES]), c.D,
+            _array(c.Dq), _array([r[0] for r in rows]), _array([r[1:] for r in rows]))
 
 
 def mass_matrix(params: FFSMSParameters, q) -> np.ndarray:
     """H(q) = 0Dqq - 0Dq^T 0D^-1 0Dq, Eq. (2-57), kg m^2."""
-    Hs, _ = generalized_inertia_and_derivatives(params, joint_vector(q))
-    D, Dq = Hs[0, 0], Hs[0, 1:]
-    return Hs[1:, 1:] - np.outer(Dq, Dq) / D  # Eq. (2-57)
-
-
-def _christoffel_C(dH: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-    """C_ij = sum_k Gamma_ijk q'_k with Gamma_ijk = (dH_ij/dq_k + dH_ik/dq_j - dH_jk/dq_i) / 2."""
-    t1 = np.einsum("kij,k->ij", dH, qdot)
-    t2 = np.einsum("jik,k->ij", dH, qdot)
-    t3 = np.einsum("ijk,k->ij", dH, qdot)
-    return 0.5 * (t1 + t2 - t3)
-
-
-def _gyroscopic(D, Dq, dD, dDq, h_cm):
-    """C_h = h (W - W^T), W_ij = d(0Dq_i / 0D)/dq_j (Eq. (2-57))."""
-    W = dDq.T / D - np.outer(Dq, dD) / D**2
-    return h_cm * (W - W.T)
-
-
-def coriolis_from_terms(terms, qdot, h_cm: float = 0.0) -> np.ndarray:
-    """C* of Eq. (2-57) from ``reduced_terms`` output (to share one evaluation)."""
-    H, dH, D, Dq, dD, dDq = terms
-    C = _christoffel_C(dH, qdot)
-    if h_cm != 0.0:
-        C = C + _gyroscopic(D, Dq, dD, dDq, h_cm)
-    return C
-
-
-def _g_h(terms, h_cm: float) -> np.ndarray:
-    """g_h = (h_CM^2 / 2) d(1/0D)/dq of Eq. (2-56) from ``reduced_terms`` output."""
-    _, _, D, _, dD, _ = terms
-    return -0.5 * h_cm**2 * dD / D**2
+    return _sym(core(params, q).H)
 
 
 def coriolis_matrix(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> np.ndarray:
-    """C*(q, q', h_CM) = C + C_h of Eq. (2-57), kg m^2 / s; q'^T (H' - 2C*) q' = 0."""
-    return coriolis_from_terms(reduced_terms(params, q), joint_vector(qdot, "qdot"), h_cm)
+    """C*(q, q', h_CM) = C + C_h of Eq. (2-57), kg m^2 / s; q'^T (H' - 2C*) q' = 0.
+
+    Column j of the Christoffel matrix C(q, q') is C(q, q') e_j, the polar form of the bias
+    (``thesis_arm.polar_bias``); C_h from ``thesis_arm.gyroscopic``.
+    """
+    c = core(params, q, qdot)
+    C = np.array([arm.polar_bias(c, e) for e in np.eye(3).tolist()]).T
+    if h_cm != 0.0:
+        C = C + np.array(arm.gyroscopic(c, h_cm))
+    return C
 
 
 def momentum_gradient_term(params: FFSMSParameters, q, h_cm: float = 0.0) -> np.ndarray:
     """g_h(q, h_CM) = (h_CM^2 / 2) d(1/0D)/dq of Eq. (2-56), N m."""
-    return _g_h(reduced_terms(params, q), h_cm)
+    return _array(arm.momentum_gradient_term(core(params, q), h_cm))
 
 
 def mass_matrix_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
     """dH/dt = sum_k dH/dq_k q'_k, kg m^2 / s."""
-    _, dH, *_ = reduced_terms(params, q)
-    return np.einsum("kij,k->ij", dH, joint_vector(qdot, "qdot"))
-
-
-def _reference_bias(terms, qdot, h_cm):
-    """C* q' + g_h from the Christoffel form (the reference ``state_rates`` is tested against)."""
-    return coriolis_from_terms(terms, qdot, h_cm) @ qdot + _g_h(terms, h_cm)
+    return _sym(arm.mass_matrix_rate(core(params, q), _joint_rates(scalars(qdot, "qdot"))))
 
 
 def inverse_dynamics(params: FFSMSParameters, q, qdot, qddot, h_cm: float = 0.0) -> np.ndarray:
     """tau = H q'' + C* q' + g_h, Eq. (2-56), N m."""
-    terms = reduced_terms(params, q)
-    return terms[0] @ joint_vector(qddot, "qddot") + _reference_bias(terms, joint_vector(qdot, "qdot"), h_cm)
+    return _array(arm.joint_torque(core(params, q, qdot, h_cm), scalars(qddot, "qddot")))
 
 
 def forward_dynamics(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0) -> np.ndarray:
     """q'' = H^-1 (tau - C* q' - g_h), Eq. (2-56), rad/s^2."""
-    terms = reduced_terms(params, q)
-    rhs = np.asarray(tau, dtype=float) - _reference_bias(terms, joint_vector(qdot, "qdot"), h_cm)
-    return np.linalg.solve(terms[0], rhs)
+    return _array(arm.rates(core(params, q, qdot, h_cm), scalars(tau, "tau"))[1:])
 
 
 def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
     """T = 1/2 q'^T H q' + h_CM^2 / (2 0D), J (Eq. (2-47) with theta0' eliminated)."""
-    H, _, D, *_ = reduced_terms(params, q)
+    c = core(params, q)
     qdot = joint_vector(qdot, "qdot")
-    return float(0.5 * qdot @ H @ qdot + 0.5 * h_cm**2 / D)
+    return float(0.5 * qdot @ _sym(c.H) @ qdot + 0.5 * h_cm**2 / c.D)
 
 
 def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):
-    """(theta0', q'') of Eq. (2-28) and Eq. (2-56): q'' = H^-1 (tau - C* q' - g_h).
-
-    Floats; evaluated by :class:`ffsms_drake.model.reduced_model.ReducedModel` (the
-    Euler-Lagrange bias in absolute body angles, reduced by the conserved
-    momentum). The tests check it against the Christoffel form of C* with C_h
-    and g_h (``forward_dynamics``).
-    """
+    """(theta0', q'') of Eq. (2-28) and Eq. (2-56): q'' = H^-1 (tau - C* q' - g_h), floats,
+    through the shared :class:`ffsms_drake.model.reduced_model.ReducedModel` (its memo)."""
     tau = np.asarray(tau, dtype=float).reshape(3).tolist()
     th0dot, *qddot = reduced_model(params).rates(
         joint_vector(q).tolist(), joint_vector(qdot, "qdot").tolist(), tau, float(h_cm))

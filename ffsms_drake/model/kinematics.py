@@ -2,7 +2,9 @@
 
 Angles in radians. Positions are of the end-effector relative to the system CM,
 which is the inertial origin under zero linear momentum (Eq. (2-8)).
-``q = (q1, q2, q3)``; ``theta0`` is the base attitude.
+``q = (q1, q2, q3)``; ``theta0`` is the base attitude. The closed forms are
+``ffsms_drake.model.thesis_arm``'s; these functions give them as NumPy arrays (floats or
+AutoDiffXd entries), and add the inverse kinematics of Eq. (2-11) to Eq. (2-13).
 """
 
 from __future__ import annotations
@@ -10,12 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from ffsms_drake.common.checks import joint_vector
-from ffsms_drake.model.barycentric import abcd, end_effector_lengths, inertia_coefficients
-from ffsms_drake.model.inertia import (
-    S,
-    generalized_inertia_and_derivatives,
-    generalized_inertia_row0,
-)
+from ffsms_drake.model import thesis_arm as arm
+from ffsms_drake.model.barycentric import end_effector_lengths
+from ffsms_drake.model.dynamics import _array, core, scalars
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
 from ffsms_drake.model.signals import XDOT
@@ -23,13 +22,6 @@ from ffsms_drake.model.signals import XDOT
 
 class UnreachablePoseError(ValueError):
     """The requested end-effector pose has no inverse-kinematics solution."""
-
-
-def body_angles(q) -> np.ndarray:
-    """Angles of the four bodies relative to the base, psi = (0, q1, q1+q2, q1+q2+q3)."""
-    q = np.asarray(q)
-    zero = q[0] * 0.0 if q.dtype == object else 0.0  # keeps AutoDiffXd / symbolic scalars
-    return np.concatenate([[zero], np.cumsum(q)])
 
 
 def rotation(theta0: float) -> np.ndarray:
@@ -40,18 +32,15 @@ def rotation(theta0: float) -> np.ndarray:
 
 def end_effector_pose(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndarray:
     """[x_E, y_E, theta_E] of Eq. (2-9), m and rad, relative to the system CM."""
-    q = joint_vector(q)
-    e = end_effector_lengths(params)
-    phi = theta0 + body_angles(q)
-    return np.array([e @ np.cos(phi), e @ np.sin(phi), phi[3]])  # Eq. (2-9)
+    q = scalars(q)
+    return _array(arm.end_effector_pose(arm.coefficients(params), core(params, q), theta0, q))
 
 
 def barycenter_link3(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndarray:
     """Position of the barycenter of link 3 (end-effector less its d-term), m (Eq. (2-44))."""
-    q = joint_vector(q)
-    e = end_effector_lengths(params)
-    phi = theta0 + body_angles(q)[:3]
-    return np.array([e[:3] @ np.cos(phi), e[:3] @ np.sin(phi)])
+    x, y, th = end_effector_pose(params, q, theta0)
+    d = arm.coefficients(params).e[3]
+    return np.array([x - d * np.cos(th), y - d * np.sin(th)])
 
 
 def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow: int = 1):
@@ -98,55 +87,37 @@ def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow
 
 def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
     """H*(q) of Eq. (2-48), 4 x 4, in the coordinates [theta0, q1, q2, q3]."""
-    return generalized_inertia_and_derivatives(params, joint_vector(q))[0]
+    c = core(params, q)
+    D1, D2, D3 = c.Dq
+    H11, H12, H13, H22, H23, H33 = c.Hs
+    return _array([[c.D, D1, D2, D3], [D1, H11, H12, H13], [D2, H12, H22, H23], [D3, H13, H23, H33]])
 
 
 def momentum_terms(params: FFSMSParameters, q):
     """(0D, 0Dq) of Eq. (2-29): h_CM = 0D theta0' + 0Dq q' (Eq. (2-28)); kg m^2."""
-    return generalized_inertia_row0(params, joint_vector(q))
+    c = core(params, q)
+    return c.D, _array(c.Dq)
 
 
 def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
     """theta0' = (h_CM - 0Dq q') / 0D, rad/s (Eq. (2-28) solved for theta0')."""
-    D, Dq = momentum_terms(params, q)
-    return float((h_cm - Dq @ np.asarray(qdot, dtype=float)) / D)
-
-
-def _jacobian_parts(params, q):
-    """B = [0J12; 0j22] and c = [0j11; 1] of Eq. (2-20), Eq. (2-21), the pieces of J* (Eq. (2-37))."""
-    e = end_effector_lengths(params)
-    psi = body_angles(q)
-    G = np.vstack([-e * np.sin(psi), e * np.cos(psi)])  # d(position)/d(psi_i)
-    GS = G @ S  # columns: [j11, J12] of Eq. (2-20)
-    B = np.vstack([GS[:, 1:], np.ones((1, 3))])  # [0J12; 0j22], Eq. (2-20), Eq. (2-21)
-    cvec = np.array([GS[0, 0], GS[1, 0], 1.0])  # [0j11; 1]
-    return B, cvec
+    return float(core(params, q, np.asarray(qdot, dtype=float), h_cm).th0d)
 
 
 def generalized_jacobian(params: FFSMSParameters, q) -> np.ndarray:
     """J*(q) of Eq. (2-37), 3 x 3: end-effector rates in the base frame = J* q' (h_CM = 0)."""
-    q = joint_vector(q)
-    B, cvec = _jacobian_parts(params, q)
-    D, Dq = momentum_terms(params, q)
-    return B - np.outer(cvec, Dq) / D  # Eq. (2-37)
+    Js = arm.jacobian_star_and_dot(arm.coefficients(params), core(params, q), (0.0, 0.0, 0.0))[0]
+    return _array(Js).reshape(3, 3)
 
 
 def det_generalized_jacobian(params: FFSMSParameters, q) -> float:
     """det J* by the closed form of Eq. (2-38): j* / 0D, m^2."""
-    q = joint_vector(q)
-    return j_star(params, q) / momentum_terms(params, q)[0]  # Eq. (2-38)
+    return arm.det_J_star(arm.coefficients(params), core(params, q))  # Eq. (2-38)
 
 
 def j_star(params: FFSMSParameters, q) -> float:
     """j* of Eq. (2-39): the numerator of det J*, zero exactly on dynamic singularities."""
-    q = joint_vector(q)
-    a, b, c, _ = abcd(params)
-    psi = body_angles(q)
-    alpha = inertia_coefficients(params)
-    Dcol = (alpha * np.cos(psi[:, None] - psi[None, :])).sum(axis=0)  # 0D_j of Eq. (2-29)
-    q1, q2 = q[0], q[1]
-    return float(a * b * Dcol[2] * np.sin(q1) + b * c * Dcol[0] * np.sin(q2)
-                 - a * c * Dcol[1] * np.sin(q1 + q2))  # Eq. (2-39)
+    return arm.j_star(arm.coefficients(params), core(params, q))  # Eq. (2-39)
 
 
 def jacobian(params: FFSMSParameters, q, theta0: float) -> np.ndarray:

@@ -98,6 +98,7 @@ class Core:
         b: C* q' + g_h of Eq. (2-56), N m.
         th0d: theta0' of Eq. (2-28), rad/s.
         D, Dq: 0D and (0Dq1, 0Dq2, 0Dq3), the first row of H* (Eq. (2-29)), kg m^2.
+        Hs: (H*_11, H*_12, H*_13, H*_22, H*_23, H*_33), the joint block of H* (Eq. (2-48)), kg m^2.
         P: the column sums 0D_j = sum_i A_ij (j = 0..3) of Eq. (2-39), kg m^2.
         g: 0Dq / 0D.
         asin: alpha_ij sin(psi_j - psi_i) for the pairs 01, 02, 03, 12, 13, 23.
@@ -105,10 +106,10 @@ class Core:
         w: the absolute body rates (w0..w3), rad/s.
     """
 
-    __slots__ = ("H", "b", "th0d", "D", "Dq", "P", "g", "asin", "trig", "w")
+    __slots__ = ("H", "b", "th0d", "D", "Dq", "Hs", "P", "g", "asin", "trig", "w")
 
-    def __init__(self, H, b, th0d, D, Dq, P, g, asin, trig_, w):
-        self.H, self.b, self.th0d, self.D, self.Dq, self.P = H, b, th0d, D, Dq, P
+    def __init__(self, H, b, th0d, D, Dq, Hs, P, g, asin, trig_, w):
+        self.H, self.b, self.th0d, self.D, self.Dq, self.Hs, self.P = H, b, th0d, D, Dq, Hs, P
         self.g, self.asin, self.trig, self.w = g, asin, trig_, w
 
 
@@ -137,7 +138,7 @@ def evaluate(coef: Coefficients, q1, q2, q3, u1, u2, u3, h) -> Core:
     return Core((H11 - D1 * g1, H12 - D1 * g2, H13 - D1 * g3,
                  H22 - D2 * g2, H23 - D2 * g3, H33 - D3 * g3),  # Eq. (2-57)
                 _reduced_bias(asin, (w0 * w0, w1 * w1, w2 * w2, w3 * w3), D, Dq),  # Eq. (2-56): C* q' + g_h
-                th0d, D, Dq, P, (g1, g2, g3), asin,
+                th0d, D, Dq, (H11, H12, H13, H22, H23, H33), P, (g1, g2, g3), asin,
                 (c01, c02, c03, c12, c13, c23, s01, s02, s03, s12, s13, s23),
                 (w0, w1, w2, w3))
 

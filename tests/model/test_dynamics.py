@@ -13,7 +13,6 @@ from ffsms_drake.model.dynamics import (
     reduced_terms,
     state_rates,
 )
-from ffsms_drake.model.inertia import generalized_inertia_and_derivatives
 from ffsms_drake.model.kinematics import generalized_inertia, momentum_terms
 from tests.helpers import random_parameters
 
@@ -57,16 +56,22 @@ def test_mass_matrix_symmetric_positive_definite(rng):
         assert np.linalg.eigvalsh(H).min() > 0
 
 
-def test_H_star_derivatives_match_autodiff(rng):
+def _H_star_and_derivatives(p, q):
+    """(H*, dH*[k] = dH*/dq_k) by AutoDiffXd through the closed forms (no closed-form derivative)."""
+    Hs_ad = generalized_inertia(p, InitializeAutoDiff(q).ravel())
+    return ExtractValue(Hs_ad), np.moveaxis(ExtractGradient(Hs_ad.ravel()).reshape(4, 4, 3), 2, 0)
+
+
+def test_H_derivatives_match_autodiff(rng):
+    """The analytic dH/dq_k, d0D/dq_k and d0Dq/dq_k (directional derivatives of H*'s entries)
+    against AutoDiffXd of H and of H*'s first row."""
     for p, q, *_ in _cases(rng, 10):
-        Hs, dHs = generalized_inertia_and_derivatives(p, q)
-        Hs_ad = generalized_inertia(p, InitializeAutoDiff(q).ravel())
-        G = ExtractGradient(Hs_ad.ravel()).reshape(4, 4, 3)
-        assert np.allclose(np.moveaxis(G, 2, 0), dHs, atol=1e-10)
-        _, dH, *_ = reduced_terms(p, q)
+        _, dH, _, _, dD, dDq = reduced_terms(p, q)
         H_ad = mass_matrix(p, InitializeAutoDiff(q).ravel())
         GH = ExtractGradient(H_ad.ravel()).reshape(3, 3, 3)
         assert np.allclose(np.moveaxis(GH, 2, 0), dH, atol=1e-10)
+        _, dHs = _H_star_and_derivatives(p, q)
+        assert np.allclose(dD, dHs[:, 0, 0], atol=1e-10) and np.allclose(dDq, dHs[:, 0, 1:], atol=1e-10)
 
 
 def test_generalized_inertia_is_the_kinetic_energy_of_the_bodies(rng):
@@ -102,7 +107,7 @@ def test_reduced_dynamics_equal_full_lagrangian_with_momentum(rng):
     """Routh reduction check: solve the 4-dof Euler-Lagrange equations of T = 1/2 v^T H* v,
     v = [theta0', q'], with theta0' fixed by the momentum, and compare q''."""
     for p, q, qd, tau, h in _cases(rng):
-        Hs, dHs = generalized_inertia_and_derivatives(p, q)
+        Hs, dHs = _H_star_and_derivatives(p, q)
         th0d = (h - Hs[0, 1:] @ qd) / Hs[0, 0]
         v = np.concatenate([[th0d], qd])
         Hs_dot = np.tensordot(qd, dHs, 1)

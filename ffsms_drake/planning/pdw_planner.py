@@ -51,13 +51,11 @@ the path is checked against.
 
 Gradients. The constraints are Python functions that MathematicalProgram evaluates on
 AutoDiffXd; each one computes its value and its exact Jacobian with respect to the control
-points in closed form (vectorized numpy over all nodes: the row 0D, 0Dq of H*, Eq. (2-29),
-det J* = j* / 0D of Eq. (2-38) and Eq. (2-39), the pose of Eq. (2-9), and their q-derivatives)
-and chains it into the AutoDiffXd gradient it was given. No finite differences. The scalar
-functions ``momentum_terms_ad``, ``det_jacobian_ad`` and ``end_effector_pose_ad`` are written in
-plain scalar operations for float and AutoDiffXd alike; the tests check them against
-``ffsms_drake.model.kinematics`` and the closed-form Jacobians against their AutoDiffXd
-derivatives. |det J*| >= margin is imposed at ``DET_POINTS`` = 4 points per interval.
+points in closed form (``ffsms_drake.model.thesis_arm`` on arrays of one entry per node:
+theta0' of Eq. (2-28), det J* = j* / 0D of Eq. (2-38) and Eq. (2-39), the pose of Eq. (2-9),
+and their closed-form q-derivatives) and chains it into the AutoDiffXd gradient it was given.
+No finite differences; the tests check the closed-form derivatives against AutoDiffXd through
+the same closed forms. |det J*| >= margin is imposed at ``DET_POINTS`` = 4 points per interval.
 
 Solver. Both solvers pydrake ships solve S6 to the same optimum; SNOPT (SQP) is the faster:
 median whole-planning times for S6 (benchmarks/bench_planner.py, 3 repeats) SNOPT 0.22 / 0.50 /
@@ -97,11 +95,12 @@ import math
 import time
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ffsms_drake.model.barycentric import abcd, end_effector_lengths, inertia_coefficients
+from ffsms_drake.model import thesis_arm as arm
+from ffsms_drake.model.barycentric import abcd
 from ffsms_drake.model.kinematics import (
     UnreachablePoseError,
     base_rate,
@@ -178,124 +177,37 @@ class PlanLimits:
 
 
 # ---------------------------------------------------------------------------
-# Kinematics in scalar operations (float or AutoDiffXd)
+# The arm's closed forms at many points, with their q-derivatives
 # ---------------------------------------------------------------------------
-
-
-def _cos_sin(v):
-    if isinstance(v, AutoDiffXd):
-        return v.cos(), v.sin()
-    return math.cos(v), math.sin(v)
-
-
-def _dcol(params, q):
-    """0D_j = sum_i alpha_ij cos(psi_i - psi_j), j = 0..3, the column sums of Eq. (2-29)."""
-    alpha = inertia_coefficients(params)
-    q1, q2, q3 = q
-    psi = (0.0 * q1, q1, q1 + q2, q1 + q2 + q3)
-    out = []
-    for j in range(4):
-        s = alpha[j, j] + 0.0 * q1
-        for i in range(4):
-            if i != j:
-                s = s + alpha[i, j] * _cos_sin(psi[i] - psi[j])[0]
-        out.append(s)
-    return out
-
-
-def momentum_terms_ad(params: FFSMSParameters, q):
-    """(0D, [0Dq1, 0Dq2, 0Dq3]) of Eq. (2-29), kg m^2, for float or AutoDiffXd q (3 scalars)."""
-    col = _dcol(params, q)
-    return col[0] + col[1] + col[2] + col[3], [col[1] + col[2] + col[3], col[2] + col[3], col[3]]
-
-
-def det_jacobian_ad(params: FFSMSParameters, q):
-    """det J* = j* / 0D, Eq. (2-38) and Eq. (2-39), m^2, for float or AutoDiffXd q."""
-    a, b, c, _ = abcd(params)
-    col = _dcol(params, q)
-    q1, q2 = q[0], q[1]
-    j = (a * b * col[2] * _cos_sin(q1)[1] + b * c * col[0] * _cos_sin(q2)[1]
-         - a * c * col[1] * _cos_sin(q1 + q2)[1])
-    return j / (col[0] + col[1] + col[2] + col[3])
-
-
-def end_effector_pose_ad(params: FFSMSParameters, q, theta0):
-    """[x_E, y_E, theta_E] of Eq. (2-9) from the system CM, for float or AutoDiffXd arguments."""
-    e = end_effector_lengths(params)
-    q1, q2, q3 = q
-    phi = (theta0, theta0 + q1, theta0 + q1 + q2, theta0 + q1 + q2 + q3)
-    cs = [_cos_sin(p) for p in phi]
-    x = sum(e[i] * cs[i][0] for i in range(4))
-    y = sum(e[i] * cs[i][1] for i in range(4))
-    return [x, y, phi[3]]
-
-
-# ---------------------------------------------------------------------------
-# The same, vectorized over points, with closed-form q-derivatives
-# ---------------------------------------------------------------------------
-
-_PSI = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]], dtype=float)  # psi = _PSI q
-_UP = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [1, 1, 1, 0], [1, 1, 1, 1]], dtype=float)  # row0 = col @ _UP
 
 
 class _Kinematics:
-    """Vectorized 0D, 0Dq, det J*, pose and their derivatives for one parameter set."""
+    """theta0', det J* and the pose with their closed-form derivatives, for one parameter set:
+    ``thesis_arm`` on arrays of one entry per point (Q, V: (N, 3))."""
 
     def __init__(self, params):
         self.params = params
-        self.alpha = np.array(inertia_coefficients(params))
-        self.abcd = abcd(params)
-        self.e = np.array(end_effector_lengths(params))
-        self.dpsi = _PSI[:, None, :] - _PSI[None, :, :]  # (4, 4, 3): d(psi_i - psi_j)/dq
-
-    def _cols(self, Q):
-        psi = Q @ _PSI.T  # (N, 4)
-        delta = psi[:, :, None] - psi[:, None, :]  # psi_i - psi_j
-        Ca = self.alpha * np.cos(delta)
-        Sa = self.alpha * np.sin(delta)
-        col = Ca.sum(axis=1)  # (N, 4): sum over i
-        dcol = -np.einsum("nij,ijk->njk", Sa, self.dpsi)  # (N, 4 j, 3 k)
-        return col, dcol
-
-    def row0(self, Q):
-        """(D (N,), Dq (N, 3), dD (N, 3), dDq (N, 3 l, 3 k))."""
-        col, dcol = self._cols(Q)
-        row = col @ _UP  # (N, 4)
-        drow = np.einsum("njk,jl->nlk", dcol, _UP)
-        return row[:, 0], row[:, 1:], drow[:, 0], drow[:, 1:]
+        self.coef = arm.coefficients(params)
 
     def base_rate(self, Q, V, h_cm):
         """theta0' of Eq. (2-28) at (Q, V) (N, 3), with d/dq and d/dq' (N, 3)."""
-        D, Dq, dD, dDq = self.row0(Q)
-        f = (h_cm - np.einsum("nl,nl->n", Dq, V)) / D
-        df_dv = -Dq / D[:, None]
-        df_dq = -(np.einsum("nlk,nl->nk", dDq, V) + f[:, None] * dD) / D[:, None]
-        return f, df_dq, df_dv
+        V = V.T
+        c = arm.evaluate(self.coef, *Q.T, *V, h_cm)
+        dq, dv = arm.base_rate_gradient(c, V)
+        return c.th0d, np.column_stack(dq), np.column_stack(dv)
 
     def det(self, Q):
-        """det J* (N,) and d/dq (N, 3)."""
-        a, b, c, _ = self.abcd
-        col, dcol = self._cols(Q)
-        D = col.sum(axis=1)
-        dD = dcol.sum(axis=1)
-        q1, q2 = Q[:, 0], Q[:, 1]
-        s1, s2, s12 = np.sin(q1), np.sin(q2), np.sin(q1 + q2)
-        c1, c2, c12 = np.cos(q1), np.cos(q2), np.cos(q1 + q2)
-        j = a * b * col[:, 2] * s1 + b * c * col[:, 0] * s2 - a * c * col[:, 1] * s12
-        dj = a * b * dcol[:, 2] * s1[:, None] + b * c * dcol[:, 0] * s2[:, None] - a * c * dcol[:, 1] * s12[:, None]
-        dj[:, 0] += a * b * col[:, 2] * c1 - a * c * col[:, 1] * c12
-        dj[:, 1] += b * c * col[:, 0] * c2 - a * c * col[:, 1] * c12
-        det = j / D
-        return det, (dj - det[:, None] * dD) / D[:, None]
+        """det J* (N,) of Eq. (2-38) and d/dq (N, 3)."""
+        c = arm.evaluate(self.coef, *Q.T, 0.0, 0.0, 0.0, 0.0)
+        return arm.det_J_star(self.coef, c), np.column_stack(arm.det_J_star_gradient(self.coef, c))
 
     def pose(self, q, theta0):
-        """Pose (3,) and its Jacobians d/dq (3, 3), d/dtheta0 (3,)."""
-        phi = theta0 + _PSI @ q
-        ec, es = self.e * np.cos(phi), self.e * np.sin(phi)
-        pose = np.array([ec.sum(), es.sum(), phi[3]])
-        dq = np.vstack([-es @ _PSI, ec @ _PSI, _PSI[3]])
-        dth = np.array([-es.sum(), ec.sum(), 1.0])
-        return pose, dq, dth
+        """Pose (3,) of Eq. (2-9) and its Jacobians d/dq (3, 3), d/dtheta0 (3,)."""
+        q = np.asarray(q, float).tolist()
+        theta0 = float(theta0)
+        c = arm.evaluate(self.coef, *q, 0.0, 0.0, 0.0, 0.0)
+        dq, dth = arm.end_effector_pose_gradient(self.coef, c, theta0)
+        return np.array(arm.end_effector_pose(self.coef, c, theta0, q)), np.array(dq), np.array(dth)
 
 
 # ---------------------------------------------------------------------------

@@ -41,45 +41,33 @@ def independent_theta0(path, params=PARAMS, theta0=0.0, h_cm=0.0):
 
 
 # ---------------------------------------------------------------------------
-# Kinematics written for float and AutoDiffXd
+# The closed-form derivatives the constraints use
 # ---------------------------------------------------------------------------
 
 
-def test_scalar_kinematics_equal_the_model(rng):
-    for params in (PARAMS, random_parameters(rng), random_parameters(rng)):
-        for _ in range(20):
-            q, th = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-np.pi, np.pi)
-            D, Dq = K.momentum_terms(params, q)
-            Da, Dqa = P.momentum_terms_ad(params, q)
-            assert abs(Da - D) <= 1e-12 * abs(D)
-            assert np.allclose(Dqa, Dq, rtol=0, atol=1e-12 * abs(D))
-            assert abs(P.det_jacobian_ad(params, q) - K.det_generalized_jacobian(params, q)) <= 1e-12
-            assert np.allclose(P.end_effector_pose_ad(params, q, th), K.end_effector_pose(params, q, th),
-                               rtol=0, atol=1e-12)
-            kin = P._Kinematics(params)
-            Dv, Dqv, _, _ = kin.row0(q[None, :])
-            assert abs(Dv[0] - D) <= 1e-12 * abs(D) and np.allclose(Dqv[0], Dq, rtol=0, atol=1e-12 * abs(D))
-            assert abs(kin.det(q[None, :])[0][0] - K.det_generalized_jacobian(params, q)) <= 1e-12
-            assert np.allclose(kin.pose(q, th)[0], K.end_effector_pose(params, q, th), rtol=0, atol=1e-12)
-
-
 def test_closed_form_jacobians_equal_autodiff(rng):
-    kin = P._Kinematics(PARAMS)
-    Q, V = rng.uniform(-np.pi, np.pi, (10, 3)), rng.normal(size=(10, 3))
-    f, df_dq, df_dv = kin.base_rate(Q, V, 0.7)
-    d, dd = kin.det(Q)
-    for i in range(10):
-        z = InitializeAutoDiff(np.concatenate([Q[i], V[i]]), np.eye(6)).ravel()
-        D, Dq = P.momentum_terms_ad(PARAMS, z[:3])
-        rate = (0.7 - sum(Dq[k] * z[3 + k] for k in range(3))) / D
-        assert abs(rate.value() - f[i]) < 1e-15
-        assert np.allclose(rate.derivatives(), np.concatenate([df_dq[i], df_dv[i]]), rtol=0, atol=1e-14)
-        det = P.det_jacobian_ad(PARAMS, z[:3])
-        assert np.allclose(det.derivatives()[:3], dd[i], rtol=0, atol=1e-13)
-        zp = InitializeAutoDiff(np.concatenate([Q[i], [0.4]]), np.eye(4)).ravel()
-        J = np.array([c.derivatives() for c in P.end_effector_pose_ad(PARAMS, zp[:3], zp[3])])
-        _, dq, dth = kin.pose(Q[i], 0.4)
-        assert np.allclose(J, np.column_stack([dq, dth]), rtol=0, atol=1e-14)
+    """theta0', det J* and the pose at many points at once, with their closed-form q-derivatives,
+    against AutoDiffXd through the same closed forms at each point (``kinematics`` on AutoDiffXd)."""
+    for params in (PARAMS, random_parameters(rng)):
+        kin = P._Kinematics(params)
+        Q, V = rng.uniform(-np.pi, np.pi, (10, 3)), rng.normal(size=(10, 3))
+        f, df_dq, df_dv = kin.base_rate(Q, V, 0.7)
+        d, dd = kin.det(Q)
+        for i in range(10):
+            z = InitializeAutoDiff(np.concatenate([Q[i], V[i]]), np.eye(6)).ravel()
+            D, Dq = K.momentum_terms(params, z[:3])
+            rate = (0.7 - sum(Dq[k] * z[3 + k] for k in range(3))) / D
+            assert abs(rate.value() - f[i]) < 1e-15 * max(1.0, abs(f[i]))
+            assert np.allclose(rate.derivatives(), np.concatenate([df_dq[i], df_dv[i]]), rtol=0, atol=1e-14)
+            det = K.det_generalized_jacobian(params, z[:3])
+            assert abs(det.value() - d[i]) <= 1e-15 * abs(d[i])
+            assert np.allclose(det.derivatives()[:3], dd[i], rtol=0, atol=1e-13)
+            zp = InitializeAutoDiff(np.concatenate([Q[i], [0.4]]), np.eye(4)).ravel()
+            pose_ad = K.end_effector_pose(params, zp[:3], zp[3])
+            J = np.array([c.derivatives() for c in pose_ad])
+            pose, dq, dth = kin.pose(Q[i], 0.4)
+            assert np.allclose([c.value() for c in pose_ad], pose, rtol=0, atol=1e-15)
+            assert np.allclose(J, np.column_stack([dq, dth]), rtol=0, atol=1e-14)
 
 
 def test_spline_limits_bound_the_whole_curve(rng):

@@ -1,7 +1,7 @@
 """The model-based PD / PID / PD + MPC laws of Chapter 4 for any free-floating model.
 
-The thesis's laws for its 3-link arm (``control_laws``) generalize to a ``FreeFloatingModel``
-of n joints with the arm's equation of motion H* q'' + b* = tau (Eq. (2-56)):
+The thesis's laws for its 3-link arm (``control_laws``) generalize to any ``ArmModel``
+(``FreeFloatingModel``, ``ThesisArmModel``) of n joints with the arm's equation of motion H* q'' + b* = tau (Eq. (2-56)):
 
 * joint space (n axes): tau = H* a_cmd + b*(q, q'), a_cmd = q_d'' + K_D e' + K_P e
   (+ K_I int e) (+ u_MPC), e = q_d - q; Eq. (4-3), Eq. (4-6), Eq. (4-8);
@@ -39,7 +39,7 @@ from ffsms_drake.control.task_space import (
     manipulability,
     orientation_error,
 )
-from ffsms_drake.model.free_floating import FreeFloatingModel
+from ffsms_drake.model.arm_model import ArmModel
 
 SPACES = ("joint", "cartesian")
 
@@ -93,21 +93,23 @@ class FreeFloatingLaw:
     """The torque law and the tracking error of one controller on one model (no Drake system).
 
     Args:
-        model: the controller's own FreeFloatingModel ("hat" parameters).
+        model: the controller's own ``ArmModel`` ("hat" parameters): a FreeFloatingModel or a
+            ThesisArmModel.
         space: "joint" or "cartesian".
         kp, kd, ki: per-axis gains (task_size entries; ki all zero for PD), 1/s^2, 1/s, 1/s^3.
-        momentum: the momentum the model assumes (see ``FreeFloatingModel.base_velocity``).
+        momentum: the momentum the model assumes (see ``ArmModel.base_velocity``).
         R_ref: spatial Cartesian only: the attitude the desired rotation vector is measured
             from (3x3, default identity).
         redundancy: the RedundancyRule for n > task axes; q_ref: its posture (rad, n).
         kp_null, kd_null: the posture gains (used when the rule leaves them None).
     """
 
-    def __init__(self, model: FreeFloatingModel, space: str, kp, kd, ki=None, *, momentum=None,
+    def __init__(self, model: ArmModel, space: str, kp, kd, ki=None, *, momentum=None,
                  R_ref=None, redundancy: RedundancyRule | None = None, q_ref=None,
                  kp_null: float = 0.0, kd_null: float = 0.0):
-        if not isinstance(model, FreeFloatingModel):
-            raise TypeError(f"model must be a FreeFloatingModel, got {type(model).__name__}")
+        if not isinstance(model, ArmModel):
+            raise TypeError(f"model must be an ArmModel (FreeFloatingModel, ThesisArmModel), got "
+                            f"{type(model).__name__}")
         self.model, self.space, self.mode, self.n = model, space, model.mode, model.n
         self.m = task_size(space, model.mode, model.n)
         if space == "cartesian" and self.n < self.m:

@@ -71,15 +71,14 @@ from pydrake.multibody.tree import (
 )
 from scipy.linalg.lapack import dpotrf, dpotrs
 
+from ffsms_drake.model.arm_model import ArmModel, ModelError
+from ffsms_drake.model.arm_model import check_vector as _vector
+
 _MODES = ("planar", "spatial")
 _FILE_TYPES = ("urdf", "sdf")
 _ARM_JOINTS = ("revolute", "prismatic")  # URDF "continuous" is a revolute joint without limits
 _PLANAR_ROWS = [3, 4, 2]  # (x', y', theta') out of Drake's [w; v]
 _AXIS_TOL = 1e-9
-
-
-class ModelError(ValueError):
-    """A model the free-floating model refuses; the one-line message names the element."""
 
 
 def _one_line(text: str) -> str:
@@ -171,9 +170,9 @@ def parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
         raise ModelError(f"{source} does not parse: {_one_line(e)}") from None
 
 
-class FreeFloatingModel:
+class FreeFloatingModel(ArmModel):
     """H*, J*, J*' q', b*, the base velocity, the end-effector pose and a singularity measure
-    of a free-floating tree.
+    of a free-floating tree: the MultibodyPlant back-end of ``arm_model.ArmModel``.
 
     Args:
         plant: a continuous (time_step 0), not yet finalized MultibodyPlant holding the tree;
@@ -614,6 +613,10 @@ class FreeFloatingModel:
         if self._ad is not None:
             self._ad[1].SetTimeStateAndParametersFrom(self._context)
 
+    def set_parameter_factors(self, factors=None) -> None:
+        """The ``ArmModel`` name of :meth:`set_inertia_factors` ({link name: factor})."""
+        self.set_inertia_factors(factors)
+
     def J_star_dot(self, q, qdot, momentum=None, base_pose=None, expressed_in="world") -> np.ndarray:
         """dJ*/dt along (q', v_b), shape of J*, per second (forward-mode AutoDiffXd, exact).
 
@@ -635,11 +638,6 @@ class FreeFloatingModel:
         dX = np.linalg.solve(Mbb, dMbq - dMbb @ X)
         b, a = self._bv, self._av
         return self._rows(dJ[:, a] - dJ[:, b] @ X - J[:, b] @ dX)
-
-    def J_star_dot_times_qdot(self, q, qdot, momentum=None, base_pose=None,
-                              expressed_in="world") -> np.ndarray:
-        """J*' q', m/s^2 and rad/s^2: the end-effector acceleration at q'' = 0."""
-        return self.J_star_dot(q, qdot, momentum, base_pose, expressed_in) @ _vector(qdot, self.n, "qdot")
 
     def singularity_measure(self, q) -> float:
         """Product of the singular values of J*: |det J*| if square (m^2 for the thesis's arm,
@@ -721,18 +719,6 @@ def _end_effector_spec(end_effector):
 def _cho_solve(chol, B):
     """M^-1 B from the upper Cholesky factor of M (LAPACK dpotrs)."""
     return dpotrs(chol, B)[0]
-
-
-def _vector(x, n: int, name: str) -> np.ndarray:
-    """x as n finite floats."""
-    try:
-        v = np.asarray(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name} must be {n} numbers, got {x!r}") from None
-    # a finite sum proves every entry finite (one pass; the hot path of the torque laws)
-    if v.shape != (n,) or not (math.isfinite(float(v.sum())) or np.all(np.isfinite(v))):
-        raise ModelError(f"{name} must be {n} finite numbers, got {x!r}")
-    return v
 
 
 def _value_and_rate(A):

@@ -38,7 +38,11 @@ import math
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
-from ffsms_drake.model.barycentric import end_effector_lengths, inertia_coefficients
+from ffsms_drake.model.barycentric import (
+    barycentric_lengths,
+    end_effector_lengths,
+    inertia_coefficients,
+)
 from ffsms_drake.model.parameters import FFSMSParameters
 
 
@@ -62,27 +66,31 @@ class Coefficients:
     Attributes:
         a: alpha (4 x 4 nested tuples), kg m^2, Eq. (2-30).
         e: the end-effector lengths (a, b, c, d) of Eq. (2-10), m.
+        s0: the base CM's lengths s[i, 0] (Eq. (2-5)): rho_0 = sum_i s[i, 0] e_i, m.
     """
 
-    __slots__ = ("a", "e")
+    __slots__ = ("a", "e", "s0")
 
-    def __init__(self, a, e):
-        self.a, self.e = a, e
+    def __init__(self, a, e, s0):
+        self.a, self.e, self.s0 = a, e, s0
 
 
 @functools.lru_cache(maxsize=256)
 def coefficients(params: FFSMSParameters) -> Coefficients:
     """The float ``Coefficients`` of ``params``."""
     return Coefficients(tuple(tuple(float(v) for v in row) for row in inertia_coefficients(params)),
-                        tuple(float(v) for v in end_effector_lengths(params)))
+                        tuple(float(v) for v in end_effector_lengths(params)),
+                        tuple(float(v) for v in barycentric_lengths(params)[:, 0]))
 
 
 def stacked_coefficients(params_list) -> Coefficients:
     """``Coefficients`` whose entries are arrays: parameter set k drives entry k."""
     alpha = np.array([inertia_coefficients(p) for p in params_list])  # (N, 4, 4)
     e = np.array([end_effector_lengths(p) for p in params_list])  # (N, 4)
+    s0 = np.array([barycentric_lengths(p)[:, 0] for p in params_list])  # (N, 4)
     return Coefficients(tuple(tuple(_read_only(alpha[:, i, j].copy()) for j in range(4)) for i in range(4)),
-                        tuple(_read_only(e[:, k].copy()) for k in range(4)))
+                        tuple(_read_only(e[:, k].copy()) for k in range(4)),
+                        tuple(_read_only(s0[:, k].copy()) for k in range(4)))
 
 
 def _read_only(v):
@@ -252,6 +260,21 @@ def end_effector_pose_gradient(coef: Coefficients, c: Core, theta0):
     cols = ((-ss1, cs1), (-ss2, cs2), (-ss3, cs3))
     dq = (tuple(ct * x - st * y for x, y in cols), tuple(st * x + ct * y for x, y in cols), (1.0, 1.0, 1.0))
     return dq, (-(st * cs0 + ct * ss0), ct * cs0 - st * ss0, 1.0)
+
+
+def base_position_and_velocity(coef: Coefficients, c: Core, theta0):
+    """(x, y, x', y') of the base CM from the system CM, m and m/s, at the core's rates: rho_0 =
+    sum_i s[i, 0] e_i (Eq. (2-5)) and rho_0' = sum_i s[i, 0] w_i e_i^perp, rotated by theta0."""
+    s0, s1, s2, s3 = coef.s0
+    c01, c02, c03, _, _, _, s01, s02, s03, _, _, _ = c.trig
+    w0, w1, w2, w3 = c.w
+    t1, t2, t3 = s1 * c01, s2 * c02, s3 * c03
+    u1, u2, u3 = s1 * s01, s2 * s02, s3 * s03
+    xb, yb = s0 + t1 + t2 + t3, u1 + u2 + u3
+    vxb, vyb = -(u1 * w1 + u2 * w2 + u3 * w3), s0 * w0 + t1 * w1 + t2 * w2 + t3 * w3
+    cos, sin = trig(theta0)
+    ct, st = cos(theta0), sin(theta0)
+    return ct * xb - st * yb, st * xb + ct * yb, ct * vxb - st * vyb, st * vxb + ct * vyb
 
 
 def measured(coef: Coefficients, c: Core, theta0, q, qdot):

@@ -192,7 +192,7 @@ _TWO_JOINTS = """<?xml version="1.0"?>
 def test_refusals(thesis):
     _, model, *_ = thesis
     pd = ControlGains.pd()
-    with pytest.raises(TypeError, match="must be a FreeFloatingModel"):
+    with pytest.raises(TypeError, match="must be an ArmModel"):
         FreeFloatingLaw(reduced_model(FFSMSParameters.nominal()), "joint", pd.kp, pd.kd)
     with pytest.raises(ValueError):  # 2 gains for 3 axes
         FreeFloatingLaw(model, "joint", (1.0, 2.0), pd.kd)

@@ -36,7 +36,7 @@ def _run(cfg, memo: bool):
         if not memo:
             self._last = self._prev = self._last_array = None
         c = original(self, *args)
-        if all(s is None or c is not s[1] for s in slots) or not memo:  # a slot is (key, core)
+        if all(c is not s for s in slots) or not memo:
             counts["evaluations"] += 1
         return c
 

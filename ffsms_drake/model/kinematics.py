@@ -87,10 +87,8 @@ def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow
 
 def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
     """H*(q) of Eq. (2-48), 4 x 4, in the coordinates [theta0, q1, q2, q3]."""
-    c = core(params, q)
-    D1, D2, D3 = c.Dq
-    H11, H12, H13, H22, H23, H33 = c.Hs
-    return _array([[c.D, D1, D2, D3], [D1, H11, H12, H13], [D2, H12, H22, H23], [D3, H13, H23, H33]])
+    D, D1, D2, D3, H11, H12, H13, H22, H23, H33 = arm.generalized_inertia(arm.coefficients(params), core(params, q))
+    return _array([[D, D1, D2, D3], [D1, H11, H12, H13], [D2, H12, H22, H23], [D3, H13, H23, H33]])
 
 
 def momentum_terms(params: FFSMSParameters, q):

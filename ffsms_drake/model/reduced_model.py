@@ -32,6 +32,9 @@ import numpy as np
 from ffsms_drake.model import thesis_arm as arm
 from ffsms_drake.model.parameters import FFSMSParameters
 
+# bound once: the hot path calls them at every integrator stage (no module attribute lookups)
+_evaluate, _rates, _joint_torque, _measured = arm.evaluate, arm.rates, arm.joint_torque, arm.measured
+
 
 def _same_key(a, b) -> bool:
     """Equal memo keys of arrays (elementwise; NaN never equals)."""
@@ -105,23 +108,25 @@ class ReducedModel:
     def _core(self, q1, q2, q3, u1, u2, u3, h) -> arm.Core:
         key = (q1, q2, q3, u1, u2, u3, h)
         if isinstance(q1, np.ndarray):
-            e = self._last_array
-            if e is not None and _same_key(e[0], key):
-                return e[1]
-            c = arm.evaluate(self._coef, *key)
+            c = self._last_array
+            if c is not None and _same_key(c.key, key):
+                return c
+            c = _evaluate(self._coef, q1, q2, q3, u1, u2, u3, h)
             # the memo copies its key and hands out read-only arrays: no aliasing either way
-            for name in arm.Core.__slots__:
+            for name in arm.Core.__slots__[:-1]:
                 _read_only(getattr(c, name))
-            self._last_array = (_frozen_copy(key), c)
+            c.key = _frozen_copy(key)
+            self._last_array = c
             return c
-        e = self._last
-        if e is not None and e[0] == key:
-            return e[1]
-        e = self._prev
-        if e is not None and e[0] == key:
-            return e[1]
-        c = arm.evaluate(self._coef, *key)
-        self._prev, self._last = self._last, (key, c)
+        c = self._last
+        if c is not None and c.key == key:
+            return c
+        c = self._prev
+        if c is not None and c.key == key:
+            return c
+        c = _evaluate(self._coef, q1, q2, q3, u1, u2, u3, h)
+        c.key = key
+        self._prev, self._last = self._last, c
         return c
 
     def bias(self, q, qdot, h_cm: float = 0.0):
@@ -131,11 +136,11 @@ class ReducedModel:
 
     def rates(self, q, qdot, tau, h_cm: float = 0.0):
         """(theta0', q1'', q2'', q3''): q'' = H^-1 (tau - C* q' - g_h), Eq. (2-56)."""
-        return arm.rates(self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm), tau)
+        return _rates(self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm), tau)
 
     def joint_torque(self, q, qdot, a_cmd, h_cm: float = 0.0):
         """tau = H a_cmd + C* q' + g_h, Eq. (4-3), Eq. (4-6), Eq. (4-8)."""
-        return arm.joint_torque(self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm), a_cmd)
+        return _joint_torque(self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm), a_cmd)
 
     def measured(self, theta0, q, qdot, h_cm: float = 0.0):
         """The 14 measured signals of Section 4.4 (layout ``signals.MEASURED_NAMES``), a list.
@@ -144,7 +149,7 @@ class ReducedModel:
         with theta0' from Eq. (2-28).
         """
         c = self._core(q[0], q[1], q[2], qdot[0], qdot[1], qdot[2], h_cm)
-        return arm.measured(self._coef, c, theta0, q, qdot)
+        return _measured(self._coef, c, theta0, q, qdot)
 
     def jacobian_star_and_dot(self, q, qdot):
         """(J*, J*', det J*) as row-major 9-tuples and a float, Eq. (2-37), Eq. (2-38)."""

@@ -45,12 +45,14 @@ from ffsms_drake.model.barycentric import (
 )
 from ffsms_drake.model.parameters import FFSMSParameters
 
+_FLOAT_TRIG = (math.cos, math.sin)
+
 
 def trig(x):
     """(cos, sin) for the scalar type of ``x``: math's on floats, NumPy's (elementwise, the same
     values) on arrays, AutoDiffXd's, cmath's on complex numbers."""
     if type(x) is float:  # the hot path first: one type test
-        return math.cos, math.sin
+        return _FLOAT_TRIG
     if isinstance(x, np.ndarray):
         return np.cos, np.sin
     if isinstance(x, AutoDiffXd):
@@ -106,18 +108,18 @@ class Core:
         b: C* q' + g_h of Eq. (2-56), N m.
         th0d: theta0' of Eq. (2-28), rad/s.
         D, Dq: 0D and (0Dq1, 0Dq2, 0Dq3), the first row of H* (Eq. (2-29)), kg m^2.
-        Hs: (H*_11, H*_12, H*_13, H*_22, H*_23, H*_33), the joint block of H* (Eq. (2-48)), kg m^2.
         P: the column sums 0D_j = sum_i A_ij (j = 0..3) of Eq. (2-39), kg m^2.
         g: 0Dq / 0D.
         asin: alpha_ij sin(psi_j - psi_i) for the pairs 01, 02, 03, 12, 13, 23.
         trig: the cosines then the sines of psi_j - psi_i for those pairs.
         w: the absolute body rates (w0..w3), rad/s.
+        key: free for a cache that keeps the core (``ReducedModel``'s memo); not set here.
     """
 
-    __slots__ = ("H", "b", "th0d", "D", "Dq", "Hs", "P", "g", "asin", "trig", "w")
+    __slots__ = ("H", "b", "th0d", "D", "Dq", "P", "g", "asin", "trig", "w", "key")
 
-    def __init__(self, H, b, th0d, D, Dq, Hs, P, g, asin, trig_, w):
-        self.H, self.b, self.th0d, self.D, self.Dq, self.Hs, self.P = H, b, th0d, D, Dq, Hs, P
+    def __init__(self, H, b, th0d, D, Dq, P, g, asin, trig_, w):
+        self.H, self.b, self.th0d, self.D, self.Dq, self.P = H, b, th0d, D, Dq, P
         self.g, self.asin, self.trig, self.w = g, asin, trig_, w
 
 
@@ -128,7 +130,8 @@ def evaluate(coef: Coefficients, q1, q2, q3, u1, u2, u3, h) -> Core:
     d02 = q1 + q2
     d13 = q2 + q3
     d03 = d02 + q3
-    cos, sin = trig(d03)  # the sum has the widest type of the three (float, array, AutoDiffXd)
+    # the sum has the widest type of the three (float, array, AutoDiffXd); floats without a call
+    cos, sin = _FLOAT_TRIG if type(d03) is float else trig(d03)
     c01, c02, c03, c12, c13, c23 = cos(q1), cos(d02), cos(d03), cos(q2), cos(d13), cos(q3)
     s01, s02, s03, s12, s13, s23 = sin(q1), sin(d02), sin(d03), sin(q2), sin(d13), sin(q3)
     m01, m02, m03 = a01 * c01, a02 * c02, a03 * c03  # A_ij = alpha_ij cos(psi_i - psi_j), Eq. (2-46)
@@ -146,9 +149,18 @@ def evaluate(coef: Coefficients, q1, q2, q3, u1, u2, u3, h) -> Core:
     return Core((H11 - D1 * g1, H12 - D1 * g2, H13 - D1 * g3,
                  H22 - D2 * g2, H23 - D2 * g3, H33 - D3 * g3),  # Eq. (2-57)
                 _reduced_bias(asin, (w0 * w0, w1 * w1, w2 * w2, w3 * w3), D, Dq),  # Eq. (2-56): C* q' + g_h
-                th0d, D, Dq, (H11, H12, H13, H22, H23, H33), P, (g1, g2, g3), asin,
+                th0d, D, Dq, P, (g1, g2, g3), asin,
                 (c01, c02, c03, c12, c13, c23, s01, s02, s03, s12, s13, s23),
                 (w0, w1, w2, w3))
+
+
+def generalized_inertia(coef: Coefficients, c: Core):
+    """H* of Eq. (2-48) in [theta0, q1, q2, q3] as its 10 entries (H*_00, H*_01, H*_02, H*_03,
+    H*_11, H*_12, H*_13, H*_22, H*_23, H*_33), kg m^2, from the core's cosines."""
+    (a00, a01, a02, a03), (_, a11, a12, a13), (_, _, a22, a23), (_, _, _, a33) = coef.a
+    c01, c02, c03, c12, c13, c23 = c.trig[:6]
+    return _star_sums(a00, a11, a22, a33, a01 * c01, a02 * c02, a03 * c03,
+                      a12 * c12, a13 * c13, a23 * c23)[:10]
 
 
 # ---- dynamics -------------------------------------------------------------------------------
@@ -156,7 +168,8 @@ def evaluate(coef: Coefficients, q1, q2, q3, u1, u2, u3, h) -> Core:
 def rates(c: Core, tau):
     """(theta0', q1'', q2'', q3''): q'' = H^-1 (tau - C* q' - g_h), Eq. (2-28), Eq. (2-56)."""
     b1, b2, b3 = c.b
-    return (c.th0d, *_solve_sym3(c.H, tau[0] - b1, tau[1] - b2, tau[2] - b3))
+    x1, x2, x3 = _solve_sym3(c.H, tau[0] - b1, tau[1] - b2, tau[2] - b3)
+    return c.th0d, x1, x2, x3
 
 
 def joint_torque(c: Core, a):
@@ -434,21 +447,21 @@ def _star_sums(a00, a11, a22, a33, m01, m02, m03, m12, m13, m23):
 
     H*_kl = sum_{j >= l} P_k[j] with P_k[j] = sum_{i >= k} A_ij; P = P_0, the column sums.
     """
-    p3 = (m03, m13, m23, a33)
-    p2 = (p3[0] + m02, p3[1] + m12, p3[2] + a22, p3[3] + m23)
-    p1 = (p2[0] + m01, p2[1] + a11, p2[2] + m12, p2[3] + m13)
-    p0 = (p1[0] + a00, p1[1] + m01, p1[2] + m02, p1[3] + m03)
-    H33 = p3[3]
-    H23 = p2[3]
-    H22 = p2[2] + H23
-    H13 = p1[3]
-    H12 = p1[2] + H13
-    H11 = p1[1] + H12
-    D3 = p0[3]
-    D2 = p0[2] + D3
-    D1 = p0[1] + D2
-    D = p0[0] + D1
-    return D, D1, D2, D3, H11, H12, H13, H22, H23, H33, p0
+    # P_3 = (m03, m13, m23, a33); scalars rather than tuples: the hot path, the same sums
+    p20, p21, p22, p23 = m03 + m02, m13 + m12, m23 + a22, a33 + m23
+    p10, p11, p12, p13 = p20 + m01, p21 + a11, p22 + m12, p23 + m13
+    p00, p01, p02, p03 = p10 + a00, p11 + m01, p12 + m02, p13 + m03
+    H33 = a33
+    H23 = p23
+    H22 = p22 + H23
+    H13 = p13
+    H12 = p12 + H13
+    H11 = p11 + H12
+    D3 = p03
+    D2 = p02 + D3
+    D1 = p01 + D2
+    D = p00 + D1
+    return D, D1, D2, D3, H11, H12, H13, H22, H23, H33, (p00, p01, p02, p03)
 
 
 def _solve3(M, det, r1, r2, r3):

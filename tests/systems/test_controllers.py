@@ -1,11 +1,15 @@
 import numpy as np
 import pytest
 
-from ffsms_drake.control.control_laws import cartesian_terms, cartesian_torque
+from ffsms_drake.control.control_laws import model_based_torque
+from ffsms_drake.control.free_floating_law import FreeFloatingLaw, MeasuredLayout
 from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.model.dynamics import coriolis_matrix, mass_matrix
+from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.model.kinematics import jacobian, jacobian_dot
+from ffsms_drake.model.reduced_model import ReducedModel
 from ffsms_drake.model.signals import measured_from_state
+from ffsms_drake.model.urdf import ffsms_urdf
 from ffsms_drake.model.workspace import singular_q2
 from ffsms_drake.systems.controllers import (
     CartesianController,
@@ -83,12 +87,16 @@ def _random_arm_state(rng):
     return p, q, qd, th0, measured_from_state(p, th0, q, qd)
 
 
-def test_cartesian_law_identity_and_literal_form(rng):
+def test_cartesian_law_identity_literal_form_and_multibody_plant(rng):
+    """The Cartesian law the systems use (``model_based_torque`` on the closed forms) with x' = J q':
+    the identity and the literal H_x, C_x* of Eq. (4-19) to Eq. (4-20), and the general law on
+    MultibodyPlant (FreeFloatingLaw on the thesis arm's URDF, which uses q' for x')."""
+    gains = ControlGains.pd()
     for _ in range(20):
         p, q, qd, th0, y = _random_arm_state(rng)
-        a = rng.normal(size=3)
-        terms = cartesian_terms(p, q, qd, th0, y[7])
-        tau = cartesian_torque(terms, a, y[11:14])
+        d = rng.normal(size=9)
+        a = d[6:9] + np.array(gains.kd) * (d[3:6] - y[11:14]) + np.array(gains.kp) * (d[0:3] - y[8:11])
+        tau = np.array(model_based_torque(ReducedModel(p), gains, "cartesian", d.tolist(), y.tolist()))
         J, Jd = jacobian(p, q, th0), jacobian_dot(p, q, qd, th0, y[7])
         H, C = mass_matrix(p, q), coriolis_matrix(p, q, qd)
         # identity of (4-19)-(4-20) when x' = J q'
@@ -98,6 +106,14 @@ def test_cartesian_law_identity_and_literal_form(rng):
         Hx = Ji.T @ H @ Ji
         Cx = Ji.T @ (C - H @ Ji @ Jd) @ Ji
         assert np.allclose(tau, J.T @ (Hx @ a + Cx @ y[11:14]), rtol=1e-8, atol=1e-8)
+        model = FreeFloatingModel.from_string(ffsms_urdf(p), end_effector=("end_effector", [0, 0, 0]),
+                                              mode="planar")
+        L = MeasuredLayout(3, "planar")
+        yg = np.zeros(L.size)
+        yg[L.q], yg[L.qdot], yg[L.base_pose] = q, qd, (0.0, 0.0, th0)
+        yg[L.ee_pose], yg[L.ee_rate] = y[8:11], y[11:14]
+        law = FreeFloatingLaw(model, "cartesian", gains.kp, gains.kd)
+        assert np.allclose(law.torque(d, yg), tau, rtol=1e-10, atol=1e-9 * np.abs(tau).max())
 
 
 def test_cartesian_controller_stops_at_singularity(nominal):

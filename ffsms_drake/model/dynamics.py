@@ -25,7 +25,7 @@ def scalars(v, name: str = "q") -> list:
     return v.tolist() if v.dtype != object else list(v)
 
 
-def _array(values):
+def as_array(values):
     """An array of ``values``: float unless an entry is not a number (AutoDiffXd)."""
     a = np.array(values, dtype=object)
     return a.astype(float) if all(isinstance(x, float) for x in a.ravel()) else a
@@ -37,9 +37,10 @@ def core(params: FFSMSParameters, q, qdot=None, h_cm=0.0) -> arm.Core:
     return arm.evaluate(arm.coefficients(params), *scalars(q), *u, h_cm)
 
 
-def _sym(H):
+def symmetric(H) -> np.ndarray:
+    """The symmetric 3 x 3 matrix of (H11, H12, H13, H22, H23, H33) (``thesis_arm.Core.H``)."""
     H11, H12, H13, H22, H23, H33 = H
-    return _array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
+    return as_array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
 
 
 def _joint_rates(qdot):
@@ -55,13 +56,13 @@ def reduced_terms(params: FFSMSParameters, q):
     dDq[k] = d0Dq/dq_k (3x3)."""
     c = core(params, q)
     rows = [arm.star_rates(c, w)[:4] for w in arm.UNIT_RATES]
-    return (_sym(c.H), np.array([_sym(arm.mass_matrix_rate(c, w)) for w in arm.UNIT_RATES]), c.D,
-            _array(c.Dq), _array([r[0] for r in rows]), _array([r[1:] for r in rows]))
+    return (symmetric(c.H), np.array([symmetric(arm.mass_matrix_rate(c, w)) for w in arm.UNIT_RATES]), c.D,
+            as_array(c.Dq), as_array([r[0] for r in rows]), as_array([r[1:] for r in rows]))
 
 
 def mass_matrix(params: FFSMSParameters, q) -> np.ndarray:
     """H(q) = 0Dqq - 0Dq^T 0D^-1 0Dq, Eq. (2-57), kg m^2."""
-    return _sym(core(params, q).H)
+    return symmetric(core(params, q).H)
 
 
 def coriolis_matrix(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> np.ndarray:
@@ -79,29 +80,29 @@ def coriolis_matrix(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> np.n
 
 def momentum_gradient_term(params: FFSMSParameters, q, h_cm: float = 0.0) -> np.ndarray:
     """g_h(q, h_CM) = (h_CM^2 / 2) d(1/0D)/dq of Eq. (2-56), N m."""
-    return _array(arm.momentum_gradient_term(core(params, q), h_cm))
+    return as_array(arm.momentum_gradient_term(core(params, q), h_cm))
 
 
 def mass_matrix_dot(params: FFSMSParameters, q, qdot) -> np.ndarray:
     """dH/dt = sum_k dH/dq_k q'_k, kg m^2 / s."""
-    return _sym(arm.mass_matrix_rate(core(params, q), _joint_rates(scalars(qdot, "qdot"))))
+    return symmetric(arm.mass_matrix_rate(core(params, q), _joint_rates(scalars(qdot, "qdot"))))
 
 
 def inverse_dynamics(params: FFSMSParameters, q, qdot, qddot, h_cm: float = 0.0) -> np.ndarray:
     """tau = H q'' + C* q' + g_h, Eq. (2-56), N m."""
-    return _array(arm.joint_torque(core(params, q, qdot, h_cm), scalars(qddot, "qddot")))
+    return as_array(arm.joint_torque(core(params, q, qdot, h_cm), scalars(qddot, "qddot")))
 
 
 def forward_dynamics(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0) -> np.ndarray:
     """q'' = H^-1 (tau - C* q' - g_h), Eq. (2-56), rad/s^2."""
-    return _array(arm.rates(core(params, q, qdot, h_cm), scalars(tau, "tau"))[1:])
+    return as_array(arm.rates(core(params, q, qdot, h_cm), scalars(tau, "tau"))[1:])
 
 
 def kinetic_energy(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
     """T = 1/2 q'^T H q' + h_CM^2 / (2 0D), J (Eq. (2-47) with theta0' eliminated)."""
     c = core(params, q)
     qdot = joint_vector(qdot, "qdot")
-    return float(0.5 * qdot @ _sym(c.H) @ qdot + 0.5 * h_cm**2 / c.D)
+    return float(0.5 * qdot @ symmetric(c.H) @ qdot + 0.5 * h_cm**2 / c.D)
 
 
 def state_rates(params: FFSMSParameters, q, qdot, tau, h_cm: float = 0.0):

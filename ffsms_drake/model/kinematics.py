@@ -14,7 +14,7 @@ import numpy as np
 from ffsms_drake.common.checks import joint_vector
 from ffsms_drake.model import thesis_arm as arm
 from ffsms_drake.model.barycentric import end_effector_lengths
-from ffsms_drake.model.dynamics import _array, core, scalars
+from ffsms_drake.model.dynamics import as_array, core, scalars
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
 from ffsms_drake.model.signals import XDOT
@@ -33,7 +33,7 @@ def rotation(theta0: float) -> np.ndarray:
 def end_effector_pose(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndarray:
     """[x_E, y_E, theta_E] of Eq. (2-9), m and rad, relative to the system CM."""
     q = scalars(q)
-    return _array(arm.end_effector_pose(arm.coefficients(params), core(params, q), theta0, q))
+    return as_array(arm.end_effector_pose(arm.coefficients(params), core(params, q), theta0, q))
 
 
 def barycenter_link3(params: FFSMSParameters, q, theta0: float = 0.0) -> np.ndarray:
@@ -88,13 +88,13 @@ def inverse_kinematics(params: FFSMSParameters, pose, theta0: float = 0.0, elbow
 def generalized_inertia(params: FFSMSParameters, q) -> np.ndarray:
     """H*(q) of Eq. (2-48), 4 x 4, in the coordinates [theta0, q1, q2, q3]."""
     D, D1, D2, D3, H11, H12, H13, H22, H23, H33 = arm.generalized_inertia(arm.coefficients(params), core(params, q))
-    return _array([[D, D1, D2, D3], [D1, H11, H12, H13], [D2, H12, H22, H23], [D3, H13, H23, H33]])
+    return as_array([[D, D1, D2, D3], [D1, H11, H12, H13], [D2, H12, H22, H23], [D3, H13, H23, H33]])
 
 
 def momentum_terms(params: FFSMSParameters, q):
     """(0D, 0Dq) of Eq. (2-29): h_CM = 0D theta0' + 0Dq q' (Eq. (2-28)); kg m^2."""
     c = core(params, q)
-    return c.D, _array(c.Dq)
+    return c.D, as_array(c.Dq)
 
 
 def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
@@ -105,7 +105,7 @@ def base_rate(params: FFSMSParameters, q, qdot, h_cm: float = 0.0) -> float:
 def generalized_jacobian(params: FFSMSParameters, q) -> np.ndarray:
     """J*(q) of Eq. (2-37), 3 x 3: end-effector rates in the base frame = J* q' (h_CM = 0)."""
     Js = arm.jacobian_star_and_dot(arm.coefficients(params), core(params, q), (0.0, 0.0, 0.0))[0]
-    return _array(Js).reshape(3, 3)
+    return as_array(Js).reshape(3, 3)
 
 
 def det_generalized_jacobian(params: FFSMSParameters, q) -> float:

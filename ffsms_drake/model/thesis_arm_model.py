@@ -19,23 +19,13 @@ import numpy as np
 
 from ffsms_drake.model import thesis_arm as arm
 from ffsms_drake.model.arm_model import ArmModel, ModelError, check_vector
+from ffsms_drake.model.dynamics import symmetric
+from ffsms_drake.model.kinematics import rotation, rotation_dot
 from ffsms_drake.model.parameters import FFSMSParameters
 
 _BODIES = ("base", "link1", "link2", "link3")  # the link names of ``urdf.ffsms_urdf``
 _LENGTHS = ("l1", "l2", "l3", "r0", "r1", "r2", "r3")
 _ZERO = (0.0, 0.0, 0.0)
-
-
-def _sym(H) -> np.ndarray:
-    H11, H12, H13, H22, H23, H33 = H
-    return np.array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
-
-
-def _rotation(theta: float):
-    """(R0(theta), dR0/dtheta) of Eq. (4-13), 3 x 3 with the orientation row."""
-    c, s = math.cos(theta), math.sin(theta)
-    return (np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]),
-            np.array([[-s, -c, 0.0], [c, -s, 0.0], [0.0, 0.0, 0.0]]))
 
 
 class ThesisArmModel(ArmModel):
@@ -118,7 +108,7 @@ class ThesisArmModel(ArmModel):
     # ---- the reduced model ---------------------------------------------------------------
     def H_star(self, q, base_pose=None) -> np.ndarray:
         """H(q) of Eq. (2-57), 3 x 3, kg m^2."""
-        return _sym(self._core(self._args(q)[0]).H)
+        return symmetric(self._core(self._args(q)[0]).H)
 
     def reduced_bias(self, q, qdot, momentum=None, base_pose=None) -> np.ndarray:
         """C*(q, q', h_CM) q' + g_h(q, h_CM) of Eq. (2-56), N m."""
@@ -129,7 +119,7 @@ class ThesisArmModel(ArmModel):
         """(H, C* q' + g_h) at (q, q'), Eq. (2-56), Eq. (2-57), from one evaluation."""
         q, qdot = self._args(q, qdot)
         c = self._core(q, qdot, self._momentum(momentum)[2])
-        return _sym(c.H), np.array(c.b)
+        return symmetric(c.H), np.array(c.b)
 
     def _jacobians(self, q, qdot):
         """(J*, J*') in the base frame, Eq. (2-37), 3 x 3 each; J*' along q'."""
@@ -139,7 +129,7 @@ class ThesisArmModel(ArmModel):
     def J_star(self, q, base_pose=None, expressed_in: str = "world") -> np.ndarray:
         """J* of Eq. (2-37) (base frame) or J = R0(theta0) J* of Eq. (4-13) (world), 3 x 3."""
         Js = self._jacobians(self._args(q)[0], _ZERO)[0]
-        return Js if self._frame(expressed_in) == "base" else _rotation(self._theta(base_pose))[0] @ Js
+        return Js if self._frame(expressed_in) == "base" else rotation(self._theta(base_pose)) @ Js
 
     def J_star_dot(self, q, qdot, momentum=None, base_pose=None, expressed_in="world") -> np.ndarray:
         """dJ*/dt along q' (base frame), or R0' J* + R0 J*' (world) with the base turning at
@@ -148,9 +138,9 @@ class ThesisArmModel(ArmModel):
         Js, Jd = self._jacobians(q, qdot)
         if self._frame(expressed_in) == "base":
             return Jd
-        R, dR = _rotation(self._theta(base_pose))
+        theta = self._theta(base_pose)
         th0d = self._core(q, qdot, self._momentum(momentum)[2]).th0d
-        return th0d * dR @ Js + R @ Jd
+        return rotation_dot(theta, th0d) @ Js + rotation(theta) @ Jd
 
     @staticmethod
     def _frame(expressed_in):
@@ -170,8 +160,8 @@ class ThesisArmModel(ArmModel):
         h = self._momentum(momentum)[2]
         c = self._core(q, qdot, h)
         Js, Jd = self._jacobians(q, qdot)
-        R, dR = _rotation(self._theta(base_pose))
-        Rd = c.th0d * dR
+        theta = self._theta(base_pose)
+        R, Rd = rotation(theta), rotation_dot(theta, c.th0d)
         u = np.array(qdot)
         a0 = Rd @ (Js @ u) + R @ (Jd @ u)
         if h != 0.0:
@@ -183,7 +173,7 @@ class ThesisArmModel(ArmModel):
             r2 = u1 + u2
             dD = arm.star_rates(c, (0.0, u1, r2, r2 + u3))[0]
             a0 = a0 + h * ((-dD / c.D**2) * (R @ cvec) + (Rd @ cvec + R @ dcvec) / c.D)
-        return _sym(c.H), np.array(c.b), R @ Js, a0
+        return symmetric(c.H), np.array(c.b), R @ Js, a0
 
     def base_velocity(self, q, qdot, momentum=None, base_pose=None) -> np.ndarray:
         """(x', y' m/s of the base CM, theta0' rad/s): theta0' of Eq. (2-28) and the base CM's

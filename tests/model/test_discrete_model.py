@@ -17,7 +17,7 @@ from ffsms_drake.model.kinematics import momentum_terms
 from ffsms_drake.model.reduced_model import ReducedModel
 from ffsms_drake.model.signals import MEASURED_NAMES, measured_from_state
 from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
-from tests.helpers import random_parameters
+from tests.helpers import multibody_measured, random_parameters, thesis_multibody
 
 TS = 1.0 / 1024
 X0 = np.array([0.1, 0.4, -0.8, 0.6, 0.3, -0.2, 0.5])  # theta0, q, q'
@@ -118,10 +118,10 @@ def test_h_is_the_plants_measured_output(rng):
         model = DiscreteFFSMSModel(p, TS, h_cm=h_cm)
         y = model.h(x)
         assert y.shape == (model.n_y,) == (len(MEASURED_NAMES),)
-        np.testing.assert_allclose(y, measured_from_state(p, x[0], x[1:4], x[4:7], h_cm),
-                                   rtol=0, atol=1e-14)
-        assert np.allclose(y, ReducedModel(p).measured(x[0], x[1:4].tolist(), x[4:7].tolist(), h_cm),
-                           rtol=0, atol=1e-14)
+        # one implementation with the analytic plant (bit for bit), checked against MultibodyPlant
+        assert np.array_equal(y, measured_from_state(p, x[0], x[1:4], x[4:7], h_cm))
+        np.testing.assert_allclose(y, multibody_measured(thesis_multibody(p), x[0], x[1:4], x[4:7], h_cm),
+                                   rtol=0, atol=1e-12)
         # with a disturbance state h ignores d
         xd = np.concatenate([x, rng.normal(size=3)])
         assert np.array_equal(DiscreteFFSMSModel(p, TS, h_cm=h_cm, with_disturbance=True).h(xd), y)

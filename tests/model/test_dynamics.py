@@ -14,7 +14,7 @@ from ffsms_drake.model.dynamics import (
     state_rates,
 )
 from ffsms_drake.model.kinematics import generalized_inertia, momentum_terms
-from tests.helpers import random_parameters
+from tests.helpers import multibody_forward_dynamics, random_parameters, thesis_multibody
 
 
 def _body_positions(p, z):
@@ -95,11 +95,14 @@ def test_Hdot_minus_2C_is_skew(rng):
             assert qd @ N @ qd == pytest.approx(0.0, abs=1e-9)
 
 
-def test_state_rates_equals_reference_forward_dynamics(rng):
-    for p, q, qd, tau, h in _cases(rng):
+def test_state_rates_equal_the_multibody_plant(rng):
+    """q'' of Eq. (2-56) against MultibodyPlant on the thesis arm's URDF; the inverse dynamics undo it."""
+    for p, q, qd, tau, h in _cases(rng, 10):
+        mbp = thesis_multibody(p)
         for hcm in (0.0, h):
             th0d, qdd = state_rates(p, q, qd, tau, hcm)
-            assert np.allclose(qdd, forward_dynamics(p, q, qd, tau, hcm), rtol=1e-10, atol=1e-12)
+            assert np.allclose(qdd, multibody_forward_dynamics(mbp, q, qd, tau, hcm), rtol=1e-10, atol=1e-12)
+            assert np.array_equal(forward_dynamics(p, q, qd, tau, hcm), qdd)  # one implementation, two views
             assert np.allclose(inverse_dynamics(p, q, qd, qdd, hcm), tau, rtol=1e-9, atol=1e-9)
 
 

@@ -17,7 +17,7 @@ from ffsms_drake.model.kinematics import (
     jacobian_dot,
     momentum_terms,
 )
-from tests.helpers import random_parameters
+from tests.helpers import multibody_measured, random_parameters, thesis_multibody
 
 Q_TABLE_4_1 = np.radians([45.0, 110.0, 40.0])
 
@@ -129,20 +129,14 @@ def test_bad_q_shape(nominal):
         generalized_jacobian(nominal, [0.1, 0.2])
 
 
-def test_measured_signals_equal_the_kinematics_functions(rng):
-    from ffsms_drake.model.kinematics import base_rate
+def test_measured_signals_equal_the_multibody_plant(rng):
+    """The 14 signals of ``measured_from_state`` (the closed forms) against MultibodyPlant on the
+    thesis arm's URDF, with momentum: the pose, theta0' and the end-effector rates."""
     from ffsms_drake.model.signals import measured_from_state
 
-    for _ in range(30):
+    for _ in range(15):
         p = random_parameters(rng)
         q, qd, th0, h = rng.uniform(-3, 3, 3), rng.normal(size=3), rng.uniform(-3, 3), rng.normal()
         y = measured_from_state(p, th0, q, qd, h)
-        assert np.allclose(y[:6], np.concatenate([q, qd])) and y[6] == th0
-        assert y[7] == pytest.approx(base_rate(p, q, qd, h), abs=1e-12)
-        assert np.allclose(y[8:11], end_effector_pose(p, q, th0), atol=1e-12)
-        # independently of ReducedModel: the array Jacobian (4-13) gives the rates at h_CM = 0, and
-        # h_CM adds a rigid rotation about the CM at (theta0'(h) - theta0'(0)), d(pose)/d(theta0) = (-y, x, 1)
-        pose = end_effector_pose(p, q, th0)
-        spin = base_rate(p, q, qd, h) - base_rate(p, q, qd, 0.0)
-        reference = jacobian(p, q, th0) @ qd + spin * np.array([-pose[1], pose[0], 1.0])
-        assert np.allclose(y[11:14], reference, atol=1e-10)
+        assert np.array_equal(y[:7], np.concatenate([q, qd, [th0]]))
+        assert np.allclose(y, multibody_measured(thesis_multibody(p), th0, q, qd, h), rtol=0, atol=1e-12)

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from ffsms_drake.model.dynamics import coriolis_matrix, coriolis_times, mass_matrix, reduced_terms
+from ffsms_drake.model.dynamics import coriolis_matrix, coriolis_times, reduced_terms
 from ffsms_drake.model.kinematics import generalized_jacobian
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import ReducedModel
-from tests.helpers import random_parameters
+from tests.helpers import random_parameters, thesis_multibody
 
 
 def _cases(rng, n=20):
@@ -22,13 +22,20 @@ def test_rejects_non_parameters():
         ReducedModel({"m": 1})
 
 
-def test_H_and_bias_equal_the_christoffel_forms(rng):
-    for p, q, qd, _ in _cases(rng):
-        m = ReducedModel(p)
-        (H11, H12, H13, H22, H23, H33), b, _ = m.bias(q.tolist(), qd.tolist())
-        H = np.array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
-        assert np.allclose(H, mass_matrix(p, q), rtol=1e-12, atol=1e-12)
-        assert np.allclose(b, coriolis_matrix(p, q, qd) @ qd, rtol=1e-10, atol=1e-11)  # Eq. (2-56), h = 0
+def test_H_and_bias_equal_the_multibody_plant(rng):
+    """H (Eq. (2-57)) and C* q' + g_h (Eq. (2-56)), with and without momentum, against
+    MultibodyPlant on the thesis arm's URDF; at h_CM = 0 the bias is also the Christoffel
+    product of the analytic dH/dq (another formula than the Euler-Lagrange sines)."""
+    for p, q, qd, _ in _cases(rng, 10):
+        m, mbp = ReducedModel(p), thesis_multibody(p)
+        for h in (0.0, 2.5):
+            (H11, H12, H13, H22, H23, H33), b, th0d = m.bias(q.tolist(), qd.tolist(), h)
+            H = np.array([[H11, H12, H13], [H12, H22, H23], [H13, H23, H33]])
+            assert np.allclose(H, mbp.H_star(q), rtol=1e-12, atol=1e-12 * np.abs(H).max())
+            assert np.allclose(b, mbp.reduced_bias(q, qd, h), rtol=1e-10, atol=1e-11)
+            assert th0d == pytest.approx(mbp.base_velocity(q, qd, h)[2], rel=1e-12, abs=1e-14)
+        assert np.allclose(m.bias(q.tolist(), qd.tolist())[1], coriolis_times(reduced_terms(p, q)[1], qd, qd),
+                           rtol=1e-10, atol=1e-11)
 
 
 def test_coriolis_times_any_vector_equals_christoffel_product(rng):
@@ -44,7 +51,7 @@ def test_jacobian_star_and_its_rate_match_autodiff(rng):
     for p, q, qd, _ in _cases(rng):
         Js, Jd, det = ReducedModel(p).jacobian_star_and_dot(q.tolist(), qd.tolist())
         Js, Jd = np.array(Js).reshape(3, 3), np.array(Jd).reshape(3, 3)
-        assert np.allclose(Js, generalized_jacobian(p, q), atol=1e-13)
+        assert np.allclose(Js, thesis_multibody(p).J_star(q, expressed_in="base"), atol=1e-13)
         assert det == pytest.approx(np.linalg.det(Js), abs=1e-12)
         # dJ*/dt along q' by AutoDiffXd of the array form, seeded with q'
         J_ad = generalized_jacobian(p, InitializeAutoDiff(q, qd[:, None]).ravel())

@@ -4,10 +4,10 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Integrator, Sine
 
-from ffsms_drake.model.dynamics import forward_dynamics, kinetic_energy
+from ffsms_drake.model.dynamics import kinetic_energy
 from ffsms_drake.model.kinematics import base_rate, end_effector_pose, jacobian
 from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
-from tests.helpers import random_parameters
+from tests.helpers import multibody_forward_dynamics, random_parameters, thesis_multibody
 
 Q0 = np.radians([45.0, 110.0, 40.0])
 
@@ -36,10 +36,11 @@ def test_ports_state_and_feedthrough(nominal):
 
 
 @pytest.mark.parametrize("h_cm", [0.0, 3.0])
-def test_derivatives_are_the_christoffel_form_of_eq_2_56(rng, h_cm):
-    """theta0' by Eq. (2-28) and q'' = H^-1 (tau - C* q' - g_h) in the Christoffel form (``forward_dynamics``,
-    an evaluation independent of the plant's ReducedModel), for random states and torques."""
+def test_derivatives_are_the_multibody_plants(rng, h_cm):
+    """theta0' by Eq. (2-28) and q'' = H^-1 (tau - C* q' - g_h) of Eq. (2-56) against MultibodyPlant on
+    the thesis arm's URDF (independent of the closed forms), for random states and torques."""
     p = random_parameters(rng)
+    mbp = thesis_multibody(p)
     plant = AnalyticFFSMSPlant(p, h_cm)
     ctx = plant.CreateDefaultContext()
     for _ in range(10):
@@ -47,9 +48,9 @@ def test_derivatives_are_the_christoffel_form_of_eq_2_56(rng, h_cm):
         plant.set_initial_state(ctx, q, qd, th0)
         plant.GetInputPort("tau").FixValue(ctx, tau)
         xdot = plant.EvalTimeDerivatives(ctx).CopyToVector()
-        assert xdot[0] == pytest.approx(base_rate(p, q, qd, h_cm), abs=1e-12)
+        assert xdot[0] == pytest.approx(mbp.base_velocity(q, qd, h_cm)[2], abs=1e-12)
         assert np.array_equal(xdot[1:4], qd)
-        assert np.allclose(xdot[4:7], forward_dynamics(p, q, qd, tau, h_cm), rtol=1e-10, atol=1e-11)
+        assert np.allclose(xdot[4:7], multibody_forward_dynamics(mbp, q, qd, tau, h_cm), rtol=1e-10, atol=1e-11)
         assert plant.GetOutputPort("measured").Eval(ctx)[7] == xdot[0]  # theta0' measured is the state's rate
 
 

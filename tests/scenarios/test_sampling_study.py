@@ -14,7 +14,10 @@ from ffsms_drake.scenarios.thesis import published
 # code as it was before the sampling options existed (same platform, NumPy and Drake): the
 # defaults must still give today's logs bit for bit. A platform change may move the last bits;
 # then recompute it from a checkout before the options and compare, do not just update it.
-S1_PD_MPC_ERROR_SHA256 = "49c48f30b2a415f14b31516b62e82855e212faaccf57aca918be0fc7fc688788"
+# Recomputed so on 2026-12-23 (Drake 1.51.1, NumPy 2.4.6): the checkout before the options
+# (e9a9896~1), the commit before the single loop (96cf904) and the single loop itself all give this
+# hash on that platform; the previous one (49c48f30...) was no longer reproduced by either checkout.
+S1_PD_MPC_ERROR_SHA256 = "f41de10e7531e402aa687112cdd6a84b0b5099d044d655872b5e221de6ba353f"
 
 
 def test_defaults_give_todays_s1_logs_bit_for_bit(s1_full):

@@ -33,10 +33,14 @@ from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output,
 from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, loop_start
 from ffsms_drake.diagrams.plants import make_plant
 from ffsms_drake.model.signals import THESIS_LAYOUT, MeasuredLayout, tracking_error
-from ffsms_drake.systems.controllers import CartesianController, JointSpaceController, TrackingError
+from ffsms_drake.systems.controllers import (
+    CartesianController,
+    FreeFloatingController,
+    JointSpaceController,
+    TrackingError,
+)
 from ffsms_drake.systems.discrete_laguerre_mpc import DiscreteLaguerreMPCController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
-from ffsms_drake.systems.free_floating_controllers import FreeFloatingController
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 from ffsms_drake.systems.noise import MeasurementNoise
 from ffsms_drake.systems.planner import JointTrajectoryPlanner, QuinticPlanner

@@ -30,8 +30,7 @@ from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
 from ffsms_drake.model.signals import THETA0, THETA0DOT, XDOT, X, measured_from_state
 from ffsms_drake.scenarios.scenario import load_scenario
-from ffsms_drake.systems.controllers import CartesianController
-from ffsms_drake.systems.free_floating_controllers import FreeFloatingController
+from ffsms_drake.systems.controllers import CartesianController, FreeFloatingController
 from ffsms_drake.systems.multibody_plant import MultibodyFFSMSPlant
 
 NOMINAL = FFSMSParameters.nominal()

@@ -13,7 +13,6 @@ from ffsms_drake.model.reduced_model import ReducedModel
 from ffsms_drake.model.signals import measured_from_state
 from ffsms_drake.mpc.design import error_model_design
 from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
-from ffsms_drake.systems.controllers import CartesianTorqueLaw, JointSpaceTorqueLaw, TrackingError
 from ffsms_drake.systems.ensemble import (
     EnsembleAnalyticPlant,
     EnsembleLaguerreMPC,
@@ -21,6 +20,8 @@ from ffsms_drake.systems.ensemble import (
     EnsembleTrackingError,
 )
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
+from ffsms_drake.systems.torque_laws import CartesianTorqueLaw, JointSpaceTorqueLaw
+from ffsms_drake.systems.tracking_error import TrackingError
 from tests.helpers import random_parameters
 
 DT = 1.0 / 1024.0

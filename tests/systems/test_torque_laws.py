@@ -14,12 +14,9 @@ from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.urdf import ffsms_urdf
-from ffsms_drake.systems.controllers import DynamicSingularityError
-from ffsms_drake.systems.free_floating_controllers import (
-    FreeFloatingController,
-    FreeFloatingTorqueLaw,
-)
+from ffsms_drake.systems.controllers import FreeFloatingController
 from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant
+from ffsms_drake.systems.torque_laws import DynamicSingularityError, FreeFloatingTorqueLaw
 
 ROBOTS = Path(__file__).parents[2] / "scenarios" / "robots"
 EE = ("end_effector", [0.0, 0.0, 0.0])

@@ -1,0 +1,262 @@
+"""The model-based torque laws of Chapter 4 as Drake LeafSystems, evaluated at every integrator stage.
+
+Two back-ends of one concept: the thesis arm's closed forms (:class:`JointSpaceTorqueLaw`,
+:class:`CartesianTorqueLaw`, on ``ReducedModel``, its Chapter 2 dynamics written once in
+``model.thesis_arm``) and the general law on any ``ArmModel`` (:class:`FreeFloatingTorqueLaw`,
+``control.free_floating_law``: a file's robot on MultibodyPlant, or the thesis's arm with momentum
+in Cartesian space). ``controllers.ModelBasedController`` wraps either into a controller.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from ffsms_drake.common.checks import positive
+from ffsms_drake.control.control_laws import model_based_torque
+from ffsms_drake.control.free_floating_law import FreeFloatingLaw, is_finite
+from ffsms_drake.control.gains import ControlGains
+from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.model.reduced_model import reduced_model
+from ffsms_drake.model.signals import THETA0, Measured, Q
+
+# |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
+# start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*
+# falls from 1 to 0.2 within 0.2 s while the torques grow to 1e4-1e5 N m; at
+# 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
+DEFAULT_SINGULARITY_THRESHOLD = 0.1
+
+
+class DynamicSingularityError(RuntimeError):
+    """The Cartesian controller met a dynamic singularity (its singularity measure too small)."""
+
+
+class _TorqueLaw(LeafSystem):
+    """Shared ports of the model-based torque laws: stateless, evaluated in continuous time.
+
+    One input port, ``inputs``: [desired (9), measured (14), integral (3, only
+    with K_I), u_mpc (3, only with use_mpc)], stacked by a Drake Multiplexer in
+    the controller Diagram. One port instead of four saves three Python->C++
+    port evaluations at every integrator stage (5 % of a PD + MPC run, by instruction count).
+    """
+
+    def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool):
+        super().__init__()
+        if not isinstance(model_params, FFSMSParameters):
+            raise TypeError(f"model_params must be FFSMSParameters, got {type(model_params).__name__}")
+        if not isinstance(gains, ControlGains):
+            raise TypeError(f"gains must be ControlGains, got {type(gains).__name__}")
+        self.model_params = model_params
+        self.gains = gains
+        # shared per parameter set: with a perfect model the plant's evaluation at the same
+        # (q, q') is reused (the memo is keyed by the inputs, so it is never stale)
+        self._model = reduced_model(model_params)
+        self._has_integral = self.has_integral = gains.has_integral
+        self.m = 3  # the thesis arm's three tracked axes
+        self.use_mpc = bool(use_mpc)
+        #: sizes of the stacked pieces of ``inputs``, in order
+        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc)
+        self.inputs_port = self.DeclareVectorInputPort("inputs", sum(self.input_sizes))
+        self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
+        """The torque this law outputs for logged inputs (rows are samples), (n, 3), N m.
+
+        ``model_based_torque`` on arrays, in the same order of operations as at
+        every integrator stage: equal bit for bit to what a VectorLogSink on
+        ``tau`` records (NumPy's elementwise cos/sin return what ``math`` does;
+        ``tests/test_closed_loop.py`` checks it). The singularity stop is not
+        applied: a run that met one has already stopped.
+
+        Args:
+            desired (n, 9), measured (n, 14): the law's inputs as logged;
+            integral (n, 3): int e (PID only); u_mpc (n, 3): with use_mpc only.
+        """
+        pieces = {"desired": (desired, 9), "measured": (measured, 14),
+                  "integral": (integral, 3 if self._has_integral else None),
+                  "u_mpc": (u_mpc, 3 if self.use_mpc else None)}
+        cols = {}
+        for name, (value, size) in pieces.items():
+            if (value is None) != (size is None):
+                raise ValueError(f"{name}: this law {'needs' if size else 'has no'} {name}")
+            if value is not None:
+                v = np.asarray(value, dtype=float)
+                if v.ndim != 2 or v.shape[1] != size or v.shape[0] != np.shape(desired)[0]:
+                    raise ValueError(f"{name} must be (n, {size}) with n = len(desired), got {v.shape}")
+                cols[name] = list(v.T)
+        z, u = cols.get("integral"), cols.get("u_mpc")
+        tau = model_based_torque(self._model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
+        return np.column_stack(tau)
+
+    def _inputs(self, context):
+        """(desired, measured, integral, u_mpc) as lists (None when absent), refusing non-finite measurements."""
+        v = self.inputs_port.Eval(context).tolist()
+        d, y = v[:9], v[9:23]
+        if not math.isfinite(sum(y)):  # one NaN or inf makes the sum non-finite
+            if not all(math.isfinite(x) for x in y):
+                raise FloatingPointError(
+                    f"{self.get_name() or type(self).__name__}: non-finite measured signals at "
+                    f"t = {context.get_time():.6f} s: {np.array2string(np.array(y), precision=4)}")
+        z = v[23:26] if self._has_integral else None
+        u = v[-3:] if self.use_mpc else None
+        return d, y, z, u
+
+
+class JointSpaceTorqueLaw(_TorqueLaw):
+    """tau = H^(q) a_cmd + C^*(q, q') q' + g^_h, Eq. (4-3), Eq. (4-6), Eq. (4-8).
+
+    .. pydrake_system::
+
+        name: JointSpaceTorqueLaw
+        input_ports:
+        - inputs
+        output_ports:
+        - tau
+
+    ``inputs``: [desired (9), measured (14), int e dt (3, rad s; only with K_I),
+    u_MPC (3; only with use_mpc)]; the pieces as :class:`JointSpaceController`. No state.
+    """
+
+    space = "joint"
+
+    def __init__(self, model_params, gains, use_mpc=False, h_cm: float = 0.0):
+        self.h_cm = float(h_cm)
+        super().__init__(model_params, gains, use_mpc)
+
+    # one _calc_tau per law, not a shared one with a hook: an extra method call and attribute
+    # per stage cost 1.8 % of a PID run (instructions.py), on pybind-derived objects
+    def _calc_tau(self, context, output):
+        d, y, z, u = self._inputs(context)
+        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # Eq. (4-3)
+
+
+class CartesianTorqueLaw(_TorqueLaw):
+    """tau = J^T [H_x^ a_cmd + C_x^* x'], Eq. (4-19), Eq. (4-20), Eq. (4-23), Eq. (4-25).
+
+    .. pydrake_system::
+
+        name: CartesianTorqueLaw
+        input_ports:
+        - inputs
+        output_ports:
+        - tau
+
+    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`; the pieces and the
+    singularity stop as :class:`CartesianController`. No state.
+    """
+
+    space = "cartesian"
+
+    def __init__(self, model_params, gains, use_mpc=False,
+                 singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
+        self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
+        self.h_cm = 0.0  # the Cartesian dynamics, Eq. (4-18), are derived for h_CM = 0
+        super().__init__(model_params, gains, use_mpc)
+
+    def _calc_tau(self, context, output):
+        d, y, z, u = self._inputs(context)
+
+        def check_det(det):
+            if not abs(det) >= self.singularity_threshold:
+                qd, m = np.degrees(y[Q]), Measured(y)
+                raise DynamicSingularityError(
+                    f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
+                    f"{abs(det):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
+                    f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
+                    f"end-effector ({m.x_E:.4f} m, {m.y_E:.4f} m, {np.degrees(m.theta_E):.3f} deg)"
+                )
+
+        output.SetFromVector(model_based_torque(self._model, self.gains, "cartesian", d, y, z, u,
+                                                check_det=check_det))  # Eq. (4-20)
+
+
+
+class FreeFloatingTorqueLaw(LeafSystem):
+    """tau = H* a_cmd + b* (joint space) or H* q''_cmd + b* (Cartesian space), no state.
+
+    .. pydrake_system::
+
+        name: FreeFloatingTorqueLaw
+        input_ports:
+        - desired
+        - measured
+        - integral (only with K_I)
+        - u_mpc (only with use_mpc)
+        output_ports:
+        - tau
+        - error
+
+    - ``desired`` (3m): [x_d, x_d', x_d''] of the m tracked axes (``FreeFloatingLaw``).
+    - ``measured``: the plant's measured vector (``model.signals.MeasuredLayout``: 2n + 8 planar,
+      2n + 26 spatial; for the thesis's arm its 14 signals).
+    - ``integral`` (m): int e dt; ``u_mpc`` (m): the MPC's auxiliary acceleration.
+    - ``tau`` (n): N m (N for a prismatic joint); ``error`` (2m): [e, e'].
+
+    Cartesian space: when the singularity measure (|det J*| for a square J*, else the
+    manipulability) falls below ``singularity_threshold``, the torque calculation raises
+    ``DynamicSingularityError`` with the time and configuration, which stops the run.
+    """
+
+    def __init__(self, law: FreeFloatingLaw, use_mpc: bool = False,
+                 singularity_threshold: float | None = None):
+        super().__init__()
+        if not isinstance(law, FreeFloatingLaw):
+            raise TypeError(f"law must be a FreeFloatingLaw, got {type(law).__name__}")
+        self.law, self.use_mpc, self.space = law, bool(use_mpc), law.space
+        self.m, self.has_integral = law.m, law.has_integral
+        if law.space == "cartesian":
+            if singularity_threshold is None:
+                raise ValueError("singularity_threshold is needed in Cartesian space")
+            singularity_threshold = positive("singularity_threshold", singularity_threshold)
+        self.singularity_threshold = singularity_threshold
+        m = law.m
+        self.desired_port = self.DeclareVectorInputPort("desired", 3 * m)
+        self.measured_port = self.DeclareVectorInputPort("measured", law.layout.size)
+        self.integral_port = self.DeclareVectorInputPort("integral", m) if law.has_integral else None
+        self.u_port = self.DeclareVectorInputPort("u_mpc", m) if self.use_mpc else None
+        self.DeclareVectorOutputPort("tau", BasicVector(law.n), self._calc_tau,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+        self.DeclareVectorOutputPort("error", BasicVector(2 * m), self._calc_error,
+                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+
+    def _measured(self, context):
+        y = self.measured_port.Eval(context)
+        if not is_finite(y):
+            raise FloatingPointError(f"{self.get_name()}: non-finite measured signals at "
+                                     f"t = {context.get_time():.6f} s")
+        return y
+
+    def _calc_error(self, context, output):
+        output.SetFromVector(self.law.error(self.desired_port.Eval(context), self._measured(context)))
+
+    def _calc_tau(self, context, output):
+        d, y = self.desired_port.Eval(context), self._measured(context)
+        z = self.integral_port.Eval(context) if self.integral_port is not None else None
+        u = self.u_port.Eval(context) if self.u_port is not None else None
+        check = None
+        if self.space == "cartesian":
+            def check(w):
+                if not w >= self.singularity_threshold:
+                    L = self.law.layout
+                    raise DynamicSingularityError(
+                        f"dynamic singularity at t = {context.get_time():.6f} s: singularity measure "
+                        f"{w:.3e} < {self.singularity_threshold:g} at q = "
+                        f"{np.array2string(np.degrees(y[L.q]), precision=3)} deg")
+        output.SetFromVector(self.law.torque(d, y, z, u, check=check))
+
+    def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
+        """The torque (rows per sample, N m) this law outputs for logged inputs (no singularity stop)."""
+        rows = []
+        for i in range(len(desired)):
+            z = None if integral is None else integral[i]
+            u = None if u_mpc is None else u_mpc[i]
+            rows.append(self.law.torque(desired[i], measured[i], z, u))
+        return np.array(rows)
+
+
+
+__all__ = ["CartesianTorqueLaw", "DEFAULT_SINGULARITY_THRESHOLD", "DynamicSingularityError", "FreeFloatingTorqueLaw",
+           "JointSpaceTorqueLaw"]

@@ -1,14 +1,19 @@
-"""Replays and snapshots of a scenario run: ``animation.html`` and top-view PNGs (Figure 5-3)."""
+"""Replays and snapshots of a scenario run, for every robot: ``animation.html`` and top-view PNGs
+(Figure 5-3). The thesis's arm is drawn from its 14 signals with its PIW / PDW behind it; a robot
+from a model file from its own links (each joint's parent and child body origins joined).
+"""
 
 from __future__ import annotations
 
 import json
 
 import numpy as np
+from pydrake.multibody.tree import JointIndex
 
-from ffsms_drake.diagrams.replay import replay_html
+from ffsms_drake.diagrams.replay import plant_positions, replay_html, robot_replay_html
 from ffsms_drake.model.signals import THETA0, THETA_E, X_E, Y_E, Q
 from ffsms_drake.scenarios import figures
+from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant
 
 SNAPSHOT_TIMES = (0.0, 3.0, 6.0)
 
@@ -38,12 +43,80 @@ def snapshot_figure(params, t, measured, time, title):
                  "q": [float(v) for v in y[Q]], "theta0": float(y[THETA0])}
 
 
+def _robot_snapshot(robot, x, ee_path, title):
+    """Top view (x, y) of a file robot at plant positions ``x``: every joint's parent and child body
+    origins joined, and the end-effector path so far (ee_path (k, 2))."""
+    import matplotlib.pyplot as plt
+
+    plant = robot.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, x)
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for i in range(plant.num_joints()):
+        j = plant.get_joint(JointIndex(i))
+        if j.parent_body().index() == plant.world_body().index():
+            continue
+        a = plant.EvalBodyPoseInWorld(ctx, j.parent_body()).translation()
+        b = plant.EvalBodyPoseInWorld(ctx, j.child_body()).translation()
+        ax.plot([a[0], b[0]], [a[1], b[1]], "o-", color=(0.15, 0.15, 0.35), lw=2.5, ms=4)
+    base = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(robot.model.base_body)).translation()
+    ax.plot(base[0], base[1], "s", color=(0.85, 0.65, 0.0), ms=12, label="base")
+    ax.plot(ee_path[:, 0], ee_path[:, 1], "-", color="tab:blue", lw=1, label="end-effector path")
+    ax.plot(ee_path[-1, 0], ee_path[-1, 1], "o", color="tab:red", ms=6, label="end-effector")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    return fig
+
+
+def _write_robot_animation(out, scenario, result, run_name: str, mode_2d: bool) -> list:
+    base = scenario.base
+    r = base.robot
+    robot = FreeFloatingPlant(base.robot_path(), base=r.base, mode=r.resolved_mode,
+                              end_effector=(r.end_effector.link, r.end_effector.offset))
+    robot.model.set_inertia_factors(r.inertia_factors or None)
+    planar = r.resolved_mode == "planar"
+    momentum = base.plant_momentum()
+    # the planar layout has no base position: the CM moves at P / M (zero without linear momentum)
+    cm_velocity = None
+    if planar and isinstance(momentum, list):
+        dctx = robot.CreateDefaultContext()
+        robot.set_inertia_factors(dctx, r.inertia_factors or None)
+        cm_velocity = np.asarray(momentum[:2], float) / robot.plant.CalcTotalMass(robot.plant_context(dctx))
+    desired_path = np.asarray(result.desired)[:, :2 if planar else 3] if result.space == "cartesian" else None
+    html = robot_replay_html(robot, result.t, result.measured, desired_path=desired_path, cm_velocity=cm_velocity,
+                             top_view=mode_2d)
+    (out / "animation.html").write_text(html)
+    lay = result.layout
+    ee = result.measured[:, lay.ee_pose if planar else lay.ee_position][:, :2]
+    names, snaps = ["animation.html"], []
+    for ts in SNAPSHOT_TIMES:
+        if ts > result.t[-1] + 1e-9:
+            continue
+        i = int(np.argmin(np.abs(result.t - ts)))
+        x = plant_positions(robot, result.measured[i:i + 1], result.t[i:i + 1], cm_velocity)[0]
+        fig = _robot_snapshot(robot, x, ee[:i + 1], f"{scenario.name}, {run_name}, t = {result.t[i]:.2f} s")
+        name = f"snapshot_t{ts:g}.png"
+        figures.save(fig, out / name)
+        snaps.append({"t": float(result.t[i]), "file": name, "end_effector_xy": [float(v) for v in ee[i]],
+                      "q": [float(v) for v in result.measured[i, lay.q]]})
+        names.append(name)
+    (out / "snapshots.json").write_text(json.dumps({"run": run_name, "snapshots": snaps}, indent=2) + "\n")
+    return names + ["snapshots.json"]
+
+
 def write_animation(out, scenario, result, run_name: str, *, mode_2d: bool = False) -> list:
-    """Write ``animation.html``, ``snapshot_t*.png`` and ``snapshots.json`` for one run.
+    """Write ``animation.html``, ``snapshot_t*.png`` and ``snapshots.json`` for one run of any robot;
+    ``mode_2d``: the replay seen from above (``--top-view``).
 
     Returns the file names written. The snapshots are drawn from the same logged
     samples whose end-effector pose ``snapshots.json`` records.
     """
+    if not scenario.base.is_thesis_arm:
+        return _write_robot_animation(out, scenario, result, run_name, mode_2d)
     params = scenario.base.plant_parameters()
     target = None
     if getattr(scenario, "target", None) is not None:

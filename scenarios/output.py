@@ -28,7 +28,8 @@ def reductions_vs(metrics: dict, reference: str = "pid") -> dict:
     if reference not in metrics:
         return {}
     ref = metrics[reference]["max_abs_error"]
-    # an axis whose reference error is exactly zero (a run too short to err) has no reduction: null
+    # null on an axis whose reference error is exactly zero (a run too short to err) or where both errors
+    # are at rounding level (``analysis.metrics.ROUNDING_LEVEL``): no meaningful reduction
     return {k: [x if np.isfinite(x) else None for x in reduction_percent(m["max_abs_error"], ref)]
             for k, m in metrics.items() if k != reference}
 

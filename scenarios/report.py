@@ -12,6 +12,7 @@ import json
 import re
 from pathlib import Path
 
+from ffsms_drake.analysis.metrics import ROUNDING_LEVEL, at_rounding
 from ffsms_drake.common.io import write_text_atomic
 from ffsms_drake.scenarios.thesis import thesis_numbers
 
@@ -288,7 +289,7 @@ def _section_s5(d: Path) -> list:
         for f, b in block.items():
             c = b["controllers"]
             pid, mpc = c["pid"]["max_abs_error"], c["pd_mpc"]["max_abs_error"]
-            red = ("(errors at rounding)" if max(pid) < 1e-9 else _fmt(b["reduction_vs_pid"]["pd_mpc"]))
+            red = _fmt_reduction(b["reduction_vs_pid"]["pd_mpc"], mpc, pid)
             out.append(f"| {h} | {float(f):g} h | {_fmt(pid)} | {_fmt(mpc)} | {red} | "
                        f"{_fmt(c['pid']['max_abs_torque'])} | {b['base_attitude_change_deg']:.2f} |")
     out += [""] + _media("s5", m)
@@ -435,6 +436,32 @@ def _fmt(values) -> str:
     return ", ".join("n/a" if v is None else f"{v:.3g}" for v in values)
 
 
+def _fmt_reduction(reduction, ours, reference) -> str:
+    """A reduction per axis, or why there is none: both errors at rounding level (not a percentage)."""
+    if at_rounding(ours, reference):
+        return f"not meaningful (both errors < {ROUNDING_LEVEL:g}: rounding)"
+    return _fmt(reduction)
+
+
+def robot_runs(d: Path) -> list:
+    """The shipped robot scenarios, then every other folder in ``d`` whose metrics.json is a run on a
+    robot from a model file (a user's own scenario), by name."""
+    from ffsms_drake.scenarios.robot import ROBOT_SCENARIOS
+
+    own = []
+    for f in [d / "metrics.json", *sorted(d.glob("*/metrics.json"))]:  # a run's own folder, or a folder of runs
+        name = "." if f.parent == d else f.parent.name
+        if name in ROBOT_SCENARIOS or name in SCENARIOS or not f.is_file():
+            continue
+        try:
+            m = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue  # not a run's metrics: not ours to report
+        if isinstance(m, dict) and isinstance(m.get("robot"), dict) and m["robot"].get("file"):
+            own.append(name)
+    return list(ROBOT_SCENARIOS) + own
+
+
 def _section_robots(d: Path) -> list:
     """Robots from model files (#17): no thesis numbers exist for them; ours only."""
     out = ["## Robots from model files (beyond the thesis)", "",
@@ -443,30 +470,26 @@ def _section_robots(d: Path) -> list:
            "The thesis has no numbers for them. Joint-space scenarios: perfect model, no disturbance; Cartesian "
            "scenarios: constant joint torques d_i = 0.1 H*_ii(q0), the proportion of the thesis's Scenario 1. "
            "Errors: max over the run of |desired - actual| per axis (joints in rad; Cartesian m, then rad).", ""]
-    # the robot loop's imports only when reporting
-    from ffsms_drake.scenarios.robot import ROBOT_SCENARIOS
-
-    for name in ROBOT_SCENARIOS:
+    for name in robot_runs(d):
         m = _load(d, name)
         if not m:
             out += [f"### {name}", "", f"_not run: {name}/metrics.json missing; `ffsms-drake run {name} --out "
                     f"{d}/{name}` runs it_", ""]
             continue
         r = m.get("robot", {})
+        folder, name = name, (m.get("scenario", name) if name == "." else name)
         out += [f"### {name}", "", f"{m.get('description', '')}. Robot `{r.get('file')}` ({r.get('mode')}, "
                 f"{len(r.get('joints', []))} joints), {m.get('space')} space.", "",
                 "| run | max abs error per axis | reduction vs PID (%) | max abs torque (N m) | wall (s) |",
                 "|---|---|---|---|---|"]
         red = m.get("reduction_vs_pid", {})
         ctrl = m.get("controllers", {})
-        # a perfect model tracks to rounding (1e-12): a ratio of rounding errors says nothing
-        at_rounding = "pid" in ctrl and max(ctrl["pid"]["max_abs_error"]) < 1e-9
         for run, c in ctrl.items():
-            rr = ("(errors at rounding)" if at_rounding and run in red else _fmt(red[run]) if run in red
+            rr = (_fmt_reduction(red[run], c["max_abs_error"], ctrl["pid"]["max_abs_error"]) if run in red
                   else "(reference)" if run == "pid" else "")
             out.append(f"| {run} | {_fmt(c['max_abs_error'])} | {rr} | {_fmt(c['max_abs_torque'])} | "
                        f"{c.get('wall_time_s', float('nan')):.2f} |")
-        out += [""] + _media(name, m)
+        out += [""] + _media(folder, m)
     return out
 
 
@@ -476,9 +499,7 @@ def write_report(out_dir) -> Path:
     if not d.is_dir():
         raise FileNotFoundError(f"{d} is not a folder; run 'ffsms-drake run all --out {d}' first")
     found = {n: _load(d, n) for n in SCENARIOS}
-    from ffsms_drake.scenarios.robot import ROBOT_SCENARIOS
-
-    if not any(found.values()) and not any((d / n / "metrics.json").is_file() for n in ROBOT_SCENARIOS):
+    if not any(found.values()) and not any((d / n / "metrics.json").is_file() for n in robot_runs(d)):
         raise FileNotFoundError(f"no <scenario>/metrics.json under {d}; run 'ffsms-drake run all --out {d}' first")
     lines = ["# ffsms-drake: the thesis's published numbers beside ours", "",
              "Generated by `ffsms-drake report`. Percentages are reductions of the largest absolute error "

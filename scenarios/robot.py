@@ -148,10 +148,10 @@ def run(name, out_dir, *, force=False, t_final=None, animate=False, plant=None) 
         metrics["error_measure"] = "max over the run of |desired - actual| per axis (true plant output)"
         metrics["figures"] = names
         if animate:
-            from ffsms_drake.scenarios.robot_animation import write_robot_animation
+            from ffsms_drake.scenarios.animation import write_animation
 
             pick = next((k for k in results if k.startswith("pd_mpc")), next(iter(results)))
-            metrics["animation"] = write_robot_animation(tmp, scenario, results[pick], pick)
+            metrics["animation"] = write_animation(tmp, scenario, results[pick], pick, mode_2d=animate == "2d")
         write_json(tmp / "metrics.json", metrics)
         write_timeseries(tmp / "timeseries.npz", results)
     return metrics

@@ -56,8 +56,22 @@ def _rms(t, e) -> list:
     return np.sqrt(integral / (t[-1] - t[0])).tolist()
 
 
-def reduction_percent(ours, reference) -> list:
-    """100 (1 - ours / reference) per axis: how much lower ``ours`` is, in percent."""
+#: Errors below this (rad or m) are numerical: a perfect model tracks to 1e-12 - 1e-10 (the two
+#: exact plants agree to 1e-12; the fixed-step integrators deviate by 5e-12 - 9e-11 on the thesis's
+#: loops, ``diagrams.loop_config.auto_simulator``). A ratio of two such errors says nothing about
+#: the controllers (a perfect-model run once reported PD + MPC "-1775 %" against PID).
+ROUNDING_LEVEL = 1e-9
+
+
+def reduction_percent(ours, reference, floor: float = ROUNDING_LEVEL) -> list:
+    """100 (1 - ours / reference) per axis: how much lower ``ours`` is, in percent; NaN where both
+    errors are below ``floor`` (rounding level: no meaningful reduction) or the reference is zero."""
     ours, reference = np.asarray(ours, float), np.asarray(reference, float)
     with np.errstate(divide="ignore", invalid="ignore"):  # a zero reference gives inf / nan, for callers to mark
-        return (100.0 * (1.0 - ours / reference)).tolist()
+        r = 100.0 * (1.0 - ours / reference)
+    return np.where((np.abs(ours) < floor) & (np.abs(reference) < floor), np.nan, r).tolist()
+
+
+def at_rounding(ours, reference, floor: float = ROUNDING_LEVEL) -> bool:
+    """Whether every axis of both errors is below ``floor``: a reduction between them is not meaningful."""
+    return bool(np.all(np.abs(ours) < floor) and np.all(np.abs(reference) < floor))

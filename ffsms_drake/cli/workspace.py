@@ -10,17 +10,37 @@ import numpy as np
 from ffsms_drake.cli.main import UsageError
 from ffsms_drake.common.io import atomic_output_dir
 from ffsms_drake.model.parameters import FFSMSParameters, load_parameters
+from ffsms_drake.model.signals import THESIS_LAYOUT
+
+
+def _refuse_other_robots(run_dir) -> None:
+    """The PIW / PDW of Figure 2-3 are the thesis arm's (its closed forms, Eq. (2-40) - Eq. (2-45)):
+    a run on a robot from a model file is refused by name, never read as the thesis's 14 signals."""
+    m = Path(run_dir) / "metrics.json"
+    try:
+        metrics = json.loads(m.read_text()) if m.is_file() else {}
+    except (OSError, ValueError):
+        metrics = {}
+    robot = metrics.get("robot") if isinstance(metrics, dict) else None
+    if isinstance(robot, dict) and robot.get("file"):
+        raise UsageError(f"--run: {run_dir} is a run of the robot in {robot['file']} ({robot.get('mode', '?')}, "
+                         f"{len(robot.get('joints', []))} joints); the path-independent and path-dependent "
+                         "workspaces of Figure 2-3 are the thesis arm's and are not computed for another robot")
 
 
 def _barycenter_path(params, run_dir, name):
     f = Path(run_dir) / "timeseries.npz"
     if not f.is_file():
         raise UsageError(f"--run: {f} does not exist (a folder written by 'ffsms-drake run')")
+    _refuse_other_robots(run_dir)
     ts = np.load(f)
     runs = sorted({k.split("/")[0] for k in ts.files})
     name = name or next((r for r in runs if r.startswith("pd_mpc")), runs[0])
     if f"{name}/measured" not in ts.files:
         raise UsageError(f"--name: no run {name!r} in {f}; runs: {', '.join(runs)}")
+    if ts[f"{name}/measured"].ndim != 2 or ts[f"{name}/measured"].shape[1] != THESIS_LAYOUT.size:
+        raise UsageError(f"--run: {f} holds {ts[f'{name}/measured'].shape[-1]} measured signals per sample, not the "
+                         f"thesis arm's {THESIS_LAYOUT.size}: the workspace of Figure 2-3 is the thesis arm's")
     from ffsms_drake.scenarios.figures import link3_barycenter_path
 
     return name, link3_barycenter_path(params, ts[f"{name}/measured"])

@@ -13,9 +13,13 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder
 
-import ffsms_drake.diagrams.robot_replay as robot_replay
-from ffsms_drake.diagrams.replay import shared_meshcat
-from ffsms_drake.diagrams.robot_replay import frame_times, plant_positions, robot_replay_html
+import ffsms_drake.diagrams.replay as robot_replay
+from ffsms_drake.diagrams.replay import (
+    frame_times,
+    plant_positions,
+    robot_replay_html,
+    shared_meshcat,
+)
 from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant
 from tests.diagrams import test_replay
 
@@ -195,7 +199,7 @@ def test_meshcat_that_cannot_start_is_one_clear_line(monkeypatch):
         raise RuntimeError("Meshcat failed to open a websocket port.\nTried 7000-7099")
 
     monkeypatch.setattr(robot_replay, "Meshcat", no_server)
-    monkeypatch.setattr(robot_replay, "_MESHCAT", None)
+    monkeypatch.setattr(robot_replay, "_ROBOT_MESHCAT", None)
     robot = FreeFloatingPlant(ROBOTS / "planar4.urdf", end_effector=EE, mode="planar")
     with pytest.raises(RuntimeError, match="^robot replay: Meshcat could not start its server on "
                                            "localhost: Meshcat failed .* Tried 7000-7099$") as e:

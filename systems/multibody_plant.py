@@ -15,7 +15,7 @@ from pydrake.multibody.tree import (
     RotationalInertia,
     SpatialInertia,
 )
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder
 
 from ffsms_drake.model.parameters import FFSMSParameters
 
@@ -98,38 +98,36 @@ def _register_visuals(plant, params, bodies, captured_object=False):
             _OBJECT_COLOR)
 
 
-class _MultibodyMeasurement(LeafSystem):
-    """The 14 measured signals (Section 4.4) and the common 8-entry state, from the
-    MultibodyPlant's own kinematics (no analytic formulas).
+class _MultibodyMeasurement:
+    """The 14 measured signals (Section 4.4) and the common 8-entry state, as two output ports
+    declared on the MultibodyPlant itself, from its own kinematics (no analytic formulas).
 
-    The end-effector pose and velocity come from the plant's body-pose and body
-    spatial-velocity output ports, so they live in the plant's cache of the context
-    being evaluated: any number of contexts stays correct and nothing is computed twice.
+    Each calc is handed the plant's context of the diagram being evaluated and reads the
+    end-effector frame's pose and spatial velocity there (``Frame.CalcPoseInWorld`` and
+    ``CalcSpatialVelocityInWorld``, the products ``X_WB X_BE`` and ``V_WB`` shifted to E), so
+    they come from the plant's cached kinematics of that very context: any number of contexts
+    stays correct (the reason of 65f12b2, which replaced a private plant context written in a
+    calc method), the kinematics are computed once per integrator stage (the plant's dynamics
+    reuse them) and the port's own cache entry serves the controller and the logger alike.
 
-    .. pydrake_system::
+    Why not a separate LeafSystem reading the plant's ``body_poses`` and
+    ``body_spatial_velocities`` ports (65f12b2 to 96cf904): in pydrake each Eval of those
+    abstract ports converts the whole vector into a new Python list of one wrapper object per
+    body, five poses and five spatial velocities at every integrator stage, plus a
+    ``RotationMatrix.multiply`` whose overload resolution first fails on the ndarray argument.
+    On the Section 4.5 PID run that cost 70,700 more instructions per integrator stage than the
+    private context of fd0e3a9, 1.28 times its whole run (callgrind, issue #26); here the Python
+    side makes one call per frame quantity and builds no list (0.88 times fd0e3a9's run).
 
-        name: _MultibodyMeasurement
-        input_ports:
-        - multibody_state
-        - body_poses
-        - body_spatial_velocities
-        output_ports:
-        - measured
-        - state
-
-    ``multibody_state`` (12: x, y, theta0, q1..q3 and their rates; m, rad, m/s,
-    rad/s); ``body_poses`` and ``body_spatial_velocities`` are the plant's own
-    abstract outputs. ``measured`` (14, the order of ``ffsms_drake.model.signals``),
-    ``state`` (8: theta0, q1..q3, theta0', q1'..q3'). No state of its own.
+    ``measured`` (14, the order of ``ffsms_drake.model.signals``) and ``state`` (8: theta0,
+    q1..q3, theta0', q1'..q3') depend on the plant's state and parameters only (not on its
+    actuation input, which would close an algebraic loop through the controller). No state of
+    its own; ``measured_port`` and ``state_port`` are the plant's new ports.
     """
 
     def __init__(self, plant: MultibodyPlant, handles):
-        super().__init__()
-        ee = handles["ee_frame"]
-        self._ee_body = int(ee.body().index())
-        # E is fixed in link 3's body frame: p_BE and the pose X_BE are constants.
-        self._X_BE = ee.GetFixedPoseInBodyFrame()
-        self._p_BE = self._X_BE.translation()
+        self._plant = plant
+        self._ee = handles["ee_frame"]
         base = handles["base_joint"]
         nq = plant.num_positions()
         # q1..q3, q1'..q3', theta0, theta0' out of the multibody state
@@ -138,27 +136,24 @@ class _MultibodyMeasurement(LeafSystem):
             *[nq + j.velocity_start() for j in handles["joints"]],
             base.position_start() + 2, nq + base.velocity_start() + 2,
         )
-        self.x_port = self.DeclareVectorInputPort("multibody_state", plant.num_multibody_states())
-        self.poses_port = self.DeclareAbstractInputPort(
-            "body_poses", plant.get_body_poses_output_port().Allocate())
-        self.velocities_port = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate())
-        self.DeclareVectorOutputPort("measured", BasicVector(14), self._calc_measured)
-        self.DeclareVectorOutputPort("state", BasicVector(8), self._calc_state)
+        # declared before any context exists (a context allocates one cache entry per port)
+        depends_on = {plant.all_state_ticket(), plant.all_parameters_ticket()}
+        self.measured_port = plant.DeclareVectorOutputPort(
+            "ffsms_measured", BasicVector(14), self._calc_measured, prerequisites_of_calc=depends_on)
+        self.state_port = plant.DeclareVectorOutputPort(
+            "ffsms_state", BasicVector(8), self._calc_state, prerequisites_of_calc=depends_on)
 
     def _calc_measured(self, context, output):
-        X_WB = self.poses_port.Eval(context)[self._ee_body]
-        V_WB = self.velocities_port.Eval(context)[self._ee_body]
-        # the same products Frame::CalcPoseInWorld / CalcSpatialVelocityInWorld form for E
-        p = X_WB.multiply(self._X_BE).translation().tolist()
-        V_WE = V_WB.Shift(X_WB.rotation().multiply(self._p_BE)).get_coeffs().tolist()  # [w; v]
-        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())
+        # ``context`` is the plant's: the frame quantities below are its cached kinematics
+        p = self._ee.CalcPoseInWorld(context).translation().tolist()
+        V_WE = self._ee.CalcSpatialVelocityInWorld(context).get_coeffs().tolist()  # [w; v]
+        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self._plant.GetPositionsAndVelocities(context).tolist())
         output.SetFromVector([q1, q2, q3, u1, u2, u3, th0, th0d,
                               p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles: keeps its winding
                               V_WE[3], V_WE[4], V_WE[2]])
 
     def _calc_state(self, context, output):
-        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self.x_port.Eval(context).tolist())
+        q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self._plant.GetPositionsAndVelocities(context).tolist())
         output.SetFromVector(np.array([th0, q1, q2, q3, th0d, u1, u2, u3]))
 
 
@@ -203,13 +198,10 @@ class MultibodyFFSMSPlant(Diagram):
         plant.Finalize()
         builder.Connect(plant.get_geometry_pose_output_port(), scene_graph.get_source_pose_port(plant.get_source_id()))
         builder.Connect(scene_graph.get_query_output_port(), plant.get_geometry_query_input_port())
-        meas = self.measurement = builder.AddNamedSystem("measurement", _MultibodyMeasurement(plant, self.handles))
-        builder.Connect(plant.get_state_output_port(), meas.x_port)
-        builder.Connect(plant.get_body_poses_output_port(), meas.poses_port)
-        builder.Connect(plant.get_body_spatial_velocities_output_port(), meas.velocities_port)
+        meas = self.measurement = _MultibodyMeasurement(plant, self.handles)  # ports of the plant itself
         builder.ExportInput(plant.get_actuation_input_port(), "tau")
-        builder.ExportOutput(meas.GetOutputPort("measured"), "measured")
-        builder.ExportOutput(meas.GetOutputPort("state"), "state")
+        builder.ExportOutput(meas.measured_port, "measured")
+        builder.ExportOutput(meas.state_port, "state")
         builder.ExportOutput(plant.get_state_output_port(), "multibody_state")
         builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
         builder.BuildInto(self)

@@ -124,6 +124,34 @@ def test_measured_and_state_outputs_are_the_bodies_own_kinematics(rng):
         assert np.array_equal(s, y[[6, 0, 1, 2, 7, 3, 4, 5]])  # theta0, q, theta0', q'
 
 
+def test_measured_is_the_plants_own_port_of_each_context(rng):
+    """``measured`` and ``state`` are ports of the MultibodyPlant itself, computed from its cache of
+    the context being evaluated (issue #26: no Python system converting the plant's abstract
+    body ports at every stage, and no private context): two contexts evaluated in turn keep
+    their own values, and the actuation input does not enter them (no algebraic loop through a
+    controller)."""
+    p = random_parameters(rng)
+    sys = MultibodyFFSMSPlant(p, 3.0)
+    assert sorted(s.get_name() for s in sys.GetSystems()) == ["plant", "scene_graph"]
+    ctxs = [sys.CreateDefaultContext() for _ in range(2)]
+    expected = []
+    for ctx in ctxs:
+        q, qd, th0 = rng.uniform(-np.pi, np.pi, 3), rng.normal(size=3), rng.uniform(-np.pi, np.pi)
+        sys.set_initial_state(ctx, q, qd, th0)
+        expected.append(measured_from_state(p, th0, q, qd, 3.0))
+    assert np.abs(expected[0] - expected[1]).max() > 0.1
+    measured, state = sys.GetOutputPort("measured"), sys.GetOutputPort("state")
+    for _ in range(2):
+        for ctx, y in zip(ctxs, expected):
+            assert np.allclose(measured.Eval(ctx), y, atol=1e-10)
+            assert np.array_equal(state.Eval(ctx), measured.Eval(ctx)[[6, 0, 1, 2, 7, 3, 4, 5]])
+    tau = sys.GetInputPort("tau")
+    tau.FixValue(ctxs[0], [1.0, 2.0, 3.0])
+    y0 = measured.Eval(ctxs[0]).copy()
+    tau.FixValue(ctxs[0], [-5.0, 0.5, 40.0])
+    assert np.array_equal(measured.Eval(ctxs[0]), y0)
+
+
 @pytest.mark.parametrize("h_cm", [0.0, 4.0])
 def test_open_loop_plants_agree_to_1e_12(h_cm):
     """The README's claim: on the same torques the two plants agree to 1e-12 (all 14 measured

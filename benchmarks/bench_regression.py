@@ -16,6 +16,13 @@ With it: one persistent worker per interpreter (this one and the other), driven 
 and strictly alternating (which install goes first flips every round), so both see the same
 machine load; prints each side's median, their ratio new / old and the derivative evaluations
 (the same integrator work on both sides, or the ratio compares different runs).
+
+Issue #26 against fd0e3a9 (a worktree of it with its own venv), medians of 5, load average 5 on
+2 cores: 96cf904 took 1.24-1.31 times as long on the MultibodyPlant (analytic 0.97-1.0), all of
+it 65f12b2 (96cf904 against 65f12b2 itself: 1.00-1.03). With the measurement as ports of the
+plant (749aa97), new / old: MultibodyPlant 0.87 (Section 4.5 PID), 0.91 (PD + MPC), 0.90
+(S1 PID), 0.94 (S1 PD + MPC); analytic 0.97-0.99. Instructions inside AdvanceTo
+(``instructions.py``), the same cases: 0.88, 0.92, 0.91, 0.94 of fd0e3a9's.
 """
 
 from __future__ import annotations
@@ -123,6 +130,7 @@ def run_against(cases, plants, repeats, other):
 
 
 def main(argv=None) -> int:
+    """Command line: this checkout's medians, or with ``--against`` the alternated comparison."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated scenario:run")
@@ -132,6 +140,9 @@ def main(argv=None) -> int:
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     cases, plants = args.cases.split(","), args.plants.split(",")
+    for c in cases:
+        if c.count(":") != 1:
+            ap.error(f"--cases: {c!r} is not scenario:run (e.g. s1:pd_mpc)")
     for p in plants:
         if p not in PLANTS:
             ap.error(f"--plants: {p!r} is not one of {', '.join(PLANTS)}")

@@ -82,11 +82,12 @@ class NonlinearMPCController(LeafSystem):
 
     Discrete state (groups): 0: tau (3, N m); 1: stats (5); 2: memory [x_pred (7), d_hat (3,
     N m), pinv(G) (21, row-major 3 x 7), has_prediction (1)]; 3: plan [u_0..u_{N-1} (3N, N m),
-    the plan's time (1, s), valid (1)].
+    the plan's time (1, s), valid (1)]; 4: the latest solve [wall time (s), solved (1)]. Everything
+    that changes during a run is in the Context, so one controller serves any number of contexts.
 
-    Not in the Context: ``solve_times``, a Python list of the wall time of every solve (s),
-    appended by the update (a Simulator run reset to t = 0 keeps appending; clear it yourself);
-    ``solve_time_summary()`` summarises it.
+        solve_time (output, 2): [the wall time of the latest sample's solve (s), 1 if that sample
+            solved, else 0]: a logger at ``period`` records one row per sample, from which
+            ``solve_time_summary`` summarises a run (``diagrams.closed_loop`` does).
 
     Args:
         ocp: the NonlinearMPC (its model is the controller's).
@@ -124,7 +125,6 @@ class NonlinearMPCController(LeafSystem):
         self.period = period
         self.fallback_gains = fallback_gains
         self.disturbance_gain = float(g)
-        self.solve_times: list[float] = []
         N = ocp.N
         # the one-period predictor of the disturbance observer (the OCP's interval may differ)
         self._predictor = DiscreteFFSMSModel(ocp.params, period, h_cm=ocp.h_cm, substeps=ocp.settings.substeps)
@@ -138,13 +138,16 @@ class NonlinearMPCController(LeafSystem):
         self._stats_index = self.DeclareDiscreteState(np.zeros(len(NMPC_STATS_FIELDS)))
         self._mem_index = self.DeclareDiscreteState(np.zeros(7 + 3 + 21 + 1))
         self._plan_index = self.DeclareDiscreteState(np.zeros(3 * N + 2))
+        self._solve_index = self.DeclareDiscreteState(np.zeros(2))
         self.DeclareStateOutputPort("tau", self._tau_index)
         self.DeclareStateOutputPort("stats", self._stats_index)
+        self.DeclareStateOutputPort("solve_time", self._solve_index)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=0.0, update=self._update)
 
-    def solve_time_summary(self) -> dict:
-        """dict(median, p95, max, count) of ``solve_times`` (s; NaN when there were none)."""
-        t = np.asarray(self.solve_times, float)
+    @staticmethod
+    def solve_time_summary(solve_times) -> dict:
+        """dict(median, p95, max, count) of a run's solve times (s; NaN when there were none)."""
+        t = np.asarray(solve_times, float)
         if t.size == 0:
             return dict(median=math.nan, p95=math.nan, max=math.nan, count=0)
         return dict(median=float(np.median(t)), p95=float(np.percentile(t, 95)), max=float(t.max()),
@@ -164,6 +167,8 @@ class NonlinearMPCController(LeafSystem):
         stats = discrete_state.get_mutable_vector(self._stats_index).get_mutable_value()
         mem = discrete_state.get_mutable_vector(self._mem_index).get_mutable_value()
         plan = discrete_state.get_mutable_vector(self._plan_index).get_mutable_value()
+        solve = discrete_state.get_mutable_vector(self._solve_index).get_mutable_value()
+        solve[:] = 0.0
         u_prev = np.array(tau_view)
         x = ocp.model.state_from_measured(y) if np.all(np.isfinite(y)) else None
 
@@ -195,7 +200,7 @@ class NonlinearMPCController(LeafSystem):
                 sol = None
             stats[0] += 1
             if sol is not None:
-                self.solve_times.append(sol.solve_time)
+                solve[0], solve[1] = sol.solve_time, 1.0
                 n_it = sol.iterations if sol.iterations >= 0 else sol.evaluations
                 stats[3] += n_it
                 stats[4] = max(stats[4], n_it)

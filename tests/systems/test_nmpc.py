@@ -54,6 +54,7 @@ def run_loop(t_final, *, trajectory=None, settings=None, disturbance=None, gain=
     b.Connect(tau, pl.GetInputPort("tau"))
     logs = [LogVectorOutput(port, b, 1.0 / 256.0) for port in
             (planner.GetOutputPort("desired"), pl.GetOutputPort("measured"), ctrl.GetOutputPort("tau"))]
+    ctrl.solve_log = LogVectorOutput(ctrl.GetOutputPort("solve_time"), b, PERIOD)  # one row per sample
     diagram = b.Build()
     sim = Simulator(diagram)
     ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
@@ -64,6 +65,8 @@ def run_loop(t_final, *, trajectory=None, settings=None, disturbance=None, gain=
     t = logs[0].FindLog(ctx).sample_times()
     des, meas, taus = (lg.FindLog(ctx).data().T for lg in logs)
     stats = dict(zip(NMPC_STATS_FIELDS, ctrl.GetOutputPort("stats").Eval(ctrl.GetMyContextFromRoot(ctx))))
+    rows = ctrl.solve_log.FindLog(ctx).data().T
+    ctrl.solve_times = rows[rows[:, 1] > 0.5, 0]  # the test's own record of the logged solve times
     return t, des, meas, taus, stats, ctrl
 
 
@@ -75,7 +78,7 @@ def test_perfect_model_tracks_the_section_4_5_path():
     assert t[-1] == pytest.approx(6.0)
     assert stats["solves"] == 384  # a sample at every 1/64 s on [0, 6)
     assert stats["failures"] == 0 and stats["fallbacks"] == 0
-    s = ctrl.solve_time_summary()
+    s = NonlinearMPCController.solve_time_summary(ctrl.solve_times)
     assert s["count"] == stats["solves"] and 0 < s["median"] <= s["p95"] <= s["max"]
     # the arm did move: a tracking error this small is not a plant at rest
     assert np.abs(meas[-1, 0:3] - meas[0, 0:3]).max() > 1.0

@@ -238,3 +238,28 @@ def test_the_generator_runs_on_a_copy_of_the_code(tmp_path):
     planted = tmp_path / "systems" / "planner.py"
     planted.write_text(planted.read_text() + "\n# Eq. (4-26)\n")
     assert not gen.is_current(tmp_path)
+
+
+def _schema_module():
+    spec = importlib.util.spec_from_file_location("make_schema_reference", ROOT / "docs" / "make_schema_reference.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_scenario_schema_reference_is_current():
+    """docs/scenario-schema.md is generated from the configuration's dataclasses (issue #26 item 1)."""
+    assert _schema_module().is_current(), "docs/scenario-schema.md is stale: run python docs/make_schema_reference.py"
+
+
+def test_scenario_schema_reference_names_every_key_and_the_moved_ones():
+    import dataclasses
+
+    from ffsms_drake.diagrams.loop_config import LoopConfig
+
+    text = _schema_module().render()
+    for f in dataclasses.fields(LoopConfig):
+        if f.name != "source_dir":
+            assert f"| `{f.name}` |" in text
+    for old, new in LoopConfig.MOVED_KEYS.items():
+        assert f"| `{old}` | `{new}` |" in text

@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
 from ffsms_drake.model.free_floating import (
@@ -42,58 +42,47 @@ def measured_size(n: int, mode: str) -> int:
     return MeasuredLayout(n, mode).size
 
 
-class _FreeFloatingMeasurement(LeafSystem):
-    """The measured signals of a free-floating plant, from the plant's own output ports.
+class _FreeFloatingMeasurement:
+    """The measured signals of a free-floating plant, as an output port declared on the
+    MultibodyPlant itself, from its own kinematics.
 
-    .. pydrake_system::
-
-        name: _FreeFloatingMeasurement
-        input_ports:
-        - multibody_state
-        - body_poses
-        - body_spatial_velocities
-        output_ports:
-        - measured
-
-    Inputs are the MultibodyPlant's state and its abstract body-pose and body spatial-velocity
-    outputs (so poses and twists come from the plant's cache of the context being evaluated);
-    ``measured`` is described in :class:`FreeFloatingPlant`. No state of its own.
+    The calc is handed the plant's context of the diagram being evaluated and reads the base's and
+    the end-effector's frame poses and spatial velocities there (``Frame.CalcPoseInWorld``,
+    ``CalcSpatialVelocityInWorld``), so they come from the plant's cached kinematics of that very
+    context (any number of contexts stays correct, no private context) and the Python side builds
+    no list of every body's pose: reading the plant's ``body_poses`` / ``body_spatial_velocities``
+    ports instead converts the whole vector into Python objects at every integrator stage, the cost
+    that made the thesis arm's MultibodyPlant loop 1.28 times slower (issue #26, ``multibody_plant``).
+    ``measured`` is described in :class:`FreeFloatingPlant`; it depends on the plant's state and
+    parameters only (not on its applied force, which would close an algebraic loop).
     """
 
     def __init__(self, model: FreeFloatingModel):
-        super().__init__()
         plant = model.plant
-        self._planar = model.mode == "planar"
+        self._plant, self._planar = plant, model.mode == "planar"
         nq = plant.num_positions()
         arm = [plant.GetJointByName(name) for name in model.joint_names]
         base = plant.GetJointByName(BASE_JOINT)
-        ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
-        self._base_body = int(plant.GetBodyByName(model.base_body).index())
-        self._ee_body = int(ee.body().index())
-        self._X_BE = ee.GetFixedPoseInBodyFrame()
-        self._p_BE = self._X_BE.translation()
+        self._ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
+        self._base = plant.GetBodyByName(model.base_body).body_frame()
         picks = [j.position_start() for j in arm] + [nq + j.velocity_start() for j in arm]
         if self._planar:
-            # theta and theta' straight from the PlanarJoint (theta keeps its winding); the layout
+            # theta0 and theta0' straight from the PlanarJoint (theta0 keeps its winding); the layout
             # has no base position (``MeasuredLayout``)
             picks += [base.position_start() + 2, nq + base.velocity_start() + 2]
             self._theta_E = model.theta_E  # the model's theta + sum s_i q_i + c, winding kept
         self._pick = operator.itemgetter(*picks)
         self._n = len(arm)
-        self.x_port = self.DeclareVectorInputPort("multibody_state", plant.num_multibody_states())
-        self.poses_port = self.DeclareAbstractInputPort(
-            "body_poses", plant.get_body_poses_output_port().Allocate())
-        self.velocities_port = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", plant.get_body_spatial_velocities_output_port().Allocate())
-        self.DeclareVectorOutputPort("measured", BasicVector(measured_size(self._n, model.mode)),
-                                     self._calc_measured)
+        depends_on = {plant.all_state_ticket(), plant.all_parameters_ticket()}
+        self.port = plant.DeclareVectorOutputPort(
+            "free_floating_measured", BasicVector(measured_size(self._n, model.mode)), self._calc_measured,
+            prerequisites_of_calc=depends_on)
 
     def _calc_measured(self, context, output):
-        poses, twists = self.poses_port.Eval(context), self.velocities_port.Eval(context)
-        X_WB, V_WB = poses[self._ee_body], twists[self._ee_body]
-        X_WE = X_WB.multiply(self._X_BE)
-        V_WE = V_WB.Shift(X_WB.rotation().multiply(self._p_BE)).get_coeffs()  # [w; v], world
-        picked = np.array(self._pick(self.x_port.Eval(context).tolist()))
+        # ``context`` is the plant's: the frame quantities below are its cached kinematics
+        X_WE = self._ee.CalcPoseInWorld(context)
+        V_WE = self._ee.CalcSpatialVelocityInWorld(context).get_coeffs()  # [w; v], world
+        picked = np.array(self._pick(self._plant.GetPositionsAndVelocities(context).tolist()))
         if self._planar:
             n = self._n
             theta_E = self._theta_E(picked[2 * n], picked[:n])
@@ -101,9 +90,10 @@ class _FreeFloatingMeasurement(LeafSystem):
             output.SetFromVector(np.concatenate([picked, [p[0], p[1], theta_E],
                                                  [V_WE[3], V_WE[4], V_WE[2]]]))
             return
-        X_W0, V_W0 = poses[self._base_body], twists[self._base_body]
+        X_W0 = self._base.CalcPoseInWorld(context)
+        V_W0 = self._base.CalcSpatialVelocityInWorld(context).get_coeffs()
         output.SetFromVector(np.concatenate([
-            picked, X_W0.translation(), _quaternion_wxyz(X_W0.rotation()), V_W0.get_coeffs(),
+            picked, X_W0.translation(), _quaternion_wxyz(X_W0.rotation()), V_W0,
             X_WE.translation(), _quaternion_wxyz(X_WE.rotation()), V_WE]))
 
 
@@ -179,13 +169,9 @@ class FreeFloatingPlant(Diagram):
             B[plant.GetJointByName(name).velocity_start(), i] = 1.0
         tau = builder.AddNamedSystem("tau_to_generalized_force", MatrixGain(B))
         builder.Connect(tau.get_output_port(), plant.get_applied_generalized_force_input_port())
-        meas = self.measurement = builder.AddNamedSystem(
-            "measurement", _FreeFloatingMeasurement(self.model))
-        builder.Connect(plant.get_state_output_port(), meas.x_port)
-        builder.Connect(plant.get_body_poses_output_port(), meas.poses_port)
-        builder.Connect(plant.get_body_spatial_velocities_output_port(), meas.velocities_port)
+        meas = self.measurement = _FreeFloatingMeasurement(self.model)  # a port of the plant itself
         builder.ExportInput(tau.get_input_port(), "tau")
-        builder.ExportOutput(meas.GetOutputPort("measured"), "measured")
+        builder.ExportOutput(meas.port, "measured")
         # [q, q'] alone, picked in C++: what a joint-space controller reads at every integrator stage
         nx = plant.num_multibody_states()
         P = np.zeros((2 * n, nx))

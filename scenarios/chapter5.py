@@ -109,16 +109,28 @@ def _summary(results):
 
 
 def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, runs=None) -> dict:
-    """Run scenario ``name`` (s1..s4, or a path to a scenario YAML file) and write its
-    results folder; returns the metrics. A user scenario gets the generic figures
-    (motion, det J*, errors and torques of all runs). ``runs``: the runs to do (names of the
-    scenario's ``controllers``; default: its ``default_runs``, else all)."""
-    scenario = load_scenario(name)
+    """Run scenario ``name`` (s1..s4, a shipped robot scenario, or a path to a scenario YAML file
+    on any robot) and write its results folder; returns the metrics. A user scenario on the
+    thesis's arm gets the generic figures (motion, det J*, errors and torques of all runs), one on
+    a robot from a model file its errors and torques per axis and joint. ``runs``: the runs to do
+    (names of the scenario's ``controllers``; default: its ``default_runs``, else all).
+    ``animate``: True, or "2d" for the replay's top view."""
+    from ffsms_drake.scenarios import robot
+
+    scenario = load_scenario(robot.scenario_path(name))
+    thesis = scenario.base.is_thesis_arm
     if name not in THESIS_SCENARIOS:
         name = scenario.name
+    if not thesis and plant not in (None, "multibody"):
+        raise ConfigError(f"--plant {plant}: a robot from a model file runs on its MultibodyPlant only")
     runs = scenario.runs(runs)
-    check_scenario(scenario, plant, t_final, runs=runs)
-    plant_name = plant or scenario.base.plant
+    if thesis:
+        check_scenario(scenario, plant, t_final, runs=runs)
+        path_check = None
+    else:
+        scenario.validate(t_final=t_final)
+        path_check = robot.check_robot_scenario(scenario, t_final=t_final)
+    plant_name = (plant or scenario.base.plant) if thesis else "multibody (model file)"
     with atomic_output_dir(out_dir, force=force) as tmp:
         names = []
 
@@ -128,7 +140,16 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
 
         metrics = {"scenario": name, "plant": plant_name, "description": scenario.description}
         space = scenario.base.trajectory.space
-        if scenario.noise_levels:
+        if not thesis:
+            results = run_scenario(scenario, t_final=t_final, runs=runs)
+            first, r = next(iter(results.values())), scenario.base.robot
+            metrics.update(robot={"file": r.file, "mode": r.resolved_mode, "joints": list(first.joint_names),
+                                  "end_effector": r.end_effector.link}, space=space)
+            metrics.update(_summary(results))
+            robot.write_figures(results, put, scenario.name)
+            if path_check is not None:
+                metrics["path_check"] = path_check
+        elif scenario.noise_levels:
             blocks, all_results = {}, {}
             for var in scenario.noise_levels:
                 res = run_scenario(scenario, plant=plant, t_final=t_final, noise_variance=var, runs=runs)

@@ -1,4 +1,5 @@
-"""Scenarios on a robot from a URDF/SDFormat file: runs, metrics.json, timeseries.npz, figures.
+"""What a scenario on a robot from a URDF/SDFormat file needs beside the thesis's: loading it, its
+path check, its figures (the one scenario driver, ``chapter5.run``, writes the results folder).
 
     ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian --out DIR
     ffsms-drake run my_robot.yaml --out DIR
@@ -15,13 +16,11 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_load
 
-from ffsms_drake.common.io import atomic_output_dir
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.controller_config import ControllerConfig
 from ffsms_drake.diagrams.loop_start import file_model
 from ffsms_drake.scenarios import figures
-from ffsms_drake.scenarios.output import metrics_of, reductions_vs, write_json, write_timeseries
 from ffsms_drake.scenarios.scenario import ScenarioConfig, load_scenario, scenario_path
 
 SCENARIO_DIR = Path(__file__).resolve().parent
@@ -116,51 +115,11 @@ def write_figures(results: dict, put, name: str) -> None:
                             ["tau (N m)"] * n, f"{name}: joint torques"), "fig_torques.png")
 
 
-def run(name, out_dir, *, force=False, t_final=None, animate=False, plant=None) -> dict:
-    """Run robot scenario ``name`` (a shipped name or a YAML path) and write its results folder.
-
-    ``plant`` must be None: a robot from a file has one plant, its MultibodyPlant.
-    """
-    if plant not in (None, "multibody"):
-        raise ConfigError(f"--plant {plant}: a robot from a model file runs on its MultibodyPlant only")
-    scenario = load_robot_scenario(name)
-    scenario.validate(t_final=t_final)
-    path_check = check_robot_scenario(scenario, t_final=t_final)
-    with atomic_output_dir(out_dir, force=force) as tmp:
-        names = []
-
-        def put(fig, fname):
-            figures.save(fig, tmp / fname)
-            names.append(fname)
-
-        results = run_robot_scenario(scenario, t_final=t_final)
-        m = metrics_of(results)
-        first = next(iter(results.values()))
-        base = scenario.base
-        metrics = {"scenario": scenario.name, "plant": "multibody (model file)", "description": scenario.description,
-                   "robot": {"file": base.robot.file, "mode": base.robot.resolved_mode, "joints": list(first.joint_names),
-                             "end_effector": base.robot.end_effector.link},
-                   "space": base.trajectory.space, "controllers": m, "reduction_vs_pid": reductions_vs(m)}
-        write_figures(results, put, scenario.name)
-        if path_check is not None:
-            metrics["path_check"] = path_check
-        metrics["t_final"] = float(first.t[-1])
-        metrics["error_measure"] = "max over the run of |desired - actual| per axis (true plant output)"
-        metrics["figures"] = names
-        if animate:
-            from ffsms_drake.scenarios.animation import write_animation
-
-            pick = next((k for k in results if k.startswith("pd_mpc")), next(iter(results)))
-            metrics["animation"] = write_animation(tmp, scenario, results[pick], pick, mode_2d=animate == "2d")
-        write_json(tmp / "metrics.json", metrics)
-        write_timeseries(tmp / "timeseries.npz", results)
-    return metrics
-
-
 def final_errors(results: dict) -> dict:
     """{run: max |e| over the last sample, per axis} (a quick look at convergence)."""
     return {r: np.abs(v.error[-1, : v.error.shape[1] // 2]).tolist() for r, v in results.items()}
 
 
-__all__ = ["ROBOT_SCENARIOS", "is_robot_scenario", "load_robot_scenario", "run",
+__all__ = ["ROBOT_SCENARIOS", "check_robot_scenario", "is_robot_scenario", "load_robot_scenario", "scenario_path",
+           "write_figures",
            "run_robot_scenario"]

@@ -96,6 +96,11 @@ class ScenarioConfig:
         for run in self.default_runs:
             if run not in self.controllers:
                 raise ConfigError(f"default_runs: {run!r} is not one of controllers ({', '.join(self.controllers)})")
+        if not self.base.is_thesis_arm:
+            for k in ("noise_levels", "momentum_levels"):
+                if getattr(self, k):
+                    raise ConfigError(f"{k}: a sweep of the thesis arm's scenarios (S4, S5) so far; on a robot "
+                                      "from a model file set base.noise_variance / base.momentum per scenario")
         if not self.model_momentum_factors:
             raise ConfigError("model_momentum_factors: at least one factor is needed (1 = the model knows h)")
         for run in self.controllers:

@@ -54,13 +54,8 @@ TAKES_CONTROLLERS = ("s1", "s2", "s3", "s4")
 
 
 def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None, comparison_samples=None):
-    if name.endswith((".yaml", ".yml")):  # a user's scenario file: the thesis's arm or a robot's file
-        from ffsms_drake.scenarios import robot
-
-        if robot.is_robot_scenario(name):
-            if runs:
-                raise UsageError("--controllers: a robot scenario runs all of its controllers")
-            return robot.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
+    if name.endswith((".yaml", ".yml")) or SCENARIOS.get(name) == ROBOT_DRIVER:
+        # a scenario file on any robot, or a shipped robot scenario: the one scenario driver
         from ffsms_drake.scenarios import chapter5
 
         return chapter5.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate, runs=runs)
@@ -73,8 +68,6 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None, 
     if runs:
         raise UsageError(f"--controllers goes with {', '.join(TAKES_CONTROLLERS)} or a scenario file, not {name}")
     module = importlib.import_module(SCENARIOS[name])
-    if SCENARIOS[name] == ROBOT_DRIVER:
-        return module.run(name, out_dir, plant=plant, force=force, t_final=t_final, animate=animate)
     if name == "msd":  # the Chapter 3 example has no FFSMS plant, horizon or animation
         return module.run(out_dir, force=force)
     return module.run(out_dir, plant=plant, force=force, t_final=t_final, animate=animate)

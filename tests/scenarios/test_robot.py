@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from ffsms_drake.common.yaml_config import ConfigError
-from ffsms_drake.scenarios import robot
+from ffsms_drake.scenarios import chapter5, robot
 from ffsms_drake.scenarios.report import write_report
 
 CLI = [sys.executable, "-m", "ffsms_drake.cli"]
 
 
 def test_run_writes_metrics_figures_and_logs(tmp_path):
-    m = robot.run("planar4_cartesian", tmp_path / "p4", t_final=0.5)
+    m = chapter5.run("planar4_cartesian", tmp_path / "p4", t_final=0.5)
     files = sorted(p.name for p in (tmp_path / "p4").iterdir())
     assert files == ["fig_errors.png", "fig_torques.png", "metrics.json", "timeseries.npz"]
     assert m == json.loads((tmp_path / "p4" / "metrics.json").read_text())
@@ -27,7 +27,7 @@ def test_run_writes_metrics_figures_and_logs(tmp_path):
     z = np.load(tmp_path / "p4" / "timeseries.npz")
     assert z["pd_mpc/measured"].shape[1] == 2 * 4 + 8 and z["pd_mpc/tau"].shape[1] == 4
     with pytest.raises(Exception, match="exists"):  # not overwritten without force
-        robot.run("planar4_cartesian", tmp_path / "p4", t_final=0.5)
+        chapter5.run("planar4_cartesian", tmp_path / "p4", t_final=0.5)
 
 
 def test_a_singular_path_is_refused_before_anything_is_written(tmp_path):
@@ -38,7 +38,7 @@ def test_a_singular_path_is_refused_before_anything_is_written(tmp_path):
     f = tmp_path / "singular.yaml"
     f.write_text(text)
     with pytest.raises(ConfigError, match=r"trajectory: the planned path meets a dynamic singularity at t = "):
-        robot.run(str(f), tmp_path / "out", t_final=0.1)
+        chapter5.run(str(f), tmp_path / "out", t_final=0.1)
     assert not (tmp_path / "out").exists()
     r = subprocess.run([*CLI, "run", str(f), "--out", str(tmp_path / "out")], capture_output=True, text=True,
                        timeout=300)
@@ -58,7 +58,7 @@ def test_cli_runs_a_robot_scenario_file_and_refuses_the_analytic_plant(tmp_path)
 
 
 def test_report_has_a_robot_section(tmp_path):
-    robot.run("planar4_joint", tmp_path / "planar4_joint", t_final=0.2)
+    chapter5.run("planar4_joint", tmp_path / "planar4_joint", t_final=0.2)
     text = write_report(tmp_path).read_text()
     assert "## Robots from model files (beyond the thesis)" in text
     assert "### planar4_joint" in text and "| pd_mpc |" in text

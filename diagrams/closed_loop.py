@@ -224,8 +224,8 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     h["log_tau"] = log_output(tau, builder, period) if log_torque else None
     h["log_tau_applied"] = log_output(tau_applied, builder, period) if log_torque and h["disturbance"] else None
     h["log_error"] = log_output(error_port, builder, period)
-    if c.kind == "nmpc":  # its solve times live in its Context: one logged row per sample
-        h["log_solve_time"] = log_output(ctrl.GetOutputPort("solve_time"), builder, c.nmpc.period)
+    if c.kind == "nmpc":  # its solve times live in its Context; logged every step, each sample's once
+        h["log_solve_time"] = log_output(ctrl.GetOutputPort("solve_time"), builder, None)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{cfg.name}")
     return diagram, h
@@ -343,8 +343,9 @@ def simulate(config: LoopConfig, *, initial_state=None, on_simulator=None, log_t
         ctrl = h["controller"]
         counts = ctrl.GetOutputPort("stats").Eval(ctrl.GetMyContextFromRoot(ctx))
         nmpc_stats = {k: int(v) for k, v in zip(NMPC_STATS_FIELDS, counts)}
-        rows = logged(h, ctx, "log_solve_time")  # one row per sample: [wall time, solved]
-        solve_times = rows[rows[:, 1] > 0.5, 0].copy()
+        from ffsms_drake.systems.nmpc import NonlinearMPCController
+
+        solve_times = NonlinearMPCController.solve_times_from_log(logged(h, ctx, "log_solve_time"))
     tube_e_max = None
     if config.controller.kind == "tube_mpc" and all(d.e_max is not None for d in h["mpc"].designs):
         tube_e_max = np.array([d.e_max for d in h["mpc"].designs])

@@ -82,12 +82,12 @@ class NonlinearMPCController(LeafSystem):
 
     Discrete state (groups): 0: tau (3, N m); 1: stats (5); 2: memory [x_pred (7), d_hat (3,
     N m), pinv(G) (21, row-major 3 x 7), has_prediction (1)]; 3: plan [u_0..u_{N-1} (3N, N m),
-    the plan's time (1, s), valid (1)]; 4: the latest solve [wall time (s), solved (1)]. Everything
+    the plan's time (1, s), valid (1)]; 4: the latest solve [samples so far, wall time (s), solved]. Everything
     that changes during a run is in the Context, so one controller serves any number of contexts.
 
-        solve_time (output, 2): [the wall time of the latest sample's solve (s), 1 if that sample
-            solved, else 0]: a logger at ``period`` records one row per sample, from which
-            ``solve_time_summary`` summarises a run (``diagrams.closed_loop`` does).
+        solve_time (output, 3): [the samples so far, the wall time of the latest sample's solve
+            (s), 1 if that sample solved, else 0]: any logger that records it at least once per
+            sample gives every solve once (:meth:`solve_times_from_log`).
 
     Args:
         ocp: the NonlinearMPC (its model is the controller's).
@@ -138,11 +138,20 @@ class NonlinearMPCController(LeafSystem):
         self._stats_index = self.DeclareDiscreteState(np.zeros(len(NMPC_STATS_FIELDS)))
         self._mem_index = self.DeclareDiscreteState(np.zeros(7 + 3 + 21 + 1))
         self._plan_index = self.DeclareDiscreteState(np.zeros(3 * N + 2))
-        self._solve_index = self.DeclareDiscreteState(np.zeros(2))
+        self._solve_index = self.DeclareDiscreteState(np.zeros(3))
         self.DeclareStateOutputPort("tau", self._tau_index)
         self.DeclareStateOutputPort("stats", self._stats_index)
         self.DeclareStateOutputPort("solve_time", self._solve_index)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=0.0, update=self._update)
+
+    @staticmethod
+    def solve_times_from_log(rows) -> np.ndarray:
+        """The wall time of every solve (s), once each, from logged ``solve_time`` rows (rows x 3; a
+        sample's row may repeat, as a logger per integrator step records it)."""
+        rows = np.asarray(rows, float).reshape(-1, 3)
+        _, first = np.unique(rows[:, 0], return_index=True)
+        once = rows[np.sort(first)]
+        return once[(once[:, 0] > 0) & (once[:, 2] > 0.5), 1].copy()
 
     @staticmethod
     def solve_time_summary(solve_times) -> dict:
@@ -168,7 +177,7 @@ class NonlinearMPCController(LeafSystem):
         mem = discrete_state.get_mutable_vector(self._mem_index).get_mutable_value()
         plan = discrete_state.get_mutable_vector(self._plan_index).get_mutable_value()
         solve = discrete_state.get_mutable_vector(self._solve_index).get_mutable_value()
-        solve[:] = 0.0
+        solve[0], solve[1], solve[2] = solve[0] + 1.0, 0.0, 0.0
         u_prev = np.array(tau_view)
         x = ocp.model.state_from_measured(y) if np.all(np.isfinite(y)) else None
 
@@ -200,7 +209,7 @@ class NonlinearMPCController(LeafSystem):
                 sol = None
             stats[0] += 1
             if sol is not None:
-                solve[0], solve[1] = sol.solve_time, 1.0
+                solve[1], solve[2] = sol.solve_time, 1.0
                 n_it = sol.iterations if sol.iterations >= 0 else sol.evaluations
                 stats[3] += n_it
                 stats[4] = max(stats[4], n_it)

@@ -55,7 +55,7 @@ def test_report_section(short_run, tmp_path):
         (tmp_path / "s5" / f.name).write_bytes(f.read_bytes())
     text = write_report(tmp_path).read_text()
     assert "## Scenario 5: residual angular momentum (beyond the thesis)" in text
-    assert "| 20 | 0.8 h |" in text and "(errors at rounding)" in text
+    assert "| 20 | 0.8 h |" in text and "not meaningful (both errors < 1e-09: rounding)" in text
 
 
 def test_a_momentum_that_drives_the_path_into_a_singularity_is_refused():

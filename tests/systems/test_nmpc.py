@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, TriggerType
 from pydrake.systems.primitives import LogVectorOutput
 
 from ffsms_drake.control.gains import ControlGains
@@ -54,7 +54,9 @@ def run_loop(t_final, *, trajectory=None, settings=None, disturbance=None, gain=
     b.Connect(tau, pl.GetInputPort("tau"))
     logs = [LogVectorOutput(port, b, 1.0 / 256.0) for port in
             (planner.GetOutputPort("desired"), pl.GetOutputPort("measured"), ctrl.GetOutputPort("tau"))]
-    ctrl.solve_log = LogVectorOutput(ctrl.GetOutputPort("solve_time"), b, PERIOD)  # one row per sample
+    # every integrator step (1/1024 s): each sample's row at least once
+    ctrl.solve_log = LogVectorOutput(ctrl.GetOutputPort("solve_time"), b, publish_triggers={TriggerType.kPerStep},
+                                     publish_period=0.0)
     diagram = b.Build()
     sim = Simulator(diagram)
     ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-10,
@@ -65,8 +67,7 @@ def run_loop(t_final, *, trajectory=None, settings=None, disturbance=None, gain=
     t = logs[0].FindLog(ctx).sample_times()
     des, meas, taus = (lg.FindLog(ctx).data().T for lg in logs)
     stats = dict(zip(NMPC_STATS_FIELDS, ctrl.GetOutputPort("stats").Eval(ctrl.GetMyContextFromRoot(ctx))))
-    rows = ctrl.solve_log.FindLog(ctx).data().T
-    ctrl.solve_times = rows[rows[:, 1] > 0.5, 0]  # the test's own record of the logged solve times
+    ctrl.solve_times = NonlinearMPCController.solve_times_from_log(ctrl.solve_log.FindLog(ctx).data().T)
     return t, des, meas, taus, stats, ctrl
 
 

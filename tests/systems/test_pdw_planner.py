@@ -11,6 +11,7 @@ from ffsms_drake.model import kinematics as K
 from ffsms_drake.model.barycentric import abcd
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.planning import pdw_planner as P
+from ffsms_drake.planning import pdw_problem, pdw_spline
 from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesian_path
 from ffsms_drake.planning.quintic import QuinticTrajectory
 from tests.helpers import random_parameters
@@ -49,7 +50,7 @@ def test_closed_form_jacobians_equal_autodiff(rng):
     """theta0', det J* and the pose at many points at once, with their closed-form q-derivatives,
     against AutoDiffXd through the same closed forms at each point (``kinematics`` on AutoDiffXd)."""
     for params in (PARAMS, random_parameters(rng)):
-        kin = P._Kinematics(params)
+        kin = pdw_problem._Kinematics(params)
         Q, V = rng.uniform(-np.pi, np.pi, (10, 3)), rng.normal(size=(10, 3))
         f, df_dq, df_dv = kin.base_rate(Q, V, 0.7)
         d, dd = kin.det(Q)
@@ -73,10 +74,10 @@ def test_closed_form_jacobians_equal_autodiff(rng):
 def test_spline_limits_bound_the_whole_curve(rng):
     """The control points of q' and q'' (the limit rows) bound the curve; the ends are at rest."""
     q0 = np.array([0.7, 1.9, 0.6])
-    sp = P._Spline(q0, 6.0, 16)
+    sp = pdw_spline._Spline(q0, 6.0, 16)
     x = rng.normal(size=sp.nx)
     t = np.linspace(0.0, 6.0, 3001)
-    rows = P._limit_rows(sp)
+    rows = pdw_spline._limit_rows(sp)
     for order, name in ((1, "joint rate"), (2, "joint acceleration")):
         A, b = sp.affine(t, order)
         curve = A @ x + b
@@ -86,7 +87,7 @@ def test_spline_limits_bound_the_whole_curve(rng):
     A, b = sp.affine(np.array([0.0, 6.0]))
     assert np.allclose((A @ x + b)[0], q0) and np.allclose((A @ x + b)[1], x[-3:])
     # the monomial pieces are the same curve
-    pieces = P._evaluate_pieces(sp.monomials(x), sp.h, 6.0, t)
+    pieces = pdw_spline._evaluate_pieces(sp.monomials(x), sp.h, 6.0, t)
     for order in range(3):
         A, b = sp.affine(t, order)
         assert np.allclose(pieces[order], A @ x + b, rtol=0, atol=1e-11)

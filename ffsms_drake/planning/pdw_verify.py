@@ -1,0 +1,100 @@
+"""The check of a solved path: the independent integration of theta0 and the resampling.
+
+``_attempt`` solves once from a guess (``pdw_problem._solve_once``) and checks the path on a
+uniform resampling at ``RESAMPLE_DT`` against the limits, the singularity margin (raising it
+and re-solving twice when the path dips between the constraint points) and the target pose,
+with theta0 of Eq. (2-28) integrated along the spline by solve_ivp (``_integrate_theta0``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ffsms_drake.model.kinematics import base_rate, det_generalized_jacobian, end_effector_pose
+from ffsms_drake.planning.pdw_path import PlannedPath, PlanningInfeasible
+from ffsms_drake.planning.pdw_problem import _TIGHTEN, _solve_once, _violations
+from ffsms_drake.planning.pdw_spline import _evaluate_pieces, _smoothness_quadratic
+
+RESAMPLE_DT = 1.0 / 256.0  # s, the verification grid
+POSE_TOL = 1e-8  # m, rad: the final pose against the independent integration
+_STUCK_VIOLATION = 1e-7  # SNOPT's "cannot be improved" is taken within this violation (then checked)
+
+
+def _integrate_theta0(params, coef, h, t_final, theta0, h_cm, t_grid):
+    """theta0 on t_grid: Eq. (2-28) along the spline by solve_ivp (DOP853), restarted at each knot."""
+    S = coef.shape[0]
+    out = np.empty(len(t_grid))
+    th = theta0
+
+    def rhs(t, y):
+        q, v, _ = _evaluate_pieces(coef, h, t_final, [t])
+        return [base_rate(params, q[0], v[0], h_cm)]
+
+    for k in range(S):
+        t0, t1 = k * h, (k + 1) * h if k < S - 1 else t_final
+        sel = (t_grid >= t0) & (t_grid < t1)
+        sol = solve_ivp(rhs, (t0, t1), [th], method="DOP853", rtol=1e-13, atol=1e-15,
+                        t_eval=np.concatenate([t_grid[sel], [t1]]))
+        if not sol.success:
+            raise PlanningInfeasible(f"the check integration of theta0 failed on knot interval {k}: {sol.message}")
+        out[sel] = sol.y[0, :-1]
+        th = sol.y[0, -1]
+    out[t_grid >= t_final] = th
+    return out, th
+
+
+def _attempt(params, kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign, x0,
+             solver_name, solver_obj):
+    """One solve from x0 and the check of its path on the resampling: a PlannedPath or the reason."""
+    margin = limits.margin
+    t_final = spline.T
+    internal = margin * (1 + _TIGHTEN)
+    for _ in range(3):
+        prog, result, xs, bindings = _solve_once(kin, spline, params, target, theta0, h_cm, limits, cost,
+                                                   theta0_target, sign, internal, x0, solver_name, solver_obj,
+                                                   quad)
+        status = str(result.get_solution_result()).split(".")[-1]
+        if not result.is_success():
+            name, viol = _violations(prog, result, bindings)
+            if not (solver_name == "snopt" and result.get_solver_details().info == 41 and viol <= _STUCK_VIOLATION):
+                return f"{solver_name} returned {status}, the most violated constraint the {name} (by {viol:.3g})"
+            # SNOPT 41, "current point cannot be improved": at a minimum up to rounding, every
+            # constraint met to _STUCK_VIOLATION; the path is then checked like any other
+            status = "SNOPT 41: current point cannot be improved"
+        coef = spline.monomials(xs)
+        n = int(math.ceil(t_final / RESAMPLE_DT - 1e-9))
+        t_grid = np.linspace(0.0, t_final, n + 1)
+        qg, vg, ag = _evaluate_pieces(coef, spline.h, t_final, t_grid)
+        dets = np.array([det_generalized_jacobian(params, qi) for qi in qg])
+        worst = float((sign * dets).min())
+        if worst >= margin:
+            break
+        # between the constraint points: raise the imposed margin by twice the shortfall, re-solve
+        internal += 2 * (margin - worst)
+        x0 = xs
+    else:
+        return (f"{solver_name}'s path dips to det J* = {sign * worst:.4g} m^2 between its constraint points, "
+                f"inside the margin, after raising it twice")
+    vmax, amax = float(np.abs(vg).max()), float(np.abs(ag).max())
+    if vmax > limits.qdot_max * (1 + 1e-9) or amax > limits.qddot_max * (1 + 1e-9):
+        return (f"{solver_name}'s path breaks a limit on the resampling: max |q'| = {vmax:.6g} rad/s, "
+                f"max |q''| = {amax:.6g} rad/s^2")
+    th_grid, th_T = _integrate_theta0(params, coef, spline.h, t_final, theta0, h_cm, t_grid)
+    pose = end_effector_pose(params, qg[-1], th_T)
+    err = pose - target
+    if np.abs(err).max() > POSE_TOL:
+        return (f"{solver_name}'s path misses the target pose by {np.abs(err).max():.3g} (m or rad) against "
+                f"the independent integration of theta0")
+    if cost == "base-return" and abs(th_T - theta0_target) > POSE_TOL:
+        return f"{solver_name}'s path arrives with theta0 {th_T - theta0_target:.3g} rad off the requested one"
+    H, g, c = _smoothness_quadratic(spline)
+    return PlannedPath(
+        t=t_grid, q=qg, qdot=vg, qddot=ag, theta0=th_grid, t_final=t_final, cost=cost,
+        objective=float(result.get_optimal_cost()), min_abs_det_J_star=float(np.abs(dets).min()),
+        final_pose=pose, final_pose_error=err, base_excursion=float(np.abs(th_grid - theta0).max()),
+        solver=solver_name, solver_status=status, solve_time_s=float("nan"), coefficients=coef,
+        smoothness=float(xs @ H @ xs + g @ xs + c), quadrature_error=float(quad.final_theta0(xs)[0] - th_T),
+        theta0_target=theta0_target, limits=limits)

@@ -49,17 +49,11 @@ joint whose axis is not the world z.
 
 from __future__ import annotations
 
-import contextlib
-import math
-import xml.etree.ElementTree as ET
-from collections.abc import Mapping
-from numbers import Real
 from pathlib import Path
 
 import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
     BodyIndex,
@@ -67,107 +61,28 @@ from pydrake.multibody.tree import (
     JacobianWrtVariable,
     PlanarJoint,
     QuaternionFloatingJoint,
-    SpatialInertia,
 )
 from scipy.linalg.lapack import dpotrf, dpotrs
 
 from ffsms_drake.model.arm_model import ArmModel, ModelError
 from ffsms_drake.model.arm_model import check_vector as _vector
+from ffsms_drake.model.inertia_factors import apply_inertia_factors
+from ffsms_drake.model.model_file import _FILE_TYPES, parse_into
+from ffsms_drake.model.model_tree import (
+    _arm_joints,
+    _check_masses,
+    _check_tree,
+    _end_effector_spec,
+    _find_base,
+    _leaf_link,
+)
 
 _MODES = ("planar", "spatial")
-_FILE_TYPES = ("urdf", "sdf")
-_ARM_JOINTS = ("revolute", "prismatic")  # URDF "continuous" is a revolute joint without limits
 _PLANAR_ROWS = [3, 4, 2]  # (x', y', theta') out of Drake's [w; v]
-_AXIS_TOL = 1e-9
-
-
-def _one_line(text: str) -> str:
-    """The first line of a (Drake) message."""
-    return str(text).strip().splitlines()[0] if str(text).strip() else repr(text)
-
-
-def _inertia_problem(mass: float, I: np.ndarray) -> str | None:
-    """Why (mass kg, inertia about the CM kg m^2) is not a physical rigid body, or None."""
-    if not (math.isfinite(mass) and np.all(np.isfinite(I))):
-        return "has a non-finite mass or inertia"
-    if mass == 0.0 and not np.any(I):
-        return None  # massless: allowed where it moves nothing (checked on the plant)
-    if mass <= 0.0:
-        return f"has mass {mass:g} kg (must be > 0)"
-    if np.abs(I - I.T).max() > 1e-12 * max(1.0, np.abs(I).max()):
-        return "has a non-symmetric inertia"
-    p = np.linalg.eigvalsh(I)
-    if p[0] <= 0.0:
-        return f"has an inertia that is not positive definite (principal moments {p.tolist()} kg m^2)"
-    if p[0] + p[1] < p[2] * (1.0 - 1e-12):
-        return f"has principal moments {p.tolist()} kg m^2 that break the triangle inequality"
-    return None
-
-
-def _inertial_of(inertial: ET.Element, file_type: str):
-    """(mass kg, 3x3 inertia about the CM kg m^2) of an <inertial>, with the format's defaults
-    (URDF: zeros; SDFormat: mass 1, ixx = iyy = izz = 1)."""
-    mass_el, inertia_el = inertial.find("mass"), inertial.find("inertia")
-    keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-    if file_type == "urdf":
-        mass = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
-        values = [float(inertia_el.get(k, 0.0)) if inertia_el is not None else 0.0 for k in keys]
-    else:
-        mass = float(mass_el.text) if mass_el is not None else 1.0
-        subs = [inertia_el.find(k) if inertia_el is not None else None for k in keys]
-        values = [float(e.text) if e is not None else float(i < 3) for i, e in enumerate(subs)]
-    ixx, iyy, izz, ixy, ixz, iyz = values
-    return mass, np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-
-
-def _check_inertias(root: ET.Element, file_type: str, source: str) -> None:
-    """Refuse a link whose <inertial> is not a physical body (Drake would only warn and replace it)."""
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        try:
-            problem = _inertia_problem(*_inertial_of(inertial, file_type))
-        except (TypeError, ValueError):
-            problem = "has an <inertial> that is not numbers"
-        if problem:
-            raise ModelError(f"{source}: link '{link.get('name')}' {problem}")
-
 
 # Names of the joint and frame the model adds to a plant (a plant built around it looks them up).
 BASE_JOINT = "free_floating_base"
 END_EFFECTOR_FRAME = "free_floating_end_effector"
-
-
-def parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
-                path: Path | None = None, package_folder=None) -> None:
-    """Check ``text`` (XML, inertias) and add its models to ``plant`` with Drake's Parser."""
-    if file_type not in _FILE_TYPES:
-        raise ModelError(f"file_type must be one of {_FILE_TYPES}, got {file_type!r}")
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as e:
-        raise ModelError(f"{source} does not parse: {e}") from None
-    _check_inertias(root, file_type, source)
-    parser = Parser(plant)
-    # package:// URIs: an explicit folder is searched for package.xml files; otherwise the packages
-    # that enclose the file (each package.xml in its folder or above, the ROS layout). Scanning the
-    # file's folder recursively instead would walk whatever else lives there (a venv, a home).
-    if package_folder is not None:
-        parser.package_map().PopulateFromFolder(str(package_folder))
-    elif path is not None:
-        for folder in (path.resolve().parent, *path.resolve().parent.parents):
-            xml = folder / "package.xml"
-            if xml.is_file():
-                with contextlib.suppress(RuntimeError):  # a package already known by that name
-                    parser.package_map().AddPackageXml(str(xml))
-    try:
-        if path is not None:
-            parser.AddModels(str(path))
-        else:
-            parser.AddModelsFromString(text, file_type)
-    except RuntimeError as e:
-        raise ModelError(f"{source} does not parse: {_one_line(e)}") from None
 
 
 class FreeFloatingModel(ArmModel):
@@ -206,7 +121,7 @@ class FreeFloatingModel(ArmModel):
             raise ModelError("the model has no links")
         joints = [plant.get_joint(j) for j in plant.GetJointIndices()]
         _check_tree(plant, joints)
-        base_body = self._find_base(plant, bodies, joints, base)
+        base_body = _find_base(plant, bodies, joints, base)
         if end_effector is None or (not isinstance(end_effector, str) and end_effector
                                     and end_effector[0] in (None, "")):
             offset = [0.0, 0.0, 0.0] if end_effector is None else end_effector[1]
@@ -215,18 +130,7 @@ class FreeFloatingModel(ArmModel):
         if not plant.HasBodyNamed(ee_link):
             raise ModelError(f"end-effector link '{ee_link}' does not exist (links: "
                              f"{', '.join(b.name() for b in bodies)})")
-        arm = []
-        for j in joints:
-            if j.num_velocities() == 0:
-                continue  # fixed (weld) joints merge their links
-            kind = j.type_name()
-            if kind not in _ARM_JOINTS:
-                raise ModelError(f"joint '{j.name()}' is of type {kind}: only revolute, continuous, "
-                                 "prismatic and fixed arm joints are supported")
-            if mode == "planar" and kind != "revolute":
-                raise ModelError(f"joint '{j.name()}' is {kind}: planar mode needs every arm "
-                                 "joint revolute about z")
-            arm.append(j)
+        arm = _arm_joints(joints, mode)
         if mode == "planar":
             self._base_joint = plant.AddJoint(PlanarJoint(BASE_JOINT, plant.world_frame(),
                                                           base_body.body_frame()))
@@ -247,7 +151,7 @@ class FreeFloatingModel(ArmModel):
         self._x_default = plant.GetDefaultPositions().copy()
         self._block_index = (np.ix_(self._bv, self._bv), np.ix_(self._bv, self._av), np.ix_(self._av, self._av))
         self._ad = None  # the AutoDiffXd plant and context, built on first use
-        self._check_masses(plant, arm)
+        _check_masses(plant, arm, self._mode, self._context)
         if mode == "planar":
             # theta_E = theta + sum s_i q_i + c: every axis is +-z in the world (s_i its sign,
             # checked above), c the end-effector frame's angle at theta = 0, q = 0 (a fixed
@@ -282,53 +186,6 @@ class FreeFloatingModel(ArmModel):
         plant = MultibodyPlant(time_step=0.0)
         parse_into(plant, text, file_type, f"<{file_type} string>", None, package_folder)
         return cls(plant, base=base, end_effector=end_effector, mode=mode)
-
-    # ---- checks --------------------------------------------------------------------------
-    @staticmethod
-    def _find_base(plant, bodies, joints, base):
-        """The base body: the named one, or the first with no inboard joint; it must be the root."""
-        inboard = {j.child_body().index(): j for j in joints}
-        world = plant.world_body().index()
-        for j in joints:
-            if j.parent_body().index() == world:
-                raise ModelError(f"joint '{j.name()}' attaches link '{j.child_body().name()}' to the "
-                                 "world: a free-floating model must not be jointed to the world")
-        roots = [b for b in bodies if b.index() not in inboard]
-        if base is None:
-            base_body = roots[0]
-        else:
-            if not plant.HasBodyNamed(base):
-                raise ModelError(f"base link '{base}' does not exist (links: "
-                                 f"{', '.join(b.name() for b in bodies)})")
-            base_body = plant.GetBodyByName(base)
-            if base_body.index() in inboard:
-                j = inboard[base_body.index()]
-                raise ModelError(f"base link '{base}' is not the root of the tree: joint '{j.name()}' "
-                                 f"makes it a child of '{j.parent_body().name()}'")
-        for b in roots:
-            if b.index() != base_body.index():
-                raise ModelError(f"link '{b.name()}' is not connected to the base "
-                                 f"'{base_body.name()}' (a second tree)")
-        return base_body
-
-    def _check_masses(self, plant, arm):
-        """Refuse massless moving subtrees and non-planar axes; check M is positive definite."""
-        ctx = self._context
-        for j in arm:
-            moved = plant.GetBodiesKinematicallyAffectedBy([j.index()])
-            if sum(plant.get_body(b).default_mass() for b in moved) == 0.0:
-                raise ModelError(f"joint '{j.name()}' moves only massless links (link "
-                                 f"'{j.child_body().name()}' and outboard): give them an inertia")
-            if self._mode == "planar":
-                R_WF = j.frame_on_parent().CalcPoseInWorld(ctx).rotation().matrix()
-                axis = R_WF @ j.revolute_axis()
-                if abs(abs(axis[2]) - 1.0) > _AXIS_TOL:
-                    raise ModelError(f"joint '{j.name()}' turns about {np.round(axis, 6).tolist()} "
-                                     "in the world: planar mode needs every arm joint revolute about z")
-        try:
-            np.linalg.cholesky(plant.CalcMassMatrix(ctx))
-        except np.linalg.LinAlgError:
-            raise ModelError("the mass matrix is singular at q = 0: check the links' inertias") from None
 
     # ---- properties ----------------------------------------------------------------------
     @property
@@ -652,70 +509,6 @@ class FreeFloatingModel(ArmModel):
         return self._ad
 
 
-def apply_inertia_factors(plant, context, factors) -> None:
-    """Set each named link's spatial inertia in ``context`` to its default times a factor.
-
-    ``factors``: {link name: factor > 0}, or None (every link back to its default). A
-    ``ModelError`` names an unknown or massless link or a factor that is not a finite number > 0.
-    """
-    if factors is not None and not isinstance(factors, Mapping):
-        raise ModelError(f"inertia factors must be {{link name: factor}}, got {factors!r}")
-    factors = dict(factors or {})
-    for name, f in factors.items():
-        if not plant.HasBodyNamed(name):
-            raise ModelError(f"inertia factor for link '{name}': no such link")
-        # a bool is an int to Python, but True as a factor is a caller's mistake
-        if isinstance(f, bool) or not (isinstance(f, Real) and math.isfinite(f) and f > 0):
-            raise ModelError(f"inertia factor for link '{name}' must be a finite number > 0, got {f!r}")
-        if plant.GetBodyByName(name).default_mass() == 0.0:
-            raise ModelError(f"inertia factor for link '{name}': the link is massless")
-    for i in range(1, plant.num_bodies()):
-        body = plant.get_body(BodyIndex(i))
-        M = body.default_spatial_inertia()
-        f = float(factors.get(body.name(), 1.0))
-        body.SetSpatialInertiaInBodyFrame(context, SpatialInertia(
-            M.get_mass() * f, M.get_com(), M.get_unit_inertia(), skip_validity_check=True))
-
-
-def _check_tree(plant, joints) -> None:
-    """Refuse a closed kinematic loop: a joint whose two links are already connected."""
-    root = list(range(plant.num_bodies()))
-
-    def find(i):
-        while root[i] != i:
-            root[i] = root[root[i]]
-            i = root[i]
-        return i
-
-    for j in joints:
-        a, b = find(int(j.parent_body().index())), find(int(j.child_body().index()))
-        if a == b:
-            raise ModelError(f"joint '{j.name()}' closes a kinematic loop ('{j.parent_body().name()}'"
-                             f" to '{j.child_body().name()}'): only trees are supported")
-        root[b] = a
-
-
-def _leaf_link(joints, base_body) -> str:
-    """The default end-effector link: the tree's one leaf (a link no joint has as parent)."""
-    parents = {int(j.parent_body().index()) for j in joints}
-    leaves = [j.child_body().name() for j in joints if int(j.child_body().index()) not in parents]
-    if not leaves:
-        return base_body.name()
-    if len(leaves) > 1:
-        raise ModelError(f"end_effector: the tree has {len(leaves)} tips ({', '.join(leaves)}); name the "
-                         "end-effector link")
-    return leaves[0]
-
-
-def _end_effector_spec(end_effector):
-    """(link name, offset (3,) m) from ("link", [x, y, z])."""
-    try:
-        name, offset = end_effector
-    except (TypeError, ValueError):
-        raise ModelError(f'end_effector must be ("link_name", [x, y, z]), got {end_effector!r}') from None
-    return str(name), _vector(offset, 3, "end-effector offset")
-
-
 def _cho_solve(chol, B):
     """M^-1 B from the upper Cholesky factor of M (LAPACK dpotrs)."""
     return dpotrs(chol, B)[0]
@@ -729,4 +522,5 @@ def _value_and_rate(A):
     return val, der
 
 
-__all__ = ["FreeFloatingModel", "ModelError", "apply_inertia_factors"]
+__all__ = ["BASE_JOINT", "END_EFFECTOR_FRAME", "FreeFloatingModel", "ModelError", "apply_inertia_factors",
+           "parse_into"]

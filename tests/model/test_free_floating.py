@@ -209,86 +209,6 @@ def test_spatial_singularity_measure_is_the_manipulability(spatial):
     assert spatial.singularity_measure(q) == pytest.approx(np.sqrt(np.linalg.det(J @ J.T)), rel=1e-9)
 
 
-def test_from_file_resolves_and_parses(tmp_path, nominal):
-    path = tmp_path / "ffsms.urdf"
-    path.write_text(ffsms_urdf(nominal))
-    m = FreeFloatingModel.from_file(path, end_effector=EE, mode="planar")
-    assert m.n == 3 and m.base_body == "base"
-
-
-# ---- refused models (item 6) ---------------------------------------------------------------
-
-_OK_LINK = '<link name="{}"><inertial><mass value="5"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>'
-_JOINT = ('<joint name="{}" type="{}"><parent link="{}"/><child link="{}"/><axis xyz="{}"/>'
-          '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
-
-
-def _two_links(kind="revolute", axis="0 0 1", child=None):
-    child = child or _OK_LINK.format("b")
-    return f'<robot name="r">{_OK_LINK.format("a")}{child}{_JOINT.format("j", kind, "a", "b", axis)}</robot>'
-
-
-def _refused(match, text=None, file_type="urdf", **kw):
-    kw.setdefault("end_effector", ("b", [0, 0, 0]))
-    with pytest.raises(ModelError, match=match) as e:
-        FreeFloatingModel.from_string(text if text is not None else _two_links(), file_type, **kw)
-    assert "\n" not in str(e.value)
-    return str(e.value)
-
-
-_SDF_LOOP = """<?xml version="1.0"?><sdf version="1.9"><model name="m">
-<link name="a"><inertial><mass>1</mass></inertial></link>
-<link name="b"><inertial><mass>1</mass></inertial></link>
-<link name="c"><inertial><mass>1</mass></inertial></link>
-<joint name="ab" type="revolute"><parent>a</parent><child>b</child><axis><xyz>0 0 1</xyz></axis></joint>
-<joint name="bc" type="revolute"><parent>b</parent><child>c</child><axis><xyz>0 0 1</xyz></axis></joint>
-<joint name="ca" type="revolute"><parent>c</parent><child>a</child><axis><xyz>0 0 1</xyz></axis></joint>
-</model></sdf>"""
-
-
-@pytest.mark.parametrize("match, kw", [
-    (r"does not parse: .*line 1", dict(text="<robot name='x'><link")),
-    (r"does not parse: .*'zz'", dict(text='<robot name="x"><link name="a"/><joint name="j" type="revolute">'
-                                     '<parent link="a"/><child link="zz"/></joint></robot>')),
-    (r"base link 'b' is not the root of the tree: joint 'j' makes it a child of 'a'", dict(base="b")),
-    (r"base link 'nope' does not exist", dict(base="nope")),
-    (r"end-effector link 'nope' does not exist", dict(end_effector=("nope", [0, 0, 0]))),
-    (r"link 'b' has an inertia that is not positive definite", dict(text=_two_links(child=_OK_LINK.format("b").replace('izz="1"', 'izz="-5"')))),
-    (r"link 'b' has mass -5 kg", dict(text=_two_links(child=_OK_LINK.format("b").replace('value="5"', 'value="-5"')))),
-    (r"link 'b' has principal moments .* triangle", dict(text=_two_links(child=_OK_LINK.format("b").replace('izz="1"', 'izz="3"')))),
-    (r"joint 'j' moves only massless links \(link 'b'", dict(text=_two_links(child='<link name="b"/>'))),
-    (r"joint 'j' is prismatic: planar mode", dict(text=_two_links("prismatic", "1 0 0"), mode="planar")),
-    (r"joint 'j' turns about \[1.0, 0.0, 0.0\] in the world: planar mode", dict(text=_two_links(axis="1 0 0"), mode="planar")),
-    (r"joint 'j' is of type planar", dict(text=_two_links("planar"))),
-    (r"joint 'w' attaches link 'a' to the world", dict(text=_two_links().replace(
-        "</robot>", '<joint name="w" type="fixed"><parent link="world"/><child link="a"/></joint></robot>'))),
-    (r"link 'c' is not connected to the base 'a'", dict(text=_two_links().replace("</robot>", _OK_LINK.format("c") + "</robot>"))),
-    (r"joint 'ca' closes a kinematic loop", dict(text=_SDF_LOOP, file_type="sdf")),
-    (r"file_type must be one of", dict(file_type="mjcf")),
-    (r"mode must be one of", dict(mode="3d")),
-])
-def test_bad_models_are_refused_naming_the_element(match, kw):
-    _refused(match, **kw)
-
-
-def test_missing_and_unknown_files_are_refused(tmp_path):
-    with pytest.raises(ModelError, match="model file not found: .*nope.urdf"):
-        FreeFloatingModel.from_file(tmp_path / "nope.urdf", end_effector=EE)
-    bad = tmp_path / "arm.xml"
-    bad.write_text("<robot/>")
-    with pytest.raises(ModelError, match=r"unknown model format '.xml'"):
-        FreeFloatingModel.from_file(bad, end_effector=EE)
-
-
-def test_planar_accepts_minus_z_and_continuous_and_spatial_accepts_prismatic():
-    assert FreeFloatingModel.from_string(_two_links(axis="0 0 -1"), end_effector=("b", [1, 0, 0]),
-                                         mode="planar").n == 1
-    assert FreeFloatingModel.from_string(_two_links("continuous"), end_effector=("b", [1, 0, 0]),
-                                         mode="planar").n == 1
-    m = FreeFloatingModel.from_string(_two_links("prismatic", "1 0 0"), end_effector=("b", [0, 0, 0]))
-    assert m.n == 1 and m.J_star([0.2]).shape == (6, 1)
-
-
 def test_bad_arguments_are_refused(thesis_cases):
     m = thesis_cases[0][1]
     with pytest.raises(ModelError, match="q must be 3 finite numbers"):
@@ -440,70 +360,6 @@ def test_task_terms_acceleration_is_the_full_plant_one_with_momentum(name, mode)
     assert naive > 1e-3
 
 
-# ---- inertia factors -----------------------------------------------------------------------
-
-def _thesis_model(p):
-    return FreeFloatingModel.from_string(ffsms_urdf(p), end_effector=EE, mode="planar")
-
-
-@pytest.mark.parametrize("autodiff_first", [False, True])
-def test_inertia_factors_give_the_perturbed_thesis_arm(autodiff_first):
-    """Factors (f0, f1, f2, f3) on (base, link1, link2, link3) are FFSMSParameters.perturbed's
-    m_scale (Eq. (5-15)): H*, b* and J*' of the analytic model; None restores the file's."""
-    rng = np.random.default_rng(31)
-    p = random_parameters(rng)
-    m = _thesis_model(p)
-    assert m.body_names == ("base", "link1", "link2", "link3")
-    q, qd, th = rng.uniform(-np.pi, np.pi, 3), rng.normal(0, 0.5, 3), rng.uniform(-np.pi, np.pi)
-    if autodiff_first:  # the AutoDiffXd context exists before the factors: it must follow them
-        m.J_star_dot(q, qd)
-    worst_H = worst_b = worst_J = 0.0
-    for _ in range(5):
-        f = tuple(rng.uniform(0.5, 1.5, 4))
-        m.set_inertia_factors(dict(zip(m.body_names, f)))
-        pp = p.perturbed(m_scale=f)
-        for _ in range(4):
-            q, qd, th = rng.uniform(-np.pi, np.pi, 3), rng.normal(0, 0.5, 3), rng.uniform(-np.pi, np.pi)
-            h = rng.uniform(-50, 50)
-            worst_H = max(worst_H, _rel(m.H_star(q), dynamics.mass_matrix(pp, q)))
-            ref_b = dynamics.coriolis_matrix(pp, q, qd, h) @ qd + dynamics.momentum_gradient_term(pp, q, h)
-            worst_b = max(worst_b, _rel(m.reduced_bias(q, qd, h), ref_b))
-            ref_J = kinematics.jacobian_dot(pp, q, qd, th, kinematics.base_rate(pp, q, qd, h))
-            worst_J = max(worst_J, _rel(m.J_star_dot(q, qd, h, (0.0, 0.0, th)), ref_J))
-        assert _rel(m.H_star(q), dynamics.mass_matrix(p, q)) > 1e-3  # the factors did act
-    print(f"perturbed thesis arm: H* {worst_H:.1e}, b* {worst_b:.1e}, J*' {worst_J:.1e}")
-    assert worst_H < 1e-12 and worst_b < 1e-12 and worst_J < 1e-12
-    m.set_inertia_factors({"link2": 1.3})  # links not named keep their file's values
-    assert _rel(m.H_star(q), dynamics.mass_matrix(p.perturbed(m_scale=(1, 1, 1.3, 1)), q)) < 1e-12
-    m.set_inertia_factors(None)
-    assert _rel(m.H_star(q), dynamics.mass_matrix(p, q)) < 1e-12
-    ref_J = kinematics.jacobian_dot(p, q, qd, th, kinematics.base_rate(p, q, qd, 0.0))
-    assert _rel(m.J_star_dot(q, qd, None, (0.0, 0.0, th)), ref_J) < 1e-12
-
-
-@pytest.mark.parametrize("factors, match", [
-    ({"nope": 1.1}, r"link 'nope': no such link"),
-    ({"link1": 0.0}, r"link 'link1' must be a finite number > 0, got 0.0"),
-    ({"link2": -1.0}, r"link 'link2' must be a finite number > 0, got -1.0"),
-    ({"base": float("nan")}, r"link 'base' must be a finite number > 0, got nan"),
-    ({"link3": float("inf")}, r"link 'link3' must be a finite number > 0"),
-    ({"link1": "2"}, r"link 'link1' must be a finite number > 0"),
-    ({"link1": True}, r"link 'link1' must be a finite number > 0"),
-    ({"end_effector": 1.2}, r"link 'end_effector': the link is massless"),
-    ([("link1", 1.2)], r"inertia factors must be \{link name: factor\}"),
-])
-def test_bad_inertia_factors_are_refused_naming_the_link(factors, match):
-    m = _thesis_model(FFSMSParameters.nominal())
-    q = [0.3, -0.4, 1.0]
-    m.set_inertia_factors({"link1": 1.2})
-    H = m.H_star(q)
-    with pytest.raises(ModelError, match=match) as e:
-        # a valid factor next to the bad one: nothing may be applied before the check
-        m.set_inertia_factors({"link2": 1.1, **factors} if isinstance(factors, dict) else factors)
-    assert "\n" not in str(e.value)
-    assert np.array_equal(m.H_star(q), H)  # a refused set changes nothing
-
-
 # ---- end_effector_pose ---------------------------------------------------------------------
 
 def test_end_effector_pose_is_the_thesis_forward_kinematics(thesis_cases):
@@ -548,19 +404,6 @@ def test_end_effector_pose_keeps_the_cm_at_the_origin():
         _model("spatial7", "spatial").end_effector_pose(np.zeros(7), 0.3)
     with pytest.raises(ModelError, match="planar mode only"):
         _model("spatial7", "spatial").theta_E(0.0, np.zeros(7))
-
-
-def test_a_branching_tree_must_name_its_end_effector():
-    urdf = """<robot name="y">
-      <link name="base"><inertial><mass value="100"/><inertia ixx="10" iyy="10" izz="10" ixy="0" ixz="0" iyz="0"/></inertial></link>
-      <link name="a"><inertial><mass value="5"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
-      <link name="b"><inertial><mass value="5"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
-      <joint name="ja" type="continuous"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/></joint>
-      <joint name="jb" type="continuous"><parent link="base"/><child link="b"/><axis xyz="0 0 1"/></joint>
-    </robot>"""
-    with pytest.raises(ModelError, match=r"end_effector: the tree has 2 tips \(a, b\); name the end-effector link"):
-        FreeFloatingModel.from_string(urdf, mode="planar")
-    assert FreeFloatingModel.from_string(urdf, mode="planar", end_effector=("b", [0, 0, 0])).n == 2
 
 
 def test_the_end_effector_defaults_to_the_tip_link(thesis_cases):

@@ -60,7 +60,7 @@ def test_violations_count_the_samples_beyond_each_runs_own_limit():
 
 def test_compare_metrics_of_a_short_run_and_the_report_section(tmp_path):
     from ffsms_drake.diagrams.closed_loop import simulate
-    from ffsms_drake.scenarios.report import _section_comparison
+    from ffsms_drake.scenarios.report_beyond import _section_comparison
 
     sc = load_scenario("s1")
     block = {}
@@ -82,7 +82,7 @@ def test_compare_metrics_of_a_short_run_and_the_report_section(tmp_path):
 
 
 def test_an_absent_comparison_is_marked_not_run(tmp_path):
-    from ffsms_drake.scenarios.report import _section_comparison
+    from ffsms_drake.scenarios.report_beyond import _section_comparison
 
     assert "_not run: comparison/metrics.json missing" in "\n".join(_section_comparison(tmp_path))
 

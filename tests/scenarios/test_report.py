@@ -51,7 +51,7 @@ def test_s2_marks_torque_change_and_convergence(tmp_path):
 
 
 def test_s1_paragraph_reads_the_sampling_study_when_present(tmp_path):
-    from ffsms_drake.scenarios.report import _sampling_summary
+    from ffsms_drake.scenarios.report_thesis import _sampling_summary
 
     tail, extra = _sampling_summary(tmp_path, "s1", [43, 43, 43])
     assert "this folder has no sampling/sampling_s1.json" in tail and extra == []

@@ -92,7 +92,7 @@ def _mc_configs(index: int, plant: str, t_final):
     """S2's runs with the controller's model drawn as the Section 5.3.1 Monte-Carlo's sample ``index``."""
     from ffsms_drake.analysis.sampling import apply_factors, sample_factors
     from ffsms_drake.model.parameters import FFSMSParameters
-    from ffsms_drake.scenarios.montecarlo import put_parameters
+    from ffsms_drake.scenarios.sweep_sampling import put_parameters
 
     sc = load_scenario("s2")
     factors = sample_factors(MC_SEED, index)

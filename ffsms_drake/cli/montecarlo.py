@@ -5,19 +5,18 @@ Exit status: 0 done, 1 the run failed (every sample failed, or the store could n
 working on), 130 SIGINT and 143 SIGTERM. Each ends in one line on standard error; an
 interrupted sweep keeps every row it stored and says how many, and ``--resume`` completes it.
 
-``--robot-scenario NAME_OR_YAML`` sweeps a robot from a model file instead
-(``scenarios.robot_montecarlo``): Eq. (5-15) on its plant's inertias, every run of the scenario
-(or ``--runs``) per sample, into a folder written whole or not at all (``--force`` replaces it).
-It takes --samples, --seed, --workers, --runs, --t-final, --force and --out; the thesis sweep's
-store options (--scheduler, --resume, --plant, --perturb, --method, --chunk) are refused with it,
-and --runs without it.
+``--robot-scenario NAME_OR_YAML`` sweeps a robot from a model file instead of the thesis arm
+(``scenarios.sweep_sampling``): Eq. (5-15) on its links' inertias, every run of the scenario (or
+``--runs``, refused without --robot-scenario) per sample, with every other option of the sweep
+(the same store, --resume, --scheduler, --chunk, --perturb, --method sobol, --h-range, --model-h;
+--plant multibody only, a file robot's plant).
 
 ``--h-range LO HI`` makes the plant's angular momentum about its CM (kg m^2/s) a parametric
 uncertainty: sample i's uniform in [LO, HI] (from its own generator, so the Eq. (5-15) factors
 are those of the sweep without it); ``--model-h H`` is what every controller assumes (default the
 scenario's own, 0 for S1: a controller that ignores the momentum). Such samples run one at a
-time, not in ensembles. Neither option goes with --robot-scenario (a robot takes its momentum
-from its scenario file).
+time, not in ensembles. A spatial robot draws each component of its angular momentum in [LO, HI]
+(no linear momentum) and its controllers assume [H, H, H] with --model-h H.
 """
 
 from __future__ import annotations
@@ -61,15 +60,6 @@ def _interrupted_line(out, terminated: bool) -> str:
             "resume with --resume")
 
 
-# Options of the thesis arm's sweep (its store, its plant, its sampling) that a robot sweep has not:
-# (flag, attribute). Their parser defaults are None (False for --resume), so that a given one is seen.
-_THESIS_ONLY = (("--scheduler", "scheduler"), ("--resume", "resume"), ("--plant", "plant"),
-                ("--perturb", "perturb"), ("--method", "method"), ("--chunk", "chunk"))
-_THESIS_DEFAULTS = {"plant": "analytic", "perturb": "plant", "method": "random"}
-# The thesis sweep's angular-momentum options, refused with --robot-scenario with their own reason.
-_H_OPTIONS = (("--h-range", "h_range"), ("--model-h", "model_h"))
-
-
 def _parse_runs(text) -> list:
     runs = [r.strip() for r in str(text).split(",")]
     if not all(runs):
@@ -77,55 +67,12 @@ def _parse_runs(text) -> list:
     return runs
 
 
-def _run_robot(args) -> int:
-    """``--robot-scenario``: the robot sweep (``scenarios.robot_montecarlo``); exit 0, or 1 if no run
-    of any sample succeeded (bad input raises UsageError: exit 2, nothing written)."""
-    import os
-
-    from ffsms_drake.scenarios.robot_montecarlo import RobotSweepError, robot_sweep
-
-    given = [flag for flag, attr in _H_OPTIONS if getattr(args, attr, None) is not None]
-    if given:
-        raise UsageError(f"{given[0]} is an option of the thesis arm's sweep, not of --robot-scenario "
-                         "(a robot takes its angular momentum from its scenario file)")
-    given = [flag for flag, attr in _THESIS_ONLY if getattr(args, attr) not in (None, False)]
-    if given:
-        raise UsageError(f"{given[0]} is an option of the thesis arm's sweep, not of --robot-scenario "
-                         "(which takes --samples, --seed, --workers, --runs, --t-final, --force)")
-    runs = None if args.runs is None else _parse_runs(args.runs)
-    workers = args.workers if args.workers is not None else max(1, min(os.cpu_count() or 1, args.samples))
-    try:
-        s = robot_sweep(args.robot_scenario, args.out, samples=args.samples, seed=args.seed, workers=workers,
-                        runs=runs, t_final=args.t_final, force=args.force)
-    except RobotSweepError as e:
-        raise UsageError(str(e)) from e
-    counts = ", ".join(f"{r} {e['ok']} ok / {e['failed']} failed" for r, e in s["runs"].items())
-    print(f"montecarlo: {s['scenario']}, {s['samples']} samples: {counts} ({s['wall_time_s']:.1f} s, "
-          f"{s['workers']} workers)")
-    for r, e in s["runs"].items():
-        if e["worst_max_abs_error"] is not None:
-            w = ", ".join(f"{x:.3e}" for x in e["worst_max_abs_error"])
-            print(f"  {r:12s} worst max |e| = [{w}]")
-    if "reduction_vs_pid" in s:
-        red = ", ".join(f"{x:.1f}" for x in s["reduction_vs_pid"]["pd_mpc"])
-        print(f"  pd_mpc vs pid: worst-case reduction [{red}] %")
-    if not any(e["ok"] for e in s["runs"].values()):
-        print(f"ffsms-drake montecarlo: failed: every run of every sample failed; their errors are in "
-              f"{args.out}/samples.json", file=sys.stderr)
-        return 1
-    print(f"wrote {args.out}/REPORT.md")
-    return 0
-
-
 def run(args) -> int:
     """Run the sweep, then its report; the exit status (see the module's docstring)."""
-    if getattr(args, "robot_scenario", None) is not None:
-        return _run_robot(args)
-    if getattr(args, "runs", None) is not None:
-        raise UsageError("--runs needs --robot-scenario (the thesis arm's sweep runs pid and pd_mpc)")
-    for attr, default in _THESIS_DEFAULTS.items():
+    for attr, default in (("perturb", "plant"), ("method", "random")):
         if getattr(args, attr, None) is None:
             setattr(args, attr, default)
+    runs = None if getattr(args, "runs", None) is None else _parse_runs(args.runs)
     from ffsms_drake.common.io import OutputError
     from ffsms_drake.scenarios.montecarlo import SweepConfigError, SweepRunError, sweep
 
@@ -134,7 +81,8 @@ def run(args) -> int:
             s = sweep(args.out, samples=args.samples, seed=args.seed, workers=args.workers,
                       scheduler=args.scheduler, resume=args.resume, force=args.force, plant=args.plant,
                       perturb=args.perturb, t_final=args.t_final, method=args.method, chunk=args.chunk,
-                      report=True, h_range=getattr(args, "h_range", None), model_h=getattr(args, "model_h", None))
+                      report=True, h_range=getattr(args, "h_range", None), model_h=getattr(args, "model_h", None),
+                      robot_scenario=getattr(args, "robot_scenario", None), runs=runs)
         except (SweepConfigError, OutputError) as e:  # bad options, a damaged store, a locked folder
             raise UsageError(str(e)) from e
         except SweepRunError as e:
@@ -184,7 +132,8 @@ def register(subparsers) -> None:
     p.add_argument("--resume", action="store_true", help="run only the samples missing from DIR")
     p.add_argument("--force", action="store_true",
                    help="start over, replacing an existing sweep (store and report) in DIR")
-    p.add_argument("--plant", choices=("analytic", "multibody"), default=None, help="default analytic")
+    p.add_argument("--plant", choices=("analytic", "multibody"), default=None,
+                   help="default analytic (the thesis arm); multibody, the only plant with --robot-scenario")
     p.add_argument("--perturb", choices=("plant", "model"), default=None,
                    help="which side gets the sampled parameters: the plant (5.3.1, default) or the model (5.3.2)")
     p.add_argument("--t-final", type=float, default=None,
@@ -205,7 +154,7 @@ def register(subparsers) -> None:
     p.add_argument("--robot-scenario", default=None, metavar="NAME_OR_YAML",
                    help="sweep a robot from a model file instead: a shipped robot scenario (planar4_joint, "
                         "planar4_cartesian, spatial7_joint, spatial7_cartesian) or a robot scenario YAML; "
-                        "Eq. (5-15) on its plant's link inertias")
+                        "Eq. (5-15) on its link inertias; every other option applies")
     p.add_argument("--runs", default=None, metavar="RUN,RUN",
                    help="with --robot-scenario: the runs to simulate, e.g. pid,pd_mpc (default: all)")
     p.set_defaults(func=run)

@@ -15,7 +15,9 @@ from ffsms_drake.analysis.sensitivity import partial_correlation, pearson, stand
 from ffsms_drake.cli import main
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.scenarios import montecarlo as mc
-from ffsms_drake.scenarios.montecarlo_report import write_report
+from ffsms_drake.scenarios import sweep_executor
+from ffsms_drake.scenarios.montecarlo_report import export_csv, write_report
+from tests.scenarios.sweep_faults import faults
 
 T = 0.3  # short horizon: these tests check the machinery, the physics is checked elsewhere
 
@@ -72,7 +74,7 @@ def test_one_vs_two_workers_vs_dask_identical_and_rerun_exact(tmp_path):
     _assert_same(ca, _content(tmp_path / "dask" / mc.DB_NAME))
     row = mc.rerun_sample(tmp_path / "w2", 2)
     assert row["metrics"] == cb[2][3]  # re-run alone from its id and seed: the very same numbers
-    csv = mc.export_csv(tmp_path / "w2").read_text().splitlines()
+    csv = export_csv(tmp_path / "w2").read_text().splitlines()
     assert len(csv) == 5 and csv[0].startswith("id,seed,status")
 
 
@@ -112,15 +114,15 @@ def test_resume_after_sigkill(tmp_path):
 
 
 def test_failures_are_isolated_and_recorded(tmp_path):
-    faults = {3: "integrator", 7: "system_exit", 11: "nan", 15: "singular"}
-    s = mc.sweep(tmp_path / "f", samples=20, seed=0, workers=2, t_final=T, faults=faults)
+    kinds = {3: "integrator", 7: "system_exit", 11: "nan", 15: "singular"}
+    s = mc.sweep(tmp_path / "f", samples=20, seed=0, workers=2, t_final=T, hooks=faults(kinds))
     assert s["failed"] == 4 and s["ok"] == 16
     rows = {r["id"]: r for r in mc.load_rows(tmp_path / "f" / mc.DB_NAME)}
     assert "minimum" in rows[3]["error"].lower() or "step" in rows[3]["error"].lower()
     assert "SystemExit" in rows[7]["error"]
     assert "non-finite" in rows[11]["error"]
     assert "dynamic singularity" in rows[15]["error"]
-    assert all(rows[i]["status"] == "ok" for i in rows if i not in faults)
+    assert all(rows[i]["status"] == "ok" for i in rows if i not in kinds)
     report = write_report(tmp_path / "f").read_text()
     assert "| max PID |" in report and "Failed samples:" in report
     for name in ("fig_5_11_errors.png", "fig_5_12_sensitivity_pid.png", "samples.csv", "analysis.json"):
@@ -177,7 +179,7 @@ def test_sobol_indices_of_a_known_additive_model():
 
 def test_a_crashed_worker_costs_only_its_sample(tmp_path):
     """A sample whose process dies (no exception to catch) is failed alone; its chunk-mates complete."""
-    s = mc.sweep(tmp_path / "c", samples=6, seed=2, workers=2, t_final=T, faults={4: "crash"})
+    s = mc.sweep(tmp_path / "c", samples=6, seed=2, workers=2, t_final=T, hooks=faults({4: "crash"}))
     assert s["ok"] == 5 and s["failed"] == 1
     rows = {r["id"]: r for r in mc.load_rows(tmp_path / "c" / mc.DB_NAME)}
     assert "worker process died" in rows[4]["error"]
@@ -198,8 +200,8 @@ def test_after_a_worker_death_only_the_chunks_in_flight_run_singly(monkeypatch):
         calls.append(([[t["id"] for t in c] for c in cs], workers))
         return cs[1:] if len(calls) == 1 else []  # the first round loses every chunk but the first
 
-    monkeypatch.setattr(mc, "_pool_round", fake_round)
-    mc._run_local(chunks, 2, on_row=lambda row: None)
+    monkeypatch.setattr(sweep_executor, "pool_round", fake_round)
+    sweep_executor.run_local(chunks, 2, on_row=lambda row: None)
     assert calls == [
         ([[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11], [12, 13, 14]], 2),
         ([[3], [4], [5], [6], [7], [8]], 1),  # the two chunks that were in flight, one sample each

@@ -24,6 +24,8 @@ import pytest
 
 from ffsms_drake.cli import main
 from ffsms_drake.scenarios import montecarlo as mc
+from ffsms_drake.scenarios import sweep_dask, sweep_store
+from tests.scenarios.sweep_faults import faults
 
 CLI = [sys.executable, "-m", "ffsms_drake.cli"]
 T = 0.5  # s: 64 steps of the PID loop, 512 of the MPC; the physics is checked elsewhere
@@ -143,7 +145,7 @@ def test_edges_a_listener_that_is_no_scheduler_times_out(tmp_path):
         address = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
         t0 = time.monotonic()
         with pytest.raises(mc.SweepConfigError, match="no Dask scheduler answered within 0.5 s"):
-            mc._dask_client(address, timeout=0.5)
+            sweep_dask.dask_client(address, timeout=0.5)
         assert time.monotonic() - t0 < 10
 
 
@@ -276,7 +278,7 @@ def test_edges_analysis_json_has_no_nan_even_for_a_constant_error(tmp_path, refe
     rows = mc.load_rows(reference / mc.DB_NAME)
     out = tmp_path / "const"
     out.mkdir()
-    con = mc._connect(out / mc.DB_NAME)
+    con = sweep_store.connect(out / mc.DB_NAME)
     meta = mc.load_meta(reference / mc.DB_NAME) | {"samples": 14}
     for k, v in meta.items():
         con.execute("INSERT INTO meta VALUES (?, ?)", (k, json.dumps(v)))
@@ -286,7 +288,7 @@ def test_edges_analysis_json_has_no_nan_even_for_a_constant_error(tmp_path, refe
         r["factors"] = [f * (1 + 0.001 * i * (j + 1)) for j, f in enumerate(r["factors"])]
         for run in mc.RUNS:
             r["metrics"][run]["max_abs_error"][2] = 0.0
-        mc._store(con, r)
+        sweep_store.store_row(con, r)
     con.close()
     write_report(out)
 
@@ -378,7 +380,7 @@ def test_edges_a_worker_killed_mid_chunk_costs_only_its_sample(tmp_path, referen
     """SIGKILL to a worker inside a chunk of three: its chunk-mates are run again and stored with
     the numbers of the uninterrupted sweep; the killed sample is stored as failed, with why."""
     out = tmp_path / "killed"
-    s = mc.sweep(out, samples=3, seed=7, t_final=T, workers=1, chunk=3, faults={1: "sigkill"})
+    s = mc.sweep(out, samples=3, seed=7, t_final=T, workers=1, chunk=3, hooks=faults({1: "sigkill"}))
     assert s["ok"] == 2 and s["failed"] == 1
     got = _content(mc.load_rows(out / mc.DB_NAME))
     ref = _content(mc.load_rows(reference / mc.DB_NAME))
@@ -389,7 +391,7 @@ def test_edges_a_worker_killed_mid_chunk_costs_only_its_sample(tmp_path, referen
 def test_edges_a_store_that_cannot_be_written_ends_the_run_with_one_line(tmp_path, monkeypatch, capsys):
     """The disk fills up after the first row: exit 1, one line saying how many rows are stored and
     that --resume continues; the workers are stopped and the stored row stays."""
-    real, stored = mc._store, []
+    real, stored = sweep_store.store_row, []
 
     def full_after_one(con, row):
         if stored:
@@ -397,7 +399,7 @@ def test_edges_a_store_that_cannot_be_written_ends_the_run_with_one_line(tmp_pat
         real(con, row)
         stored.append(row["id"])
 
-    monkeypatch.setattr(mc, "_store", full_after_one)
+    monkeypatch.setattr(mc, "store_row", full_after_one)
     out = tmp_path / "sweep"
     code = main(["montecarlo", *SWEEP, "--out", str(out), "--workers", "1", "--chunk", "1"])
     _one_line(1, capsys.readouterr().err, code, ["cannot store sample", "database or disk is full",

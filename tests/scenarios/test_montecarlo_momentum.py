@@ -15,6 +15,8 @@ import pytest
 from ffsms_drake.analysis.sampling import sample_factors, sample_h_cm
 from ffsms_drake.cli import main
 from ffsms_drake.scenarios import montecarlo as mc
+from ffsms_drake.scenarios.montecarlo_report import export_csv
+from ffsms_drake.scenarios.sweep_executor import runs_alone
 
 T = 0.3  # short horizon: the machinery is checked here, the physics elsewhere
 SEED = 0
@@ -81,11 +83,11 @@ def test_h_is_seeded_by_seed_and_index_only():
 
 def test_samples_with_h_run_alone():
     base = {"id": 1, "seed": 0, "plant": "analytic"}
-    assert not mc._runs_alone(base)
-    assert not mc._runs_alone(base | {"h_range": None, "model_h": 0.0})
-    assert not mc._runs_alone(base | {"h_range": [0.0, 0.0], "model_h": 0.0})  # h_CM = 0: an ensemble runs it
-    assert mc._runs_alone(base | {"h_range": [0.0, 50.0], "model_h": 0.0})
-    assert mc._runs_alone(base | {"h_range": None, "model_h": 3.0})
+    assert not runs_alone(base)
+    assert not runs_alone(base | {"h_range": None, "model_h": 0.0})
+    assert not runs_alone(base | {"h_range": [0.0, 0.0], "model_h": 0.0})  # h_CM = 0: an ensemble runs it
+    assert runs_alone(base | {"h_range": [0.0, 50.0], "model_h": 0.0})
+    assert runs_alone(base | {"h_range": None, "model_h": 3.0})
 
 
 def test_h_range_perturbs_the_plant_only(plain, with_h):
@@ -115,7 +117,7 @@ def test_report_states_the_momentum(with_h, plain):
     col = header.split(",").index("h_cm")
     rows = _rows(with_h)
     assert [float(line.split(",")[col]) for line in lines] == [rows[i]["params"]["h_cm"] for i in range(3)]
-    csv = mc.export_csv(plain, path=plain / "plain.csv").read_text()
+    csv = export_csv(plain, path=plain / "plain.csv").read_text()
     assert "h_cm" not in csv.splitlines()[0]
 
 
@@ -126,8 +128,6 @@ def test_report_states_the_momentum(with_h, plain):
     (["--model-h", "nan"], "--model-h"),
     (["--model-h=-inf", "--h-range", "0", "1"], "--model-h"),
     (["--h-range", "0", "1", "--method", "sobol", "--samples", "2"], "--h-range"),
-    (["--h-range", "0", "1", "--robot-scenario", "planar4_joint"], "--h-range"),
-    (["--model-h", "1", "--robot-scenario", "planar4_joint"], "--model-h"),
 ])
 def test_bad_h_options_are_refused(tmp_path, capsys, argv, flag):
     out = tmp_path / "x"

@@ -1,0 +1,71 @@
+"""The sweep's robot loop built once: a sample through the reused diagram, after other samples,
+is bit for bit the same sample run alone in a fresh diagram (``diagrams.robot_loop.simulate_robot``)."""
+
+import numpy as np
+import pytest
+
+from ffsms_drake.diagrams.robot_loop import simulate_robot
+from ffsms_drake.scenarios import sweep_loop
+from ffsms_drake.scenarios.robot import scenario_path
+from ffsms_drake.scenarios.sweep_sampling import robot_factors, robot_scenario
+
+T = 0.15  # s: the machinery is checked here; the physics of each loop elsewhere
+
+
+def _cfg(name, run, index, **changes):
+    sc, model = robot_scenario(str(scenario_path(name).resolve()))
+    cfg = sc.run_config(run, t_final=T)
+    cfg.plant_inertia_factors = robot_factors(model.body_names, 3, index)
+    for k, v in changes.items():
+        setattr(cfg, k, v)
+    return cfg
+
+
+def _same(a, b):
+    for field in ("t", "desired", "measured", "tau", "error", "error_seen"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    assert (a.qp_stats is None) == (b.qp_stats is None)
+    if a.qp_stats is not None:
+        assert np.array_equal(a.qp_stats, b.qp_stats)
+
+
+@pytest.mark.parametrize("name, runs", [("planar4_joint", ["pd", "pid", "pd_mpc"]), ("spatial7_joint", ["pid"])])
+def test_a_reused_diagram_gives_each_sample_its_own_run_bit_for_bit(name, runs):
+    for run in runs:
+        a, b = _cfg(name, run, 0), _cfg(name, run, 1)
+        assert sweep_loop.reusable(a)
+        loop = sweep_loop.ReusedRobotLoop(a)
+        got = [loop.simulate(c) for c in (b, a, b)]  # b after a fresh build, a after b, b again
+        alone_a, alone_b = simulate_robot(a), simulate_robot(b)
+        _same(got[0], alone_b)
+        _same(got[1], alone_a)
+        _same(got[2], alone_b)
+        assert not np.array_equal(alone_a.error, alone_b.error), "the factors change nothing: the test is void"
+
+
+def test_a_sampled_momentum_is_in_the_context_when_the_law_does_not_read_it():
+    cfg = _cfg("planar4_joint", "pid", 2, momentum=[3.0], model_momentum=[0.0])
+    assert sweep_loop.reusable(cfg)
+    loop = sweep_loop.ReusedRobotLoop(_cfg("planar4_joint", "pid", 0, model_momentum=[0.0]))
+    _same(loop.simulate(cfg), simulate_robot(cfg))
+
+
+def test_what_is_built_from_the_sample_is_rebuilt():
+    assert not sweep_loop.reusable(_cfg("planar4_cartesian", "pid", 0))  # its quintic starts at the sample's pose
+    model_side = _cfg("planar4_joint", "pid", 0)
+    model_side.model_inertia_factors, model_side.plant_inertia_factors = model_side.plant_inertia_factors, {}
+    assert not sweep_loop.reusable(model_side)  # the controller's model is a Python object
+    assert not sweep_loop.reusable(_cfg("planar4_joint", "pid", 0, momentum=[3.0]))  # the law assumes it
+    cfg = _cfg("planar4_cartesian", "pid", 1)
+    _same(sweep_loop.simulate_sample(cfg), simulate_robot(cfg))
+
+
+def test_simulate_sample_keeps_one_diagram_per_run():
+    sweep_loop._cache.clear()
+    a, b = _cfg("planar4_joint", "pd", 0), _cfg("planar4_joint", "pd", 1)
+    _same(sweep_loop.simulate_sample(a), simulate_robot(a))
+    (loop,) = sweep_loop._cache.values()
+    _same(sweep_loop.simulate_sample(b), simulate_robot(b))
+    assert list(sweep_loop._cache.values()) == [loop]
+    sweep_loop.simulate_sample(_cfg("planar4_joint", "pid", 0))
+    assert len(sweep_loop._cache) == 2

@@ -1,0 +1,138 @@
+"""Robot sweep benchmark: today's engine against the robot sweep of the base commit, side by side.
+
+    python benchmarks/bench_robot_sweep.py [--samples 50] [--repeats 3] [--workers 2] [--t-final T]
+        [--scenario planar4_joint] [--base-commit 96cf904]
+
+The old robot sweep (``scenarios/robot_montecarlo.py``, one fresh diagram per sample and run, a JSON
+folder) is run from a temporary git worktree of ``--base-commit``, which this script creates and
+removes; the new one is ``scenarios.montecarlo.sweep(robot_scenario=...)`` of this tree. Each sweep
+runs in a fresh interpreter (old and new alternate, so load on a shared machine hits both alike);
+the time is that of the sweep call, its worker processes' start and its report included, with the
+same workers and horizon for both. Prints the medians, the ratio old / new, and whether the two
+sweeps' numbers (max |e|, final |e| per axis, max |tau| per joint of every sample and run) agree
+bit for bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+_OLD_ROOT = "FFSMS_BENCH_OLD_ROOT"  # set in the old sweep's interpreter (and inherited by its workers)
+
+
+def _import_old_tree(root: str) -> None:
+    """Make ``ffsms_drake`` the package of the checkout ``root`` (its folders mapped as pyproject.toml
+    maps them), not the editable install of this tree."""
+    import importlib.util
+
+    sys.meta_path[:] = [f for f in sys.meta_path if "Editable" not in getattr(f, "__name__", type(f).__name__)]
+    for name, folder in (("ffsms_drake", "ffsms_drake"), ("ffsms_drake.systems", "systems"),
+                         ("ffsms_drake.diagrams", "diagrams"), ("ffsms_drake.scenarios", "scenarios")):
+        d = Path(root) / folder
+        spec = importlib.util.spec_from_file_location(name, d / "__init__.py", submodule_search_locations=[str(d)])
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+        if "." in name:
+            setattr(sys.modules["ffsms_drake"], name.split(".")[1], mod)
+
+
+if os.environ.get(_OLD_ROOT):  # at import, so the spawned workers (which import this as __mp_main__) get it too
+    _import_old_tree(os.environ[_OLD_ROOT])
+
+
+def _child(side, out, args) -> dict:
+    """One sweep in this interpreter: {"wall_s", "metrics": {sample: {run: [max|e|, final|e|, max|tau|]}}}."""
+    import io
+    import time
+
+    if side == "old":
+        import ffsms_drake.scenarios.robot_montecarlo as rmc
+
+        assert str(Path(rmc.__file__).resolve()).startswith(str(Path(os.environ[_OLD_ROOT]).resolve()))
+        t0 = time.perf_counter()
+        rmc.robot_sweep(args.scenario, out, samples=args.samples, seed=0, workers=args.workers,
+                        t_final=args.t_final, progress_stream=io.StringIO())
+        wall = time.perf_counter() - t0
+        rows = json.loads((Path(out) / "samples.json").read_text())["samples"]
+        got = {r["index"]: {run: [m["max_abs_error"], m["final_abs_error"], m["max_abs_torque"]]
+                            for run, m in r["runs"].items()} for r in rows}
+        return {"wall_s": wall, "metrics": got}
+    from ffsms_drake.scenarios import montecarlo as mc
+
+    t0 = time.perf_counter()
+    mc.sweep(out, samples=args.samples, seed=0, workers=args.workers, t_final=args.t_final,
+             robot_scenario=args.scenario, report=True, progress_stream=io.StringIO())
+    wall = time.perf_counter() - t0
+    got = {r["id"]: {run: [m["max_abs_error"], m["final_abs_error"], m["max_abs_torque"]]
+                     for run, m in r["metrics"].items()} for r in mc.load_rows(Path(out) / mc.DB_NAME)}
+    return {"wall_s": wall, "metrics": got}
+
+
+def _run(side, args, env, tmp) -> dict:
+    out = tempfile.mkdtemp(dir=tmp)
+    os.rmdir(out)  # the old sweep writes its folder whole and refuses an existing one
+    cmd = [sys.executable, __file__, "--child", side, "--out", out, "--samples", str(args.samples),
+           "--workers", str(args.workers), "--scenario", args.scenario]
+    if args.t_final is not None:
+        cmd += ["--t-final", str(args.t_final)]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
+    if r.returncode != 0:
+        raise SystemExit(f"the {side} sweep failed:\n{r.stderr[-3000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--samples", type=int, default=50)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--t-final", type=float, default=None, help="default: the scenario's (6 s)")
+    ap.add_argument("--scenario", default="planar4_joint")
+    ap.add_argument("--base-commit", default="96cf904")
+    ap.add_argument("--child", choices=("old", "new"), help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(_child(args.child, args.out, args)))
+        return
+    repo = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory(prefix="bench_robot_sweep_") as tmp:
+        base = Path(tmp) / "base"
+        subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", "-q", str(base), args.base_commit],
+                       check=True)
+        try:
+            env_old = {**os.environ, _OLD_ROOT: str(base)}
+            times, last = {"old": [], "new": []}, {}
+            for k in range(args.repeats):
+                for side in ("old", "new") if k % 2 == 0 else ("new", "old"):
+                    res = _run(side, args, env_old if side == "old" else dict(os.environ), tmp)
+                    times[side].append(res["wall_s"])
+                    last[side] = res["metrics"]
+                    print(f"repeat {k + 1}: {side} {res['wall_s']:.2f} s", flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(base)], check=False)
+    med = {s: statistics.median(t) for s, t in times.items()}
+    horizon = "the scenario's t_final" if args.t_final is None else f"t_final {args.t_final:g} s"
+    print(f"{args.scenario}, {args.samples} samples, every run, {horizon}, {args.workers} workers, "
+          f"{args.repeats} repeats each:")
+    for s in ("old", "new"):
+        print(f"  {s}: median {med[s]:.2f} s (min {min(times[s]):.2f}, max {max(times[s]):.2f})")
+    print(f"  ratio old / new: {med['old'] / med['new']:.2f}x")
+    old, new = last["old"], {int(i): v for i, v in last["new"].items()}
+    old = {int(i): v for i, v in old.items()}
+    same = old == new
+    print("  numbers of old and new: " + ("identical, bit for bit" if same else "DIFFERENT"))
+    if not same:
+        raise SystemExit(1)
+
+
+if __name__ == "__main__":
+    main()

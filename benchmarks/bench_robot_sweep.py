@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -89,6 +90,10 @@ def _run(side, args, env, tmp) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def _interrupt():
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--samples", type=int, default=50)
@@ -104,6 +109,9 @@ def main(argv=None):
         print(json.dumps(_child(args.child, args.out, args)))
         return
     repo = Path(__file__).resolve().parent.parent
+    # SIGTERM as Ctrl-C: the worktree below is removed on either (and only once: a second signal waits)
+    signal.signal(signal.SIGTERM, lambda *_: (signal.signal(signal.SIGTERM, signal.SIG_IGN),
+                                              signal.signal(signal.SIGINT, signal.SIG_IGN), _interrupt()))
     with tempfile.TemporaryDirectory(prefix="bench_robot_sweep_") as tmp:
         base = Path(tmp) / "base"
         subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", "-q", str(base), args.base_commit],
@@ -118,6 +126,7 @@ def main(argv=None):
                     last[side] = res["metrics"]
                     print(f"repeat {k + 1}: {side} {res['wall_s']:.2f} s", flush=True)
         finally:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the clean-up is not cut short by a second Ctrl-C
             subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(base)], check=False)
     med = {s: statistics.median(t) for s, t in times.items()}
     horizon = "the scenario's t_final" if args.t_final is None else f"t_final {args.t_final:g} s"

@@ -81,6 +81,10 @@ DEFAULT_CHUNK = 100
 # Below it no run completes a step: the metrics are finite down to ~1e-300 s (at 5e-324 s the
 # torque rate overflows to inf) but describe the initial state only (e.g. a theta error that is
 # exactly 0 in every sample, whose sensitivities are 0/0).
+# A robot's samples run one after another through the worker's reused diagram whatever the chunk, so
+# a big chunk buys nothing; chunks of one sample let the pool balance the load (a worker on a busy
+# core takes fewer samples) and a kill loses at most one sample per worker.
+DEFAULT_ROBOT_CHUNK = 1
 MIN_T_FINAL = 1.0 / 128.0
 SEED_MAX = 2**63 - 1  # SQLite's INTEGER
 # The command-line flag of each meta key that names an h_CM option (a resume mismatch names it).
@@ -279,7 +283,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             factors, for variance-based Sobol indices.
         hooks: {sample id: "module:function"}, for tests: reach inside those samples
             (``sweep_executor.task_hook``); they run alone.
-        chunk: samples per chunk at most (default ``DEFAULT_CHUNK``); chunks are an
+        chunk: samples per chunk at most (default ``DEFAULT_CHUNK``, a robot's ``DEFAULT_ROBOT_CHUNK``); chunks are an
             equal share per worker below that. It changes no result, only the speed
             and how much a kill loses.
         report: also write the report (``montecarlo_report.write_report``) before the folder's
@@ -319,7 +323,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
 
         k = len(FACTORS) if robot is None else len(robot["factor_names"])
         n_base, samples = samples, samples * (2 * k + 2)
-    chunk = DEFAULT_CHUNK if chunk is None else chunk
+    chunk = (DEFAULT_CHUNK if robot is None else DEFAULT_ROBOT_CHUNK) if chunk is None else chunk
     workers = multiprocessing.cpu_count() if workers is None else workers
     out = Path(out_dir)
     db = out / DB_NAME

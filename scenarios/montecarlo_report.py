@@ -330,7 +330,7 @@ def _title(meta, lay) -> list:
             f"Robot scenario {meta['scenario']}; runs {', '.join(lay.runs)}; factors (base first: "
             "[0.80, 1.05], the other links [0.95, 1.05], each link's rotational inertia with its mass; the "
             f"file's lengths and centre-of-mass offsets are not perturbed): {', '.join(lay.factor_names)}.",
-            ""], f"MultibodyPlant, horizon {meta.get('t_final') or 'the scenario'}{' s' if meta.get('t_final') else ''}"
+            ""], "MultibodyPlant, horizon " + (f"{meta['t_final']:g} s" if meta.get("t_final") else "the scenario's t_final")
 
 
 def write_report(out_dir) -> Path:

@@ -142,8 +142,8 @@ def register(subparsers) -> None:
                    help="random: uniform samples (thesis, default); sobol: Saltelli design of --samples base points "
                         "(a power of 2; runs samples x 24 simulations) for Sobol indices")
     p.add_argument("--chunk", type=int, default=None,
-                   help="samples per ensemble chunk at most (default 100); changes no result, only speed "
-                        "and how much a kill loses")
+                   help="samples per ensemble chunk at most (default 100; 1 with --robot-scenario); changes no "
+                        "result, only speed and how much a kill loses")
     p.add_argument("--h-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="perturb the plant's angular momentum about its CM, kg m^2/s: sample i's uniform in "
                         "[LO, HI] (default: 0, as in Section 5.3.1); the Eq. (5-15) factors stay those of the "

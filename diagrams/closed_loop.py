@@ -311,6 +311,14 @@ def simulate(config: LoopConfig, *, initial_state=None, on_simulator=None, log_t
             law's logged inputs (see :func:`build_loop`; the values are the same, bit for bit).
     """
     diagram, h = build_loop(config, log_torque=log_torque)
+    return simulate_built(diagram, h, config, initial_state=initial_state, on_simulator=on_simulator)
+
+
+def simulate_built(diagram, h, config: LoopConfig, *, initial_state=None, on_simulator=None) -> LoopResult:
+    """Run a diagram that :func:`build_loop` built, in a fresh Context, for ``config``: the one it was
+    built from, or one that differs from it only in what the run puts in the Context (a file
+    robot's ``robot.inertia_factors`` and ``momentum``, the noise seed, ``t_final``, ``name``), so a
+    sweep builds one diagram for many samples. Returns the logs, as :func:`simulate`."""
     log_torque = h["log_tau"] is not None
     start = h["start"]
     if initial_state is not None:
@@ -361,4 +369,4 @@ def simulate(config: LoopConfig, *, initial_state=None, on_simulator=None, log_t
     )
 
 
-__all__ = ["build_loop", "run_loop", "simulate"]
+__all__ = ["build_loop", "run_loop", "simulate", "simulate_built"]

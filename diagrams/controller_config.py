@@ -82,7 +82,7 @@ class MPCConfig:
 class NMPCConfig:
     """The nonlinear MPC of ``controller.kind: nmpc`` (``ffsms_drake.mpc.nmpc``, issue #21).
 
-    It predicts with the controller's model (``model_params``, ``model_h_cm``) over ``horizon``
+    It predicts with the controller's model (``model.thesis_arm``, ``model.momentum``) over ``horizon``
     seconds in ``intervals`` shooting intervals of ``substeps`` RK4 steps, and is re-solved every
     ``period`` seconds (its torque held in between). Weights: ``q_position``, ``q_rate`` on the
     tracked coordinates' error and rate error, ``r_rate`` on torque changes, the last node's
@@ -168,7 +168,7 @@ class EstimatorConfig:
     estimate x_{k|k} is held over [t_k, t_{k+1}), and a continuous-time law comparing it with the
     continuous x_d(t) would track up to one sample late (measured on S4: an end-effector error of
     2.8e-4 m, the path's speed times 1/1024 s, against 1.1e-5 m sampled).
-    The filter's model is the controller's (``model_params``, ``model_h_cm``), discretized by RK4
+    The filter's model is the controller's (``model.thesis_arm``, ``model.momentum``), discretized by RK4
     at ``sample_period`` (null: ``noise_sampling_interval``, the sensors' period).
     ``disturbance``: augment the state with a constant joint torque d (a random walk): a
     disturbance observer. ``feedforward``: subtract the estimated d from the commanded torque

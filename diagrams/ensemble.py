@@ -11,7 +11,7 @@ Supported: the analytic plant, PD, PID and unconstrained PD + MPC, no
 measurement noise, a fixed-step integrator, the default controller sampling
 (``controller.sampling: continuous``, ``controller.mpc.acceleration_error:
 backward_difference``); members may differ in
-``plant_params``, ``model_params`` and ``name`` only. Anything else is refused
+the thesis arm's ``robot.thesis_arm``, ``model.thesis_arm`` and ``name`` only. Anything else is refused
 with :class:`EnsembleError` naming the field. The bit-for-bit claim rests on
 NumPy's elementwise cos and sin returning what ``math`` returns, as they do on
 this project's platforms; ``tests/test_ensemble.py`` guards it.
@@ -108,7 +108,7 @@ def build_ensemble_loop(configs):
     """Wire the ensemble of ``configs``. Returns (diagram, handles).
 
     handles: "plant", "planner", "law", "tracking_error", "mpc" (or None),
-    "disturbance" (or None), "plant_params" and "model_params" (lists), "gains", "n", and the loggers
+    "disturbance" (or None), "plant_params" and "model_params" (lists of the members' FFSMSParameters), "gains", "n", and the loggers
     "log_desired", "log_measured", "log_u_mpc", "log_integral" (PID). The torque is
     recomputed after the run from these, as in :func:`build_loop` (a logger on it would
     evaluate the law once more per step)."""

@@ -1,0 +1,83 @@
+"""The sweep's one door to the closed loop: :func:`simulate` and a robot loop built once for many samples.
+
+Every sample runs through ``diagrams.closed_loop`` (the one loop builder of every robot), from here only.
+A robot sample whose factors sit on the plant in a joint-space run changes nothing the diagram is
+built from: the planner's quintic and the controller (its law on the nominal model, no singularity
+threshold) are those of the nominal robot, and the plant's inertias live in the Context
+(``FreeFloatingPlant.set_inertia_factors``, applied by ``closed_loop.run_loop``). :class:`ReusedRobotLoop`
+builds that diagram once per (process, run) and gives each sample a fresh Context with its factors
+and initial state in it (``closed_loop.simulate_built``), saving the URDF parses, the MultibodyPlant
+finalizations and the law's set-up of every sample. Everything else is rebuilt per sample through
+:func:`simulate`, because today it is not in a Context: a Cartesian run's quintic starts at the
+end-effector pose of the sample's own plant (its CM is at the origin) and its singularity threshold
+is 5 % of that plant's measure at the start (both constructor arguments of the planner and the
+controller); with ``--perturb model`` the controller's factors are held by its FreeFloatingModel, a
+Python object; a law that assumes the plant's momentum (``model.momentum`` null with a sampled
+``momentum``) is built on it. ``tests/scenarios/test_sweep_loop.py`` checks that a sample through the
+reused diagram, after others, equals the same sample run alone bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+# Reused diagrams per process, most recent last: a worker runs one sweep's few runs at a time.
+_CACHE_SIZE = 8
+_cache: dict = {}
+
+
+def simulate(cfg, *, on_simulator=None):
+    """Simulate one run alone in a fresh diagram (any robot)."""
+    from ffsms_drake.diagrams.closed_loop import simulate as simulate_loop
+
+    return simulate_loop(cfg, on_simulator=on_simulator)
+
+
+def reusable(cfg) -> bool:
+    """Whether a robot run's diagram does not depend on its sample (see the module's docstring)."""
+    return (not cfg.is_thesis_arm and cfg.trajectory.space == "joint" and not cfg.model.inertia_factors
+            and not (cfg.model.momentum is None and cfg.momentum))
+
+
+def _nominal(cfg):
+    """``cfg`` without what a sample puts in the Context (the plant's inertia factors, its momentum)."""
+    return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, inertia_factors={}), momentum=[], name="")
+
+
+def _key(cfg) -> str:
+    """What the diagram of ``cfg`` is built from: everything but what the Context holds."""
+    return repr(_nominal(cfg))
+
+
+def simulate_sample(cfg, *, on_simulator=None, reuse=True):
+    """Simulate one robot or thesis run of a sample: through the process's reused diagram when
+    :func:`reusable` (and ``reuse``), else alone in a fresh one (:func:`simulate`)."""
+    if not (reuse and reusable(cfg)):
+        return simulate(cfg, on_simulator=on_simulator)
+    key = _key(cfg)
+    loop = _cache.pop(key, None)
+    if loop is None:
+        loop = ReusedRobotLoop(cfg)
+    _cache[key] = loop  # most recent last
+    while len(_cache) > _CACHE_SIZE:
+        del _cache[next(iter(_cache))]
+    return loop.simulate(cfg, on_simulator=on_simulator)
+
+
+class ReusedRobotLoop:
+    """A robot loop built once (with the file's inertias) and run for many samples, each in a fresh
+    Context holding its inertia factors and initial state. Only for configs that :func:`reusable`
+    accepts and that differ from the one it was built with in ``robot.inertia_factors``,
+    ``momentum`` and ``name`` only."""
+
+    def __init__(self, cfg):
+        from ffsms_drake.diagrams.closed_loop import build_loop
+
+        self.diagram, self.handles = build_loop(_nominal(cfg))
+
+    def simulate(self, cfg, *, on_simulator=None):
+        """Run ``cfg`` to ``cfg.t_final`` on a new Context of the built diagram; its LoopResult."""
+        from ffsms_drake.diagrams.closed_loop import simulate_built
+
+        cfg.validate()
+        return simulate_built(self.diagram, self.handles, cfg, on_simulator=on_simulator)

@@ -26,6 +26,9 @@ def _pct_rows(label, thesis, ours, axes):
         t, o = thesis[k], ours[k]
         if t is None:
             continue
+        if o is None:  # both errors at rounding level (a very short run), or a zero reference
+            rows.append(f"| {label}, {ax} | {t:.0f} % | not meaningful (errors at rounding level) | |")
+            continue
         diff = o - t
         flag = " **differs**" if abs(diff) > MATERIAL_POINTS else ""
         rows.append(f"| {label}, {ax} | {t:.0f} % | {o:.1f} % | {diff:+.1f} points{flag} |")

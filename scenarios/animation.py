@@ -43,32 +43,46 @@ def snapshot_figure(params, t, measured, time, title):
                  "q": [float(v) for v in y[Q]], "theta0": float(y[THETA0])}
 
 
-def _robot_snapshot(robot, x, ee_path, title):
-    """Top view (x, y) of a file robot at plant positions ``x``: every joint's parent and child body
-    origins joined, and the end-effector path so far (ee_path (k, 2))."""
+_AXES = "xyz"
+
+
+def _robot_snapshot(robot, x, ee_path, title, planar: bool):
+    """A view of a file robot at plant positions ``x``: every joint's parent and child body origins
+    joined, and the end-effector path so far (ee_path (k, 3), m). Planar: from above (x, y);
+    spatial: along the world axis that hides the least (the plane where the links and the path
+    spread most), on a square window."""
     import matplotlib.pyplot as plt
 
     plant = robot.plant
     ctx = plant.CreateDefaultContext()
     plant.SetPositions(ctx, x)
-    fig, ax = plt.subplots(figsize=(5, 5))
+    segments = []
     for i in range(plant.num_joints()):
         j = plant.get_joint(JointIndex(i))
         if j.parent_body().index() == plant.world_body().index():
             continue
-        a = plant.EvalBodyPoseInWorld(ctx, j.parent_body()).translation()
-        b = plant.EvalBodyPoseInWorld(ctx, j.child_body()).translation()
-        ax.plot([a[0], b[0]], [a[1], b[1]], "o-", color=(0.15, 0.15, 0.35), lw=2.5, ms=4)
+        segments.append((plant.EvalBodyPoseInWorld(ctx, j.parent_body()).translation(),
+                         plant.EvalBodyPoseInWorld(ctx, j.child_body()).translation()))
     base = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(robot.model.base_body)).translation()
-    ax.plot(base[0], base[1], "s", color=(0.85, 0.65, 0.0), ms=12, label="base")
-    ax.plot(ee_path[:, 0], ee_path[:, 1], "-", color="tab:blue", lw=1, label="end-effector path")
-    ax.plot(ee_path[-1, 0], ee_path[-1, 1], "o", color="tab:red", ms=6, label="end-effector")
+    points = np.vstack([base, ee_path, *[p for seg in segments for p in seg]])
+    span = points.max(axis=0) - points.min(axis=0)
+    u, v = (0, 1) if planar else max(((0, 1), (0, 2), (1, 2)), key=lambda ij: span[ij[0]] * span[ij[1]])
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for a, b in segments:
+        ax.plot([a[u], b[u]], [a[v], b[v]], "o-", color=(0.15, 0.15, 0.35), lw=2.5, ms=4)
+    ax.plot(base[u], base[v], "s", color=(0.85, 0.65, 0.0), ms=12, label="base")
+    ax.plot(ee_path[:, u], ee_path[:, v], "-", color="tab:blue", lw=1, label="end-effector path")
+    ax.plot(ee_path[-1, u], ee_path[-1, v], "o", color="tab:red", ms=6, label="end-effector")
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    half = max(span[u], span[v]) / 2 + 0.5  # m: the links' bulk beside their origins
+    ax.set_xlim(centre[u] - half, centre[u] + half)
+    ax.set_ylim(centre[v] - half, centre[v] + half)
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(title)
+    ax.set_xlabel(f"{_AXES[u]} (m)")
+    ax.set_ylabel(f"{_AXES[v]} (m)")
+    ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="best")
     return fig
 
 
@@ -91,17 +105,21 @@ def _write_robot_animation(out, scenario, result, run_name: str, mode_2d: bool) 
                              top_view=mode_2d)
     (out / "animation.html").write_text(html)
     lay = result.layout
-    ee = result.measured[:, lay.ee_pose if planar else lay.ee_position][:, :2]
+    if planar:  # the arm's plane: the end-effector's height is its default pose's
+        ee = np.column_stack([result.measured[:, lay.ee_pose][:, :2], np.zeros(len(result.t))])
+    else:
+        ee = result.measured[:, lay.ee_position]
     names, snaps = ["animation.html"], []
     for ts in SNAPSHOT_TIMES:
         if ts > result.t[-1] + 1e-9:
             continue
         i = int(np.argmin(np.abs(result.t - ts)))
         x = plant_positions(robot, result.measured[i:i + 1], result.t[i:i + 1], cm_velocity)[0]
-        fig = _robot_snapshot(robot, x, ee[:i + 1], f"{scenario.name}, {run_name}, t = {result.t[i]:.2f} s")
+        fig = _robot_snapshot(robot, x, ee[:i + 1], f"{scenario.name}, {run_name}, t = {result.t[i]:.2f} s", planar)
         name = f"snapshot_t{ts:g}.png"
         figures.save(fig, out / name)
-        snaps.append({"t": float(result.t[i]), "file": name, "end_effector_xy": [float(v) for v in ee[i]],
+        snaps.append({"t": float(result.t[i]), "file": name,
+                      "end_effector": [float(v) for v in (ee[i, :2] if planar else ee[i])],
                       "q": [float(v) for v in result.measured[i, lay.q]]})
         names.append(name)
     (out / "snapshots.json").write_text(json.dumps({"run": run_name, "snapshots": snaps}, indent=2) + "\n")

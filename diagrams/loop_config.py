@@ -305,14 +305,15 @@ class LoopConfig:
         if not thesis and self.plant != "multibody":
             bad("plant", f"a robot from a model file runs on its MultibodyPlant only, got {self.plant!r}")
         self._validate_trajectory(bad, thesis, mode)
-        m = 3 if (thesis or (self.trajectory.space == "cartesian" and mode == "planar")) else None
         c = self.controller
         if not thesis and c.kind in THESIS_ONLY_KINDS:
             bad("controller.kind", f"{c.kind} runs on the thesis's arm only so far; a robot from a file takes "
                 "pd, pid or pd_mpc")
         if not thesis and c.mpc.constraints is not None:
             bad("controller.mpc.constraints", "are not supported on robots from a file yet")
-        check_controller(c, m if m is not None else 3, bad)
+        # the per-axis lists (constraints, NMPC weights, the tube's set) belong to the thesis arm's 3 axes:
+        # a file robot is refused those controllers and constraints just above
+        check_controller(c, 3, bad)
         if c.kind == "nmpc" and self.trajectory.planner == "optimized":
             bad("trajectory.planner", "nmpc tracks the quintic reference (an optimized plan is not wired for it)")
         check_redundancy(self.redundancy, bad)

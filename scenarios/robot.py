@@ -11,9 +11,7 @@ Note: no ``from __future__ import annotations`` here (pydrake's typed loader rea
 """
 
 import copy
-from pathlib import Path
 
-import numpy as np
 from pydrake.common.yaml import yaml_load
 
 from ffsms_drake.common.yaml_config import ConfigError
@@ -21,9 +19,12 @@ from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.controller_config import ControllerConfig
 from ffsms_drake.diagrams.loop_start import file_model
 from ffsms_drake.scenarios import figures
-from ffsms_drake.scenarios.scenario import ScenarioConfig, load_scenario, scenario_path
-
-SCENARIO_DIR = Path(__file__).resolve().parent
+from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped robot scenarios are
+    SCENARIO_DIR,
+    ScenarioConfig,
+    load_scenario,
+    scenario_path,
+)
 
 #: The shipped robot scenarios (``scenarios/<name>.yaml``).
 ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian")
@@ -49,12 +50,6 @@ def load_robot_scenario(name_or_path) -> ScenarioConfig:
     if scenario.base.is_thesis_arm:
         raise ConfigError(f"{p}: base.robot names no model file (this is the thesis's arm)")
     return scenario
-
-
-def run_robot_scenario(scenario: ScenarioConfig, *, t_final=None, runs=None) -> dict:
-    """Simulate each run; returns {run name: LoopResult}."""
-    scenario.validate(t_final=t_final)
-    return {run: simulate(scenario.run_config(run, t_final=t_final)) for run in scenario.runs(runs)}
 
 
 def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | None:
@@ -115,11 +110,5 @@ def write_figures(results: dict, put, name: str) -> None:
                             ["tau (N m)"] * n, f"{name}: joint torques"), "fig_torques.png")
 
 
-def final_errors(results: dict) -> dict:
-    """{run: max |e| over the last sample, per axis} (a quick look at convergence)."""
-    return {r: np.abs(v.error[-1, : v.error.shape[1] // 2]).tolist() for r, v in results.items()}
-
-
-__all__ = ["ROBOT_SCENARIOS", "check_robot_scenario", "is_robot_scenario", "load_robot_scenario", "scenario_path",
-           "write_figures",
-           "run_robot_scenario"]
+__all__ = ["ROBOT_SCENARIOS", "SCENARIO_DIR", "check_robot_scenario", "is_robot_scenario", "load_robot_scenario", "scenario_path",
+           "write_figures"]

@@ -66,8 +66,32 @@ class Terminated(BaseException):
     """SIGTERM, raised in the main thread so that cleanup runs as for SIGINT."""
 
 
+# The signals received during this command. pybind11 can turn the exception a signal handler raises
+# into a TypeError when the signal lands while it converts a calc method's arguments (seen: SIGINT
+# during an integrator stage gave "SetFromVector(): incompatible function arguments"), so a failure
+# after a signal is reported as that signal, not as a failed run.
+_RECEIVED: list = []
+
+
 def _on_sigterm(signum, frame):
+    _RECEIVED.append(signum)
     raise Terminated()
+
+
+def _on_sigint(signum, frame):
+    _RECEIVED.append(signum)
+    raise KeyboardInterrupt()
+
+
+def _signal_status(prefix: str):
+    """The exit status and line of the first signal received, or None."""
+    if not _RECEIVED:
+        return None
+    if _RECEIVED[0] == signal.SIGTERM:
+        print(f"{prefix}: terminated; nothing half-written was left", file=sys.stderr)
+        return 143
+    print(f"{prefix}: interrupted; nothing half-written was left", file=sys.stderr)
+    return 130
 
 
 def main(argv=None) -> int:
@@ -75,19 +99,26 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     prefix = f"ffsms-drake {args.command}"
+    _RECEIVED.clear()
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    previous_int = signal.signal(signal.SIGINT, _on_sigint) if signal.getsignal(signal.SIGINT) is \
+        signal.default_int_handler else None  # a command that installs its own keeps it
     try:
         return int(args.func(args) or 0)
+    except (KeyboardInterrupt, Terminated) as e:
+        if not _RECEIVED:  # raised without a signal handler of ours (e.g. a command's own)
+            _RECEIVED.append(signal.SIGTERM if isinstance(e, Terminated) else signal.SIGINT)
+        return _signal_status(prefix)
     except (UsageError, ValueError, FileExistsError, OutputError) as e:
+        status = _signal_status(prefix)
+        if status is not None:
+            return status
         print(f"{prefix}: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prefix}: interrupted; nothing half-written was left", file=sys.stderr)
-        return 130
-    except Terminated:
-        print(f"{prefix}: terminated; nothing half-written was left", file=sys.stderr)
-        return 143
     except Exception as e:  # noqa: BLE001 - the one place that turns a failure into one line
+        status = _signal_status(prefix)
+        if status is not None:
+            return status
         if os.environ.get("FFSMS_DRAKE_TRACEBACK"):
             raise
         what = str(e).strip().splitlines()
@@ -97,3 +128,5 @@ def main(argv=None) -> int:
         return 1
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)

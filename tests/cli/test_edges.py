@@ -147,3 +147,36 @@ def test_edges_signal_ends_a_run_with_one_line_and_no_leftovers(tmp_path, sig, c
     assert "Traceback" not in err and len([ln for ln in err.splitlines() if ln.strip()]) == 1
     assert word in err
     assert not (tmp_path / "res").exists() and not list(tmp_path.glob(".res.*.tmp"))
+
+
+def test_edges_a_failure_after_a_signal_is_reported_as_the_signal(monkeypatch, capsys):
+    """pybind11 can turn the KeyboardInterrupt of a SIGINT landing inside a calc method's argument
+    conversion into a TypeError: the command still ends as interrupted (130), in one line."""
+    import importlib
+
+    cli_main = importlib.import_module("ffsms_drake.cli.main")  # the module (the package exports its main())
+
+    def failing_run(args):
+        cli_main._RECEIVED.append(signal.SIGINT)  # what the handler records before it raises
+        raise TypeError("SetFromVector(): incompatible function arguments")
+
+    monkeypatch.setattr(cli_main, "build_parser", lambda: _parser_running(failing_run))
+    assert cli_main.main([]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["ffsms-drake stub: interrupted; nothing half-written was left"]
+    cli_main._RECEIVED.clear()
+
+    def ok_failure(args):
+        raise TypeError("a real failure")
+
+    monkeypatch.setattr(cli_main, "build_parser", lambda: _parser_running(ok_failure))
+    assert cli_main.main([]) == 1  # no signal: a failed run, as before
+    assert "failed: TypeError: a real failure" in capsys.readouterr().err
+
+
+def _parser_running(func):
+    import argparse
+
+    p = argparse.ArgumentParser()
+    p.set_defaults(func=func, command="stub")
+    return p

@@ -41,6 +41,7 @@ from ffsms_drake.systems.controllers import (
 )
 from ffsms_drake.systems.discrete_laguerre_mpc import DiscreteLaguerreMPCController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
+from ffsms_drake.systems.torque_laws import DynamicSingularityError
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 from ffsms_drake.systems.noise import MeasurementNoise
 from ffsms_drake.systems.planner import JointTrajectoryPlanner, QuinticPlanner
@@ -149,6 +150,7 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
         planner = builder.AddNamedSystem("planner", QuinticPlanner(start.trajectory))
     h["planner"] = planner
     ctrl = h["controller"] = builder.AddNamedSystem("controller", ctrl)
+    h["singularity_stop"] = getattr(ctrl, "law", None)  # its Cartesian law stops the run (run_loop)
     builder.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
     if c.kind == "nmpc":
         # the error the run logs: the NMPC computes none of its own (it tracks a reference over a horizon)
@@ -290,9 +292,36 @@ def run_loop(diagram, handles, config: LoopConfig, start=None, *, on_simulator=N
         # first step): make it the law's torque at the start rather than zero
         hctx = hold.GetMyMutableContextFromRoot(ctx)
         hctx.SetDiscreteState(hold.get_input_port().Eval(hctx))
+    stopped = _singularity_monitor(sim, handles.get("singularity_stop"), config)
     sim.Initialize()
-    sim.AdvanceTo(config.t_final)
+    status = sim.AdvanceTo(config.t_final)
+    if stopped and status.reason() == status.ReturnReason.kReachedTerminationCondition:
+        raise DynamicSingularityError(status.message())
     return sim, ctx
+
+
+def _singularity_monitor(sim, law, config: LoopConfig) -> bool:
+    """Install the dynamic-singularity stop of a Cartesian ``law`` (``systems.singularity_stop``) as
+    the Simulator's monitor, after any monitor a caller set (which keeps priority); True when
+    installed. The witnesses isolate the crossing to the Context's accuracy, set here to the
+    integrator's (the integrator already uses that value; a fixed step ignores it)."""
+    if not getattr(law, "stops_at_singularity", False):
+        return False
+    ctx = sim.get_mutable_context()
+    ctx.SetAccuracy(config.simulator_config().accuracy)
+    before = sim.get_monitor()
+    law_ctx = law.GetMyContextFromRoot(ctx)  # the Simulator keeps this Context for the whole run
+
+    def monitor(root):
+        if before is not None:
+            status = before(root)
+            if status is not None and status.severity() in (status.Severity.kReachedTermination,
+                                                            status.Severity.kFailed):
+                return status
+        return law.singularity_status(law_ctx)
+
+    sim.set_monitor(monitor)
+    return True
 
 
 def simulate(config: LoopConfig, *, initial_state=None, on_simulator=None, log_torque: bool = False) -> LoopResult:

@@ -42,6 +42,7 @@ from ffsms_drake.systems.ensemble import (
     EnsembleTrackingError,
 )
 from ffsms_drake.systems.planner import QuinticPlanner
+from ffsms_drake.systems.singularity_stop import wire_singularity_stop
 
 _FREE_FIELDS = ("name", "robot", "model")  # the members' thesis-arm parameters (momenta are checked apart)
 _EXPLICIT_SCHEMES = ("explicit_euler", "runge_kutta2", "runge_kutta3", "runge_kutta5")
@@ -127,7 +128,7 @@ def build_ensemble_loop(configs):
     h = {"n": n, "plant_params": plant_params, "model_params": model_params, "gains": gains}
     plant = h["plant"] = builder.AddNamedSystem("plant", EnsembleAnalyticPlant(plant_params))
     planner = h["planner"] = builder.AddNamedSystem("planner", QuinticPlanner(trajectory_of(c0)))
-    law = h["law"] = builder.AddNamedSystem("law", EnsembleTorqueLaw(
+    law = h["law"] = h["singularity_stop"] = builder.AddNamedSystem("law", EnsembleTorqueLaw(
         model, n, gains, use_mpc, space, c0.singularity_threshold()))
     err = h["tracking_error"] = builder.AddNamedSystem("tracking_error", EnsembleTrackingError(space, n))
     for consumer in (law, err):
@@ -138,7 +139,8 @@ def build_ensemble_loop(configs):
         builder.Connect(err.GetOutputPort("position_error"), integral.get_input_port())
         builder.Connect(integral.get_output_port(), law.GetInputPort("integral"))
         h["log_integral"] = log_output(integral.get_output_port(), builder, c0.publish_period)
-    tau = law.GetOutputPort("tau")
+    # a Cartesian law's torque comes with the singularity stop's shortfall (systems.singularity_stop)
+    tau = wire_singularity_stop(builder, law) if law.stops_at_singularity else law.GetOutputPort("tau")
     h["disturbance"] = None
     if np.any(np.asarray(c0.disturbance) != 0):  # check_ensemble: one disturbance for all members
         dist = h["disturbance"] = builder.AddNamedSystem("disturbance", TorqueDisturbance(np.repeat(c0.disturbance, n)))

@@ -22,7 +22,9 @@ from ffsms_drake.systems.torque_laws import (
     DynamicSingularityError,
     FreeFloatingTorqueLaw,
     JointSpaceTorqueLaw,
+    free_floating_torque_law,
 )
+from ffsms_drake.systems.singularity_stop import wire_singularity_stop
 from ffsms_drake.systems.tracking_error import TrackingError, tracking_error_matrix
 
 
@@ -77,7 +79,7 @@ class ModelBasedController(Diagram):
                 builder.Connect(err.GetOutputPort("position_error"), self._integrator.get_input_port())
                 builder.Connect(self._integrator.get_output_port(), stack.get_input_port(2))
             if law.use_mpc:
-                builder.ExportInput(stack.get_input_port(stack.num_input_ports() - 1), "u_mpc")
+                builder.ExportInput(stack.get_input_port(2 + law.has_integral), "u_mpc")  # before sigma_0
             error = err.GetOutputPort("error")
         else:  # the general law: its own ports, its own error (a rotation error in spatial mode)
             for name in ("desired", "measured") + (("u_mpc",) if law.use_mpc else ()):
@@ -89,7 +91,13 @@ class ModelBasedController(Diagram):
                 builder.Connect(error, pick.get_input_port())
                 builder.Connect(pick.get_output_port(), self._integrator.get_input_port())
                 builder.Connect(self._integrator.get_output_port(), law.GetInputPort("integral"))
-        builder.ExportOutput(law.GetOutputPort("tau"), "tau")
+        # a Cartesian law's torque comes with the singularity stop's shortfall, integrated here in C++
+        # (forward Euler at the law's samples when it is sampled: the law is not evaluated between them)
+        tau = law.GetOutputPort("tau")
+        if getattr(law, "stops_at_singularity", False):
+            sigma = stack.get_input_port(stack.num_input_ports() - 1) if law.HasInputPort("inputs") else None
+            tau = wire_singularity_stop(builder, law, integral_time_step, sigma)
+        builder.ExportOutput(tau, "tau")
         builder.ExportOutput(error, "error")
         if self._integrator is not None:
             builder.ExportOutput(self._integrator.get_output_port(), "integral")
@@ -209,7 +217,7 @@ class FreeFloatingController(ModelBasedController):
 
     def __init__(self, law: FreeFloatingLaw, use_mpc: bool = False,
                  singularity_threshold: float | None = None, integral_time_step: float | None = None):
-        super().__init__(FreeFloatingTorqueLaw(law, use_mpc, singularity_threshold), integral_time_step)
+        super().__init__(free_floating_torque_law(law, use_mpc, singularity_threshold), integral_time_step)
 
 
 __all__ = ["CartesianController", "DEFAULT_SINGULARITY_THRESHOLD", "DynamicSingularityError", "FreeFloatingController",

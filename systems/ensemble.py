@@ -21,7 +21,8 @@ from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.model.reduced_model import ReducedModel
 from ffsms_drake.model.signals import tracked_slices
 from ffsms_drake.mpc.design import LaguerreMPCDesign
-from ffsms_drake.systems.controllers import DEFAULT_SINGULARITY_THRESHOLD, DynamicSingularityError
+from ffsms_drake.systems.controllers import DEFAULT_SINGULARITY_THRESHOLD
+from ffsms_drake.systems.singularity_stop import SHORTFALL_TOLERANCE, SingularityStop, shortfall_rate
 
 
 def _check_size(n: int) -> int:
@@ -120,7 +121,7 @@ class EnsembleTrackingError(LeafSystem):
         output.SetFromVector(self._differences(context, 1))
 
 
-class EnsembleTorqueLaw(LeafSystem):
+class EnsembleTorqueLaw(SingularityStop, LeafSystem):
     """The model-based torque laws of Chapter 4 for N members: joint space Eq. (4-3), Eq. (4-6), Eq. (4-8)
     or Cartesian space Eq. (4-20), Eq. (4-23), Eq. (4-25).
 
@@ -134,11 +135,13 @@ class EnsembleTorqueLaw(LeafSystem):
         - u_mpc (only with use_mpc)
         output_ports:
         - tau
+        - singularity_measure (Cartesian space only)
 
     ``desired`` (9) shared; ``measured`` (14N); ``integral`` and ``u_mpc`` (3N); ``tau`` (3N).
-    No state. A non-finite measurement raises FloatingPointError, and in Cartesian
-    space |det J*| below ``singularity_threshold`` raises DynamicSingularityError,
-    both naming the member, as the single-member laws do.
+    No state. A non-finite measurement raises FloatingPointError naming the member. In Cartesian
+    space ``singularity_measure`` (N) is each member's det J* (m^2, signed), with the witnesses and
+    monitor status of ``singularity_stop.SingularityStop``: the run stops when any member's
+    |det J*| falls below ``singularity_threshold``, the message naming the member.
 
     Args:
         model: the controllers' model: ``ReducedModel(params)`` when all members
@@ -172,6 +175,9 @@ class EnsembleTorqueLaw(LeafSystem):
         self.u_mpc_port = self.DeclareVectorInputPort("u_mpc", 3 * self.n) if self.use_mpc else None
         self.DeclareVectorOutputPort("tau", BasicVector(3 * self.n), self._calc_tau,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
+        if space == "cartesian":
+            self.sigma_port = self.DeclareVectorInputPort("sigma_0", self.n)
+            self._declare_singularity_stop(3 * self.n, self.n)
 
     def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
         """The ``tau`` this law outputs for logged inputs (rows are samples): (T, 3N), N m.
@@ -199,7 +205,7 @@ class EnsembleTorqueLaw(LeafSystem):
         i = int(np.flatnonzero(bad)[0])
         return f"ensemble member {i} of {self.n}: {what} at t = {context.get_time():.6f} s"
 
-    def _calc_tau(self, context, output):
+    def _torque_and_rate(self, context):
         n = self.n
         d = self.desired_port.Eval(context).tolist()
         y = self.measured_port.Eval(context).reshape(14, n)
@@ -209,15 +215,30 @@ class EnsembleTorqueLaw(LeafSystem):
         z = self.integral_port.Eval(context).reshape(3, n) if self.integral_port is not None else None
         u = self.u_mpc_port.Eval(context).reshape(3, n) if self.use_mpc else None
 
-        def check_det(det):
-            ok = np.abs(det) >= self.singularity_threshold
-            if not ok.all():
-                raise DynamicSingularityError(self._member_error(
-                    context, f"dynamic singularity, |det J*| < {self.singularity_threshold:g} m^2", ~ok))
-
         # Eq. (4-3) to Eq. (4-8), Eq. (4-20) to Eq. (4-25), the same function as the single-member laws
-        tau = model_based_torque(self._model, self.gains, self.space, d, list(y), z, u, check_det=check_det)
-        output.SetFromVector(np.concatenate(tau))
+        if self.space == "joint":
+            return np.concatenate(model_based_torque(self._model, self.gains, self.space, d, list(y), z, u)), None
+        jac = self._model.jacobian_star_and_dot(list(y[0:3]), list(y[3:6]))  # J*, J*', det J*: Eq. (2-37)
+        rate = shortfall_rate(self.singularity_threshold, self.sigma_port.Eval(context), jac[2])
+        with np.errstate(divide="ignore", invalid="ignore"):  # a member at det J* = 0 is zeroed below
+            tau = model_based_torque(self._model, self.gains, self.space, d, list(y), z, u, jac=jac)
+        below = rate > 0.0
+        if below.any():  # those members' stages the witness isolation cuts back (singularity_stop)
+            tau = [np.where(below, 0.0, t) for t in tau]
+        return np.concatenate(tau), rate
+
+    def _calc_tau(self, context, output):
+        output.SetFromVector(self._torque_and_rate(context)[0])
+
+    def _signed_measure(self, context):
+        y = self.measured_port.Eval(context).reshape(14, self.n)
+        return self._model.jacobian_star_and_dot(list(y[0:3]), list(y[3:6]))[2]  # det J*, Eq. (2-37)
+
+    def _singularity_message(self, context, w):
+        bad = np.abs(self.shortfall_port.Eval(context)) > SHORTFALL_TOLERANCE * self.singularity_threshold
+        i = int(np.flatnonzero(bad)[0])
+        return self._member_error(context, f"dynamic singularity, |det J*| fell to {w[i]:.6g} m^2 (threshold "
+                                           f"{self.singularity_threshold:g} m^2)", bad)
 
 
 class EnsembleLaguerreMPC(LeafSystem):

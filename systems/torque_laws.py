@@ -20,7 +20,8 @@ from ffsms_drake.control.free_floating_law import FreeFloatingLaw, is_finite
 from ffsms_drake.control.gains import ControlGains
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
-from ffsms_drake.model.signals import THETA0, Measured, Q
+from ffsms_drake.model.signals import QDOT, THETA0, Measured, Q
+from ffsms_drake.systems.singularity_stop import BelowThreshold, SingularityStop, shortfall_rate_one
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
 # start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*
@@ -42,7 +43,7 @@ class _TorqueLaw(LeafSystem):
     port evaluations at every integrator stage (5 % of a PD + MPC run, by instruction count).
     """
 
-    def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool):
+    def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool, with_sign: bool = False):
         super().__init__()
         if not isinstance(model_params, FFSMSParameters):
             raise TypeError(f"model_params must be FFSMSParameters, got {type(model_params).__name__}")
@@ -56,8 +57,9 @@ class _TorqueLaw(LeafSystem):
         self._has_integral = self.has_integral = gains.has_integral
         self.m = 3  # the thesis arm's three tracked axes
         self.use_mpc = bool(use_mpc)
-        #: sizes of the stacked pieces of ``inputs``, in order
-        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc)
+        #: sizes of the stacked pieces of ``inputs``, in order (+ sigma_0 of the singularity stop, 1)
+        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc) + [1] * bool(with_sign)
+        self._u_start = 23 + 3 * self._has_integral
         self.inputs_port = self.DeclareVectorInputPort("inputs", sum(self.input_sizes))
         self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
@@ -91,9 +93,11 @@ class _TorqueLaw(LeafSystem):
         tau = model_based_torque(self._model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
         return np.column_stack(tau)
 
-    def _inputs(self, context):
-        """(desired, measured, integral, u_mpc) as lists (None when absent), refusing non-finite measurements."""
-        v = self.inputs_port.Eval(context).tolist()
+    def _inputs(self, context, v=None):
+        """(desired, measured, integral, u_mpc) as lists (None when absent), refusing non-finite
+        measurements; ``v``: the ``inputs`` vector as a list, if already read."""
+        if v is None:
+            v = self.inputs_port.Eval(context).tolist()
         d, y = v[:9], v[9:23]
         if not math.isfinite(sum(y)):  # one NaN or inf makes the sum non-finite
             if not all(math.isfinite(x) for x in y):
@@ -101,7 +105,7 @@ class _TorqueLaw(LeafSystem):
                     f"{self.get_name() or type(self).__name__}: non-finite measured signals at "
                     f"t = {context.get_time():.6f} s: {np.array2string(np.array(y), precision=4)}")
         z = v[23:26] if self._has_integral else None
-        u = v[-3:] if self.use_mpc else None
+        u = v[self._u_start:self._u_start + 3] if self.use_mpc else None
         return d, y, z, u
 
 
@@ -133,7 +137,7 @@ class JointSpaceTorqueLaw(_TorqueLaw):
         output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # Eq. (4-3)
 
 
-class CartesianTorqueLaw(_TorqueLaw):
+class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
     """tau = J^T [H_x^ a_cmd + C_x^* x'], Eq. (4-19), Eq. (4-20), Eq. (4-23), Eq. (4-25).
 
     .. pydrake_system::
@@ -143,9 +147,11 @@ class CartesianTorqueLaw(_TorqueLaw):
         - inputs
         output_ports:
         - tau
+        - singularity_measure
 
-    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`; the pieces and the
-    singularity stop as :class:`CartesianController`. No state.
+    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`; the pieces as
+    :class:`CartesianController`. ``singularity_measure`` (1): det J* (m^2, signed), with the
+    witnesses and monitor status of ``singularity_stop.SingularityStop``. No state.
     """
 
     space = "cartesian"
@@ -154,23 +160,32 @@ class CartesianTorqueLaw(_TorqueLaw):
                  singularity_threshold: float = DEFAULT_SINGULARITY_THRESHOLD):
         self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
         self.h_cm = 0.0  # the Cartesian dynamics, Eq. (4-18), are derived for h_CM = 0
-        super().__init__(model_params, gains, use_mpc)
+        super().__init__(model_params, gains, use_mpc, with_sign=True)  # sigma_0 last in ``inputs``
+        self._declare_singularity_stop(3, 1)
+
+    def _torque_and_rate(self, context):
+        v = self.inputs_port.Eval(context).tolist()
+        d, y, z, u = self._inputs(context, v)
+        jac = self._model.jacobian_star_and_dot(y[Q], y[QDOT])  # J*, J*', det J*: Eq. (2-37), Eq. (2-38)
+        rate = shortfall_rate_one(self.singularity_threshold, v[-1], jac[2])  # sigma_0 is last in ``inputs``
+        if rate > 0.0:
+            return (0.0, 0.0, 0.0), rate  # a stage the witness isolation cuts back (singularity_stop)
+        return model_based_torque(self._model, self.gains, "cartesian", d, y, z, u, jac=jac), rate  # Eq. (4-20)
 
     def _calc_tau(self, context, output):
-        d, y, z, u = self._inputs(context)
+        output.SetFromVector(self._torque_and_rate(context)[0])
 
-        def check_det(det):
-            if not abs(det) >= self.singularity_threshold:
-                qd, m = np.degrees(y[Q]), Measured(y)
-                raise DynamicSingularityError(
-                    f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| = "
-                    f"{abs(det):.3e} m^2 < {self.singularity_threshold:g} m^2 at "
-                    f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
-                    f"end-effector ({m.x_E:.4f} m, {m.y_E:.4f} m, {np.degrees(m.theta_E):.3f} deg)"
-                )
+    def _signed_measure(self, context):
+        _, y, _, _ = self._inputs(context)
+        return [self._model.jacobian_star_and_dot(y[Q], y[QDOT])[2]]  # det J*, Eq. (2-37)
 
-        output.SetFromVector(model_based_torque(self._model, self.gains, "cartesian", d, y, z, u,
-                                                check_det=check_det))  # Eq. (4-20)
+    def _singularity_message(self, context, w):
+        y = self.inputs_port.Eval(context)[9:23]
+        qd, m = np.degrees(y[Q]), Measured(y)
+        return (f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| fell to "
+                f"{w[0]:.6g} m^2 (threshold {self.singularity_threshold:g} m^2) at "
+                f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
+                f"end-effector ({m.x_E:.4f} m, {m.y_E:.4f} m, {np.degrees(m.theta_E):.3f} deg)")
 
 
 
@@ -188,6 +203,7 @@ class FreeFloatingTorqueLaw(LeafSystem):
         output_ports:
         - tau
         - error
+        - singularity_measure (Cartesian space only)
 
     - ``desired`` (3m): [x_d, x_d', x_d''] of the m tracked axes (``FreeFloatingLaw``).
     - ``measured``: the plant's measured vector (``model.signals.MeasuredLayout``: 2n + 8 planar,
@@ -195,9 +211,9 @@ class FreeFloatingTorqueLaw(LeafSystem):
     - ``integral`` (m): int e dt; ``u_mpc`` (m): the MPC's auxiliary acceleration.
     - ``tau`` (n): N m (N for a prismatic joint); ``error`` (2m): [e, e'].
 
-    Cartesian space: when the singularity measure (|det J*| for a square J*, else the
-    manipulability) falls below ``singularity_threshold``, the torque calculation raises
-    ``DynamicSingularityError`` with the time and configuration, which stops the run.
+    - ``singularity_measure`` (1): det J* (signed) for a square J*, else the manipulability,
+      with the witnesses and monitor status of ``singularity_stop.SingularityStop``: the run
+      stops when it falls below ``singularity_threshold``.
     """
 
     def __init__(self, law: FreeFloatingLaw, use_mpc: bool = False,
@@ -221,6 +237,11 @@ class FreeFloatingTorqueLaw(LeafSystem):
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
         self.DeclareVectorOutputPort("error", BasicVector(2 * m), self._calc_error,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
+        if law.space == "cartesian":
+            if type(self) is FreeFloatingTorqueLaw:
+                raise TypeError("a Cartesian law is a CartesianFreeFloatingTorqueLaw (free_floating_torque_law())")
+            self.sigma_port = self.DeclareVectorInputPort("sigma_0", 1)
+            self._declare_singularity_stop(law.n, 1)
 
     def _measured(self, context):
         y = self.measured_port.Eval(context)
@@ -232,20 +253,14 @@ class FreeFloatingTorqueLaw(LeafSystem):
     def _calc_error(self, context, output):
         output.SetFromVector(self.law.error(self.desired_port.Eval(context), self._measured(context)))
 
-    def _calc_tau(self, context, output):
+    def _inputs(self, context):
         d, y = self.desired_port.Eval(context), self._measured(context)
         z = self.integral_port.Eval(context) if self.integral_port is not None else None
         u = self.u_port.Eval(context) if self.u_port is not None else None
-        check = None
-        if self.space == "cartesian":
-            def check(w):
-                if not w >= self.singularity_threshold:
-                    L = self.law.layout
-                    raise DynamicSingularityError(
-                        f"dynamic singularity at t = {context.get_time():.6f} s: singularity measure "
-                        f"{w:.3e} < {self.singularity_threshold:g} at q = "
-                        f"{np.array2string(np.degrees(y[L.q]), precision=3)} deg")
-        output.SetFromVector(self.law.torque(d, y, z, u, check=check))
+        return d, y, z, u
+
+    def _calc_tau(self, context, output):
+        output.SetFromVector(self.law.torque(*self._inputs(context)))
 
     def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
         """The torque (rows per sample, N m) this law outputs for logged inputs (no singularity stop)."""
@@ -257,6 +272,47 @@ class FreeFloatingTorqueLaw(LeafSystem):
         return np.array(rows)
 
 
+class CartesianFreeFloatingTorqueLaw(SingularityStop, FreeFloatingTorqueLaw):
+    """:class:`FreeFloatingTorqueLaw` in Cartesian space, with the singularity stop
+    (``singularity_stop.SingularityStop``: input ``shortfall`` (1), output ``tau_and_shortfall``
+    (n + 1), ``singularity_measure`` (1), discrete state sigma_0 (1))."""
 
-__all__ = ["CartesianTorqueLaw", "DEFAULT_SINGULARITY_THRESHOLD", "DynamicSingularityError", "FreeFloatingTorqueLaw",
+    def _torque_and_rate(self, context):
+        sigma, thr, rate = self.sigma_port.Eval(context)[0], self.singularity_threshold, None
+
+        def check(measure):
+            nonlocal rate
+            rate = shortfall_rate_one(thr, sigma, measure)
+            if rate > 0.0:
+                raise BelowThreshold
+
+        try:
+            tau = self.law.torque(*self._inputs(context), check=check)
+        except BelowThreshold:
+            tau = np.zeros(self.law.n)  # a stage the witness isolation cuts back (singularity_stop)
+        return tau, rate
+
+    def _calc_tau(self, context, output):
+        output.SetFromVector(self._torque_and_rate(context)[0])
+
+    def _signed_measure(self, context):
+        return [self.law.signed_singularity_measure(self._measured(context))]
+
+    def _singularity_message(self, context, w):
+        q = self.measured_port.Eval(context)[self.law.layout.q]
+        return (f"dynamic singularity at t = {context.get_time():.6f} s: singularity measure fell to "
+                f"{w[0]:.6g} (threshold {self.singularity_threshold:g}) at q = "
+                f"{np.array2string(np.degrees(q), precision=3)} deg")
+
+
+def free_floating_torque_law(law: FreeFloatingLaw, use_mpc: bool = False,
+                             singularity_threshold: float | None = None) -> FreeFloatingTorqueLaw:
+    """The torque-law system of ``law``: with the singularity stop in Cartesian space."""
+    cls = CartesianFreeFloatingTorqueLaw if getattr(law, "space", None) == "cartesian" else FreeFloatingTorqueLaw
+    return cls(law, use_mpc, singularity_threshold)
+
+
+
+__all__ = ["CartesianFreeFloatingTorqueLaw", "CartesianTorqueLaw", "DEFAULT_SINGULARITY_THRESHOLD", "DynamicSingularityError",
+           "FreeFloatingTorqueLaw", "free_floating_torque_law",
            "JointSpaceTorqueLaw"]

@@ -43,3 +43,14 @@ def multibody_measured(mbp, theta0, q, qdot, h_cm=0.0):
     rates = mbp.J_star(q, theta0) @ np.asarray(qdot, float) + spin * np.array([-pose[1], pose[0], 1.0])
     th0d = mbp.base_velocity(q, qdot, h_cm, theta0)[2]
     return np.concatenate([q, qdot, [theta0, th0d], pose, rates])
+
+
+def fix_stop_inputs(system, context, sigma: float = 0.0) -> None:
+    """Fix a Cartesian law's singularity-stop inputs, if it has them: sigma_0 (default 0, "not
+    known": the law takes |measure|) and the integrated shortfall (nothing integrated yet)."""
+    import numpy as np
+
+    for name, value in (("sigma_0", sigma), ("shortfall", 0.0)):
+        if system.HasInputPort(name):
+            port = system.GetInputPort(name)
+            port.FixValue(context, np.full(port.size(), value))

@@ -34,7 +34,7 @@ def commanded_acceleration(gains, desired, x, xdot, integral=None, u_mpc=None):
 
 
 def model_based_torque(model, gains, space, desired, measured, integral=None, u_mpc=None,
-                       h_cm: float = 0.0, check_det=None):
+                       h_cm: float = 0.0, jac=None):
     """The model-based torque of Chapter 4 from the law's inputs, a 3-tuple (N m).
 
     Joint space: tau = H^ a_cmd + C^* q' + g^_h, Eq. (4-3), Eq. (4-6), Eq. (4-8).
@@ -51,17 +51,16 @@ def model_based_torque(model, gains, space, desired, measured, integral=None, u_
         desired: [x_d, x_d', x_d''] (9 entries); measured: the 14 signals of
             Section 4.4; integral, u_mpc: 3 entries or None. Entries are floats,
             or arrays (one value per ensemble member or per time sample).
-        check_det: optional callable given det J* (Cartesian) before the
-            torque is formed, to stop at a dynamic singularity.
+        jac: Cartesian space: ``model.jacobian_star_and_dot(q, q')`` if the caller has it
+            already (a law with the singularity stop reads det J* before forming the torque).
     """
     y = measured
     q, qdot = y[Q], y[QDOT]
     if space == "joint":
         a = commanded_acceleration(gains, desired, q, qdot, integral, u_mpc)
         return model.joint_torque(q, qdot, a, h_cm)  # Eq. (4-3)
-    jac = model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eq. (2-37), Eq. (2-38)
-    if check_det is not None:
-        check_det(jac[2])
+    if jac is None:
+        jac = model.jacobian_star_and_dot(q, qdot)  # J* and J*', Eq. (2-37), Eq. (2-38)
     xdot = y[XDOT]
     a = commanded_acceleration(gains, desired, y[X], xdot, integral, u_mpc)
     return model.cartesian_torque(jac, q, qdot, y[THETA0], y[THETA0DOT], a, xdot)  # Eq. (4-20)

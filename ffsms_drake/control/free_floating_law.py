@@ -155,7 +155,8 @@ class FreeFloatingLaw:
         """The joint torques (n, N m) for the desired and measured signals.
 
         ``err``: the tracking error if already computed; ``check``: called with the singularity
-        measure (Cartesian space) before the torque is formed, to stop near a dynamic singularity.
+        measure (Cartesian space; det J* signed, or the manipulability) before the torque is formed,
+        to stop near a dynamic singularity.
         """
         L = self.layout
         q, qdot = y[L.q], y[L.qdot]
@@ -178,18 +179,24 @@ class FreeFloatingLaw:
         H, b, J, a0 = self.model.task_terms(q, qdot, self.momentum, self.base_pose(y))
         if self.mode == "spatial":
             J, a0 = J[_POSITION_FIRST], a0[_POSITION_FIRST]
-        w = abs(np.linalg.det(J)) if self.n == self.m else manipulability(J)
+        measure = np.linalg.det(J) if self.n == self.m else manipulability(J)
         if check is not None:
-            check(w)
+            check(measure)  # signed: the stop sees det J* change sign
+        w = abs(measure)
         qdd = joint_acceleration(J, a, a0, w, self.redundancy, q, qdot, self.q_ref,
                                  self.kp_null, self.kd_null)  # Eq. (4-17)
         return H @ qdd + b  # Eq. (4-20)
 
     def singularity_measure(self, y) -> float:
         """|det J*| (square) or the manipulability of the task Jacobian at the measured state."""
+        return abs(self.signed_singularity_measure(y))
+
+    def signed_singularity_measure(self, y) -> float:
+        """det J* (square, signed: its zero crossings show even where |det J*| would jump one) or
+        the manipulability of the task Jacobian at the measured state."""
         L = self.layout
         J = self.model.J_star(y[L.q], self.base_pose(y))
-        return abs(np.linalg.det(J)) if J.shape[0] == J.shape[1] else manipulability(J)
+        return float(np.linalg.det(J)) if J.shape[0] == J.shape[1] else manipulability(J)
 
 
 def is_finite(y) -> bool:

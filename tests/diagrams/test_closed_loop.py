@@ -1,5 +1,8 @@
+import re
+
 import numpy as np
 import pytest
+from pydrake.systems.analysis import SimulatorConfig
 
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import build_loop, simulate
@@ -102,10 +105,24 @@ def test_noise_same_seed_same_run():
     assert np.std(noise) == pytest.approx(1e-4, rel=0.1)
 
 
-def test_target_through_singularity_stops_with_documented_error():
+def _stop_measure(err) -> float:
+    return float(re.search(r"\|det J\*\| fell to ([0-9.e+-]+) m\^2 \(threshold 0.1 m\^2\)", str(err.value)).group(1))
+
+
+@pytest.mark.parametrize("step", [None, 1.0 / 128.0])
+def test_target_through_singularity_stops_with_documented_error(step):
+    """The Simulator's monitor stops the run where |det J*| reaches the threshold (0.1 m^2), isolated
+    by the witnesses to well inside the last step. At a fixed 1/128 s step this path jumps clean over
+    det J* = 0 between two step ends (|det J*| 0.116, then 0.690): a check at step ends alone runs on
+    to NaN; the signed-det witness catches the crossing."""
     tr = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-3.5, 2.5, 150.0])
-    with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s"):
-        simulate(LoopConfig(plant="analytic", trajectory=tr, t_final=3.5))
+    cfg = LoopConfig(plant="analytic", trajectory=tr, t_final=3.5)
+    if step is not None:
+        cfg.simulator = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step,
+                                        use_error_control=False, accuracy=1e-10)
+    with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s") as err:
+        simulate(cfg)
+    assert _stop_measure(err) == pytest.approx(0.1, rel=1e-3)  # isolated: not a stage's value far below
 
 
 def test_config_errors_name_the_key():

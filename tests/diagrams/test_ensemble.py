@@ -4,6 +4,7 @@ import copy
 
 import numpy as np
 import pytest
+from pydrake.systems.framework import EventStatus
 from pydrake.systems.analysis import SimulatorConfig
 
 from ffsms_drake.control.gains import ControlGains
@@ -80,8 +81,15 @@ def test_member_failures_name_the_member(nominal):
     y = np.stack([measured_from_state(nominal, 0.0, q, np.zeros(3)) for q in (q_ok, q_bad)], axis=1)
     law.GetInputPort("desired").FixValue(ctx, np.zeros(9))
     law.GetInputPort("measured").FixValue(ctx, y.ravel())
-    with pytest.raises(DynamicSingularityError, match="ensemble member 1 of 2"):
-        law.GetOutputPort("tau").Eval(ctx)
+    law.GetInputPort("shortfall").FixValue(ctx, [0.0, 0.0])
+    law.GetInputPort("sigma_0").FixValue(ctx, [1.0, 1.0])
+    tau = law.GetOutputPort("tau").Eval(ctx).reshape(3, 2)
+    assert np.all(tau[:, 1] == 0.0) and np.all(tau[:, 0] != 0.0)  # the member below the threshold: no torque
+    assert law.singularity_status(ctx).severity() == EventStatus.Severity.kDidNothing  # nothing integrated yet
+    law.GetInputPort("shortfall").FixValue(ctx, [0.0, 1e-9])
+    status = law.singularity_status(ctx)
+    assert status.severity() == status.Severity.kReachedTermination
+    assert "ensemble member 1 of 2: dynamic singularity" in status.message()
     y[4, 0] = np.nan
     law.GetInputPort("measured").FixValue(ctx, y.ravel())
     with pytest.raises(FloatingPointError, match="ensemble member 0 of 2: non-finite"):

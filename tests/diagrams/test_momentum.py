@@ -203,13 +203,13 @@ GAINS = ControlGains.pid(7.532, 0.7)
 
 
 def _torque(ctrl, desired, y, z, u):
-    """The controller's torque for fixed inputs; its only continuous state is int e."""
+    """The controller's torque for fixed inputs, int e = z (beside it the Cartesian law's shortfall)."""
     ctx = ctrl.CreateDefaultContext()
     ctrl.GetInputPort("desired").FixValue(ctx, desired)
     ctrl.GetInputPort("measured").FixValue(ctx, y)
     ctrl.GetInputPort("u_mpc").FixValue(ctx, u)
-    assert ctx.num_continuous_states() == 3
-    ctx.SetContinuousState(z)
+    assert ctx.num_continuous_states() == 3 + 1
+    ctrl.set_initial_integral(ctx, z)
     return ctrl.GetOutputPort("tau").Eval(ctx).copy()
 
 

@@ -3,6 +3,7 @@ given as a URDF file, perfect-model tracking of the shipped examples, and config
 before anything runs."""
 
 import copy
+import re
 
 import numpy as np
 import pytest
@@ -104,8 +105,13 @@ def test_a_singular_path_stops_with_time_and_configuration():
     cfg = s.run_config("pid")
     cfg.trajectory.end = [1.2, 2.3, 110.0]  # drives joint 2 through the stretched arm
     cfg.disturbance = []
-    with pytest.raises(DynamicSingularityError, match=r"t = [0-9.]+ s.*q = \["):
+    with pytest.raises(DynamicSingularityError, match=r"t = [0-9.]+ s.*q = \[") as err:
         simulate(cfg)
+    # the stop is isolated where the manipulability reaches the threshold, although at this fixed step
+    # it dips below it only between two step ends (seen by the integrator's stages: the shortfall state)
+    w, thr = map(float, re.search(r"measure fell to ([0-9.e+-]+) \(threshold ([0-9.e+-]+)\) at",
+                                  str(err.value)).groups())
+    assert w == pytest.approx(thr, rel=1e-3)  # the stage that dipped was at 0.032, 8 % below
 
 
 @pytest.mark.parametrize("change, fragment", [

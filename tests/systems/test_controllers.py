@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -43,7 +45,8 @@ def test_ports_states_feedthrough(nominal, cls, gains, use_mpc, n_states):
     assert c.GetInputPort("desired").size() == 9 and c.GetInputPort("measured").size() == 14
     assert c.HasInputPort("u_mpc") == use_mpc
     assert c.GetOutputPort("tau").size() == 3 and c.GetOutputPort("error").size() == 6
-    assert c.CreateDefaultContext().num_continuous_states() == n_states
+    # a Cartesian law adds the singularity stop's shortfall state (systems.singularity_stop)
+    assert c.CreateDefaultContext().num_continuous_states() == n_states + (cls is CartesianController)
     tau, err = c.GetOutputPort("tau").get_index(), c.GetOutputPort("error").get_index()
     assert c.HasDirectFeedthrough(c.GetInputPort("measured").get_index(), tau)
     if use_mpc:  # the error the MPC reads does not depend on the MPC's output: no algebraic loop
@@ -120,8 +123,17 @@ def test_cartesian_controller_stops_at_singularity(nominal):
     ctx = c.CreateDefaultContext()
     ctx.SetTime(1.25)
     _fix(c, ctx, np.zeros(9), measured_from_state(nominal, 0.0, q, np.zeros(3)))
-    with pytest.raises(DynamicSingularityError, match=r"t = 1.250000 s: \|det J\*\| = .* < 0.1 m\^2 at q = "):
-        c.GetOutputPort("tau").Eval(ctx)
+    assert np.all(c.GetOutputPort("tau").Eval(ctx) == 0.0)  # no 1 / det J*-sized torque
+    law = c.law
+    status = law.singularity_status(law.GetMyContextFromRoot(ctx))
+    assert status.severity() == status.Severity.kDidNothing  # no shortfall integrated yet
+    shortfall = c.GetSubsystemByName("law_shortfall")  # a Drake Integrator of the law's shortfall rate
+    sctx = c.GetMutableSubsystemContext(shortfall, ctx)
+    assert shortfall.EvalTimeDerivatives(sctx).CopyToVector()[0] > 0.0
+    shortfall.set_integral_value(sctx, [1e-9])
+    status = law.singularity_status(law.GetMyContextFromRoot(ctx))
+    assert status.severity() == status.Severity.kReachedTermination
+    assert re.search(r"t = 1.250000 s: \|det J\*\| fell to .* m\^2 \(threshold 0.1 m\^2\) at q = ", status.message())
     with pytest.raises(ValueError, match="singularity_threshold"):
         CartesianController(nominal, ControlGains.pd(), singularity_threshold=0.0)
 

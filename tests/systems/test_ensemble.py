@@ -22,7 +22,7 @@ from ffsms_drake.systems.ensemble import (
 from ffsms_drake.systems.laguerre_mpc import LaguerreMPCController
 from ffsms_drake.systems.torque_laws import CartesianTorqueLaw, JointSpaceTorqueLaw
 from ffsms_drake.systems.tracking_error import TrackingError
-from tests.helpers import random_parameters
+from tests.helpers import fix_stop_inputs, random_parameters
 
 DT = 1.0 / 1024.0
 Q0 = np.radians([45.0, 110.0, 40.0])
@@ -139,9 +139,13 @@ def test_torque_law_ports_and_feedthrough(nominal, space, gains, use_mpc):
         sizes["integral"] = 3 * n
     if use_mpc:
         sizes["u_mpc"] = 3 * n
+    if space == "cartesian":  # the singularity stop's sigma_0 and integrated shortfall, one per member
+        sizes["sigma_0"] = n
+        sizes["shortfall"] = n
     assert law.num_input_ports() == len(sizes)
     assert {law.get_input_port(k).get_name(): law.get_input_port(k).size() for k in range(len(sizes))} == sizes
-    assert law.num_output_ports() == 1 and law.GetOutputPort("tau").size() == 3 * n
+    # a Cartesian law adds tau_and_shortfall and singularity_measure (systems.singularity_stop)
+    assert law.num_output_ports() == 1 + 2 * (space == "cartesian") and law.GetOutputPort("tau").size() == 3 * n
     assert law.CreateDefaultContext().num_total_states() == 0  # the PID integral is a Drake Integrator outside
     for name in sizes:  # evaluated in continuous time from every input
         assert _feedthrough(law, name, "tau")
@@ -157,6 +161,7 @@ def test_torque_law_members_are_the_single_law_bit_for_bit(rng, space, gains, us
     model = ReducedModel(ps[0]) if shared_model else ReducedModel.stack(ps)
     law = EnsembleTorqueLaw(model, n, gains, use_mpc, space)
     ctx = law.CreateDefaultContext()
+    fix_stop_inputs(law, ctx)
     q, qd, th0 = _states(rng, n)
     y = np.array([measured_from_state(p, th0[i], q[i], qd[i]) for i, p in enumerate(ps)])
     y[:, 11:14] += rng.normal(scale=0.05, size=(n, 3))  # camera rates off J q', as in the noisy runs
@@ -172,7 +177,8 @@ def test_torque_law_members_are_the_single_law_bit_for_bit(rng, space, gains, us
     for i in range(n):
         single = Single(models[i], gains, use_mpc)
         sc = single.CreateDefaultContext()
-        parts = [d, y[i]] + ([z[i]] if gains.has_integral else []) + ([u[i]] if use_mpc else [])
+        parts = ([d, y[i]] + ([z[i]] if gains.has_integral else []) + ([u[i]] if use_mpc else [])
+                 + ([[0.0]] if space == "cartesian" else []))  # sigma_0 not known, as the ensemble's
         single.GetInputPort("inputs").FixValue(sc, np.concatenate(parts))
         assert np.array_equal(_member(tau, i, n), single.GetOutputPort("tau").Eval(sc))
     assert np.abs(tau).max() > 1.0

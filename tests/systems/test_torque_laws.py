@@ -4,6 +4,8 @@ singularity) and the PID integrator."""
 
 from __future__ import annotations
 
+import re
+
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +18,8 @@ from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.urdf import ffsms_urdf
 from ffsms_drake.systems.controllers import FreeFloatingController
 from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant
-from ffsms_drake.systems.torque_laws import DynamicSingularityError, FreeFloatingTorqueLaw
+from ffsms_drake.systems.torque_laws import DynamicSingularityError, FreeFloatingTorqueLaw, free_floating_torque_law
+from tests.helpers import fix_stop_inputs
 
 ROBOTS = Path(__file__).parents[2] / "scenarios" / "robots"
 EE = ("end_effector", [0.0, 0.0, 0.0])
@@ -69,16 +72,18 @@ CASES = [(name, space, kind) for name in ("thesis", "planar4", "spatial7")
 def test_ports_and_tau_against_the_law(rng, name, space, kind):
     law = _law(name, space, kind)
     n, m = law.n, law.m
-    sys = FreeFloatingTorqueLaw(law, use_mpc=kind == "pd+mpc", singularity_threshold=1e-3)
+    sys = free_floating_torque_law(law, use_mpc=kind == "pd+mpc", singularity_threshold=1e-3)
     # a joint-space law reads the plant's joint_measured [q, q'], a Cartesian one the whole vector
     size = 2 * n if space == "joint" else 2 * n + (8 if law.mode == "planar" else 26)
     assert sys.GetInputPort("desired").size() == 3 * m and sys.GetInputPort("measured").size() == size
     assert sys.HasInputPort("integral") == (kind == "pid")
     assert sys.HasInputPort("u_mpc") == (kind == "pd+mpc")
-    assert sys.num_input_ports() == 2 + (kind != "pd")
+    # + the singularity stop's sigma_0 and shortfall (systems.singularity_stop)
+    assert sys.num_input_ports() == 2 + (kind != "pd") + 2 * (space == "cartesian")
     assert sys.GetOutputPort("tau").size() == n and sys.GetOutputPort("error").size() == 2 * m
     ctx = sys.CreateDefaultContext()
     assert ctx.num_continuous_states() == 0 and ctx.num_discrete_state_groups() == 0
+    fix_stop_inputs(sys, ctx)
     q, qdot = _regular_state(rng, name)
     y = _measured(name, q, qdot)[:size]
     d = rng.normal(size=3 * m)
@@ -107,8 +112,9 @@ def test_ports_and_tau_against_the_law(rng, name, space, kind):
 def test_torque_series_equals_the_outputs(rng, name, space, kind):
     law = _law(name, space, kind)
     m = law.m
-    sys = FreeFloatingTorqueLaw(law, use_mpc=kind == "pd+mpc", singularity_threshold=1e-3)
+    sys = free_floating_torque_law(law, use_mpc=kind == "pd+mpc", singularity_threshold=1e-3)
     ctx = sys.CreateDefaultContext()
+    fix_stop_inputs(sys, ctx)
     rows = 5
     states = [_regular_state(rng, name) for _ in range(rows)]
     measured = np.array([_measured(name, q, qd)[:law.layout.size] for q, qd in states])
@@ -132,11 +138,12 @@ def test_torque_series_equals_the_outputs(rng, name, space, kind):
 @pytest.mark.parametrize("port", ["tau", "error"])
 def test_non_finite_measured_raises_with_the_time(rng, bad, port):
     law = _law("planar4", "cartesian", "pd")
-    sys = FreeFloatingTorqueLaw(law, singularity_threshold=1e-3)
+    sys = free_floating_torque_law(law, singularity_threshold=1e-3)
     ctx = sys.CreateDefaultContext()
     ctx.SetTime(1.25)
     y = _measured("planar4", *_regular_state(rng, "planar4"))
     y[9] = bad
+    fix_stop_inputs(sys, ctx)
     sys.GetInputPort("desired").FixValue(ctx, np.zeros(9))
     sys.GetInputPort("measured").FixValue(ctx, y)
     with pytest.raises(FloatingPointError, match=r"non-finite measured signals at t = 1\.250000 s"):
@@ -145,25 +152,57 @@ def test_non_finite_measured_raises_with_the_time(rng, bad, port):
 
 def test_dynamic_singularity_stops_the_cartesian_law(rng):
     law = _law("thesis", "cartesian", "pd")
-    sys = FreeFloatingTorqueLaw(law, singularity_threshold=0.1)
+    sys = free_floating_torque_law(law, singularity_threshold=0.1)
     ctx = sys.CreateDefaultContext()
     ctx.SetTime(2.5)
     sys.GetInputPort("desired").FixValue(ctx, np.zeros(9))
     y = _measured("thesis", np.zeros(3), np.zeros(3))  # the stretched arm
     assert law.singularity_measure(y) < 1e-12
     sys.GetInputPort("measured").FixValue(ctx, y)
-    with pytest.raises(DynamicSingularityError, match=r"t = 2\.500000 s.*q = "):
-        sys.GetOutputPort("tau").Eval(ctx)
+    sys.GetInputPort("shortfall").FixValue(ctx, [0.0])
+    sys.GetInputPort("sigma_0").FixValue(ctx, [1.0])
+    # below the threshold: zero torque (no 1 / det J*), and the shortfall rate threshold - det J* after it
+    assert np.all(sys.GetOutputPort("tau").Eval(ctx) == 0.0)
+    out = sys.GetOutputPort("tau_and_shortfall").Eval(ctx)
+    assert np.all(out[:3] == 0.0) and out[3] == pytest.approx(0.1 - law.signed_singularity_measure(y), abs=1e-15)
+    # nothing integrated yet: the monitor lets the run go on; once the shortfall is, it stops, with the time
+    status = sys.singularity_status(ctx)
+    assert status.severity() == status.Severity.kDidNothing
+    sys.GetInputPort("shortfall").FixValue(ctx, [1e-9])
+    status = sys.singularity_status(ctx)
+    assert status.severity() == status.Severity.kReachedTermination
+    assert re.search(r"t = 2\.500000 s: singularity measure fell to .* \(threshold 0.1\) at q = ", status.message())
     # the error output does not stop: only the torque needs J*^-1
     assert sys.GetOutputPort("error").Eval(ctx).shape == (6,)
-    # at a regular posture the same system computes a torque
+    # at a regular posture the same system computes a torque, with a zero shortfall rate
     q = np.array([0.3, 1.2, -0.8])
     y = _measured("thesis", q, np.zeros(3))
     assert law.singularity_measure(y) > 0.1
     sys.GetInputPort("measured").FixValue(ctx, y)
-    assert np.all(np.isfinite(sys.GetOutputPort("tau").Eval(ctx)))
+    sys.GetInputPort("shortfall").FixValue(ctx, [0.0])
+    sys.GetInputPort("sigma_0").FixValue(ctx, [1.0])
+    tau = sys.GetOutputPort("tau").Eval(ctx)
+    assert np.all(np.isfinite(tau)) and np.any(tau != 0.0)
+    assert np.array_equal(sys.GetOutputPort("tau_and_shortfall").Eval(ctx), np.append(tau, 0.0))
+    assert sys.singularity_status(ctx).severity() == status.Severity.kDidNothing
+    # the measure is det J*, signed: a start at negative det J* runs with sigma_0 = -1 (initialization event)
+    det = np.linalg.det(law.model.J_star(q, law.base_pose(y)))
+    assert sys.GetOutputPort("singularity_measure").Eval(ctx)[0] == pytest.approx(det, rel=1e-12)
+    assert det > 0.1
+    q_neg = np.array([0.3, -1.2, 0.8])
+    y_neg = _measured("thesis", q_neg, np.zeros(3))
+    sys.GetInputPort("measured").FixValue(ctx, y_neg)
+    assert law.signed_singularity_measure(y_neg) < -0.1
+    sys.GetInputPort("sigma_0").FixValue(ctx, [0.0])  # not known: |det J*|
+    assert sys.GetOutputPort("tau_and_shortfall").Eval(ctx)[-1] == 0.0
+    sys.GetInputPort("sigma_0").FixValue(ctx, [-1.0])  # a run that started at negative det J*
+    assert sys.GetOutputPort("tau_and_shortfall").Eval(ctx)[-1] == 0.0
+    # arriving at the positive det J* of q from there means det J* crossed zero: below, no torque
+    sys.GetInputPort("measured").FixValue(ctx, y)
+    out = sys.GetOutputPort("tau_and_shortfall").Eval(ctx)
+    assert np.all(out[:3] == 0.0) and out[3] == pytest.approx(0.1 + det, rel=1e-12)
     # the joint-space law has no singularity check
-    joint = FreeFloatingTorqueLaw(_law("thesis", "joint", "pd"))
+    joint = free_floating_torque_law(_law("thesis", "joint", "pd"))
     jctx = joint.CreateDefaultContext()
     joint.GetInputPort("desired").FixValue(jctx, np.zeros(9))
     joint.GetInputPort("measured").FixValue(jctx, _measured("thesis", np.zeros(3), np.zeros(3))[:6])
@@ -173,13 +212,13 @@ def test_dynamic_singularity_stops_the_cartesian_law(rng):
 def test_refusals():
     law = _law("thesis", "cartesian", "pd")
     with pytest.raises(ValueError, match="singularity_threshold is needed"):
-        FreeFloatingTorqueLaw(law)
+        free_floating_torque_law(law)
     with pytest.raises(ValueError, match="singularity_threshold"):
-        FreeFloatingTorqueLaw(law, singularity_threshold=0.0)
+        free_floating_torque_law(law, singularity_threshold=0.0)
     with pytest.raises(ValueError, match="singularity_threshold is needed"):
         FreeFloatingController(law)
     with pytest.raises(TypeError, match="must be a FreeFloatingLaw"):
-        FreeFloatingTorqueLaw(object(), singularity_threshold=0.1)
+        free_floating_torque_law(object(), singularity_threshold=0.1)
     with pytest.raises(ValueError, match="integral_time_step"):
         FreeFloatingController(_law("thesis", "joint", "pid"), integral_time_step=-0.01)
 
@@ -194,8 +233,9 @@ def test_controller_diagram(rng, name, space, kind):
     assert c.HasOutputPort("integral") == (kind == "pid")
     assert c.GetOutputPort("tau").size() == law.n and c.GetOutputPort("error").size() == 2 * m
     ctx = c.CreateDefaultContext()
-    assert ctx.num_continuous_states() == (m if kind == "pid" else 0)
-    assert ctx.num_discrete_state_groups() == 0
+    # + the singularity stop's shortfall (continuous) and sigma_0 (discrete) in Cartesian space
+    assert ctx.num_continuous_states() == (m if kind == "pid" else 0) + (space == "cartesian")
+    assert ctx.num_discrete_state_groups() == (space == "cartesian")
     q, qdot = _regular_state(rng, name)
     y = _measured(name, q, qdot)[:law.layout.size]
     d = rng.normal(size=3 * m)
@@ -207,11 +247,16 @@ def test_controller_diagram(rng, name, space, kind):
     z = None
     if kind == "pid":
         z = rng.normal(size=m)
-        ctx.SetContinuousState(z)
+        c.set_initial_integral(ctx, z)
         assert np.array_equal(c.GetOutputPort("integral").Eval(ctx), z)
-        # d/dt int e = e, the position half of the error
+        # d/dt int e = e, the position half of the error; the law's shortfall stays 0 at a regular state
         e = law.error(d, y)[:m]
-        assert np.abs(c.EvalTimeDerivatives(ctx).CopyToVector() - e).max() <= 1e-14
+        integ = c.GetSubsystemByName("integral")
+        de = integ.EvalTimeDerivatives(c.GetSubsystemContext(integ, ctx)).CopyToVector()
+        assert np.abs(de - e).max() <= 1e-14
+        if space == "cartesian":
+            sf = c.GetSubsystemByName("law_shortfall")
+            assert np.array_equal(sf.EvalTimeDerivatives(c.GetSubsystemContext(sf, ctx)).CopyToVector(), [0.0])
     assert np.array_equal(c.GetOutputPort("tau").Eval(ctx), law.torque(d, y, z, u))
 
 

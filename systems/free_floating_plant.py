@@ -27,6 +27,7 @@ from ffsms_drake.model.free_floating import (
     apply_inertia_factors,
     parse_into,
 )
+from ffsms_drake.model.model_file import read_model_text
 from ffsms_drake.model.signals import MeasuredLayout
 
 
@@ -245,7 +246,7 @@ def _source(model_file_or_text, file_type):
         file_type = path.suffix.lower().lstrip(".")
         if file_type not in ("urdf", "sdf"):
             raise ModelError(f"{path}: unknown model format '{path.suffix}' (use .urdf or .sdf)")
-    return path.read_text(), path, file_type, str(path)
+    return read_model_text(path), path, file_type, str(path)
 
 
 __all__ = ["FreeFloatingPlant", "measured_size"]

@@ -67,7 +67,7 @@ from scipy.linalg.lapack import dpotrf, dpotrs
 from ffsms_drake.model.arm_model import ArmModel, ModelError
 from ffsms_drake.model.arm_model import check_vector as _vector
 from ffsms_drake.model.inertia_factors import apply_inertia_factors
-from ffsms_drake.model.model_file import _FILE_TYPES, parse_into
+from ffsms_drake.model.model_file import _FILE_TYPES, parse_into, read_model_text
 from ffsms_drake.model.model_tree import (
     _arm_joints,
     _check_masses,
@@ -176,16 +176,21 @@ class FreeFloatingModel(ArmModel):
         if file_type not in _FILE_TYPES:
             raise ModelError(f"{path}: unknown model format '{path.suffix}' (use .urdf or .sdf)")
         plant = MultibodyPlant(time_step=0.0)
-        parse_into(plant, path.read_text(), file_type, str(path), path, package_folder)
-        return cls(plant, base=base, end_effector=end_effector, mode=mode)
+        # its geometry parsed (a SceneGraph kept alive with the model) as the simulated plant's is
+        scene_graph = parse_into(plant, read_model_text(path), file_type, str(path), path, package_folder)
+        model = cls(plant, base=base, end_effector=end_effector, mode=mode)
+        model._scene_graph = scene_graph
+        return model
 
     @classmethod
     def from_string(cls, text: str, file_type: str = "urdf", *, base=None, end_effector=None,
                     mode="spatial", package_folder=None) -> "FreeFloatingModel":
         """Parse URDF (``file_type="urdf"``) or SDFormat (``"sdf"``) text."""
         plant = MultibodyPlant(time_step=0.0)
-        parse_into(plant, text, file_type, f"<{file_type} string>", None, package_folder)
-        return cls(plant, base=base, end_effector=end_effector, mode=mode)
+        scene_graph = parse_into(plant, text, file_type, f"<{file_type} string>", None, package_folder)
+        model = cls(plant, base=base, end_effector=end_effector, mode=mode)
+        model._scene_graph = scene_graph
+        return model
 
     # ---- properties ----------------------------------------------------------------------
     @property

@@ -1,9 +1,14 @@
 """Reading a robot file into a MultibodyPlant: URDF or SDFormat text, with its inertias checked.
 
-``parse_into`` refuses (``ModelError``, one line) text that does not parse and a link whose
-``<inertial>`` is not a physical rigid body (a non-positive mass, a non-symmetric or
-non-positive-definite inertia, principal moments that break the triangle inequality), which
-Drake would only warn about and replace, then adds the models with Drake's Parser.
+``parse_into`` refuses (``ModelError``, one line naming the file and the element) text that
+does not parse, a link whose ``<inertial>`` is not a physical rigid body (a non-positive mass,
+a non-symmetric or non-positive-definite inertia, principal moments that break the triangle
+inequality), which Drake would only warn about and replace, and a visual or collision shape
+with a zero, negative or non-finite dimension, which Drake's geometry constructors abort on
+(pydrake raises that as SystemExit, past every ``except Exception``); then it adds the models
+with Drake's Parser on a plant registered with a SceneGraph, so the geometry is parsed (and a
+missing mesh refused) by every reader, as in the simulated plant. ``read_model_text`` refuses a
+file that is not UTF-8 text (a binary file, another encoding).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import SceneGraph
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
@@ -75,9 +81,79 @@ def _check_inertias(root: ET.Element, file_type: str, source: str) -> None:
             raise ModelError(f"{source}: link '{link.get('name')}' {problem}")
 
 
+def read_model_text(path: Path) -> str:
+    """The text of a model file (ModelError when it is not UTF-8 text, e.g. a binary file)."""
+    data = Path(path).read_bytes()
+    if b"\0" in data:
+        raise ModelError(f"{path}: is a binary file, not URDF or SDFormat text (a NUL byte at offset "
+                         f"{data.index(bytes(1))})")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ModelError(f"{path}: is not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start}); "
+                         "URDF and SDFormat files are UTF-8") from None
+
+
+# Each shape's dimensions as Drake's constructors check them: (URDF attributes, SDFormat child
+# elements, whether 0 is allowed). URDF's <box size> and SDFormat's <box><size> are 3 numbers;
+# URDF's capsule and ellipsoid are Drake's extensions (<drake:capsule>, namespace stripped).
+_SHAPES = {
+    "box": (("size",), ("size",), False),
+    "cylinder": (("radius", "length"), ("radius", "length"), False),
+    "sphere": (("radius",), ("radius",), True),  # Drake's Sphere takes radius 0 (a point)
+    "capsule": (("radius", "length"), ("radius", "length"), False),
+    "ellipsoid": (("a", "b", "c"), ("radii",), False),
+}
+
+
+def _local(tag) -> str:
+    """An element's tag without its namespace ({uri}capsule, drake:capsule -> capsule)."""
+    return str(tag).rsplit("}", 1)[-1].rsplit(":", 1)[-1]
+
+
+def _shape_problem(shape: ET.Element, file_type: str) -> str | None:
+    """Why a <geometry>'s shape has dimensions Drake refuses, or None."""
+    attrs, subs, zero_ok = _SHAPES[_local(shape.tag)]
+    if file_type == "urdf":
+        items = [(a, shape.get(a)) for a in attrs]
+    else:
+        items = [(k, shape.findtext(k)) for k in subs]
+    for key, text in items:
+        if text is None:
+            continue  # the parser reports a missing dimension itself, with its line
+        try:
+            values = [float(x) for x in text.split()]
+        except ValueError:
+            return f"{key} '{text}' is not numbers"
+        if not values or not all(math.isfinite(v) and (v > 0 or (zero_ok and v == 0)) for v in values):
+            rule = ">= 0" if zero_ok else "> 0"
+            return f"{key} '{text.strip()}' (every dimension must be finite and {rule})"
+    return None
+
+
+def _check_geometry(root: ET.Element, file_type: str, source: str) -> None:
+    """Refuse a visual or collision shape with a dimension Drake's geometry would abort on."""
+    for link in root.iter("link"):
+        for kind in ("visual", "collision"):
+            for element in link.findall(kind):
+                geometry = element.find("geometry")
+                for shape in (() if geometry is None else geometry):
+                    if _local(shape.tag) in _SHAPES:
+                        problem = _shape_problem(shape, file_type)
+                        if problem:
+                            name = f" '{element.get('name')}'" if element.get("name") else ""
+                            raise ModelError(f"{source}: link '{link.get('name')}' <{kind}>{name} "
+                                             f"<{_local(shape.tag)}>: {problem}")
+
+
 def parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
-                path: Path | None = None, package_folder=None) -> None:
-    """Check ``text`` (XML, inertias) and add its models to ``plant`` with Drake's Parser."""
+                path: Path | None = None, package_folder=None) -> SceneGraph | None:
+    """Check ``text`` (XML, inertias, shapes) and add its models to ``plant`` with Drake's Parser.
+
+    A plant not yet registered with a SceneGraph is registered with a new one, so the file's
+    geometry is read exactly as the simulated plant reads it; that SceneGraph is returned (the
+    caller keeps it alive as long as the plant: the plant holds no reference), else None.
+    """
     if file_type not in _FILE_TYPES:
         raise ModelError(f"file_type must be one of {_FILE_TYPES}, got {file_type!r}")
     try:
@@ -85,6 +161,11 @@ def parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
     except ET.ParseError as e:
         raise ModelError(f"{source} does not parse: {e}") from None
     _check_inertias(root, file_type, source)
+    _check_geometry(root, file_type, source)
+    scene_graph = None
+    if not plant.geometry_source_is_registered():
+        scene_graph = SceneGraph()
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
     parser = Parser(plant)
     # package:// URIs: an explicit folder is searched for package.xml files; otherwise the packages
     # that enclose the file (each package.xml in its folder or above, the ROS layout). Scanning the
@@ -104,3 +185,6 @@ def parse_into(plant: MultibodyPlant, text: str, file_type: str, source: str,
             parser.AddModelsFromString(text, file_type)
     except RuntimeError as e:
         raise ModelError(f"{source} does not parse: {_one_line(e)}") from None
+    except SystemExit as e:  # a Drake assertion (DRAKE_DEMAND) the checks above did not foresee
+        raise ModelError(f"{source}: Drake refuses an element: {_one_line(e)}") from None
+    return scene_graph

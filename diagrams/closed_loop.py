@@ -32,6 +32,7 @@ from ffsms_drake.diagrams.loop_config import LoopConfig
 from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output, logged, read_logs
 from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, loop_start
 from ffsms_drake.diagrams.plants import make_plant
+from ffsms_drake.diagrams.run_guard import make_guard
 from ffsms_drake.model.signals import THESIS_LAYOUT, MeasuredLayout, tracking_error
 from ffsms_drake.systems.controllers import (
     CartesianController,
@@ -115,7 +116,7 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     cfg.validate()
     c = cfg.controller
     builder = DiagramBuilder()
-    h = {"law": None, "plant_params": None, "model_params": None, "gains": cfg.gains()}
+    h = {"law": None, "plant_params": None, "model_params": None, "gains": cfg.gains(), "guard": None}
     zoh = c.sampling == "zoh"
     integral_step = c.mpc.dt if zoh else None
     if cfg.is_thesis_arm:
@@ -135,6 +136,8 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
 
             raise ConfigError(f"robot: {e}") from e
         plant = builder.AddNamedSystem("plant", fp)
+        # the file's collision geometry and joint limits: a Simulator monitor (``run_guard``)
+        h["guard"] = make_guard(cfg, fp)
         start = loop_start(cfg, fp.model)
         plant, measured, ctrl, layout, recomputable = _file_parts(cfg, h, builder, start, integral_step, plant)
     h["plant"], h["start"], h["layout"] = plant, start, MeasuredLayout(layout.n, layout.mode)
@@ -259,6 +262,11 @@ def run_loop(diagram, handles, config: LoopConfig, start=None, *, on_simulator=N
     """
     sim = Simulator(diagram)
     ApplySimulatorConfig(config.simulator_config(), sim)
+    guard = handles.get("guard")
+    if guard is not None:
+        guard.reset()
+        if guard.active:
+            sim.set_monitor(guard)
     if on_simulator is not None:
         on_simulator(sim)
     ctx = sim.get_mutable_context()
@@ -292,6 +300,8 @@ def run_loop(diagram, handles, config: LoopConfig, start=None, *, on_simulator=N
         hctx.SetDiscreteState(hold.get_input_port().Eval(hctx))
     sim.Initialize()
     sim.AdvanceTo(config.t_final)
+    if guard is not None:
+        guard.raise_if_stopped()  # a self-collision or a joint limit ended the run early
     return sim, ctx
 
 
@@ -366,6 +376,7 @@ def simulate_built(diagram, h, config: LoopConfig, *, initial_state=None, on_sim
         axis_names=axis_names(config, joints, space), space=space, singularity_threshold=start.singularity_threshold,
         estimate=logged(h, ctx, "log_estimate"), covariance=logged(h, ctx, "log_covariance"),
         nis=logged(h, ctx, "log_nis"), nmpc_stats=nmpc_stats, solve_times=solve_times, tube_e_max=tube_e_max,
+        contact_and_limits=h["guard"].summary() if h.get("guard") is not None else None,
     )
 
 

@@ -154,7 +154,20 @@ def auto_simulator(cfg) -> SimulatorConfig:
       A faster loop gets a proportionally shorter step: 1/128 s up to the
       thesis's omega_n = 7.532 rad/s, halved for each doubling of omega_n
       beyond it. Set ``simulator`` for error control (an unusual, fast-changing loop).
+    * A file robot with ``robot.self_collision: simulate``: the same largest step, but
+      error-controlled RK3 at accuracy 1e-8, since contact forces are stiff (a fixed step of
+      1/128 s turns the first contact into NaN).
     """
+    sim = _auto_simulator(cfg)
+    robot = getattr(cfg, "robot", None)
+    if robot is not None and not robot.is_thesis_arm and robot.self_collision == "simulate":
+        return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-8, max_step_size=sim.max_step_size,
+                               use_error_control=True)
+    return sim
+
+
+def _auto_simulator(cfg) -> SimulatorConfig:
+    """:func:`auto_simulator` without contact."""
     periods = []
     if cfg.controller.sample_period() is not None:
         periods.append(cfg.controller.sample_period())

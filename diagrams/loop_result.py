@@ -95,6 +95,8 @@ class LoopResult:
     solve_times: np.ndarray | None = None
     # the tube MPC's error constraint per axis (SI; its designs' e_max), or None
     tube_e_max: np.ndarray | None = None
+    # a file robot: what its collision geometry and joint limits did (``run_guard.RunGuard.summary``)
+    contact_and_limits: dict | None = None
 
     def signal(self, name: str) -> np.ndarray:
         """The measured signal ``name`` over the run (the plant's true output), e.g. "theta0"."""

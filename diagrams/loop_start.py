@@ -24,6 +24,8 @@ from ffsms_drake.model.kinematics import (
     jacobian,
     momentum_drift,
 )
+from ffsms_drake.model.joint_limits import LIMIT_SLACK, joint_limits
+from ffsms_drake.planning.path_check import quintic_limit_exit
 from ffsms_drake.planning.quintic import QuinticTrajectory
 
 
@@ -132,6 +134,17 @@ def prismatic_flags(model: FreeFloatingModel) -> list:
     return [model.plant.GetJointByName(j).type_name() == "prismatic" for j in model.joint_names]
 
 
+def _refuse_beyond_limits(traj: QuinticTrajectory, t_end: float, limits) -> None:
+    """ConfigError naming the joint, the limit and the time where a joint path leaves the file's
+    limits (``robot.joint_limits: refuse``), before anything runs."""
+    exit_ = quintic_limit_exit(traj, t_end, limits.lower, limits.upper, LIMIT_SLACK) if limits.any else None
+    if exit_ is not None:
+        t, i, side = exit_
+        raise ConfigError(f"trajectory: the planned path takes joint '{limits.names[i]}' beyond its "
+                          f"{limits.limit_text(i, side)} at t = {t:.6f} s (robot.joint_limits: refuse; "
+                          "report to run it anyway)")
+
+
 def _file_start(cfg: LoopConfig, plant_model: FreeFloatingModel) -> LoopStart:
     tr = cfg.trajectory
     pris = prismatic_flags(plant_model)
@@ -144,6 +157,8 @@ def _file_start(cfg: LoopConfig, plant_model: FreeFloatingModel) -> LoopStart:
         start, end = tr.boundary(False)
         q0 = cfg.joint_si(start, pris)
         traj = QuinticTrajectory.from_boundary(tr.t_f, q0, cfg.joint_si(end, pris))
+        if cfg.robot.joint_limits == "refuse":
+            _refuse_beyond_limits(traj, max(cfg.t_final, tr.t_f), joint_limits(plant_model))
     else:
         q0 = cfg.joint_si(tr.q0, pris)
         pose0 = plant_model.end_effector_pose(q0, base_att)

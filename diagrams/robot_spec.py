@@ -19,6 +19,9 @@ from ffsms_drake.model.parameters import FFSMSParameters
 Optional = typing.Optional
 
 ROBOT_MODES = ("planar", "spatial")
+#: ``robot.self_collision`` and ``robot.joint_limits`` (``diagrams.run_guard`` acts on them)
+SELF_COLLISION_MODES = ("ignore", "stop", "simulate")
+JOINT_LIMIT_MODES = ("refuse", "report", "ignore")
 
 
 def _nominal(name):
@@ -89,6 +92,15 @@ class RobotConfig:
     and ``inertia_factors`` ({link: factor > 0}: the simulated links' masses and rotational
     inertias scaled, Eq. (5-15); empty: the file's values). Neither ``thesis_arm`` nor ``file``:
     the thesis's arm with the Table 5-1 parameters.
+
+    What the file's collision geometry and joint limits do (``diagrams.run_guard``; the thesis's
+    arm has neither, so they change nothing there): ``self_collision`` ignore (filtered out of
+    contact, links pass through each other), stop (default: the run ends naming the two bodies,
+    the time and the configuration when their signed distance falls below
+    ``collision_margin``, m, default 0: touching) or simulate (Drake's contact model acts between
+    the links). ``joint_limits`` refuse (default: a planned path beyond a limit is refused before
+    the run, and the run ends when a joint goes beyond one), report (the run goes on; its metrics
+    give the worst excursion per joint) or ignore.
     """
 
     thesis_arm: Optional[ThesisArmConfig] = None
@@ -97,6 +109,9 @@ class RobotConfig:
     end_effector: EndEffectorConfig = dataclasses.field(default_factory=EndEffectorConfig)
     mode: Optional[str] = None
     inertia_factors: dict[str, float] = dataclasses.field(default_factory=dict)
+    self_collision: str = "stop"
+    collision_margin: float = 0.0
+    joint_limits: str = "refuse"
 
     @property
     def is_thesis_arm(self) -> bool:
@@ -124,6 +139,12 @@ class RobotConfig:
         for link, f in self.inertia_factors.items():
             if not (math.isfinite(f) and f > 0):
                 bad(f"robot.inertia_factors.{link}", f"must be a finite number > 0, got {f}")
+        if self.self_collision not in SELF_COLLISION_MODES:
+            bad("robot.self_collision", f"must be one of {', '.join(SELF_COLLISION_MODES)}, got {self.self_collision!r}")
+        if not (math.isfinite(self.collision_margin) and self.collision_margin >= 0):
+            bad("robot.collision_margin", f"must be a finite distance >= 0 (m), got {self.collision_margin}")
+        if self.joint_limits not in JOINT_LIMIT_MODES:
+            bad("robot.joint_limits", f"must be one of {', '.join(JOINT_LIMIT_MODES)}, got {self.joint_limits!r}")
         if self.is_thesis_arm:
             if self.resolved_mode != "planar":
                 bad("robot.mode", "the thesis's arm is planar")

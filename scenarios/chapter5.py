@@ -145,6 +145,9 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
             first, r = next(iter(results.values())), scenario.base.robot
             metrics.update(robot={"file": r.file, "mode": r.resolved_mode, "joints": list(first.joint_names),
                                   "end_effector": r.end_effector.link}, space=space)
+            if first.contact_and_limits is not None:  # what the file's collision geometry and limits did
+                metrics["robot"]["contact_and_limits"] = {k: v for k, v in first.contact_and_limits.items()
+                                                          if k != "worst_excursion"}
             metrics.update(_summary(results))
             robot.write_figures(results, put, scenario.name)
             if path_check is not None:

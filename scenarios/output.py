@@ -19,6 +19,9 @@ def metrics_of(results: dict) -> dict:
             st = np.asarray(r.solve_times, float)
             m["nmpc"]["solve_time_s"] = ({"median": float(np.median(st)), "p95": float(np.percentile(st, 95)),
                                           "max": float(st.max()), "count": int(st.size)} if st.size else None)
+        worst = (getattr(r, "contact_and_limits", None) or {}).get("worst_excursion")
+        if worst:  # ``robot.joint_limits: report``: how far past the file's limits each joint went
+            m["joint_limit_excursion"] = worst
         out[name] = m
     return out
 

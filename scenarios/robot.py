@@ -53,7 +53,9 @@ def load_robot_scenario(name_or_path) -> ScenarioConfig:
 
 
 def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | None:
-    """Refuse, before anything is written, a Cartesian path that meets a dynamic singularity.
+    """Refuse, before anything is written, a Cartesian path that meets a dynamic singularity, brings
+    two links together (``robot.self_collision: stop``) or leaves a joint limit (``robot.joint_limits:
+    refuse``); a joint-space path's limits are checked exactly where the loop starts (``loop_start``).
 
     The planned path is followed as a perfect controller would follow it: the same loop with the
     plant's own model (its inertia factors and momentum), PD gains, no disturbance and no noise,
@@ -68,6 +70,7 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
     base = scenario.base
     if base.trajectory.space != "cartesian":
         return None
+    from ffsms_drake.diagrams.run_guard import JointLimitError, SelfCollisionError
     from ffsms_drake.systems.controllers import DynamicSingularityError
 
     cfg = copy.deepcopy(base)
@@ -82,6 +85,8 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
         result = simulate(cfg)
     except DynamicSingularityError as e:
         raise ConfigError(f"trajectory: the planned path meets a {e}") from e
+    except (SelfCollisionError, JointLimitError) as e:  # the path itself, tracked perfectly
+        raise ConfigError(f"trajectory: the planned path, tracked perfectly, ends in a {e}") from e
     model = file_model(cfg, cfg.robot.inertia_factors)
     n = model.n
     every = max(1, len(result.t) // 400)

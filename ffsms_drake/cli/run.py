@@ -92,9 +92,16 @@ def _animate_mode(args):
 
 def _print_run(name, target, m) -> None:
     print(f"{name}: wrote {target}", flush=True)
+    contact = m.get("robot", {}).get("contact_and_limits") if isinstance(m.get("robot"), dict) else None
+    if contact and contact.get("filtered_collision_geometries"):
+        print(f"  self_collision: ignore: {contact['filtered_collision_geometries']} collision geometries "
+              "filtered out of contact (links pass through each other)", flush=True)
     for run_name, c in m.get("controllers", {}).items():
         e = ", ".join(f"{x:.3e}" for x in c["max_abs_error"])
         print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s", flush=True)
+        for joint, w in c.get("joint_limit_excursion", {}).items():
+            print(f"  {'':20s} joint {joint} went {w['beyond']:.6g} {w['unit']} beyond its {w['side']} limit "
+                  f"(worst at t = {w['t_s']:.3f} s; joint_limits: report)", flush=True)
 
 
 def _controllers(args):

@@ -86,3 +86,39 @@ def predict_cartesian_path(params: FFSMSParameters, trajectory: QuinticTrajector
             f"predicted q = ({qe[0]:.2f}, {qe[1]:.2f}, {qe[2]:.2f}) deg, desired pose "
             f"({pose[0]:.4f} m, {pose[1]:.4f} m, {np.degrees(pose[2]):.2f} deg)")
     return PathCheck(t=sol.t, q=q, theta0=th, det_J_star=dets)
+
+
+def quintic_limit_exit(trajectory: QuinticTrajectory, t_end: float, lower, upper, slack: float = 0.0):
+    """Where a joint-space quintic first leaves position limits over [0, t_end], or None.
+
+    Exact: each axis's crossing times are the real roots of p(t) - limit on [0, t_f] (and, past
+    t_f, of the line the trajectory continues on), the first one where the path goes beyond the
+    limit by more than ``slack``. Returns (time s, joint index, side +1 upper / -1 lower).
+    """
+    c = np.atleast_2d(trajectory.coefficients)
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    t_f = min(trajectory.t_f, t_end)
+    first = None
+    for i in range(c.shape[1]):
+        for side, limit in ((1, upper[i]), (-1, lower[i])):
+            if not np.isfinite(limit):
+                continue
+            def beyond(t, i=i, side=side, limit=limit):
+                return side * (trajectory.evaluate(t)[0][i] - limit) > slack
+            poly = c[:, i].copy()
+            poly[0] -= limit + side * slack
+            roots = np.roots(poly[::-1]) if np.any(poly[1:]) else np.array([])
+            times = sorted([0.0] + [float(r.real) for r in roots
+                                    if abs(r.imag) < 1e-9 and 0.0 <= r.real <= t_f])
+            if t_end > trajectory.t_f:
+                p_f, v_f, _ = trajectory.evaluate(trajectory.t_f)
+                if v_f[i] != 0.0:
+                    t_line = trajectory.t_f + (limit + side * slack - p_f[i]) / v_f[i]
+                    if trajectory.t_f <= t_line <= t_end:
+                        times.append(float(t_line))
+                times.append(float(t_end))
+            # a root where the path only touches the limit is not an exit: check just after it
+            hit = next((t for t in times if beyond(t) or beyond(min(t + 1e-9, t_end))), None)
+            if hit is not None and (first is None or hit < first[0]):
+                first = (hit, i, side)
+    return first

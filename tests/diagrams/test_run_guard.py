@@ -171,3 +171,22 @@ def test_limits_are_read_from_the_file_and_continuous_joints_have_none(tmp_path)
     limits = joint_limits(FreeFloatingModel.from_string(LIMITED, end_effector=("link2", [0, 0, 0]), mode="planar"))
     assert limits.names == ("q1", "q2") and np.isinf(limits.lower[0]) and np.isinf(limits.upper[0])
     assert np.degrees([limits.lower[1], limits.upper[1]]) == pytest.approx([-30.0, 100.0])
+
+
+def test_a_cartesian_path_into_the_base_is_refused_by_the_path_check(tmp_path):
+    """A 3-joint version of the robot driven, in Cartesian space, to the system CM (inside the base):
+    the perfect-tracking path check stops on the collision, before anything is written."""
+    from ffsms_drake.scenarios.robot import check_robot_scenario
+    from ffsms_drake.scenarios.scenario import load_scenario
+
+    link3 = ('<link name="link3"><inertial><origin xyz="0.15 0 0"/><mass value="3"/><inertia ixx="0.01" iyy="0.03" '
+             'izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="q3" type="continuous"><parent '
+             'link="link2"/><child link="link3"/><origin xyz="1.0 0 0"/><axis xyz="0 0 1"/></joint></robot>')
+    (tmp_path / "fold3.urdf").write_text(FOLD.replace("</robot>", link3))
+    (tmp_path / "cart.yaml").write_text(
+        "name: cart\nbase:\n  robot: {file: fold3.urdf, mode: planar, end_effector: {link: link3, offset: [0.3, 0, 0]}}\n"
+        "  trajectory: {space: cartesian, q0: [0, 120, 0], end: [0.0, 0.0, 120.0], t_f: 2.0}\n  t_final: 2.0\n"
+        "controllers:\n  pd: {kind: pd}\n")
+    with pytest.raises(ConfigError, match=r"^trajectory: the planned path, tracked perfectly, ends in a self-collision: "
+                       r"bodies 'base' and 'link2' .* at t = 0\.[0-9]+ s, q = \["):
+        check_robot_scenario(load_scenario(tmp_path / "cart.yaml"))

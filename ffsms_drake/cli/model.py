@@ -68,11 +68,17 @@ def robot_report(model, q_deg, qdot_deg) -> dict:
     """The general model's quantities at (q, q') for ``model --robot`` (degrees at this edge).
 
     Keys: ``H_star`` (n x n, SI), ``J_star`` (3 x n planar: x, y, theta of the end-effector;
-    6 x n spatial: angular then linear velocity, world frame), ``singularity_measure``, and
-    ``base_velocity`` (the base twist that zero momentum implies for the joint rates).
+    6 x n spatial: angular then linear velocity, world frame), ``singularity_measure``,
+    ``base_velocity`` (the base twist that zero momentum implies for the joint rates), and what a
+    run's ``robot.self_collision`` and ``robot.joint_limits`` act on: ``collision_geometries``
+    (their number) and ``joint_limits`` ({joint: [lower, upper]} in deg or m, null: none).
     """
+    from ffsms_drake.model.joint_limits import joint_limits
+
     q, qdot = np.radians(q_deg), np.radians(qdot_deg)
     return {
+        "collision_geometries": int(model.plant.num_collision_geometries()),
+        "joint_limits": joint_limits(model).finite(),
         "mode": model.mode,
         "joint_names": list(model.joint_names),
         "q_deg": [float(x) for x in q_deg],
@@ -108,6 +114,10 @@ def _run_robot(args) -> int:
     print(_fmt_matrix("J*", r["J_star"]))
     print(f"singularity measure = {r['singularity_measure']:.9g}")
     print(f"base velocity for q' = {r['qdot_deg_s']} deg/s: [{', '.join(f'{x:.6g}' for x in r['base_velocity'])}]")
+    limits = ", ".join(f"{j} [{'-inf' if lo is None else f'{lo:.6g}'}, {'inf' if hi is None else f'{hi:.6g}'}]"
+                       for j, (lo, hi) in r["joint_limits"].items()) or "none"
+    print(f"collision geometries: {r['collision_geometries']} (robot.self_collision acts on them); "
+          f"joint limits (deg, m): {limits}")
     return 0
 
 

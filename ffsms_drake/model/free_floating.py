@@ -115,6 +115,7 @@ class FreeFloatingModel(ArmModel):
         if plant.time_step() != 0.0:
             raise ModelError(f"plant must be continuous (time_step 0), got {plant.time_step()}")
         self._mode, self._plant = mode, plant
+        self._scene_graph = None  # from_file / from_string: the SceneGraph of the plant's geometry, kept alive
         plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
         bodies = [plant.get_body(BodyIndex(i)) for i in range(1, plant.num_bodies())]
         if not bodies:

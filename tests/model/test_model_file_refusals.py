@@ -97,3 +97,18 @@ def test_run_refuses_a_zero_box_robot_scenario_with_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"{path}: link 'b' <visual> <box>" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_model_robot_reports_the_collision_geometry_and_the_limits_a_run_acts_on(tmp_path, capsys):
+    import json
+
+    path = tmp_path / "r.urdf"
+    path.write_text(_urdf('<collision><geometry><sphere radius="0.1"/></geometry></collision>')
+                    .replace('type="continuous">', 'type="revolute"><limit lower="-0.5" upper="1.0" effort="1" velocity="1"/>'))
+    assert main(["model", "--robot", str(path), "--mode", "planar", "--q", "10", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["collision_geometries"] == 1
+    assert r["joint_limits"]["j"] == pytest.approx([-28.64788975654116, 57.29577951308232])
+    assert main(["model", "--robot", str(path), "--mode", "planar", "--q", "10"]) == 0
+    assert "collision geometries: 1 (robot.self_collision acts on them); joint limits (deg, m): j [-28.6479, 57.2958]" \
+        in capsys.readouterr().out

@@ -262,13 +262,13 @@ def run_loop(diagram, handles, config: LoopConfig, start=None, *, on_simulator=N
     """
     sim = Simulator(diagram)
     ApplySimulatorConfig(config.simulator_config(), sim)
+    if on_simulator is not None:
+        on_simulator(sim)
     guard = handles.get("guard")
     if guard is not None:
         guard.reset()
-        if guard.active:
-            sim.set_monitor(guard)
-    if on_simulator is not None:
-        on_simulator(sim)
+        if guard.active:  # after the caller's hook, keeping a monitor it may have set
+            sim.set_monitor(guard.after(sim.get_monitor()))
     ctx = sim.get_mutable_context()
     if seed is not None:
         diagram.SetRandomContext(ctx, RandomGenerator(int(seed)))

@@ -143,6 +143,9 @@ class RobotConfig:
             bad("robot.self_collision", f"must be one of {', '.join(SELF_COLLISION_MODES)}, got {self.self_collision!r}")
         if not (math.isfinite(self.collision_margin) and self.collision_margin >= 0):
             bad("robot.collision_margin", f"must be a finite distance >= 0 (m), got {self.collision_margin}")
+        if self.collision_margin > 0 and self.self_collision != "stop":
+            bad("robot.collision_margin", f"is the distance at which self_collision: stop ends a run; it does "
+                f"nothing with self_collision: {self.self_collision}")
         if self.joint_limits not in JOINT_LIMIT_MODES:
             bad("robot.joint_limits", f"must be one of {', '.join(JOINT_LIMIT_MODES)}, got {self.joint_limits!r}")
         if self.is_thesis_arm:

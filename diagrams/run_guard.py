@@ -112,6 +112,18 @@ class RunGuard:
                 return EventStatus.ReachedTermination(self._fp, str(self.stopped))
         return EventStatus.Succeeded()
 
+    def after(self, other):
+        """This monitor, run after ``other`` (another monitor, or None: this one alone); the first
+        that does not succeed ends the step's check."""
+        if other is None:
+            return self
+
+        def both(root_context):
+            status = other(root_context)
+            return status if status.severity() != EventStatus.Severity.kSucceeded else self(root_context)
+
+        return both
+
     def _check_limits(self, t, q):
         exc = self.limits.excursion(q)
         worse = np.abs(exc) > np.abs(self._worst)

@@ -55,6 +55,19 @@ def test_stop_is_the_default_and_names_the_two_bodies_the_time_and_the_configura
     assert "\n" not in str(e.value)
 
 
+def test_a_callers_own_monitor_is_kept_beside_the_guard(tmp_path):
+    from pydrake.systems.framework import EventStatus
+
+    seen = []
+
+    def hook(sim):
+        sim.set_monitor(lambda ctx: seen.append(ctx.get_time()) or EventStatus.Succeeded())
+
+    with pytest.raises(SelfCollisionError):
+        simulate(_config(tmp_path), on_simulator=hook)
+    assert 1.0 < seen[-1] < 2.0  # it ran at every step up to the stop
+
+
 def test_a_margin_stops_earlier_before_contact(tmp_path):
     with pytest.raises(SelfCollisionError, match=r"signed distance 0\.0[0-9]+ m < margin 0\.1 m at t = 1\.[0-9]+ s") as e:
         simulate(_config(tmp_path, collision_margin=0.1))
@@ -124,6 +137,8 @@ def test_contact_forces_are_internal_the_total_momentum_is_kept(tmp_path):
     (dict(self_collision="off"), "robot.self_collision: must be one of ignore, stop, simulate, got 'off'"),
     (dict(collision_margin=-0.01), "robot.collision_margin: must be a finite distance >= 0 (m), got -0.01"),
     (dict(joint_limits="warn"), "robot.joint_limits: must be one of refuse, report, ignore, got 'warn'"),
+    (dict(self_collision="ignore", collision_margin=0.01), "robot.collision_margin: is the distance at which "
+     "self_collision: stop ends a run; it does nothing with self_collision: ignore"),
 ])
 def test_bad_modes_are_refused_naming_the_field(tmp_path, robot, fragment):
     with pytest.raises(ConfigError) as e:

@@ -18,13 +18,13 @@ from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.control.task_space import rotation_vector
 from ffsms_drake.diagrams.loop_config import LoopConfig
 from ffsms_drake.model.free_floating import FreeFloatingModel, ModelError
+from ffsms_drake.model.joint_limits import LIMIT_SLACK, joint_limits
 from ffsms_drake.model.kinematics import (
     UnreachablePoseError,
     inverse_kinematics,
     jacobian,
     momentum_drift,
 )
-from ffsms_drake.model.joint_limits import LIMIT_SLACK, joint_limits
 from ffsms_drake.planning.path_check import quintic_limit_exit
 from ffsms_drake.planning.quintic import QuinticTrajectory
 

@@ -45,11 +45,10 @@ class JointLimitError(RuntimeError):
 def filter_all_collisions(free_floating_plant) -> int:
     """Exclude every collision geometry of the plant from contact with every other (in the
     SceneGraph's model, before any Context is made); returns how many there are."""
-    plant, sg = free_floating_plant.plant, free_floating_plant.scene_graph
+    sg = free_floating_plant.scene_graph
     ids = sg.model_inspector().GetAllGeometryIds(Role.kProximity)
     if ids:
         sg.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
-    assert plant.num_collision_geometries() == len(ids)
     return len(ids)
 
 

@@ -37,17 +37,18 @@ LIMITED = FOLD.replace(_JOINT2, '<joint name="q2" type="revolute"><limit lower="
                        'upper="1.7453292519943295" effort="100" velocity="10"/>')
 
 
-def _config(tmp_path, text=FOLD, end=170.0, t_f=2.0, **robot):
+def _config(tmp_path, text=FOLD, end=170.0, t_f=2.0, mode="planar", **robot):
     path = tmp_path / "fold.urdf"
     path.write_text(text)
-    data = dict(robot=dict(file=str(path), mode="planar", end_effector=dict(link="link2", offset=[1.0, 0, 0]), **robot),
+    data = dict(robot=dict(file=str(path), mode=mode, end_effector=dict(link="link2", offset=[1.0, 0, 0]), **robot),
                 trajectory=dict(space="joint", start=[0.0, 0.0], end=[0.0, end], t_f=t_f), t_final=t_f,
                 controller=dict(kind="pd"))
     return load_loop_config(data=yaml.safe_dump(data))
 
 
-def test_stop_is_the_default_and_names_the_two_bodies_the_time_and_the_configuration(tmp_path):
-    cfg = _config(tmp_path)
+@pytest.mark.parametrize("mode", ["planar", "spatial"])
+def test_stop_is_the_default_and_names_the_two_bodies_the_time_and_the_configuration(tmp_path, mode):
+    cfg = _config(tmp_path, mode=mode)
     assert cfg.robot.self_collision == "stop" and cfg.robot.collision_margin == 0.0
     with pytest.raises(SelfCollisionError, match=r"^self-collision: bodies 'base' and 'link2' at signed distance "
                        r"-[0-9.e-]+ m < margin 0 m at t = 1\.[0-9]+ s, q = \[.* deg, 14[3-5]\.[0-9]+ deg\]") as e:

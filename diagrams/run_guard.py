@@ -52,6 +52,20 @@ def filter_all_collisions(free_floating_plant) -> int:
     return len(ids)
 
 
+def closest_pair(plant, plant_context, margin: float):
+    """(body A, body B, signed distance m) of the closest pair of bodies closer than ``margin``
+    (SceneGraph ``ComputeSignedDistancePairwiseClosestPoints``, the pairs Drake does not filter),
+    or None. ``plant_context``: the plant's in a diagram that connects it to its SceneGraph."""
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    pairs = [p for p in query.ComputeSignedDistancePairwiseClosestPoints(max_distance=margin) if p.distance < margin]
+    if not pairs:
+        return None
+    p = min(pairs, key=lambda p: p.distance)
+    inspector = query.inspector()
+    a, b = (plant.GetBodyFromFrameId(inspector.GetFrameId(g)).name() for g in (p.id_A, p.id_B))
+    return a, b, float(p.distance)
+
+
 class RunGuard:
     """The monitor of one file robot's loop: self-collision and joint limits (module docstring).
 
@@ -97,19 +111,35 @@ class RunGuard:
             if status is not None:
                 return status
         if self._watch_collisions:
-            query = self._plant.get_geometry_query_input_port().Eval(pc)
-            pairs = query.ComputeSignedDistancePairwiseClosestPoints(max_distance=max(self.margin, 0.0))
-            close = [p for p in pairs if p.distance < self.margin]
-            if close:
-                p = min(close, key=lambda p: p.distance)
-                inspector = query.inspector()
-                a, b = (self._plant.GetBodyFromFrameId(inspector.GetFrameId(g)).name() for g in (p.id_A, p.id_B))
+            close = closest_pair(self._plant, pc, self.margin)
+            if close is not None:
+                a, b, distance = close
                 self.stopped = SelfCollisionError(
-                    f"self-collision: bodies '{a}' and '{b}' at signed distance {p.distance:.6g} m < margin "
+                    f"self-collision: bodies '{a}' and '{b}' at signed distance {distance:.6g} m < margin "
                     f"{self.margin:g} m at t = {t:.6f} s, q = {self._configuration(q)} "
                     "(robot.self_collision: stop; ignore or simulate to run through)")
                 return EventStatus.ReachedTermination(self._fp, str(self.stopped))
         return EventStatus.Succeeded()
+
+    def path_collision(self, trajectory, t_end: float, step: float = 1.0 / 256.0):
+        """Where a joint path q(t) (``trajectory.evaluate(t)[0]``, rad, m) first brings two bodies
+        closer than the margin, sampled every ``step`` s on [0, t_end]: a message naming them,
+        the time and the configuration, or None. Self-collision depends on q alone (the base's
+        pose moves every body together), so a perfectly tracked path is checked without a run."""
+        if not self._watch_collisions:
+            return None
+        model = self._fp.model
+        pc = self._fp.plant_context(self._fp.CreateDefaultContext())  # the SceneGraph answers its queries
+        for t in np.append(np.arange(0.0, t_end, step), t_end):
+            q = np.asarray(trajectory.evaluate(float(t))[0], float)
+            model.centered_positions(q, None, context=pc)
+            close = closest_pair(self._plant, pc, self.margin)
+            if close is not None:
+                a, b, distance = close
+                return (f"the planned path brings bodies '{a}' and '{b}' to signed distance {distance:.6g} m < "
+                        f"margin {self.margin:g} m at t = {t:.6f} s, q = {self._configuration(q)} "
+                        "(robot.self_collision: stop; ignore or simulate to run it anyway)")
+        return None
 
     def after(self, other):
         """This monitor, run after ``other`` (another monitor, or None: this one alone); the first

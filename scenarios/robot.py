@@ -55,7 +55,8 @@ def load_robot_scenario(name_or_path) -> ScenarioConfig:
 def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | None:
     """Refuse, before anything is written, a Cartesian path that meets a dynamic singularity, brings
     two links together (``robot.self_collision: stop``) or leaves a joint limit (``robot.joint_limits:
-    refuse``); a joint-space path's limits are checked exactly where the loop starts (``loop_start``).
+    refuse``); a joint-space path is checked for collisions at its samples (every 1/256 s, exact
+    there: self-collision depends on q alone) and for its limits exactly where the loop starts.
 
     The planned path is followed as a perfect controller would follow it: the same loop with the
     plant's own model (its inertia factors and momentum), PD gains, no disturbance and no noise,
@@ -69,6 +70,7 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
     """
     base = scenario.base
     if base.trajectory.space != "cartesian":
+        _refuse_colliding_joint_path(base, t_final)
         return None
     from ffsms_drake.diagrams.run_guard import JointLimitError, SelfCollisionError
     from ffsms_drake.systems.controllers import DynamicSingularityError
@@ -92,6 +94,18 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
     every = max(1, len(result.t) // 400)
     measure = min(model.singularity_measure(y[:n]) for y in result.measured[::every])
     return {"min_singularity_measure": float(measure), "threshold": float(result.singularity_threshold)}
+
+
+def _refuse_colliding_joint_path(base, t_final=None) -> None:
+    """ConfigError when a joint path, followed exactly, brings two bodies together
+    (``robot.self_collision: stop``; its limits are refused where the loop starts)."""
+    from ffsms_drake.diagrams.closed_loop import build_loop
+
+    _, h = build_loop(base)
+    guard = h["guard"]
+    problem = guard.path_collision(h["start"].trajectory, max(t_final or base.t_final, base.trajectory.t_f))
+    if problem is not None:
+        raise ConfigError(f"trajectory: {problem}")
 
 
 def _axis_labels(result):

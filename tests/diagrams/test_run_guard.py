@@ -189,6 +189,23 @@ def test_limits_are_read_from_the_file_and_continuous_joints_have_none(tmp_path)
     assert np.degrees([limits.lower[1], limits.upper[1]]) == pytest.approx([-30.0, 100.0])
 
 
+def test_the_joint_path_check_finds_the_collision_where_the_run_stops(tmp_path):
+    from ffsms_drake.scenarios.robot import check_robot_scenario
+    from ffsms_drake.scenarios.scenario import ScenarioConfig
+
+    cfg = _config(tmp_path)
+    with pytest.raises(SelfCollisionError) as run:
+        simulate(cfg)
+    scenario = ScenarioConfig(name="fold", base=cfg, controllers={"pd": cfg.controller})
+    with pytest.raises(ConfigError, match=r"^trajectory: the planned path brings bodies 'base' and 'link2' to signed "
+                       r"distance -[0-9.e-]+ m < margin 0 m at t = 1\.[0-9]+ s") as check:
+        check_robot_scenario(scenario)
+    t_run, t_check = (float(str(e.value).split("t = ")[1].split(" s")[0]) for e in (run, check))
+    assert t_run - 1.0 / 128 <= t_check <= t_run  # the check samples every 1/256 s, the run steps every 1/128 s
+    cfg.robot.self_collision = "ignore"
+    assert check_robot_scenario(scenario) is None
+
+
 def test_a_cartesian_path_into_the_base_is_refused_by_the_path_check(tmp_path):
     """A 3-joint version of the robot driven, in Cartesian space, to the system CM (inside the base):
     the perfect-tracking path check stops on the collision, before anything is written."""

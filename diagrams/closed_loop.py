@@ -298,6 +298,8 @@ def run_loop(diagram, handles, config: LoopConfig, start=None, *, on_simulator=N
         # first step): make it the law's torque at the start rather than zero
         hctx = hold.GetMyMutableContextFromRoot(ctx)
         hctx.SetDiscreteState(hold.get_input_port().Eval(hctx))
+    if guard is not None:
+        guard.check_start(ctx)
     sim.Initialize()
     sim.AdvanceTo(config.t_final)
     if guard is not None:

@@ -5,10 +5,12 @@
 * ``ignore``: every collision geometry is filtered out of contact (a SceneGraph collision
   filter excluding them all from each other), so the links pass through one another; the run
   says how many geometries it filtered (``RunGuard.summary``).
-* ``stop`` (the default): the geometry stays in the plant and the monitor ends the run, with
-  :class:`SelfCollisionError` naming the two bodies, the time and the configuration, when the
-  signed distance of a pair (SceneGraph ``ComputeSignedDistancePairwiseClosestPoints``, pairs
-  Drake does not filter: not bodies joined by a joint) falls below ``robot.collision_margin`` (m).
+* ``stop`` (the default): the monitor ends the run, with :class:`SelfCollisionError` naming the
+  two bodies, the time and the configuration, when the signed distance of a pair (SceneGraph
+  ``ComputeSignedDistancePairwiseClosestPoints``, pairs Drake does not filter: not bodies
+  joined by a joint) falls below ``robot.collision_margin`` (m). Until then no contact force
+  acts (the loop's contexts carry a transient filter of every pair; the monitor queries a second
+  context of the plant without it), so a stop is never preceded by stiff overlap forces.
 * ``simulate``: Drake's contact model on the continuous plant (hydroelastic where the file gives
   hydroelastic properties, point contact otherwise) acts between the links; contact forces are
   internal, so the total momentum the controller's model assumes is kept.
@@ -42,13 +44,18 @@ class JointLimitError(RuntimeError):
     """A joint went beyond a limit of its file (``joint_limits: refuse``)."""
 
 
-def filter_all_collisions(free_floating_plant) -> int:
+def filter_all_collisions(free_floating_plant, transient: bool = False):
     """Exclude every collision geometry of the plant from contact with every other (in the
-    SceneGraph's model, before any Context is made); returns how many there are."""
+    SceneGraph's model, before any Context is made). Returns how many there are and, with
+    ``transient``, the filter's id (a context can remove it again: ``RemoveDeclaration``)."""
     sg = free_floating_plant.scene_graph
     ids = sg.model_inspector().GetAllGeometryIds(Role.kProximity)
+    declaration = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids))
+    manager = sg.collision_filter_manager()
+    if transient:
+        return len(ids), manager.ApplyTransient(declaration)
     if ids:
-        sg.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+        manager.Apply(declaration)
     return len(ids)
 
 
@@ -88,6 +95,16 @@ class RunGuard:
         self.filtered = filter_all_collisions(free_floating_plant) if self_collision == "ignore" else 0
         self._watch_collisions = self_collision == "stop" and self.n_geometries > 1
         self._watch_limits = limits_mode != "ignore" and self.limits.any
+        self._probe = None
+        if self._watch_collisions:
+            # the loop's plant feels no contact (a stop must not be preceded by the stiff contact
+            # forces of the overlap, which a fixed step can turn into NaN); a second context of the
+            # same diagram, without that filter, answers the distance queries at the loop's positions
+            _, filter_id = filter_all_collisions(free_floating_plant, transient=True)
+            probe = free_floating_plant.CreateDefaultContext()
+            sg = free_floating_plant.scene_graph
+            sg.collision_filter_manager(sg.GetMyMutableContextFromRoot(probe)).RemoveDeclaration(filter_id)
+            self._probe = (probe, self._plant.GetMyMutableContextFromRoot(probe))
         self.reset()
 
     @property
@@ -111,7 +128,9 @@ class RunGuard:
             if status is not None:
                 return status
         if self._watch_collisions:
-            close = closest_pair(self._plant, pc, self.margin)
+            probe = self._probe[1]
+            self._plant.SetPositions(probe, self._plant.GetPositions(pc))
+            close = closest_pair(self._plant, probe, self.margin)
             if close is not None:
                 a, b, distance = close
                 self.stopped = SelfCollisionError(
@@ -128,8 +147,7 @@ class RunGuard:
         pose moves every body together), so a perfectly tracked path is checked without a run."""
         if not self._watch_collisions:
             return None
-        model = self._fp.model
-        pc = self._fp.plant_context(self._fp.CreateDefaultContext())  # the SceneGraph answers its queries
+        model, pc = self._fp.model, self._probe[1]
         for t in np.append(np.arange(0.0, t_end, step), t_end):
             q = np.asarray(trajectory.evaluate(float(t))[0], float)
             model.centered_positions(q, None, context=pc)
@@ -169,6 +187,13 @@ class RunGuard:
 
     def _configuration(self, q) -> str:
         return "[" + ", ".join(self.limits.describe(i, x) for i, x in enumerate(q)) + "]"
+
+    def check_start(self, root_context) -> None:
+        """Check the state a run starts from (the Simulator's monitor sees the state after each
+        step only), raising the error of a start already in collision or beyond a limit."""
+        if self.active:
+            self(root_context)
+            self.raise_if_stopped()
 
     def raise_if_stopped(self) -> None:
         """Raise the error that stopped the last run, if any."""

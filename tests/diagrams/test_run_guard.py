@@ -223,3 +223,11 @@ def test_a_cartesian_path_into_the_base_is_refused_by_the_path_check(tmp_path):
     with pytest.raises(ConfigError, match=r"^trajectory: the planned path, tracked perfectly, ends in a self-collision: "
                        r"bodies 'base' and 'link2' .* at t = 0\.[0-9]+ s, q = \["):
         check_robot_scenario(load_scenario(tmp_path / "cart.yaml"))
+
+
+def test_a_start_in_collision_stops_at_t_0_before_any_step(tmp_path):
+    cfg = _config(tmp_path)
+    with pytest.raises(SelfCollisionError, match=r"signed distance -0\.0660254 m < margin 0 m at t = 0\.000000 s, "
+                       r"q = \[0 deg, 150 deg\]"):
+        # q2 = 150 deg puts the sphere 0.066 m deep in the box: (0.8 + 0.8 + cos 150, sin 150) = (0.734, 0.5)
+        simulate(cfg, initial_state=(np.radians([0.0, 150.0]), np.zeros(2), 0.0))

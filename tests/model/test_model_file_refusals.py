@@ -87,13 +87,15 @@ def test_model_robot_refuses_a_zero_box_with_exit_2(tmp_path, capsys):
     assert err.count("\n") == 0 and str(path) in err and "link 'b' <visual> <box>: size '0.1 0 0.1'" in err
 
 
-def test_run_refuses_a_zero_box_robot_scenario_with_exit_2(tmp_path, capsys):
+@pytest.mark.parametrize("command", [["run", "{scenario}"], ["montecarlo", "--robot-scenario", "{scenario}", "--samples", "2"]])
+def test_run_and_montecarlo_refuse_a_zero_box_robot_scenario_with_exit_2(tmp_path, capsys, command):
     path = _zero_box_robot(tmp_path)
     scenario = tmp_path / "zero.yaml"
     scenario.write_text(f"name: zero\nbase:\n  robot: {{file: {path}, mode: planar}}\n"
                         "  trajectory: {space: joint, start: [0], end: [10], t_f: 1.0}\n  t_final: 1.0\n"
                         "controllers:\n  pd: {kind: pd}\n")
-    assert main(["run", str(scenario), "--out", str(tmp_path / "out")]) == 2
+    argv = [a.format(scenario=scenario) for a in command] + ["--out", str(tmp_path / "out")]
+    assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"{path}: link 'b' <visual> <box>" in err
     assert not (tmp_path / "out").exists()

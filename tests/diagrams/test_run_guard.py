@@ -206,22 +206,28 @@ def test_the_joint_path_check_finds_the_collision_where_the_run_stops(tmp_path):
     assert check_robot_scenario(scenario) is None
 
 
-def test_a_cartesian_path_into_the_base_is_refused_by_the_path_check(tmp_path):
-    """A 3-joint version of the robot driven, in Cartesian space, to the system CM (inside the base):
-    the perfect-tracking path check stops on the collision, before anything is written."""
+@pytest.mark.parametrize("text, robot, fragment", [
+    (FOLD, "", r"self-collision: bodies 'base' and 'link2' .* at t = 1\.[0-9]+ s, q = \["),
+    (LIMITED, ", self_collision: ignore", r"joint limit: joint 'q2' at 100\.[0-9]+ deg is beyond its upper limit 100 deg "
+     r"at t = [0-9.]+ s"),
+])
+def test_a_cartesian_path_into_the_base_is_refused_by_the_path_check(tmp_path, text, robot, fragment):
+    """A 3-joint version of the robot driven, in Cartesian space, to the system CM (inside the base,
+    q2 passing 180 deg): the perfect-tracking path check stops on the collision, or on q2's limit,
+    before anything is written."""
     from ffsms_drake.scenarios.robot import check_robot_scenario
     from ffsms_drake.scenarios.scenario import load_scenario
 
     link3 = ('<link name="link3"><inertial><origin xyz="0.15 0 0"/><mass value="3"/><inertia ixx="0.01" iyy="0.03" '
              'izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="q3" type="continuous"><parent '
              'link="link2"/><child link="link3"/><origin xyz="1.0 0 0"/><axis xyz="0 0 1"/></joint></robot>')
-    (tmp_path / "fold3.urdf").write_text(FOLD.replace("</robot>", link3))
+    (tmp_path / "fold3.urdf").write_text(text.replace("</robot>", link3))
     (tmp_path / "cart.yaml").write_text(
-        "name: cart\nbase:\n  robot: {file: fold3.urdf, mode: planar, end_effector: {link: link3, offset: [0.3, 0, 0]}}\n"
-        "  trajectory: {space: cartesian, q0: [0, 120, 0], end: [0.0, 0.0, 120.0], t_f: 2.0}\n  t_final: 2.0\n"
+        "name: cart\nbase:\n  robot: {file: fold3.urdf, mode: planar, end_effector: {link: link3, offset: [0.3, 0, 0]}"
+        f"{robot}}}\n"
+        "  trajectory: {space: cartesian, q0: [0, 90, 0], end: [0.0, 0.0, 120.0], t_f: 2.0}\n  t_final: 2.0\n"
         "controllers:\n  pd: {kind: pd}\n")
-    with pytest.raises(ConfigError, match=r"^trajectory: the planned path, tracked perfectly, ends in a self-collision: "
-                       r"bodies 'base' and 'link2' .* at t = 0\.[0-9]+ s, q = \["):
+    with pytest.raises(ConfigError, match=r"^trajectory: the planned path, tracked perfectly, ends in a " + fragment):
         check_robot_scenario(load_scenario(tmp_path / "cart.yaml"))
 
 

@@ -501,6 +501,12 @@ class FreeFloatingModel(ArmModel):
         Eq. (2-38)), else sqrt(det(J* J*^T)) (n >= rows) or sqrt(det(J*^T J*)) (n < rows)."""
         return float(np.prod(np.linalg.svd(self.J_star(q), compute_uv=False)))
 
+    def autodiff_plant(self):
+        """(plant, context) on AutoDiffXd: this model's plant converted, its context holding the
+        model's inertia factors (kept in step by :meth:`set_inertia_factors`). Shared: a caller
+        sets the positions it needs before every evaluation."""
+        return self._autodiff()
+
     def _autodiff(self):
         if self._ad is None:
             plant_ad = self._plant.ToAutoDiffXd()

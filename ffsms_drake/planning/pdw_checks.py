@@ -18,14 +18,18 @@ from ffsms_drake.model.workspace import barycenter_radius, workspace
 from ffsms_drake.planning.pdw_path import PlanLimits, PlanningInfeasible
 
 
-def _vector3(name, v):
+def _vector(name, v, n):
     try:
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}") from None
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
+        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}") from None
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be {n} finite numbers, got {v!r}")
     return a
+
+
+def _vector3(name, v):
+    return _vector(name, v, 3)
 
 
 def _finite(name, v):

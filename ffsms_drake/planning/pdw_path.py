@@ -95,11 +95,11 @@ class PlannedPath:
         return self.coefficients.shape[0]
 
     def evaluate(self, t) -> tuple:
-        """(q, q', q'') (each (3,)) at time t; before 0 the start, after t_final q(T) at rest."""
+        """(q, q', q'') (each (n,)) at time t; before 0 the start, after t_final q(T) at rest."""
         t = float(t)
         p, v, a = _evaluate_pieces(self.coefficients, self.t_final / self.segments, self.t_final, [t])
         if t >= self.t_final or t <= 0.0:
-            return p[0], np.zeros(3), np.zeros(3)
+            return p[0], np.zeros_like(p[0]), np.zeros_like(p[0])
         return p[0], v[0], a[0]
 
     def to_piecewise_polynomial(self):
@@ -113,7 +113,7 @@ class PlannedPath:
 
         S = self.segments
         h = self.t_final / S
-        pieces = [np.array([[Polynomial(self.coefficients[k, :, j].copy())] for j in range(3)])
+        pieces = [np.array([[Polynomial(self.coefficients[k, :, j].copy())] for j in range(self.coefficients.shape[2])])
                   for k in range(S)]
         breaks = [k * h for k in range(S)] + [self.t_final]
         return PiecewisePolynomial(pieces, breaks)

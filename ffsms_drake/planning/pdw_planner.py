@@ -102,6 +102,7 @@ from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesi
 from ffsms_drake.planning.pdw_checks import (
     _finite,
     _precheck,
+    _vector,
     _vector3,
     max_joint_travel,
     target_radius,
@@ -149,14 +150,45 @@ S6_T_FINAL = 6.0
 S6_START_POSE = (0.2675, 1.9220, math.radians(195.0))
 
 
-def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost="smooth",
+def _kinematics(model, h_cm):
+    """(kinematics back-end, FFSMSParameters or None) of the model the planner was given."""
+    from ffsms_drake.model.free_floating import FreeFloatingModel
+    from ffsms_drake.model.thesis_arm_model import ThesisArmModel
+
+    if isinstance(model, ThesisArmModel):
+        model = model.params
+    if isinstance(model, FFSMSParameters):
+        return _Kinematics(model), model
+    if isinstance(model, FreeFloatingModel):
+        from ffsms_drake.planning.pdw_model import ModelKinematics
+
+        if model.mode != "planar":
+            raise ValueError("the planner takes planar robots from files so far (spatial: not yet)")
+        return ModelKinematics(model, h_cm), None
+    raise ValueError(f"model must be FFSMSParameters, a ThesisArmModel or a FreeFloatingModel, "
+                     f"got {type(model).__name__}")
+
+
+def _start_margin(kin, q0, margin):
+    """A file robot's refusal before any solve: the start within the margin (its measure has no sign)."""
+    m0 = float(kin.det(np.asarray(q0, float)[None])[0][0])
+    if m0 < margin:
+        raise PlanningInfeasible(
+            f"the start configuration q0 = ({', '.join(f'{v:.2f}' for v in np.degrees(q0))}) deg has a "
+            f"singularity measure {m0:.4g}, below the margin {margin:.4g}")
+    return 1.0
+
+
+def plan_pdw_path(model, q0, theta0, target, t_final, *, cost="smooth",
                   limits: PlanLimits = PlanLimits(), h_cm=0.0, theta0_target=None, segments=16,
                   solver="auto") -> PlannedPath:
     """Plan q(t) from (theta0, q0) at rest to ``target`` at rest in ``t_final``; see the module.
 
     Args:
-        params: the parameter set.
-        q0: start joint angles, rad (3).
+        model: the controller's model: the thesis arm's parameters (FFSMSParameters, or a
+            ThesisArmModel: its closed forms) or a FreeFloatingModel (any file, planar; the
+            exact gradients of ``pdw_model.ModelKinematics``).
+        q0: start joint angles, rad (n).
         theta0: start base attitude, rad.
         target: (x_E m, y_E m, theta_E rad) from the system CM; theta_E keeps its winding.
         t_final: duration, s.
@@ -173,9 +205,10 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         PlanningInfeasible: no path within the limits (the reason in one line).
     """
     t_start = time.perf_counter()
-    if not isinstance(params, FFSMSParameters):
-        raise ValueError(f"params must be FFSMSParameters, got {type(params).__name__}")
-    q0 = _vector3("q0", q0)
+    h_cm = _finite("h_cm", h_cm)
+    kin, params = _kinematics(model, h_cm)
+    n = 3 if params is not None else kin.n
+    q0 = _vector("q0", q0, n)
     theta0 = _finite("theta0", theta0)
     target = _vector3("target", target)
     t_final = _finite("t_final", t_final)
@@ -185,7 +218,6 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
     if not isinstance(limits, PlanLimits):
         raise ValueError(f"limits must be PlanLimits, got {type(limits).__name__}")
-    h_cm = _finite("h_cm", h_cm)
     if theta0_target is not None:
         if cost != "base-return":
             raise ValueError(f"theta0_target applies to cost='base-return' only, got cost={cost!r}")
@@ -199,19 +231,28 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     solver_name, solver_obj = _solver_instance(solver)
 
-    kin = _Kinematics(params)
-    sign, _ = _precheck(params, kin, q0, theta0, target, t_final, limits)
     margin = limits.margin
+    if params is not None:
+        sign, _ = _precheck(params, kin, q0, theta0, target, t_final, limits)
+    else:
+        sign = _start_margin(kin, q0, margin)
     spline = _Spline(q0, t_final, segments)
     quad = _Problem(kin, spline, theta0, h_cm)
 
     # initial guesses: the elbow branch(es) whose final det J* has the start's sign first
     guesses = []
-    for elbow in (1, -1):
-        xg = _joint_quintic_guess(params, q0, theta0, target, t_final, elbow, spline, quad)
+    if params is not None:
+        for elbow in (1, -1):
+            xg = _joint_quintic_guess(params, q0, theta0, target, t_final, elbow, spline, quad)
+            if xg is not None:
+                d_end = float(kin.det(xg[None, -3:])[0][0]) * sign
+                guesses.append((-d_end, elbow, xg))
+    else:
+        from ffsms_drake.planning.pdw_model import model_guess
+
+        xg = model_guess(kin, q0, theta0, target, spline, quad, margin * (1 + 1e-3), solver_obj)
         if xg is not None:
-            d_end = float(kin.det(xg[None, -3:])[0][0]) * sign
-            guesses.append((-d_end, elbow, xg))
+            guesses.append((0.0, 0, xg))
     if not guesses:  # the target is not reachable at the guess's own attitude: start at rest
         guesses.append((0.0, 0, np.tile(q0, segments)))
     guesses.sort(key=lambda g: g[0])
@@ -221,16 +262,17 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         attempts.append(("ipopt", _solver_instance("ipopt")[1], guesses[0][2]))
     failures = []
     for name, solver_obj, x0 in attempts:
-        out = _attempt(params, kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign,
+        out = _attempt(kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign,
                        x0, name, solver_obj)
         if isinstance(out, str):
             failures.append(out)
             continue
         return dataclasses.replace(out, solve_time_s=time.perf_counter() - t_start)
     others = "".join(f"; then {f}" for f in dict.fromkeys(failures[1:]) if f != failures[0])
+    what = "|det J*|" if params is not None else "the singularity measure"
     raise PlanningInfeasible(
         f"no path found within the limits (t_final = {t_final:g} s, qdot_max {limits.qdot_max:g} rad/s, "
-        f"qddot_max {limits.qddot_max:g} rad/s^2, |det J*| >= {margin:g} m^2): {failures[0]}{others}")
+        f"qddot_max {limits.qddot_max:g} rad/s^2, {what} >= {margin:g}): {failures[0]}{others}")
 
 
 def straight_path_is_singular(params: FFSMSParameters, q0, theta0, target, t_final, threshold=0.1, *,

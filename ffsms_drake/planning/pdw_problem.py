@@ -14,7 +14,13 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from scipy.optimize import brentq
 
 from ffsms_drake.model import thesis_arm as arm
-from ffsms_drake.model.kinematics import UnreachablePoseError, inverse_kinematics
+from ffsms_drake.model.kinematics import (
+    UnreachablePoseError,
+    base_rate,
+    det_generalized_jacobian,
+    end_effector_pose,
+    inverse_kinematics,
+)
 from ffsms_drake.planning.pdw_spline import _limit_rows, _smoothness_quadratic
 
 QUAD_NODES = 6  # Gauss-Legendre nodes per panel, two panels per knot interval
@@ -54,6 +60,19 @@ class _Kinematics:
         c = arm.evaluate(self.coef, *q, 0.0, 0.0, 0.0, 0.0)
         dq, dth = arm.end_effector_pose_gradient(self.coef, c, theta0)
         return np.array(arm.end_effector_pose(self.coef, c, theta0, q)), np.array(dq), np.array(dth)
+
+    # the independent routines a solved path is checked with (``kinematics``, not ``thesis_arm``)
+    def check_measure(self, q) -> float:
+        """det J* of Eq. (2-38), signed, m^2."""
+        return det_generalized_jacobian(self.params, q)
+
+    def check_base_rate(self, q, qdot, h_cm) -> float:
+        """theta0' of Eq. (2-28), rad/s."""
+        return base_rate(self.params, q, qdot, h_cm)
+
+    def check_pose(self, q, theta0) -> np.ndarray:
+        """The pose of Eq. (2-9)."""
+        return end_effector_pose(self.params, q, theta0)
 
 
 def _with_gradient(fn):
@@ -173,7 +192,7 @@ def _solver_instance(name):
     return name, s
 
 
-def _solve_once(kin, spline, params, target, theta0, h_cm, limits, cost, theta0_target, sign,
+def _solve_once(kin, spline, target, theta0, h_cm, limits, cost, theta0_target, sign,
                 margin, x0, solver_name, solver, quad):
     """One solve from x0; returns (program, result, the solution x or None, named bindings).
 
@@ -212,7 +231,7 @@ def _solve_once(kin, spline, params, target, theta0, h_cm, limits, cost, theta0_
         b0 = A @ x0 + b
         bindings.append((name, prog.AddLinearConstraint(A @ T, -lim - b0, lim - b0, y)))
 
-    iq = np.arange(spline.nx - 3, spline.nx)  # q(T)
+    iq = np.arange(spline.nx - spline.nj, spline.nx)  # q(T)
 
     def pose_fn(z):
         th, dth = quad.final_theta0(z)

@@ -21,9 +21,9 @@ class _Spline:
 
     q(t) = sum_i N_i(t) C_i, the N_i the degree-5 B-spline basis on the clamped knots
     (0 x 6, h, 2h, ..., T - h, T x 6), h = T / segments: n = segments + 5 control points C_i
-    (each a 3-vector). q(0) = C_0, q'(0) ~ C_1 - C_0, q''(0) ~ C_2 - 2 C_1 + C_0 (and alike at
+    (each a vector of the nj joints). q(0) = C_0, q'(0) ~ C_1 - C_0, q''(0) ~ C_2 - 2 C_1 + C_0 (and alike at
     T), so C_0 = C_1 = C_2 = q0 and C_{n-3} = C_{n-2} = C_{n-1} = q(T) give rest-to-rest ends.
-    The free variables: C_3 .. C_{n-4} (segments - 1 points), then q(T): x = (3 segments,),
+    The free variables: C_3 .. C_{n-4} (segments - 1 points), then q(T): x = (nj segments,),
     point-major.
     """
 
@@ -31,15 +31,16 @@ class _Spline:
         from scipy.interpolate import BSpline
 
         self.S, self.T, self.q0 = segments, t_final, np.asarray(q0, float)
+        self.nj = self.q0.size
         self.h = t_final / segments
         self.knots = np.concatenate([np.zeros(DEGREE), np.linspace(0.0, t_final, segments + 1),
                                      np.full(DEGREE, t_final)])
         self.n = segments + DEGREE
-        self.nx = 3 * segments
+        self.nx = self.nj * segments
         self._basis = [BSpline(self.knots, np.eye(self.n), DEGREE, extrapolate=False)]
         for r in (1, 2, 3, 4, 5):
             self._basis.append(self._basis[0].derivative(r))
-        # C (n, 3) = E @ X + e0 q0^T, X = x.reshape(segments, 3)
+        # C (n, nj) = E @ X + e0 q0^T, X = x.reshape(segments, nj)
         self.E = np.zeros((self.n, segments))
         self.E[3:self.n - 3, :segments - 1] = np.eye(segments - 1)
         self.E[self.n - 3:, segments - 1] = 1.0
@@ -47,7 +48,7 @@ class _Spline:
         self.e0[:3] = 1.0
 
     def control_points(self, x):
-        return self.E @ np.asarray(x, float).reshape(self.S, 3) + np.outer(self.e0, self.q0)
+        return self.E @ np.asarray(x, float).reshape(self.S, self.nj) + np.outer(self.e0, self.q0)
 
     def basis(self, t, order=0):
         """(N, n) values of the basis functions' order-th derivatives at times t (right limits)."""
@@ -60,12 +61,13 @@ class _Spline:
         return np.nan_to_num(B)
 
     def affine_from_rows(self, W):
-        """(A (N, 3, nx), b (N, 3)) with joint values = A x + b for rows W (N, n) over the C_i."""
+        """(A (N, nj, nx), b (N, nj)) with joint values = A x + b for rows W (N, n) over the C_i."""
         WE = W @ self.E  # (N, S)
-        A = np.zeros((W.shape[0], 3, self.S, 3))
-        for j in range(3):
+        nj = self.nj
+        A = np.zeros((W.shape[0], nj, self.S, nj))
+        for j in range(nj):
             A[:, j, :, j] = WE
-        return A.reshape(W.shape[0], 3, self.nx), np.outer(W @ self.e0, self.q0)
+        return A.reshape(W.shape[0], nj, self.nx), np.outer(W @ self.e0, self.q0)
 
     def affine(self, t, order=0):
         return self.affine_from_rows(self.basis(t, order))
@@ -100,13 +102,13 @@ class _Spline:
         return np.concatenate([C[3:self.n - 3].ravel(), qf])
 
     def monomials(self, x):
-        """(S, 6, 3) coefficients of q on each interval in the time since its start, s."""
+        """(S, 6, nj) coefficients of q on each interval in the time since its start, s."""
         C = self.control_points(x)
         # Taylor coefficients at each interval's midpoint (well inside it, away from the jumps of
         # the fifth derivative at the knots), shifted to its start
         mids = (np.arange(self.S) + 0.5) * self.h
         d = np.stack([self._basis[r](mids) @ C / math.factorial(r) for r in range(DEGREE + 1)], axis=1)
-        out = np.zeros((self.S, DEGREE + 1, 3))
+        out = np.zeros((self.S, DEGREE + 1, self.nj))
         for i in range(DEGREE + 1):
             for r in range(i, DEGREE + 1):
                 out[:, i] += d[:, r] * math.comb(r, i) * (-self.h / 2) ** (r - i)
@@ -114,15 +116,15 @@ class _Spline:
 
 
 def _evaluate_pieces(coef, h, t_final, t):
-    """(q, q', q'') (N, 3) of the pieces at times t (clamped to [0, T])."""
+    """(q, q', q'') (N, nj) of the pieces at times t (clamped to [0, T])."""
     t = np.clip(np.asarray(t, float), 0.0, t_final)
     S = coef.shape[0]
     seg = np.minimum((t / h).astype(int), S - 1)
     tau = t - seg * h
-    c = coef[seg]  # (N, 6, 3)
-    p = np.zeros((len(t), 3))
-    v = np.zeros((len(t), 3))
-    a = np.zeros((len(t), 3))
+    c = coef[seg]  # (N, 6, nj)
+    p = np.zeros((len(t), coef.shape[2]))
+    v = np.zeros_like(p)
+    a = np.zeros_like(p)
     for i in range(5, -1, -1):  # Horner
         p = p * tau[:, None] + c[:, i]
         if i >= 1:

@@ -13,7 +13,6 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ffsms_drake.model.kinematics import base_rate, det_generalized_jacobian, end_effector_pose
 from ffsms_drake.planning.pdw_path import PlannedPath, PlanningInfeasible
 from ffsms_drake.planning.pdw_problem import _TIGHTEN, _solve_once, _violations
 from ffsms_drake.planning.pdw_spline import _evaluate_pieces, _smoothness_quadratic
@@ -23,7 +22,7 @@ POSE_TOL = 1e-8  # m, rad: the final pose against the independent integration
 _STUCK_VIOLATION = 1e-7  # SNOPT's "cannot be improved" is taken within this violation (then checked)
 
 
-def _integrate_theta0(params, coef, h, t_final, theta0, h_cm, t_grid):
+def _integrate_theta0(kin, coef, h, t_final, theta0, h_cm, t_grid):
     """theta0 on t_grid: Eq. (2-28) along the spline by solve_ivp (DOP853), restarted at each knot."""
     S = coef.shape[0]
     out = np.empty(len(t_grid))
@@ -31,7 +30,7 @@ def _integrate_theta0(params, coef, h, t_final, theta0, h_cm, t_grid):
 
     def rhs(t, y):
         q, v, _ = _evaluate_pieces(coef, h, t_final, [t])
-        return [base_rate(params, q[0], v[0], h_cm)]
+        return [kin.check_base_rate(q[0], v[0], h_cm)]
 
     for k in range(S):
         t0, t1 = k * h, (k + 1) * h if k < S - 1 else t_final
@@ -46,14 +45,14 @@ def _integrate_theta0(params, coef, h, t_final, theta0, h_cm, t_grid):
     return out, th
 
 
-def _attempt(params, kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign, x0,
+def _attempt(kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign, x0,
              solver_name, solver_obj):
     """One solve from x0 and the check of its path on the resampling: a PlannedPath or the reason."""
     margin = limits.margin
     t_final = spline.T
     internal = margin * (1 + _TIGHTEN)
     for _ in range(3):
-        prog, result, xs, bindings = _solve_once(kin, spline, params, target, theta0, h_cm, limits, cost,
+        prog, result, xs, bindings = _solve_once(kin, spline, target, theta0, h_cm, limits, cost,
                                                    theta0_target, sign, internal, x0, solver_name, solver_obj,
                                                    quad)
         status = str(result.get_solution_result()).split(".")[-1]
@@ -68,7 +67,7 @@ def _attempt(params, kin, spline, quad, target, theta0, h_cm, limits, cost, thet
         n = int(math.ceil(t_final / RESAMPLE_DT - 1e-9))
         t_grid = np.linspace(0.0, t_final, n + 1)
         qg, vg, ag = _evaluate_pieces(coef, spline.h, t_final, t_grid)
-        dets = np.array([det_generalized_jacobian(params, qi) for qi in qg])
+        dets = np.array([kin.check_measure(qi) for qi in qg])
         worst = float((sign * dets).min())
         if worst >= margin:
             break
@@ -82,8 +81,8 @@ def _attempt(params, kin, spline, quad, target, theta0, h_cm, limits, cost, thet
     if vmax > limits.qdot_max * (1 + 1e-9) or amax > limits.qddot_max * (1 + 1e-9):
         return (f"{solver_name}'s path breaks a limit on the resampling: max |q'| = {vmax:.6g} rad/s, "
                 f"max |q''| = {amax:.6g} rad/s^2")
-    th_grid, th_T = _integrate_theta0(params, coef, spline.h, t_final, theta0, h_cm, t_grid)
-    pose = end_effector_pose(params, qg[-1], th_T)
+    th_grid, th_T = _integrate_theta0(kin, coef, spline.h, t_final, theta0, h_cm, t_grid)
+    pose = kin.check_pose(qg[-1], th_T)
     err = pose - target
     if np.abs(err).max() > POSE_TOL:
         return (f"{solver_name}'s path misses the target pose by {np.abs(err).max():.3g} (m or rad) against "

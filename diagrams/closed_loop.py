@@ -83,7 +83,7 @@ def _file_parts(cfg: LoopConfig, h: dict, builder, start: LoopStart, integral_st
     use_mpc = cfg.controller.kind == "pd_mpc"
     ctrl = FreeFloatingController(law, use_mpc, start.singularity_threshold, integral_time_step=integral_step)
     # a joint-space law reads the encoders only: their C++ pick, not the whole measured vector
-    measured = plant.GetOutputPort("joint_measured" if cfg.trajectory.space == "joint" else "measured")
+    measured = plant.GetOutputPort("joint_measured" if control_space(cfg) == "joint" else "measured")
     return plant, measured, ctrl, law.layout, False
 
 

@@ -172,7 +172,7 @@ def file_law(cfg: LoopConfig, model: FreeFloatingModel, start: LoopStart) -> Fre
     kp_pd, kd_pd = pd_gains(c.omega_n, c.zeta)
     q_ref = cfg.joint_si(rd.q_ref, prismatic_flags(model)) if rd.q_ref else start.q0
     try:
-        return FreeFloatingLaw(model, cfg.trajectory.space, g.kp[0], g.kd[0], g.ki[0],
+        return FreeFloatingLaw(model, control_space(cfg), g.kp[0], g.kd[0], g.ki[0],
                                momentum=cfg.controller_momentum(), R_ref=start.R_ref, q_ref=q_ref,
                                kp_null=kp_pd, kd_null=kd_pd,
                                redundancy=RedundancyRule(rd.w_0, rd.lambda_max, rd.kp_null, rd.kd_null))

@@ -385,7 +385,12 @@ class LoopConfig:
     def _validate_plan(self, bad, thesis: bool) -> None:
         tr, pl = self.trajectory, self.trajectory.plan
         if not thesis:
-            bad("trajectory.planner", "optimized plans run on the thesis's arm only so far")
+            if self.robot.resolved_mode != "planar":
+                bad("trajectory.planner", "optimized plans on a robot from a file are planar only so far")
+            for k, v in (("momentum", self.momentum), ("model.momentum", self.model.momentum)):
+                if v and len(v) == 3 and any(v[:2]):
+                    bad(k, "an optimized plan takes the angular momentum [h_z] only (the linear momentum "
+                        "must be zero)")
         if tr.space != "cartesian":
             bad("trajectory.planner", "optimized plans a path to a Cartesian end pose: needs space: cartesian")
         if pl.cost not in PLAN_COSTS:

@@ -159,7 +159,41 @@ def _file_start(cfg: LoopConfig, plant_model: FreeFloatingModel) -> LoopStart:
                 np.concatenate([np.asarray(tr.end[0:3], float), r]))
             R_ref = R0
     thr = cfg.singularity_threshold(plant_model.singularity_measure(q0)) if tr.space == "cartesian" else None
+    if tr.planner == "optimized":  # the joint path to the end pose, tracked in joint space
+        traj, R_ref = file_planned_path(cfg, q0, base_att, thr), None
+        thr = None
     return LoopStart(q0, np.zeros(plant_model.n), base_att, traj, R_ref, thr)
+
+
+def file_planned_path(cfg: LoopConfig, q0, theta0: float, threshold: float):
+    """A file robot's optimized joint path (``trajectory.planner: optimized``, planar): planned on
+    the controller's model (``model.inertia_factors``, ``model.momentum``) from q0 at base attitude
+    theta0 (rad) to ``trajectory.end`` in ``trajectory.t_f``, keeping the singularity measure above
+    ``plan.margin_factor`` times ``threshold`` (the Cartesian refusal threshold at the start);
+    cached, the plan being deterministic.
+
+    Raises:
+        ConfigError: the planner finds no path within the limits (the reason in the message).
+    """
+    from ffsms_drake.planning.pdw_planner import PlanLimits, PlanningInfeasible, plan_pdw_path
+
+    tr, pl = cfg.trajectory, cfg.trajectory.plan
+    target = np.array([tr.end[0], tr.end[1], np.radians(tr.end[2])])
+    limits = PlanLimits(qdot_max=pl.qdot_max, qddot_max=pl.qddot_max, singularity_threshold=float(threshold),
+                        margin_factor=pl.margin_factor)
+    momentum = cfg.controller_momentum()
+    h = float(momentum if np.ndim(momentum) == 0 else momentum[-1]) if momentum is not None else 0.0
+    th_target = None if pl.theta0_target is None else float(np.radians(pl.theta0_target))
+    key = (str(cfg.robot_path()), tuple(sorted(cfg.model.inertia_factors.items())), tuple(np.round(q0, 15)),
+           float(theta0), tuple(target), float(tr.t_f), pl.cost, limits, h, th_target, int(pl.segments))
+    if key not in _PLANS:
+        model = file_model(cfg, cfg.model.inertia_factors)
+        try:
+            _PLANS[key] = plan_pdw_path(model, q0, theta0, target, tr.t_f, cost=pl.cost, limits=limits, h_cm=h,
+                                        theta0_target=th_target, segments=pl.segments)
+        except PlanningInfeasible as e:
+            raise ConfigError(f"trajectory.plan: {e}") from e
+    return _PLANS[key]
 
 
 def loop_start(cfg: LoopConfig, plant_model=None) -> LoopStart:
@@ -180,5 +214,5 @@ def loop_start(cfg: LoopConfig, plant_model=None) -> LoopStart:
     return LoopStart(np.asarray(q0, float), np.asarray(qd0, float), float(th0), traj, None, thr)
 
 
-__all__ = ["LoopStart", "control_space", "file_model", "initial_configuration", "loop_start", "planned_path",
-           "prismatic_flags", "trajectory_of"]
+__all__ = ["LoopStart", "control_space", "file_model", "file_planned_path", "initial_configuration", "loop_start",
+           "planned_path", "prismatic_flags", "trajectory_of"]

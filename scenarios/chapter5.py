@@ -149,6 +149,10 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
             robot.write_figures(results, put, scenario.name)
             if path_check is not None:
                 metrics["path_check"] = path_check
+            if scenario.base.trajectory.planner == "optimized":  # Scenario 6 on a file's robot
+                for r, e in robot.final_pose_errors(scenario, results).items():
+                    metrics["controllers"][r]["final_pose_error"] = e
+                robot.plan_figure(scenario, put, t_final)
         elif scenario.noise_levels:
             blocks, all_results = {}, {}
             for var in scenario.noise_levels:

@@ -12,12 +12,13 @@ Note: no ``from __future__ import annotations`` here (pydrake's typed loader rea
 
 import copy
 
+import numpy as np
 from pydrake.common.yaml import yaml_load
 
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.controller_config import ControllerConfig
-from ffsms_drake.diagrams.loop_start import file_model
+from ffsms_drake.diagrams.loop_start import file_model, loop_start
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped robot scenarios are
     SCENARIO_DIR,
@@ -66,6 +67,8 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
             threshold.
     """
     base = scenario.base
+    if base.trajectory.planner == "optimized":
+        return _plan_check(scenario, t_final)
     if base.trajectory.space != "cartesian":
         return None
     from ffsms_drake.systems.controllers import DynamicSingularityError
@@ -89,6 +92,56 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
     return {"min_singularity_measure": float(measure), "threshold": float(result.singularity_threshold)}
 
 
+def _plan_check(scenario: ScenarioConfig, t_final) -> dict:
+    """An optimized plan's check (Scenario 6 on any robot): the straight quintic Cartesian path to
+    the same end pose, checked as above (its refusal's message, or None when it passes), then the
+    plan itself (ConfigError when the planner finds none) with its numbers."""
+    straight = copy.deepcopy(scenario)
+    straight.base.trajectory.planner = "quintic"
+    try:
+        check_robot_scenario(straight, t_final=t_final)
+        refusal = None
+    except ConfigError as e:
+        refusal = str(e)
+    path = planned_path_of(scenario, t_final)
+    lim = path.limits
+    return {"straight_path_refused": refusal,
+            "plan": {"cost": path.cost, "min_singularity_measure": float(path.min_abs_det_J_star),
+                     "threshold": lim.singularity_threshold, "margin": lim.margin,
+                     "base_excursion_deg": float(np.degrees(path.base_excursion)),
+                     "final_theta0_deg": float(np.degrees(path.theta0[-1])),
+                     "final_pose_error": np.asarray(path.final_pose_error).tolist(),
+                     "objective": float(path.objective), "solver": path.solver,
+                     "solver_status": path.solver_status, "solve_time_s": float(path.solve_time_s)}}
+
+
+def planned_path_of(scenario: ScenarioConfig, t_final=None):
+    """The optimized plan a scenario's runs track (``loop_start.file_planned_path``; cached)."""
+    return loop_start(scenario.run_config(next(iter(scenario.controllers)), t_final=t_final)).trajectory
+
+
+def final_pose_errors(scenario: ScenarioConfig, results: dict) -> dict:
+    """Each run's end-effector pose at its end against ``trajectory.end`` (planar: m, m, rad), for
+    a run that tracked an optimized plan in joint space (the pose is its goal, not its error)."""
+    tr = scenario.base.trajectory
+    target = np.array([tr.end[0], tr.end[1], np.radians(tr.end[2])])
+    return {r: (v.measured[-1, v.layout.ee_pose] - target).tolist() for r, v in results.items()}
+
+
+def plan_figure(scenario: ScenarioConfig, put, t_final=None) -> None:
+    """The plan's joint angles, base attitude and singularity measure against its margin."""
+    path, name = planned_path_of(scenario, t_final), scenario.name
+    n = path.q.shape[1]
+    put(figures.grid_panels(path.t, {"plan": (path.t, np.column_stack([path.q, np.degrees(path.theta0)]))},
+                            [f"q{i + 1}" for i in range(n)] + ["theta0"], ["q (rad)"] * n + ["theta0 (deg)"],
+                            f"{name}: the optimized joint path"), "fig_plan.png")
+    m = {"plan": (path.t, path.singularity_measure[:, None]),
+         "margin": (path.t, np.full((len(path.t), 1), path.limits.margin)),
+         "threshold": (path.t, np.full((len(path.t), 1), path.limits.singularity_threshold))}
+    put(figures.single_panel(path.t, m, "singularity measure", f"{name}: the measure along the plan"),
+        "fig_plan_measure.png")
+
+
 def _axis_labels(result):
     m = result.error.shape[1] // 2
     if result.space == "joint":
@@ -110,5 +163,5 @@ def write_figures(results: dict, put, name: str) -> None:
                             ["tau (N m)"] * n, f"{name}: joint torques"), "fig_torques.png")
 
 
-__all__ = ["ROBOT_SCENARIOS", "SCENARIO_DIR", "check_robot_scenario", "is_robot_scenario", "load_robot_scenario", "scenario_path",
-           "write_figures"]
+__all__ = ["ROBOT_SCENARIOS", "SCENARIO_DIR", "check_robot_scenario", "final_pose_errors", "is_robot_scenario",
+           "load_robot_scenario", "plan_figure", "planned_path_of", "scenario_path", "write_figures"]

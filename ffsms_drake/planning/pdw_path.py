@@ -49,24 +49,26 @@ class PlannedPath:
 
     Attributes:
         t: (K,) s, a uniform resampling of [0, t_final] at <= 1/256 s.
-        q, qdot, qddot: (K, 3) rad, rad/s, rad/s^2 of the spline at t.
+        q, qdot, qddot: (K, n) rad, rad/s, rad/s^2 of the spline at t.
         theta0: (K,) rad, Eq. (2-28) integrated along the spline by solve_ivp (DOP853).
         t_final: s.
         cost: one of ``COSTS``.
         objective: the solver's optimal objective: the smoothness integral (rad^2 s^-3) for
             "smooth" and "base-return", the excursion bound (rad) + 1e-3 x smoothness for "base".
-        min_abs_det_J_star: min |det J*| on the resampling, m^2.
+        min_abs_det_J_star: min |det J*| on the resampling, m^2 (a file's robot: its measure).
         final_pose: (3,) pose at (q(T), theta0(T)) of the independent integration.
         final_pose_error: (3,) final_pose - target (m, m, rad).
         base_excursion: max |theta0 - theta0(0)| on the resampling, rad.
         solver, solver_status, solve_time_s: the solver used, its status, and the wall time of
             the whole planning (all solves and the verification), s.
-        coefficients: (segments, 6, 3) monomial coefficients of q on each knot interval of the
+        coefficients: (segments, 6, n) monomial coefficients of q on each knot interval of the
             B-spline, in the time since the interval's start.
         smoothness: the integral of |q''|^2, rad^2 s^-3 (exact).
         quadrature_error: theta0(T) of the planner's quadrature less the independent one, rad.
         theta0_target: the requested final base attitude ("base-return"), else None.
         limits: the PlanLimits kept.
+        singularity_measure: (K,) the model's measure on the resampling (the thesis arm: det J*,
+            signed, m^2).
     """
 
     t: np.ndarray
@@ -89,6 +91,7 @@ class PlannedPath:
     quadrature_error: float = float("nan")
     theta0_target: float | None = None
     limits: PlanLimits = PlanLimits()
+    singularity_measure: np.ndarray = None
 
     @property
     def segments(self) -> int:

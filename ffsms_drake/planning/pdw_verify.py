@@ -96,4 +96,4 @@ def _attempt(kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_targe
         final_pose=pose, final_pose_error=err, base_excursion=float(np.abs(th_grid - theta0).max()),
         solver=solver_name, solver_status=status, solve_time_s=float("nan"), coefficients=coef,
         smoothness=float(xs @ H @ xs + g @ xs + c), quadrature_error=float(quad.final_theta0(xs)[0] - th_T),
-        theta0_target=theta0_target, limits=limits)
+        theta0_target=theta0_target, limits=limits, singularity_measure=dets)

@@ -215,5 +215,23 @@ def _section_robots(d: Path) -> list:
                   else "(reference)" if run == "pid" else "")
             out.append(f"| {run} | {_fmt(c['max_abs_error'])} | {rr} | {_fmt(c['max_abs_torque'])} | "
                        f"{c.get('wall_time_s', float('nan')):.2f} |")
-        out += [""] + _media(folder, m)
+        out += [""] + _plan_lines(m) + _media(folder, m)
     return out
+
+
+def _plan_lines(m: dict) -> list:
+    """A robot scenario's optimized plan (Scenario 6 on that robot): the straight path's fate and the plan."""
+    pc = m.get("path_check") or {}
+    p = pc.get("plan")
+    if not p:
+        return []
+    straight = (f"its straight quintic Cartesian path is refused before it runs: _{pc['straight_path_refused']}_"
+                if pc.get("straight_path_refused") else "its straight quintic Cartesian path would pass the check")
+    finals = "; ".join(f"{r} {_fmt(c['final_pose_error'])}" for r, c in m.get("controllers", {}).items()
+                       if "final_pose_error" in c)
+    return [f"An optimized plan (`ffsms_drake.planning.pdw_planner`, cost {p['cost']}) to the end pose, tracked "
+            f"in joint space; {straight}. The plan keeps the singularity measure at {p['min_singularity_measure']:.4g} "
+            f"or above (margin {p['margin']:.4g}, the controllers' threshold {p['threshold']:.4g}), turns the base "
+            f"by at most {p['base_excursion_deg']:.2f} deg and meets the end pose to {_fmt(p['final_pose_error'])}; "
+            f"planned by {p['solver']} in {p['solve_time_s']:.1f} s. End-effector pose at the end against the "
+            f"target (m, m, rad): {finals}.", ""]

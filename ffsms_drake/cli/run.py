@@ -31,6 +31,7 @@ SCENARIOS = {
     # robots from model files (#17): one driver, the scenario's name picks its YAML
     "planar4_joint": "ffsms_drake.scenarios.robot",
     "planar4_cartesian": "ffsms_drake.scenarios.robot",
+    "planar4_s6": "ffsms_drake.scenarios.robot",  # Scenario 6 on a file's robot (#27)
     "spatial7_joint": "ffsms_drake.scenarios.robot",
     "spatial7_cartesian": "ffsms_drake.scenarios.robot",
 }
@@ -82,7 +83,7 @@ MANIFEST = "run_all.json"
 
 
 # Longest first, so that with two jobs the short scenarios fill in behind the long ones.
-_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "s2", "spatial7_joint", "planar4_joint", "s1",
+_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "planar4_s6", "s2", "spatial7_joint", "planar4_joint", "s1",
                   "example", "s3", "msd")
 
 

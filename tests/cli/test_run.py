@@ -13,7 +13,7 @@ CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analyt
 
 
 # the robots from model files run on their MultibodyPlant whatever --plant says
-ROBOTS = ("planar4_cartesian", "planar4_joint", "spatial7_cartesian", "spatial7_joint")
+ROBOTS = ("planar4_cartesian", "planar4_joint", "planar4_s6", "spatial7_cartesian", "spatial7_joint")
 
 
 def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):
@@ -23,8 +23,8 @@ def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):
         assert r.returncode == 0, r.stderr
         # one progress line per scenario as it finishes
         assert sorted(ln.split(":")[0] for ln in r.stdout.splitlines() if ": wrote " in ln) == \
-            ["comparison", "estimation", "example", "msd", *sorted(ROBOTS[:2]), "s1", "s2", "s3", "s4", "s5", "s6",
-             *sorted(ROBOTS[2:])]
+            ["comparison", "estimation", "example", "msd", *sorted(ROBOTS[:3]), "s1", "s2", "s3", "s4", "s5", "s6",
+             *sorted(ROBOTS[3:])]
     for name in ("example", "s1", "s2", "s3", "s4", "s5", "s6", "estimation", "comparison", *ROBOTS):
         a = np.load(tmp_path / "j1" / name / "timeseries.npz")
         b = np.load(tmp_path / "j2" / name / "timeseries.npz")

@@ -61,8 +61,9 @@ PLAN_COSTS = ("smooth", "base", "base-return")
 class PlanConfig:
     """The optimized plan (``ffsms_drake.planning.pdw_planner``): its cost and limits.
 
-    ``cost``: smooth (integral of |q''|^2), base (the base attitude's excursion) or base-return
-    (arrive with the base at ``theta0_target`` deg, null: where it started). Limits: joint rate
+    ``cost``: smooth (integral of |q''|^2), base (the base attitude's excursion; spatial: the
+    largest component of its rotation vector from the start) or base-return (arrive with the base
+    at ``theta0_target`` deg, null: where it started; spatial: at its start attitude). Limits: joint rate
     ``qdot_max`` (rad/s), acceleration ``qddot_max`` (rad/s^2), |det J*| >= ``margin_factor``
     times the controllers' ``singularity_threshold`` along the path. ``segments``: the spline's pieces.
     """
@@ -91,8 +92,9 @@ class TrajectoryConfig:
     rates and accelerations at both ends (same units per second; empty: zero; the thesis's arm
     only). Base attitude at the start: ``theta0`` (planar, deg) or ``base_attitude`` (spatial,
     [roll, pitch, yaw] deg; empty: identity). ``planner``: quintic (the thesis's straight path per
-    axis) or optimized (the thesis's arm, Cartesian space: a joint path to the end pose planned
-    through the path-dependent workspace, ``plan``, issue #20, tracked in joint space).
+    axis) or optimized (Cartesian space: a joint path to the end pose planned
+    through the path-dependent workspace, ``plan``, issue #20, tracked in joint space; any robot,
+    planar or spatial, issue #27).
     """
 
     space: str = "joint"
@@ -385,12 +387,16 @@ class LoopConfig:
     def _validate_plan(self, bad, thesis: bool) -> None:
         tr, pl = self.trajectory, self.trajectory.plan
         if not thesis:
-            if self.robot.resolved_mode != "planar":
-                bad("trajectory.planner", "optimized plans on a robot from a file are planar only so far")
+            spatial = self.robot.resolved_mode == "spatial"
             for k, v in (("momentum", self.momentum), ("model.momentum", self.model.momentum)):
+                if v and spatial and any(v):
+                    bad(k, "an optimized plan on a spatial robot is planned at zero momentum (set none)")
                 if v and len(v) == 3 and any(v[:2]):
                     bad(k, "an optimized plan takes the angular momentum [h_z] only (the linear momentum "
                         "must be zero)")
+            if spatial and pl.theta0_target is not None:
+                bad("trajectory.plan.theta0_target", "is a planar base's attitude (deg); a spatial base-return "
+                    "plan returns the base to its start attitude (leave it null)")
         if tr.space != "cartesian":
             bad("trajectory.planner", "optimized plans a path to a Cartesian end pose: needs space: cartesian")
         if pl.cost not in PLAN_COSTS:

@@ -165,10 +165,11 @@ def _file_start(cfg: LoopConfig, plant_model: FreeFloatingModel) -> LoopStart:
     return LoopStart(q0, np.zeros(plant_model.n), base_att, traj, R_ref, thr)
 
 
-def file_planned_path(cfg: LoopConfig, q0, theta0: float, threshold: float):
-    """A file robot's optimized joint path (``trajectory.planner: optimized``, planar): planned on
-    the controller's model (``model.inertia_factors``, ``model.momentum``) from q0 at base attitude
-    theta0 (rad) to ``trajectory.end`` in ``trajectory.t_f``, keeping the singularity measure above
+def file_planned_path(cfg: LoopConfig, q0, theta0, threshold: float):
+    """A file robot's optimized joint path (``trajectory.planner: optimized``): planned on the
+    controller's model (``model.inertia_factors``, ``model.momentum``) from q0 at base attitude
+    theta0 (planar rad, spatial a RotationMatrix) to ``trajectory.end`` in ``trajectory.t_f``
+    (spatial: the position and the RollPitchYaw attitude), keeping the singularity measure above
     ``plan.margin_factor`` times ``threshold`` (the Cartesian refusal threshold at the start);
     cached, the plan being deterministic.
 
@@ -177,15 +178,22 @@ def file_planned_path(cfg: LoopConfig, q0, theta0: float, threshold: float):
     """
     from ffsms_drake.planning.pdw_planner import PlanLimits, PlanningInfeasible, plan_pdw_path
 
+    from pydrake.math import RigidTransform
+
     tr, pl = cfg.trajectory, cfg.trajectory.plan
-    target = np.array([tr.end[0], tr.end[1], np.radians(tr.end[2])])
+    if isinstance(theta0, RotationMatrix):  # spatial: the pose [x, y, z m, roll, pitch, yaw deg]
+        target = RigidTransform(RotationMatrix(RollPitchYaw(np.radians(tr.end[3:6]))), np.asarray(tr.end[0:3], float))
+        att_key, target_key = tuple(theta0.matrix().ravel()), tuple(tr.end)
+    else:
+        target = np.array([tr.end[0], tr.end[1], np.radians(tr.end[2])])
+        att_key, target_key = float(theta0), tuple(target)
     limits = PlanLimits(qdot_max=pl.qdot_max, qddot_max=pl.qddot_max, singularity_threshold=float(threshold),
                         margin_factor=pl.margin_factor)
     momentum = cfg.controller_momentum()
     h = float(momentum if np.ndim(momentum) == 0 else momentum[-1]) if momentum is not None else 0.0
     th_target = None if pl.theta0_target is None else float(np.radians(pl.theta0_target))
     key = (str(cfg.robot_path()), tuple(sorted(cfg.model.inertia_factors.items())), tuple(np.round(q0, 15)),
-           float(theta0), tuple(target), float(tr.t_f), pl.cost, limits, h, th_target, int(pl.segments))
+           att_key, target_key, float(tr.t_f), pl.cost, limits, h, th_target, int(pl.segments))
     if key not in _PLANS:
         model = file_model(cfg, cfg.model.inertia_factors)
         try:

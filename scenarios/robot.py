@@ -121,11 +121,26 @@ def planned_path_of(scenario: ScenarioConfig, t_final=None):
 
 
 def final_pose_errors(scenario: ScenarioConfig, results: dict) -> dict:
-    """Each run's end-effector pose at its end against ``trajectory.end`` (planar: m, m, rad), for
-    a run that tracked an optimized plan in joint space (the pose is its goal, not its error)."""
+    """Each run's end-effector pose at its end against ``trajectory.end``, for a run that tracked an
+    optimized plan in joint space (the pose is its goal, not its error): planar (m, m, rad),
+    spatial [p - p_target (m); log(R_target^T R_E) (rad)]."""
+    from pydrake.common.eigen_geometry import Quaternion
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    from ffsms_drake.planning.pdw_attitude import so3_log
+
     tr = scenario.base.trajectory
-    target = np.array([tr.end[0], tr.end[1], np.radians(tr.end[2])])
-    return {r: (v.measured[-1, v.layout.ee_pose] - target).tolist() for r, v in results.items()}
+    out = {}
+    for r, v in results.items():
+        y, lay = v.measured[-1], v.layout
+        if lay.mode == "planar":
+            out[r] = (y[lay.ee_pose] - np.array([tr.end[0], tr.end[1], np.radians(tr.end[2])])).tolist()
+            continue
+        qv = y[lay.ee_quaternion]
+        R_E = RotationMatrix(Quaternion(qv / np.linalg.norm(qv))).matrix()
+        R_t = RotationMatrix(RollPitchYaw(np.radians(tr.end[3:6]))).matrix()
+        out[r] = np.concatenate([y[lay.ee_position] - np.asarray(tr.end[0:3], float), so3_log(R_t.T @ R_E)]).tolist()
+    return out
 
 
 def plan_figure(scenario: ScenarioConfig, put, t_final=None) -> None:
@@ -133,7 +148,8 @@ def plan_figure(scenario: ScenarioConfig, put, t_final=None) -> None:
     path, name = planned_path_of(scenario, t_final), scenario.name
     n = path.q.shape[1]
     put(figures.grid_panels(path.t, {"plan": (path.t, np.column_stack([path.q, np.degrees(path.theta0)]))},
-                            [f"q{i + 1}" for i in range(n)] + ["theta0"], ["q (rad)"] * n + ["theta0 (deg)"],
+                            [f"q{i + 1}" for i in range(n)] + ["base attitude"],
+                            ["q (rad)"] * n + ["theta0 (deg)" if path.base_rotation is None else "turn from start (deg)"],
                             f"{name}: the optimized joint path"), "fig_plan.png")
     m = {"plan": (path.t, path.singularity_measure[:, None]),
          "margin": (path.t, np.full((len(path.t), 1), path.limits.margin)),

@@ -194,11 +194,29 @@ class ModelKinematics:
 __all__ = ["ModelKinematics", "skew"]
 
 
-def inverse_kinematics_near(kin: ModelKinematics, q_start, theta0, target, margin, solver):
-    """The configuration nearest q_start (least |q - q_start|^2) whose pose at base attitude theta0
-    is the planar ``target``, with the singularity measure >= margin: a MathematicalProgram on the
-    exact gradients of ``ModelKinematics``, or None if the solver finds none. (A file's robot has
-    no closed-form inverse kinematics.)"""
+def pose_error(kin: ModelKinematics, q, attitude, target):
+    """The end-effector pose at (q, base attitude) less ``target`` and its q-Jacobian: planar
+    [x_E, y_E, theta_E] - target (3,); spatial [p_E - p_target; log(R_target^T R_E)] (6,) for a
+    RigidTransform target and a 3 x 3 attitude."""
+    if kin.mode == "planar":
+        p, dq, _ = kin.pose(q, attitude)
+        return p - target, dq
+    from ffsms_drake.planning.pdw_attitude import right_jacobian_inverse, so3_log
+
+    R = np.asarray(attitude, float)
+    p, dp, Rb, dRb = kin.relative_pose(q)
+    r = so3_log(target.rotation().matrix().T @ R @ Rb)
+    psi = np.array([[S[2, 1], S[0, 2], S[1, 0]] for S in (Rb.T @ dRb[k] for k in range(kin.n))]).T
+    return (np.concatenate([R @ p - target.translation(), r]),
+            np.vstack([R @ dp, right_jacobian_inverse(r) @ psi]))
+
+
+def inverse_kinematics_near(kin: ModelKinematics, q_start, attitude, target, margin, solver):
+    """The configuration nearest q_start (least |q - q_start|^2) whose pose at the base attitude
+    (planar theta0, spatial a 3 x 3 rotation) is ``target`` (``pose_error``), with the
+    singularity measure >= margin: a MathematicalProgram on the exact gradients of
+    ``ModelKinematics``, or None if the solver finds none. (A file's robot has no closed-form
+    inverse kinematics.)"""
     from pydrake.solvers import MathematicalProgram
 
     from ffsms_drake.planning.pdw_problem import _with_gradient
@@ -207,40 +225,35 @@ def inverse_kinematics_near(kin: ModelKinematics, q_start, theta0, target, margi
     prog = MathematicalProgram()
     q = prog.NewContinuousVariables(n, "q")
     prog.AddQuadraticErrorCost(np.eye(n), np.asarray(q_start, float), q)
-
-    def pose_fn(z):
-        p, dq, _ = kin.pose(z, theta0)
-        return p - target, dq
-
-    def measure_fn(z):
-        m, dm = kin.det(z[None])
-        return m, dm
-
-    prog.AddConstraint(_with_gradient(pose_fn), np.zeros(3), np.zeros(3), q, description="pose")
-    prog.AddConstraint(_with_gradient(measure_fn), [margin], [np.inf], q, description="measure")
+    m = 3 if kin.mode == "planar" else 6
+    prog.AddConstraint(_with_gradient(lambda z: pose_error(kin, z, attitude, target)), np.zeros(m), np.zeros(m), q,
+                       description="pose")
+    prog.AddConstraint(_with_gradient(lambda z: kin.det(z[None])), [margin], [np.inf], q, description="measure")
     prog.SetInitialGuess(q, q_start)
     result = solver.Solve(prog)
     return result.GetSolution(q) if result.is_success() else None
 
 
-def model_guess(kin: ModelKinematics, q0, theta0, target, spline, problem, margin, solver):
+def model_guess(kin: ModelKinematics, q0, attitude, target, spline, problem, margin, solver):
     """Control points of a joint quintic from q0 to a configuration at the target, or None.
 
     The configuration is the nearest one to q0 at the target (``inverse_kinematics_near``) at the
-    base attitude the quintic itself arrives with: a fixed-point iteration th -> theta0(T) of the
-    quintic to the configuration at th (three rounds at most; it contracts when the base turns
-    little, as on a heavy base), from th = theta0.
+    base attitude the quintic itself arrives with: a fixed-point iteration att -> the final base
+    attitude of the quintic to the configuration at att (three rounds at most; it contracts when
+    the base turns little, as on a heavy base), from the start's attitude.
     """
-    th, x = theta0, None
+    spatial = kin.mode == "spatial"
+    att, x = attitude, None
     q_start = np.asarray(q0, float)
     for _ in range(3):
-        qf = inverse_kinematics_near(kin, q_start, th, target, margin, solver)
+        qf = inverse_kinematics_near(kin, q_start, att, target, margin, solver)
         if qf is None:
             break
         x = spline.x_quintic(qf)
-        th_new = problem.final_theta0(x)[0]
+        new = problem.final_rotation(x)[0] if spatial else problem.final_theta0(x)[0]
         q_start = qf
-        if abs(th_new - th) < 1e-10:
+        moved = np.abs(new - att).max()
+        att = new
+        if moved < 1e-10:
             break
-        th = th_new
     return x

@@ -69,6 +69,11 @@ class PlannedPath:
         limits: the PlanLimits kept.
         singularity_measure: (K,) the model's measure on the resampling (the thesis arm: det J*,
             signed, m^2).
+        base_rotation: spatial: (K, 3, 3) the base attitude R0(t) of the independent integration;
+            then ``theta0`` is its rotation angle from the start (rad), ``final_pose`` the position
+            and rotation vector of the end-effector, ``final_pose_error`` (6,) [p - p_target;
+            log(R_target^T R_E)], ``quadrature_error`` the angle between the planner's R0(T) and
+            the integrated one. None in the plane.
     """
 
     t: np.ndarray
@@ -92,6 +97,7 @@ class PlannedPath:
     theta0_target: float | None = None
     limits: PlanLimits = PlanLimits()
     singularity_measure: np.ndarray = None
+    base_rotation: np.ndarray = None
 
     @property
     def segments(self) -> int:

@@ -162,11 +162,32 @@ def _kinematics(model, h_cm):
     if isinstance(model, FreeFloatingModel):
         from ffsms_drake.planning.pdw_model import ModelKinematics
 
-        if model.mode != "planar":
-            raise ValueError("the planner takes planar robots from files so far (spatial: not yet)")
-        return ModelKinematics(model, h_cm), None
+        if model.mode == "spatial" and h_cm:
+            raise ValueError("a spatial robot is planned at zero momentum (its base rate then depends on q, q' "
+                             f"alone), got h_cm = {h_cm!r}")
+        return ModelKinematics(model, h_cm if model.mode == "planar" else None), None
     raise ValueError(f"model must be FFSMSParameters, a ThesisArmModel or a FreeFloatingModel, "
                      f"got {type(model).__name__}")
+
+
+def _rotation(name, R):
+    """A base attitude in spatial mode: a RotationMatrix or a 3 x 3 rotation, as an array."""
+    from pydrake.math import RotationMatrix
+
+    if isinstance(R, RotationMatrix):
+        return R.matrix()
+    a = np.asarray(R, dtype=float) if not isinstance(R, (str, bytes)) else None
+    if a is None or a.shape != (3, 3) or not np.all(np.isfinite(a)) or np.abs(a @ a.T - np.eye(3)).max() > 1e-9:
+        raise ValueError(f"{name} must be a rotation (RotationMatrix or 3 x 3) in spatial mode, got {R!r}")
+    return a
+
+
+def _transform(name, X):
+    from pydrake.math import RigidTransform
+
+    if not isinstance(X, RigidTransform):
+        raise ValueError(f"{name} must be a RigidTransform (the end-effector pose) in spatial mode, got {X!r}")
+    return X
 
 
 def _start_margin(kin, q0, margin):
@@ -208,9 +229,12 @@ def plan_pdw_path(model, q0, theta0, target, t_final, *, cost="smooth",
     h_cm = _finite("h_cm", h_cm)
     kin, params = _kinematics(model, h_cm)
     n = 3 if params is not None else kin.n
+    spatial = params is None and kin.mode == "spatial"
     q0 = _vector("q0", q0, n)
-    theta0 = _finite("theta0", theta0)
-    target = _vector3("target", target)
+    if spatial:
+        theta0, target = _rotation("theta0", theta0), _transform("target", target)
+    else:
+        theta0, target = _finite("theta0", theta0), _vector3("target", target)
     t_final = _finite("t_final", t_final)
     if t_final <= 0:
         raise ValueError(f"t_final must be > 0, got {t_final!r}")
@@ -221,7 +245,7 @@ def plan_pdw_path(model, q0, theta0, target, t_final, *, cost="smooth",
     if theta0_target is not None:
         if cost != "base-return":
             raise ValueError(f"theta0_target applies to cost='base-return' only, got cost={cost!r}")
-        theta0_target = _finite("theta0_target", theta0_target)
+        theta0_target = (_rotation if spatial else _finite)("theta0_target", theta0_target)
     elif cost == "base-return":
         theta0_target = theta0
     if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 2:
@@ -237,7 +261,12 @@ def plan_pdw_path(model, q0, theta0, target, t_final, *, cost="smooth",
     else:
         sign = _start_margin(kin, q0, margin)
     spline = _Spline(q0, t_final, segments)
-    quad = _Problem(kin, spline, theta0, h_cm)
+    if spatial:
+        from ffsms_drake.planning.pdw_attitude import _SpatialProblem
+
+        quad = _SpatialProblem(kin, spline, theta0)
+    else:
+        quad = _Problem(kin, spline, theta0, h_cm)
 
     # initial guesses: the elbow branch(es) whose final det J* has the start's sign first
     guesses = []

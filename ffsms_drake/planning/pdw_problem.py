@@ -86,18 +86,23 @@ def _with_gradient(fn):
 
 
 class _Problem:
-    """The quadrature of theta0 and the constraint points on one spline."""
+    """The quadrature of theta0 and the constraint points on one spline (a spatial base's
+    attitude: ``pdw_attitude._SpatialProblem``)."""
 
-    def __init__(self, kin, spline, theta0, h_cm):
+    spatial = False
+
+    def __init__(self, kin, spline, theta0, h_cm, panels=2, nodes=QUAD_NODES):
         self.kin, self.sp, self.theta00, self.h_cm = kin, spline, theta0, h_cm
         S, h = spline.S, spline.h
-        xg, wg = np.polynomial.legendre.leggauss(QUAD_NODES)
-        # two panels per interval, QUAD_NODES Gauss-Legendre nodes each
-        self.n_panels = 2 * S
-        starts = np.arange(self.n_panels) * (h / 2)
-        t = (starts[:, None] + (xg[None, :] + 1) * (h / 4)).ravel()
-        self.w = np.tile(wg * (h / 4), self.n_panels)
-        self.panel = np.repeat(np.arange(self.n_panels), QUAD_NODES)
+        self.nodes = nodes
+        xg, wg = np.polynomial.legendre.leggauss(nodes)
+        # ``panels`` panels per interval (two in the plane), ``nodes`` Gauss-Legendre nodes each
+        self.n_panels = panels * S
+        hp = h / panels
+        starts = np.arange(self.n_panels) * hp
+        t = (starts[:, None] + (xg[None, :] + 1) * (hp / 2)).ravel()
+        self.w = np.tile(wg * (hp / 2), self.n_panels)
+        self.panel = np.repeat(np.arange(self.n_panels), nodes)
         self.t_nodes = t
         self.Aq, self.bq = spline.affine(t, 0)
         self.Av, self.bv = spline.affine(t, 1)
@@ -240,8 +245,15 @@ def _solve_once(kin, spline, target, theta0, h_cm, limits, cost, theta0_target, 
         J[:, iq] += dq
         return p - target, J
 
-    bindings.append(("final pose", prog.AddConstraint(_with_gradient(lift(pose_fn)), np.zeros(3), np.zeros(3),
-                                                      y, description="final pose")))
+    if quad.spatial:  # position and the rotation vector of R_target^T R_E (``pdw_attitude``)
+        from ffsms_drake.planning import pdw_attitude as att
+
+        def pose_fn(z):  # noqa: F811 - the spatial pose replaces the planar one
+            return att.pose_residual(kin, quad, z, iq, target)
+
+    npose = 6 if quad.spatial else 3
+    bindings.append(("final pose", prog.AddConstraint(_with_gradient(lift(pose_fn)), np.zeros(npose),
+                                                      np.zeros(npose), y, description="final pose")))
 
     def det_fn(z):
         d, dd = quad.det(z)
@@ -252,12 +264,33 @@ def _solve_once(kin, spline, target, theta0, h_cm, limits, cost, theta0_target, 
                                                           np.full(nd, np.inf), y, description="det J* margin")))
     if cost == "base-return":
         def ret_fn(z):
+            if quad.spatial:
+                return att.rotation_residual(quad, z, theta0_target)
             th, dth = quad.final_theta0(z)
             return np.array([th - theta0_target]), dth[None, :]
 
-        bindings.append(("final base attitude", prog.AddConstraint(_with_gradient(lift(ret_fn)), [0.0], [0.0], y,
-                                                                   description="final theta0")))
-    if cost == "base":
+        nr = 3 if quad.spatial else 1
+        bindings.append(("final base attitude", prog.AddConstraint(_with_gradient(lift(ret_fn)), np.zeros(nr),
+                                                                   np.zeros(nr), y, description="final theta0")))
+    if cost == "base" and quad.spatial:
+        # s >= |phi_c| for each component of phi_k = log(R0(0)^T R0(t_k)) at the panel ends: the
+        # planar epigraph per axis (an s^2 >= |phi|^2 form, degenerate as the turn goes to zero,
+        # had SNOPT fail and IPOPT take 131 s on spatial7)
+        def exc_fn(ys):
+            z, s = x0 + T @ ys[:-1], ys[-1]
+            e, de = att.excursions(quad, z)
+            e, de = e.ravel(), de.reshape(e.size, -1) @ T
+            J = np.zeros((2 * e.size, ys.size))
+            J[: e.size, :-1], J[e.size:, :-1] = -de, de
+            J[:, -1] = 1.0
+            return np.concatenate([s - e, s + e]), J
+
+        P = 6 * quad.n_panels
+        bindings.append(("base excursion", prog.AddConstraint(_with_gradient(exc_fn), np.zeros(P), np.full(P, np.inf),
+                                                              np.concatenate([y, s_var]),
+                                                              description="base excursion")))
+        prog.SetInitialGuess(s_var, [np.abs(att.excursions(quad, x0)[0]).max()])
+    elif cost == "base":
         def exc_fn(ys):
             z, s = x0 + T @ ys[:-1], ys[-1]
             th, dth = quad.theta0_panel_ends(z)

@@ -81,6 +81,9 @@ def _attempt(kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_targe
     if vmax > limits.qdot_max * (1 + 1e-9) or amax > limits.qddot_max * (1 + 1e-9):
         return (f"{solver_name}'s path breaks a limit on the resampling: max |q'| = {vmax:.6g} rad/s, "
                 f"max |q''| = {amax:.6g} rad/s^2")
+    if quad.spatial:
+        return _check_spatial(kin, spline, quad, coef, target, theta0, cost, theta0_target, solver_name, status,
+                              result, xs, t_grid, qg, vg, ag, dets, limits)
     th_grid, th_T = _integrate_theta0(kin, coef, spline.h, t_final, theta0, h_cm, t_grid)
     pose = kin.check_pose(qg[-1], th_T)
     err = pose - target
@@ -97,3 +100,58 @@ def _attempt(kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_targe
         solver=solver_name, solver_status=status, solve_time_s=float("nan"), coefficients=coef,
         smoothness=float(xs @ H @ xs + g @ xs + c), quadrature_error=float(quad.final_theta0(xs)[0] - th_T),
         theta0_target=theta0_target, limits=limits, singularity_measure=dets)
+
+
+def _integrate_rotation(kin, coef, h, t_final, R0, t_grid):
+    """R0 on t_grid (K, 3, 3): R0' = R0 [w_b]x along the spline by solve_ivp (DOP853), restarted at
+    each knot, w_b from ``FreeFloatingModel.base_velocity`` (the independent check of the Magnus
+    expansion ``pdw_attitude`` plans with)."""
+    from ffsms_drake.planning.pdw_model import skew
+
+    S = coef.shape[0]
+    out = np.empty((len(t_grid), 3, 3))
+    R = np.asarray(R0, float)
+
+    def rhs(t, y):
+        q, v, _ = _evaluate_pieces(coef, h, t_final, [t])
+        return (y.reshape(3, 3) @ skew(kin.check_base_rate(q[0], v[0]))).ravel()
+
+    for k in range(S):
+        t0, t1 = k * h, (k + 1) * h if k < S - 1 else t_final
+        sel = (t_grid >= t0) & (t_grid < t1)
+        sol = solve_ivp(rhs, (t0, t1), R.ravel(), method="DOP853", rtol=1e-13, atol=1e-15,
+                        t_eval=np.concatenate([t_grid[sel], [t1]]))
+        if not sol.success:
+            raise PlanningInfeasible(f"the check integration of the base attitude failed on knot interval {k}: "
+                                     f"{sol.message}")
+        out[sel] = sol.y[:, :-1].T.reshape(-1, 3, 3)
+        R = sol.y[:, -1].reshape(3, 3)
+    out[t_grid >= t_final] = R
+    return out, R
+
+
+def _check_spatial(kin, spline, quad, coef, target, R0, cost, R_target, solver_name, status, result, xs, t_grid,
+                   qg, vg, ag, dets, limits):
+    """The spatial end of ``_attempt``: the pose and base attitude against the independent integration."""
+    from ffsms_drake.planning.pdw_attitude import so3_log
+
+    R_grid, R_T = _integrate_rotation(kin, coef, spline.h, spline.T, R0, t_grid)
+    X = kin.check_pose(qg[-1], R_T)
+    R_t = target.rotation().matrix()
+    err = np.concatenate([X.translation() - target.translation(), so3_log(R_t.T @ X.rotation().matrix())])
+    if np.abs(err).max() > POSE_TOL:
+        return (f"{solver_name}'s path misses the target pose by {np.abs(err).max():.3g} (m or rad) against "
+                f"the independent integration of the base attitude")
+    if cost == "base-return" and np.linalg.norm(so3_log(np.asarray(R_target).T @ R_T)) > POSE_TOL:
+        return f"{solver_name}'s path arrives with the base {np.linalg.norm(so3_log(np.asarray(R_target).T @ R_T)):.3g} rad off the requested attitude"
+    angles = np.array([np.linalg.norm(so3_log(R0.T @ R)) for R in R_grid])
+    H, g, c = _smoothness_quadratic(spline)
+    RT_plan, _ = quad.final_rotation(xs)
+    return PlannedPath(
+        t=t_grid, q=qg, qdot=vg, qddot=ag, theta0=angles, t_final=spline.T, cost=cost,
+        objective=float(result.get_optimal_cost()), min_abs_det_J_star=float(np.abs(dets).min()),
+        final_pose=np.concatenate([X.translation(), so3_log(X.rotation().matrix())]), final_pose_error=err,
+        base_excursion=float(angles.max()), solver=solver_name, solver_status=status, solve_time_s=float("nan"),
+        coefficients=coef, smoothness=float(xs @ H @ xs + g @ xs + c),
+        quadrature_error=float(np.linalg.norm(so3_log(R_T.T @ RT_plan))), theta0_target=None, limits=limits,
+        singularity_measure=dets, base_rotation=R_grid)

@@ -150,6 +150,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
             if path_check is not None:
                 metrics["path_check"] = path_check
             if scenario.base.trajectory.planner == "optimized":  # Scenario 6 on a file's robot
+                metrics["path_check"]["costs"] = robot.plan_costs(scenario, t_final)
                 for r, e in robot.final_pose_errors(scenario, results).items():
                     metrics["controllers"][r]["final_pose_error"] = e
                 robot.plan_figure(scenario, put, t_final)

@@ -234,4 +234,16 @@ def _plan_lines(m: dict) -> list:
             f"or above (margin {p['margin']:.4g}, the controllers' threshold {p['threshold']:.4g}), turns the base "
             f"by at most {p['base_excursion_deg']:.2f} deg and meets the end pose to {_fmt(p['final_pose_error'])}; "
             f"planned by {p['solver']} in {p['solve_time_s']:.1f} s. End-effector pose at the end against the "
-            f"target (m, m, rad): {finals}.", ""]
+            f"target (m, m, rad): {finals}.", ""] + _cost_table(pc.get("costs", {}))
+
+
+def _cost_table(costs: dict) -> list:
+    """The plans of every cost (the base-sparing ones beside the tracked one)."""
+    if not costs:
+        return []
+    out = ["| plan cost | min singularity measure | base turn (deg) | final base turn (deg) | planning (s) |",
+           "|---|---|---|---|---|"]
+    for cost, p in costs.items():
+        out.append(f"| {cost} | {p['min_singularity_measure']:.4g} (margin {p['margin']:.4g}) | "
+                   f"{p['base_excursion_deg']:.2f} | {p['final_theta0_deg']:.2f} | {p['solve_time_s']:.1f} |")
+    return out + [""]

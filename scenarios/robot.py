@@ -95,7 +95,7 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
 def _plan_check(scenario: ScenarioConfig, t_final) -> dict:
     """An optimized plan's check (Scenario 6 on any robot): the straight quintic Cartesian path to
     the same end pose, checked as above (its refusal's message, or None when it passes), then the
-    plan itself (ConfigError when the planner finds none) with its numbers."""
+    plan the runs track (ConfigError when the planner finds none), with its numbers."""
     straight = copy.deepcopy(scenario)
     straight.base.trajectory.planner = "quintic"
     try:
@@ -103,16 +103,31 @@ def _plan_check(scenario: ScenarioConfig, t_final) -> dict:
         refusal = None
     except ConfigError as e:
         refusal = str(e)
-    path = planned_path_of(scenario, t_final)
+    return {"straight_path_refused": refusal, "plan": _plan_numbers(planned_path_of(scenario, t_final))}
+
+
+def plan_costs(scenario: ScenarioConfig, t_final=None) -> dict:
+    """The plan of every cost of ``PLAN_COSTS`` from the scenario's start to its end pose (the one
+    its runs track first; the others planned for comparison, not tracked), by cost, with their
+    numbers (ConfigError when the planner finds no path for one)."""
+    from ffsms_drake.diagrams.loop_config import PLAN_COSTS
+
+    costs = {}
+    for cost in dict.fromkeys([scenario.base.trajectory.plan.cost, *PLAN_COSTS]):
+        other = copy.deepcopy(scenario)
+        other.base.trajectory.plan.cost = cost
+        costs[cost] = _plan_numbers(planned_path_of(other, t_final))
+    return costs
+
+
+def _plan_numbers(path) -> dict:
     lim = path.limits
-    return {"straight_path_refused": refusal,
-            "plan": {"cost": path.cost, "min_singularity_measure": float(path.min_abs_det_J_star),
-                     "threshold": lim.singularity_threshold, "margin": lim.margin,
-                     "base_excursion_deg": float(np.degrees(path.base_excursion)),
-                     "final_theta0_deg": float(np.degrees(path.theta0[-1])),
-                     "final_pose_error": np.asarray(path.final_pose_error).tolist(),
-                     "objective": float(path.objective), "solver": path.solver,
-                     "solver_status": path.solver_status, "solve_time_s": float(path.solve_time_s)}}
+    return {"cost": path.cost, "min_singularity_measure": float(path.min_abs_det_J_star),
+            "threshold": lim.singularity_threshold, "margin": lim.margin,
+            "base_excursion_deg": float(np.degrees(path.base_excursion)),
+            "final_theta0_deg": float(np.degrees(path.theta0[-1])),
+            "final_pose_error": np.asarray(path.final_pose_error).tolist(), "objective": float(path.objective),
+            "solver": path.solver, "solver_status": path.solver_status, "solve_time_s": float(path.solve_time_s)}
 
 
 def planned_path_of(scenario: ScenarioConfig, t_final=None):
@@ -180,4 +195,4 @@ def write_figures(results: dict, put, name: str) -> None:
 
 
 __all__ = ["ROBOT_SCENARIOS", "SCENARIO_DIR", "check_robot_scenario", "final_pose_errors", "is_robot_scenario",
-           "load_robot_scenario", "plan_figure", "planned_path_of", "scenario_path", "write_figures"]
+           "load_robot_scenario", "plan_costs", "plan_figure", "planned_path_of", "scenario_path", "write_figures"]

@@ -145,8 +145,10 @@ class ModelKinematics:
             J, dJ = self._jacobian(*self._context(Q[i]))
             wide = J.shape[0] <= J.shape[1]
             G = J @ J.T if wide else J.T @ J
-            m[i] = np.sqrt(max(np.linalg.det(G), 0.0))
+            m[i] = np.sqrt(max(np.linalg.det(G), 0.0))  # the product of J*'s singular values
             # dm = m/2 tr(G^-1 dG), dG = dJ J^T + J dJ^T (wide) or dJ^T J + J^T dJ
+            if m[i] == 0.0:  # exactly singular: no gradient (the planner refuses such a start)
+                continue
             P = np.linalg.solve(G, J) if wide else np.linalg.solve(G, J.T)
             dm[i] = m[i] * np.einsum("ij,kij->k", P, dJ) if wide else m[i] * np.einsum("ji,kij->k", P, dJ)
         return m, dm

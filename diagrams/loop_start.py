@@ -176,9 +176,9 @@ def file_planned_path(cfg: LoopConfig, q0, theta0, threshold: float):
     Raises:
         ConfigError: the planner finds no path within the limits (the reason in the message).
     """
-    from ffsms_drake.planning.pdw_planner import PlanLimits, PlanningInfeasible, plan_pdw_path
-
     from pydrake.math import RigidTransform
+
+    from ffsms_drake.planning.pdw_planner import PlanLimits, PlanningInfeasible, plan_pdw_path
 
     tr, pl = cfg.trajectory, cfg.trajectory.plan
     if isinstance(theta0, RotationMatrix):  # spatial: the pose [x, y, z m, roll, pitch, yaw deg]

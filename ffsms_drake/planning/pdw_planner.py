@@ -76,6 +76,25 @@ is the fixed point theta0(T) = th of that family if it has one (a scan over a tu
 Brent's method), else the th that comes closest. Both elbow branches are tried, the one whose
 final det J* has the start's sign first.
 
+Any robot. The same spline, program and check plan a robot from a file (a FreeFloatingModel,
+n joints, planar or spatial) on another kinematics back-end, ``pdw_model.ModelKinematics``: the
+base rate, the singularity measure of the arm-model interface (the product of J*'s singular
+values, sqrt(det(J* J*^T)) for a redundant arm; it has no sign, so the margin bounds it alone)
+and the pose, with exact q-gradients from the plant on AutoDiffXd (0.4 ms a point on spatial7).
+Its initial guess is a joint quintic to the configuration nearest q0 at the target
+(``pdw_model.model_guess``: a small MathematicalProgram, as a file has no closed-form inverse
+kinematics). Planar targets are (x_E, y_E, theta_E); a spatial target is a RigidTransform, the
+start attitude a rotation, and the base attitude is integrated by the Magnus expansion on the
+panels (``pdw_attitude``, 6 panels of 3 nodes per interval, at zero momentum), the final pose
+constraint being [p_E - p_target; log(R_target^T R_E)] = 0; "base" bounds each component of the
+base's rotation vector from its start, "base-return" returns it to the start attitude (or
+``theta0_target``, a rotation). The refusals before a solve are the start within the margin;
+the reach and time checks below are the thesis arm's (Eq. (2-45)). Measured (this module's
+defaults, 16 intervals unless said): planar4_s6's target, smooth / base / base-return in
+4.6 / 13.9 / 9.6 s (SNOPT), the base turned by 7.3 / 0.59 / 7.5 deg (base-return ends at
+theta0(T) = theta0(0)); spatial7_cartesian's end pose at 8 intervals, 1.6 / 14.5 / 19.6 s,
+base turned by 3.7 / 0.19 / 4.2 deg.
+
 Refusals (``PlanningInfeasible``, one line with the reason), before any solve: the start
 within the singularity margin; the target outside the reach (the link-3 barycenter radius
 R = |r_E - d e_3| of Eq. (2-45) lies outside the annulus the arm reaches, for every theta0); no

@@ -144,7 +144,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
             results = run_scenario(scenario, t_final=t_final, runs=runs)
             first, r = next(iter(results.values())), scenario.base.robot
             metrics.update(robot={"file": r.file, "mode": r.resolved_mode, "joints": list(first.joint_names),
-                                  "end_effector": r.end_effector.link}, space=space)
+                                  "end_effector": r.end_effector.link}, space=first.space)
             metrics.update(_summary(results))
             robot.write_figures(results, put, scenario.name)
             if path_check is not None:

@@ -196,3 +196,45 @@ def test_spatial_plan_configs_refused_by_name(edit, fragment):
     edit(base)
     with pytest.raises(ConfigError, match=fragment):
         base.validate()
+
+
+def test_the_thesis_arm_through_the_file_back_end_gives_its_closed_forms_and_s6_plans():
+    """One planner, two back-ends: on the thesis arm's URDF, ModelKinematics gives the closed forms'
+    base rate, |det J*| and pose with their gradients, and the S6 plans (smooth, base-return) come
+    out as the closed forms' to the solvers' tolerances."""
+    from ffsms_drake.model import kinematics as K
+    from ffsms_drake.model.parameters import FFSMSParameters
+    from ffsms_drake.model.urdf import ffsms_urdf
+    from ffsms_drake.planning import pdw_planner as P
+    from ffsms_drake.planning.pdw_problem import _Kinematics
+
+    params = FFSMSParameters.nominal()
+    model = FreeFloatingModel.from_string(ffsms_urdf(params), mode="planar", end_effector=EE)
+    general, closed = ModelKinematics(model, 1.5), _Kinematics(params)
+    rng = np.random.default_rng(5)
+    Q, V = rng.uniform(-2, 2, (4, 3)), rng.uniform(-1, 1, (4, 3))
+    for a, b in zip(general.base_rate(Q, V), closed.base_rate(Q, V, 1.5)):
+        assert np.allclose(a, b, atol=1e-12)
+    (m, dm), (d, dd) = general.det(Q), closed.det(Q)
+    assert np.allclose(m, np.abs(d), atol=1e-12) and np.allclose(dm, np.sign(d)[:, None] * dd, atol=1e-11)
+    for a, b in zip(general.pose(Q[0], 0.3), closed.pose(Q[0], 0.3)):
+        assert np.allclose(a, b, atol=1e-12)
+    q0 = K.inverse_kinematics(params, np.array(P.S6_START_POSE), 0.0, 1)
+    for cost in ("smooth", "base-return"):
+        a = P.plan_pdw_path(params, q0, 0.0, P.S6_TARGET, P.S6_T_FINAL, cost=cost)
+        b = P.plan_pdw_path(model, q0, 0.0, P.S6_TARGET, P.S6_T_FINAL, cost=cost)
+        assert b.objective == pytest.approx(a.objective, rel=1e-9)
+        assert np.abs(a.q - b.q).max() < 1e-6
+        assert b.min_abs_det_J_star == pytest.approx(a.min_abs_det_J_star, abs=1e-6)
+
+
+def test_planar4_plan_with_angular_momentum_reaches_the_pose(planar4):
+    """With h_z the base drifts (Eq. (2-28)); the plan accounts for it and the model's own pose at
+    the integrated theta0(T) is the target."""
+    limits = PlanLimits(singularity_threshold=0.05 * planar4.singularity_measure(Q0_P4))
+    target = np.array([1.3, 1.7, np.radians(100.0)])  # planar4_cartesian's end pose
+    p = plan_pdw_path(planar4, Q0_P4, 0.0, target, 6.0, h_cm=5.0, limits=limits, segments=4)
+    rest = plan_pdw_path(planar4, Q0_P4, 0.0, target, 6.0, limits=limits, segments=4)
+    assert abs(p.theta0[-1] - rest.theta0[-1]) > 1e-3  # the momentum turned the base
+    assert np.abs(planar4.end_effector_pose(p.q[-1], p.theta0[-1]) - target).max() < 1e-8
+    assert p.min_abs_det_J_star >= limits.margin

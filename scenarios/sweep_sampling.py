@@ -180,8 +180,11 @@ def robot_scenario(path: str):
 
 
 def robot_axes(sc, model) -> list:
-    """The error axes of robot scenario ``sc``: the joints, or the planar/spatial end-effector axes."""
-    if sc.base.trajectory.space == "joint":
+    """The error axes of robot scenario ``sc``: the joints (also for an optimized plan, tracked in joint
+    space), or the planar/spatial end-effector axes."""
+    from ffsms_drake.diagrams.loop_start import control_space
+
+    if control_space(sc.base) == "joint":
         return list(model.joint_names)
     if sc.base.robot.resolved_mode == "planar":
         return ["x_E", "y_E", "theta_E"]

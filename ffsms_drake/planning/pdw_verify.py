@@ -142,8 +142,9 @@ def _check_spatial(kin, spline, quad, coef, target, R0, cost, R_target, solver_n
     if np.abs(err).max() > POSE_TOL:
         return (f"{solver_name}'s path misses the target pose by {np.abs(err).max():.3g} (m or rad) against "
                 f"the independent integration of the base attitude")
-    if cost == "base-return" and np.linalg.norm(so3_log(np.asarray(R_target).T @ R_T)) > POSE_TOL:
-        return f"{solver_name}'s path arrives with the base {np.linalg.norm(so3_log(np.asarray(R_target).T @ R_T)):.3g} rad off the requested attitude"
+    off = np.linalg.norm(so3_log(np.asarray(R_target).T @ R_T)) if cost == "base-return" else 0.0
+    if off > POSE_TOL:
+        return f"{solver_name}'s path arrives with the base {off:.3g} rad off the requested attitude"
     angles = np.array([np.linalg.norm(so3_log(R0.T @ R)) for R in R_grid])
     H, g, c = _smoothness_quadratic(spline)
     RT_plan, _ = quad.final_rotation(xs)

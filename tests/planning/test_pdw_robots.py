@@ -238,3 +238,13 @@ def test_planar4_plan_with_angular_momentum_reaches_the_pose(planar4):
     assert abs(p.theta0[-1] - rest.theta0[-1]) > 1e-3  # the momentum turned the base
     assert np.abs(planar4.end_effector_pose(p.q[-1], p.theta0[-1]) - target).max() < 1e-8
     assert p.min_abs_det_J_star >= limits.margin
+
+
+def test_spatial7_base_return_from_a_turned_base_ends_at_its_start_attitude(spatial7):
+    R0 = RotationMatrix(RollPitchYaw([0.2, -0.1, 0.3]))
+    limits = PlanLimits(singularity_threshold=0.05 * spatial7.singularity_measure(Q0_S7))
+    p = plan_pdw_path(spatial7, Q0_S7, R0, S7_TARGET, 6.0, cost="base-return", limits=limits, segments=4)
+    assert p.base_excursion > 0.01  # the base turns on the way
+    assert np.linalg.norm(att.so3_log(R0.matrix().T @ p.base_rotation[-1])) < 1e-8
+    X = spatial7.end_effector_pose(p.q[-1], RotationMatrix(p.base_rotation[-1]))
+    assert np.abs(X.translation() - S7_TARGET.translation()).max() < 1e-8

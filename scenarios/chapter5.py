@@ -144,7 +144,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
             results = run_scenario(scenario, t_final=t_final, runs=runs)
             first, r = next(iter(results.values())), scenario.base.robot
             metrics.update(robot={"file": r.file, "mode": r.resolved_mode, "joints": list(first.joint_names),
-                                  "end_effector": r.end_effector.link}, space=space)
+                                  "end_effector": r.end_effector.link}, space=first.space)
             if first.contact_and_limits is not None:  # what the file's collision geometry and limits did
                 metrics["robot"]["contact_and_limits"] = {k: v for k, v in first.contact_and_limits.items()
                                                           if k != "worst_excursion"}
@@ -152,6 +152,11 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
             robot.write_figures(results, put, scenario.name)
             if path_check is not None:
                 metrics["path_check"] = path_check
+            if scenario.base.trajectory.planner == "optimized":  # Scenario 6 on a file's robot
+                metrics["path_check"]["costs"] = robot.plan_costs(scenario, t_final)
+                for r, e in robot.final_pose_errors(scenario, results).items():
+                    metrics["controllers"][r]["final_pose_error"] = e
+                robot.plan_figure(scenario, put, t_final)
         elif scenario.noise_levels:
             blocks, all_results = {}, {}
             for var in scenario.noise_levels:

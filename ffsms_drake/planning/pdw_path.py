@@ -49,24 +49,31 @@ class PlannedPath:
 
     Attributes:
         t: (K,) s, a uniform resampling of [0, t_final] at <= 1/256 s.
-        q, qdot, qddot: (K, 3) rad, rad/s, rad/s^2 of the spline at t.
+        q, qdot, qddot: (K, n) rad, rad/s, rad/s^2 of the spline at t.
         theta0: (K,) rad, Eq. (2-28) integrated along the spline by solve_ivp (DOP853).
         t_final: s.
         cost: one of ``COSTS``.
         objective: the solver's optimal objective: the smoothness integral (rad^2 s^-3) for
             "smooth" and "base-return", the excursion bound (rad) + 1e-3 x smoothness for "base".
-        min_abs_det_J_star: min |det J*| on the resampling, m^2.
+        min_abs_det_J_star: min |det J*| on the resampling, m^2 (a file's robot: its measure).
         final_pose: (3,) pose at (q(T), theta0(T)) of the independent integration.
         final_pose_error: (3,) final_pose - target (m, m, rad).
         base_excursion: max |theta0 - theta0(0)| on the resampling, rad.
         solver, solver_status, solve_time_s: the solver used, its status, and the wall time of
             the whole planning (all solves and the verification), s.
-        coefficients: (segments, 6, 3) monomial coefficients of q on each knot interval of the
+        coefficients: (segments, 6, n) monomial coefficients of q on each knot interval of the
             B-spline, in the time since the interval's start.
         smoothness: the integral of |q''|^2, rad^2 s^-3 (exact).
         quadrature_error: theta0(T) of the planner's quadrature less the independent one, rad.
         theta0_target: the requested final base attitude ("base-return"), else None.
         limits: the PlanLimits kept.
+        singularity_measure: (K,) the model's measure on the resampling (the thesis arm: det J*,
+            signed, m^2).
+        base_rotation: spatial: (K, 3, 3) the base attitude R0(t) of the independent integration;
+            then ``theta0`` is its rotation angle from the start (rad), ``final_pose`` the position
+            and rotation vector of the end-effector, ``final_pose_error`` (6,) [p - p_target;
+            log(R_target^T R_E)], ``quadrature_error`` the angle between the planner's R0(T) and
+            the integrated one. None in the plane.
     """
 
     t: np.ndarray
@@ -89,17 +96,19 @@ class PlannedPath:
     quadrature_error: float = float("nan")
     theta0_target: float | None = None
     limits: PlanLimits = PlanLimits()
+    singularity_measure: np.ndarray = None
+    base_rotation: np.ndarray = None
 
     @property
     def segments(self) -> int:
         return self.coefficients.shape[0]
 
     def evaluate(self, t) -> tuple:
-        """(q, q', q'') (each (3,)) at time t; before 0 the start, after t_final q(T) at rest."""
+        """(q, q', q'') (each (n,)) at time t; before 0 the start, after t_final q(T) at rest."""
         t = float(t)
         p, v, a = _evaluate_pieces(self.coefficients, self.t_final / self.segments, self.t_final, [t])
         if t >= self.t_final or t <= 0.0:
-            return p[0], np.zeros(3), np.zeros(3)
+            return p[0], np.zeros_like(p[0]), np.zeros_like(p[0])
         return p[0], v[0], a[0]
 
     def to_piecewise_polynomial(self):
@@ -113,7 +122,7 @@ class PlannedPath:
 
         S = self.segments
         h = self.t_final / S
-        pieces = [np.array([[Polynomial(self.coefficients[k, :, j].copy())] for j in range(3)])
+        pieces = [np.array([[Polynomial(self.coefficients[k, :, j].copy())] for j in range(self.coefficients.shape[2])])
                   for k in range(S)]
         breaks = [k * h for k in range(S)] + [self.t_final]
         return PiecewisePolynomial(pieces, breaks)

@@ -76,6 +76,25 @@ is the fixed point theta0(T) = th of that family if it has one (a scan over a tu
 Brent's method), else the th that comes closest. Both elbow branches are tried, the one whose
 final det J* has the start's sign first.
 
+Any robot. The same spline, program and check plan a robot from a file (a FreeFloatingModel,
+n joints, planar or spatial) on another kinematics back-end, ``pdw_model.ModelKinematics``: the
+base rate, the singularity measure of the arm-model interface (the product of J*'s singular
+values, sqrt(det(J* J*^T)) for a redundant arm; it has no sign, so the margin bounds it alone)
+and the pose, with exact q-gradients from the plant on AutoDiffXd (0.4 ms a point on spatial7).
+Its initial guess is a joint quintic to the configuration nearest q0 at the target
+(``pdw_model.model_guess``: a small MathematicalProgram, as a file has no closed-form inverse
+kinematics). Planar targets are (x_E, y_E, theta_E); a spatial target is a RigidTransform, the
+start attitude a rotation, and the base attitude is integrated by the Magnus expansion on the
+panels (``pdw_attitude``, 6 panels of 3 nodes per interval, at zero momentum), the final pose
+constraint being [p_E - p_target; log(R_target^T R_E)] = 0; "base" bounds each component of the
+base's rotation vector from its start, "base-return" returns it to the start attitude (or
+``theta0_target``, a rotation). The refusals before a solve are the start within the margin;
+the reach and time checks below are the thesis arm's (Eq. (2-45)). Measured (this module's
+defaults, 16 intervals unless said): planar4_s6's target, smooth / base / base-return in
+4.6 / 13.9 / 9.6 s (SNOPT), the base turned by 7.3 / 0.59 / 7.5 deg (base-return ends at
+theta0(T) = theta0(0)); spatial7_cartesian's end pose at 8 intervals, 1.6 / 14.5 / 19.6 s,
+base turned by 3.7 / 0.19 / 4.2 deg.
+
 Refusals (``PlanningInfeasible``, one line with the reason), before any solve: the start
 within the singularity margin; the target outside the reach (the link-3 barycenter radius
 R = |r_E - d e_3| of Eq. (2-45) lies outside the annulus the arm reaches, for every theta0); no
@@ -102,6 +121,7 @@ from ffsms_drake.planning.path_check import InfeasiblePathError, predict_cartesi
 from ffsms_drake.planning.pdw_checks import (
     _finite,
     _precheck,
+    _vector,
     _vector3,
     max_joint_travel,
     target_radius,
@@ -149,14 +169,66 @@ S6_T_FINAL = 6.0
 S6_START_POSE = (0.2675, 1.9220, math.radians(195.0))
 
 
-def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost="smooth",
+def _kinematics(model, h_cm):
+    """(kinematics back-end, FFSMSParameters or None) of the model the planner was given."""
+    from ffsms_drake.model.free_floating import FreeFloatingModel
+    from ffsms_drake.model.thesis_arm_model import ThesisArmModel
+
+    if isinstance(model, ThesisArmModel):
+        model = model.params
+    if isinstance(model, FFSMSParameters):
+        return _Kinematics(model), model
+    if isinstance(model, FreeFloatingModel):
+        from ffsms_drake.planning.pdw_model import ModelKinematics
+
+        if model.mode == "spatial" and h_cm:
+            raise ValueError("a spatial robot is planned at zero momentum (its base rate then depends on q, q' "
+                             f"alone), got h_cm = {h_cm!r}")
+        return ModelKinematics(model, h_cm if model.mode == "planar" else None), None
+    raise ValueError(f"model must be FFSMSParameters, a ThesisArmModel or a FreeFloatingModel, "
+                     f"got {type(model).__name__}")
+
+
+def _rotation(name, R):
+    """A base attitude in spatial mode: a RotationMatrix or a 3 x 3 rotation, as an array."""
+    from pydrake.math import RotationMatrix
+
+    if isinstance(R, RotationMatrix):
+        return R.matrix()
+    a = np.asarray(R, dtype=float) if not isinstance(R, (str, bytes)) else None
+    if a is None or a.shape != (3, 3) or not np.all(np.isfinite(a)) or np.abs(a @ a.T - np.eye(3)).max() > 1e-9:
+        raise ValueError(f"{name} must be a rotation (RotationMatrix or 3 x 3) in spatial mode, got {R!r}")
+    return a
+
+
+def _transform(name, X):
+    from pydrake.math import RigidTransform
+
+    if not isinstance(X, RigidTransform):
+        raise ValueError(f"{name} must be a RigidTransform (the end-effector pose) in spatial mode, got {X!r}")
+    return X
+
+
+def _start_margin(kin, q0, margin):
+    """A file robot's refusal before any solve: the start within the margin (its measure has no sign)."""
+    m0 = float(kin.det(np.asarray(q0, float)[None])[0][0])
+    if m0 < margin:
+        raise PlanningInfeasible(
+            f"the start configuration q0 = ({', '.join(f'{v:.2f}' for v in np.degrees(q0))}) deg has a "
+            f"singularity measure {m0:.4g}, below the margin {margin:.4g}")
+    return 1.0
+
+
+def plan_pdw_path(model, q0, theta0, target, t_final, *, cost="smooth",
                   limits: PlanLimits = PlanLimits(), h_cm=0.0, theta0_target=None, segments=16,
                   solver="auto") -> PlannedPath:
     """Plan q(t) from (theta0, q0) at rest to ``target`` at rest in ``t_final``; see the module.
 
     Args:
-        params: the parameter set.
-        q0: start joint angles, rad (3).
+        model: the controller's model: the thesis arm's parameters (FFSMSParameters, or a
+            ThesisArmModel: its closed forms) or a FreeFloatingModel (any file, planar; the
+            exact gradients of ``pdw_model.ModelKinematics``).
+        q0: start joint angles, rad (n).
         theta0: start base attitude, rad.
         target: (x_E m, y_E m, theta_E rad) from the system CM; theta_E keeps its winding.
         t_final: duration, s.
@@ -173,11 +245,15 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         PlanningInfeasible: no path within the limits (the reason in one line).
     """
     t_start = time.perf_counter()
-    if not isinstance(params, FFSMSParameters):
-        raise ValueError(f"params must be FFSMSParameters, got {type(params).__name__}")
-    q0 = _vector3("q0", q0)
-    theta0 = _finite("theta0", theta0)
-    target = _vector3("target", target)
+    h_cm = _finite("h_cm", h_cm)
+    kin, params = _kinematics(model, h_cm)
+    n = 3 if params is not None else kin.n
+    spatial = params is None and kin.mode == "spatial"
+    q0 = _vector("q0", q0, n)
+    if spatial:
+        theta0, target = _rotation("theta0", theta0), _transform("target", target)
+    else:
+        theta0, target = _finite("theta0", theta0), _vector3("target", target)
     t_final = _finite("t_final", t_final)
     if t_final <= 0:
         raise ValueError(f"t_final must be > 0, got {t_final!r}")
@@ -185,11 +261,10 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         raise ValueError(f"cost must be one of {COSTS}, got {cost!r}")
     if not isinstance(limits, PlanLimits):
         raise ValueError(f"limits must be PlanLimits, got {type(limits).__name__}")
-    h_cm = _finite("h_cm", h_cm)
     if theta0_target is not None:
         if cost != "base-return":
             raise ValueError(f"theta0_target applies to cost='base-return' only, got cost={cost!r}")
-        theta0_target = _finite("theta0_target", theta0_target)
+        theta0_target = (_rotation if spatial else _finite)("theta0_target", theta0_target)
     elif cost == "base-return":
         theta0_target = theta0
     if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 2:
@@ -199,19 +274,33 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     solver_name, solver_obj = _solver_instance(solver)
 
-    kin = _Kinematics(params)
-    sign, _ = _precheck(params, kin, q0, theta0, target, t_final, limits)
     margin = limits.margin
+    if params is not None:
+        sign, _ = _precheck(params, kin, q0, theta0, target, t_final, limits)
+    else:
+        sign = _start_margin(kin, q0, margin)
     spline = _Spline(q0, t_final, segments)
-    quad = _Problem(kin, spline, theta0, h_cm)
+    if spatial:
+        from ffsms_drake.planning.pdw_attitude import _SpatialProblem
+
+        quad = _SpatialProblem(kin, spline, theta0)
+    else:
+        quad = _Problem(kin, spline, theta0, h_cm)
 
     # initial guesses: the elbow branch(es) whose final det J* has the start's sign first
     guesses = []
-    for elbow in (1, -1):
-        xg = _joint_quintic_guess(params, q0, theta0, target, t_final, elbow, spline, quad)
+    if params is not None:
+        for elbow in (1, -1):
+            xg = _joint_quintic_guess(params, q0, theta0, target, t_final, elbow, spline, quad)
+            if xg is not None:
+                d_end = float(kin.det(xg[None, -3:])[0][0]) * sign
+                guesses.append((-d_end, elbow, xg))
+    else:
+        from ffsms_drake.planning.pdw_model import model_guess
+
+        xg = model_guess(kin, q0, theta0, target, spline, quad, margin * (1 + 1e-3), solver_obj)
         if xg is not None:
-            d_end = float(kin.det(xg[None, -3:])[0][0]) * sign
-            guesses.append((-d_end, elbow, xg))
+            guesses.append((0.0, 0, xg))
     if not guesses:  # the target is not reachable at the guess's own attitude: start at rest
         guesses.append((0.0, 0, np.tile(q0, segments)))
     guesses.sort(key=lambda g: g[0])
@@ -221,16 +310,17 @@ def plan_pdw_path(params: FFSMSParameters, q0, theta0, target, t_final, *, cost=
         attempts.append(("ipopt", _solver_instance("ipopt")[1], guesses[0][2]))
     failures = []
     for name, solver_obj, x0 in attempts:
-        out = _attempt(params, kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign,
+        out = _attempt(kin, spline, quad, target, theta0, h_cm, limits, cost, theta0_target, sign,
                        x0, name, solver_obj)
         if isinstance(out, str):
             failures.append(out)
             continue
         return dataclasses.replace(out, solve_time_s=time.perf_counter() - t_start)
     others = "".join(f"; then {f}" for f in dict.fromkeys(failures[1:]) if f != failures[0])
+    what = "|det J*|" if params is not None else "the singularity measure"
     raise PlanningInfeasible(
         f"no path found within the limits (t_final = {t_final:g} s, qdot_max {limits.qdot_max:g} rad/s, "
-        f"qddot_max {limits.qddot_max:g} rad/s^2, |det J*| >= {margin:g} m^2): {failures[0]}{others}")
+        f"qddot_max {limits.qddot_max:g} rad/s^2, {what} >= {margin:g}): {failures[0]}{others}")
 
 
 def straight_path_is_singular(params: FFSMSParameters, q0, theta0, target, t_final, threshold=0.1, *,

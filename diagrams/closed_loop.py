@@ -82,8 +82,10 @@ def _file_parts(cfg: LoopConfig, h: dict, builder, start: LoopStart, integral_st
     law = h["law"] = file_law(cfg, model, start)
     use_mpc = cfg.controller.kind == "pd_mpc"
     ctrl = FreeFloatingController(law, use_mpc, start.singularity_threshold, integral_time_step=integral_step)
-    # a joint-space law reads the encoders only: their C++ pick, not the whole measured vector
-    measured = plant.GetOutputPort("joint_measured" if cfg.trajectory.space == "joint" else "measured")
+    # a joint-space law reads the encoders only: their C++ pick, not the whole measured vector (an
+    # estimator reads every sensor, and the law the joint part of its estimate: ``build_loop``)
+    joint = cfg.trajectory.space == "joint" and cfg.estimator.kind == "none"
+    measured = plant.GetOutputPort("joint_measured" if joint else "measured")
     return plant, measured, ctrl, law.layout, False
 
 
@@ -172,6 +174,11 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
         h["estimator_P0"] = est.P0
         builder.Connect(measured, est.GetInputPort("measured"))
         measured = est.GetOutputPort("measured_estimate")  # the controller reads the estimate
+        k = ctrl.GetInputPort("measured").size()
+        if k < measured.size():  # a file robot's joint-space law: [q, q'] lead every layout
+            pick = builder.AddNamedSystem("estimate_joints", MatrixGain(np.eye(k, measured.size())))
+            builder.Connect(measured, pick.get_input_port())
+            measured = pick.get_output_port()
         log_torque = True  # the law's inputs are the estimate's, not the logged measurements
     builder.Connect(measured, ctrl.GetInputPort("measured"))
     if c.kind == "nmpc":
@@ -180,8 +187,8 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     tau = ctrl.GetOutputPort("tau")
     if cfg.estimator.feedforward:
         # tau = law - d_hat: the estimated joint disturbance fed forward (Eq. (5-5)'s d, estimated)
-        n_x = h["estimator"].n_x
-        minus_d = builder.AddNamedSystem("disturbance_feedforward", MatrixGain(-np.eye(n, n_x, n_x - n)))
+        n_s = h["estimator"].n_s  # d is the estimate's last n entries
+        minus_d = builder.AddNamedSystem("disturbance_feedforward", MatrixGain(-np.eye(n, n_s, n_s - n)))
         builder.Connect(h["estimator"].GetOutputPort("estimate"), minus_d.get_input_port())
         total = builder.AddNamedSystem("torque_with_feedforward", Adder(2, n))
         builder.Connect(tau, total.get_input_port(0))

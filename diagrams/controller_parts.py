@@ -70,18 +70,36 @@ def schedule_of(cfg: LoopConfig):
 
 
 
+def discrete_model(cfg: LoopConfig, model_params=None):
+    """The estimator's discrete model of the controller's model at ``estimator_period``: the thesis
+    arm's closed forms (DiscreteFFSMSModel on ``model_params``), or a file robot's DiscreteArmModel
+    on its FreeFloatingModel with ``model.inertia_factors`` and ``model.momentum``."""
+    e, Ts = cfg.estimator, cfg.estimator_period()
+    if cfg.is_thesis_arm:
+        return DiscreteFFSMSModel(model_params, Ts, h_cm=cfg.controller_h_cm(), with_disturbance=e.disturbance)
+    from ffsms_drake.diagrams.loop_start import file_model
+    from ffsms_drake.model.discrete_arm_model import DiscreteArmModel
+
+    try:
+        return DiscreteArmModel(file_model(cfg, cfg.model.inertia_factors), Ts, momentum=cfg.controller_momentum(),
+                                with_disturbance=e.disturbance)
+    except ValueError as err:
+        raise ConfigError(f"model.momentum: {err}") from err
+
+
 def make_estimator(cfg: LoopConfig, model_params, zoh: bool = False):
     """The KalmanEstimator of ``cfg.estimator`` on the controller's model (see ``EstimatorConfig``)."""
     e = cfg.estimator
     Ts = cfg.estimator_period()
-    model = DiscreteFFSMSModel(model_params, Ts, h_cm=cfg.controller_h_cm(), with_disturbance=e.disturbance)
+    model = discrete_model(cfg, model_params)
     r = e.measurement_variance if e.measurement_variance is not None else cfg.noise_variance
+    kw = {} if cfg.is_thesis_arm else {"n_y": model.n_y, "velocity_pairs": model.velocity_pairs(), "n_d": model.n}
     Q, R = default_covariances(r, model.n_x, e.disturbance, Ts, acceleration_std=e.acceleration_std,
-                               disturbance_rate_std=e.disturbance_rate_std)
+                               disturbance_rate_std=e.disturbance_rate_std, **kw)
     filt = (ExtendedKalmanFilter if e.kind == "ekf" else UnscentedKalmanFilter)(model, Q, R)
     p0 = np.full(model.n_x, e.initial_variance if e.initial_variance is not None else r)
     if e.disturbance:
-        p0[-3:] = e.initial_disturbance_std**2
+        p0[-model.n_u:] = e.initial_disturbance_std**2
     # with a sampled torque law the estimate must be ready when the hold samples at t_k
     est = KalmanEstimator(filt, np.diag(p0), None, update_event="unrestricted" if zoh else "discrete")
     est.P0 = np.diag(p0)  # run_loop restarts the filter from its first measurement with it

@@ -418,7 +418,11 @@ class LoopConfig:
                 bad("estimator.feedforward", "needs an estimator with disturbance: true (it feeds the estimated d forward)")
             return
         if not thesis:
-            bad("estimator", "runs on the thesis's arm only so far (its discrete model is the closed forms')")
+            for k in ("momentum", "model.momentum"):
+                m = self.momentum if k == "momentum" else self.model.momentum
+                if m and len(m) > 1 and any(m[i] for i in ((0, 1) if len(m) == 3 else (3, 4, 5))):
+                    bad(k, "an estimator's model holds angular momentum only (the CM at the origin): "
+                        "a linear momentum is not supported with estimator")
         r = e.measurement_variance if e.measurement_variance is not None else self.noise_variance
         if not (math.isfinite(r) and r > 0):
             bad("estimator.measurement_variance", "must be > 0 (a Kalman filter needs R positive definite): "

@@ -74,7 +74,8 @@ class KalmanEstimator(LeafSystem):
             its ``measurement_indices`` of them.
         tau (input, n_u): the applied (commanded) torque, N m, held over the sample; without
             an estimated disturbance (the filter estimates d when the model's state has it).
-        estimate (output, n_x): x_{k|k} (the model's state units).
+        estimate (output, n_s): x_{k|k} (the model's state units; n_s = n_x, or the stored state
+            of an error-state model, ``model.state_size``: a spatial base's quaternion).
         covariance (output, n_x^2): P_{k|k} flattened row-major.
         measured_estimate (output, n_y): h(x_{k|k}), all the measured signals rebuilt from the
             estimate, for a controller to read in place of the noisy ``measured``.
@@ -82,7 +83,7 @@ class KalmanEstimator(LeafSystem):
             first sample).
         nis (output, 1): nu_k^T S_k^-1 nu_k (0 before the first sample).
 
-    Discrete state (groups): 0: x (n_x); 1: P (n_x^2, row-major); 2: innovation (m);
+    Discrete state (groups): 0: x (n_s); 1: P (n_x^2, row-major); 2: innovation (m);
     3: [nis, started (0/1), initialise from the first measurement (0/1)].
 
     Args:
@@ -110,6 +111,7 @@ class KalmanEstimator(LeafSystem):
         self.model = filter.model
         n, m = filter.n_x, filter.m
         self.n_x, self.n_u, self.n_y, self.m, self.Ts = n, filter.n_u, filter.n_y, m, filter.Ts
+        self.n_s = filter.n_s
         x_init, P_init, flags = self._initial(x0, P0)
         self._measured = self.DeclareVectorInputPort("measured", self.n_y)
         self._tau = self.DeclareVectorInputPort("tau", self.n_u)
@@ -131,11 +133,12 @@ class KalmanEstimator(LeafSystem):
                                      prerequisites_of_calc={self.discrete_state_ticket(DiscreteStateIndex(_FLAGS))})
 
     def _initial(self, x0, P0):
-        n = self.n_x
-        P = check_covariance("P0", P0, n)
+        P = check_covariance("P0", P0, self.n_x)
         if x0 is None:
-            return np.zeros(n), P, np.array([0.0, 0.0, 1.0])
-        return finite_vector("x0", x0, n), P, np.array([0.0, 0.0, 0.0])
+            # a valid state (a unit quaternion) for the outputs before the first sample
+            x = self.model.origin() if hasattr(self.model, "origin") else np.zeros(self.n_s)
+            return x, P, np.array([0.0, 0.0, 1.0])
+        return finite_vector("x0", x0, self.n_s), P, np.array([0.0, 0.0, 0.0])
 
     def set_initial_estimate(self, context, x0, P0, *, from_first_measurement: bool = False) -> None:
         """Restart the filter in ``context`` (this system's or its diagram's root context) from
@@ -176,7 +179,7 @@ class KalmanEstimator(LeafSystem):
             # the first estimate IS the first measurement's state: updating it with that same y again
             # would count y_0 twice and make P overconfident (NEES 10.9 against a bound of 8.1 on S4)
             if flags[_FROM_MEASURED] == 1.0:
-                x = finite_vector("model.state_from_measured(y)", self.model.state_from_measured(y), n)
+                x = finite_vector("model.state_from_measured(y)", self.model.state_from_measured(y), self.n_s)
             return FilterStep(x=x, P=P, x_pred=x.copy(), P_pred=P.copy(), innovation=np.zeros(self.m),
                               S=None, nis=0.0)
         return self.filter._step(x, P, None, y)

@@ -9,7 +9,15 @@ The filters work on any object with the interface of
     model.state_from_measured(y) -> x   (an initial guess)
 
 with additive noise: x_{k+1} = f(x_k, u_k) + w_k, w_k ~ N(0, Q), and y_k = h(x_k) + v_k,
-v_k ~ N(0, R). A model whose state carries a disturbance d held constant by f (d_{k+1} = d_k)
+v_k ~ N(0, R).
+
+Error-state models (a state on a manifold, e.g. a unit quaternion: ``model.discrete_arm_model``'s
+spatial base attitude) add ``model.state_size`` (the stored x, longer than the n_x of the
+covariance), ``model.plus(x, dx)`` and ``model.minus(x1, x0)`` (x0 (+) dx = x1); F and H are then
+the Jacobians in dx, the update is x (+) K nu and the noise w_k is in dx (a multiplicative
+filter; the covariance is not re-expressed about the updated x, a second-order effect in K nu).
+A model with ``measurement_signs(y, y_hat)`` (+-1 per signal) has signals defined up to sign (a
+quaternion and its negative): the filters compare y with signs * h(x). A model whose state carries a disturbance d held constant by f (d_{k+1} = d_k)
 gives, with a random-walk variance for d in Q, a disturbance observer: the filter estimates d
 with the rest of the state.
 
@@ -51,6 +59,7 @@ __all__ = [
     "check_covariance",
     "default_covariances",
     "predict",
+    "state_size",
     "update",
 ]
 
@@ -200,16 +209,21 @@ def predict(x, P, u, model, Q):
         or (P, Q) is not symmetric PSD.
     """
     n = model.n_x
-    x = finite_vector("x", x, n)
+    x = finite_vector("x", x, state_size(model))
     P = check_covariance("P", P, n)
     u = finite_vector("u", u, model.n_u)
     Q = check_covariance("Q", Q, n)
     return _ekf_predict(x, P, u, model, Q)
 
 
+def state_size(model) -> int:
+    """The stored state's length: ``model.state_size`` for an error-state model, else n_x."""
+    return int(getattr(model, "state_size", model.n_x))
+
+
 def _ekf_predict(x, P, u, model, Q):
     n = model.n_x
-    xp = _model_vector("model.f", model.f(x, u), n)
+    xp = _model_vector("model.f", model.f(x, u), state_size(model))
     F = _model_matrix("model.F", model.F(x, u), (n, n))
     return xp, _symmetric(F @ P @ F.T + Q)
 
@@ -235,7 +249,7 @@ def update(x, P, y, model, R, measurement_indices=None) -> Update:
         ValueError naming ``x``, ``P``, ``y``, ``R`` or ``measurement_indices``.
     """
     n = model.n_x
-    x = finite_vector("x", x, n)
+    x = finite_vector("x", x, state_size(model))
     P = check_covariance("P", P, n)
     y = finite_vector("y", y, model.n_y)
     idx = check_indices(measurement_indices, model.n_y)
@@ -252,15 +266,20 @@ def _gain_and_nis(PHt, S, nu):
 
 def _ekf_update(x, P, y, model, R, idx) -> Update:
     n = model.n_x
-    hx = _model_vector("model.h", model.h(x), model.n_y)[idx]
-    H = _model_matrix("model.H", model.H(x), (model.n_y, n))[idx]
+    hx = _model_vector("model.h", model.h(x), model.n_y)
+    H = _model_matrix("model.H", model.H(x), (model.n_y, n))
+    if hasattr(model, "measurement_signs"):
+        s = model.measurement_signs(y, hx)
+        hx, H = s * hx, s[:, None] * H
+    hx, H = hx[idx], H[idx]
     nu = y[idx] - hx
     PHt = P @ H.T
     S = _symmetric(H @ PHt + R)
     K, nis = _gain_and_nis(PHt, S, nu)
     IKH = np.eye(n) - K @ H
     P_new = _symmetric(IKH @ P @ IKH.T + K @ R @ K.T)  # Joseph form
-    return Update(x + K @ nu, P_new, nu, S, nis)
+    x_new = model.plus(x, K @ nu) if hasattr(model, "plus") else x + K @ nu
+    return Update(x_new, P_new, nu, S, nis)
 
 
 # -- the filters -----------------------------------------------------------------------------
@@ -295,6 +314,7 @@ class KalmanFilterBase:
         check_model(model, jacobians=self._needs_jacobians)
         self.model = model
         self.n_x, self.n_u, self.n_y = int(model.n_x), int(model.n_u), int(model.n_y)
+        self.n_s = state_size(model)  # the stored x (n_x, or more for an error-state model)
         self.Ts = float(model.Ts)
         self.measurement_indices = check_indices(measurement_indices, self.n_y)
         self.m = int(self.measurement_indices.size)
@@ -310,19 +330,19 @@ class KalmanFilterBase:
 
     def predict(self, x, P, u):
         """(x_{k+1|k}, P_{k+1|k}) from (x, P) at k and u held over [t_k, t_{k+1})."""
-        return self._predict(finite_vector("x", x, self.n_x), check_covariance("P", P, self.n_x),
+        return self._predict(finite_vector("x", x, self.n_s), check_covariance("P", P, self.n_x),
                              finite_vector("u", u, self.n_u))
 
     def update(self, x, P, y) -> Update:
         """The measurement update with the full measured vector y (n_y): :class:`Update`."""
-        return self._update(finite_vector("x", x, self.n_x), check_covariance("P", P, self.n_x),
+        return self._update(finite_vector("x", x, self.n_s), check_covariance("P", P, self.n_x),
                             finite_vector("y", y, self.n_y))
 
     def step(self, x, P, u, y) -> FilterStep:
         """One cycle at t_k: predict (x, P) at k-1 with ``u`` (applied over [t_{k-1}, t_k)),
         then update with y_k. ``u=None``: no prediction, (x, P) is already the prior at t_k
         (the first sample)."""
-        x = finite_vector("x", x, self.n_x)
+        x = finite_vector("x", x, self.n_s)
         P = check_covariance("P", P, self.n_x)
         y = finite_vector("y", y, self.n_y)
         return self._step(x, P, None if u is None else finite_vector("u", u, self.n_u), y)

@@ -28,6 +28,12 @@ sigma points from (x, P), maps them by f and adds Q; the update redraws them fro
     S = sum_i Wc_i (Y_i - y)(Y_i - y)^T + R,   C = sum_i Wc_i (X_i - x)(Y_i - y)^T,
     K = C S^-1,   x+ = x + K (y_k - y),   P+ = P - K S K^T (symmetrized).
 
+Error-state models (``ffsms_drake.estimation.ekf``: ``plus``, ``minus``, a stored state longer
+than n_x): the sigma points are x (+) (sqrt(c P))_i; the mean of mapped points Y_i is
+Y_0 (+) sum_i Wm_i (Y_i (-) Y_0) and the deviations Y_i (-) mean (one step of the iterated mean on
+the manifold, exact to the second order in the spread); the update is x (+) K nu. Signals defined
+up to sign (``measurement_signs``) are turned into the measured one's hemisphere per point.
+
 Angles are not wrapped (see ``ffsms_drake.estimation.ekf``): the sigma points of theta0, q and
 theta_E spread a few standard deviations around the estimate, far from +-pi in this problem.
 """
@@ -42,6 +48,7 @@ import numpy as np
 from ffsms_drake.common.checks import finite_vector
 from ffsms_drake.estimation.ekf import (
     KalmanFilterBase,
+    state_size,
     Update,
     _gain_and_nis,
     _model_vector,
@@ -128,24 +135,49 @@ def unscented_transform(fn, x, P, alpha: float = 1.0, beta: float = 2.0, kappa: 
     return mean, cov, cross
 
 
+def _manifold_points(x, P, c, model):
+    """Sigma points x (+) (sqrt(c P))_i of an error-state model (rows), and their offsets."""
+    L = _sqrt_psd(c * P)
+    dX = np.vstack([np.zeros(model.n_x), L.T, -L.T])
+    return np.array([model.plus(x, d) for d in dX]), dX
+
+
 def _ukf_predict(x, P, u, model, Q, c, Wm, Wc):
-    n = model.n_x
-    X = _points(x, P, c)
-    Y = np.array([_model_vector("model.f", model.f(xi, u), n) for xi in X])
-    mean, _, cov = _moments(Y, Wm, Wc)
-    return mean, _symmetric(cov + Q)
+    if not hasattr(model, "plus"):
+        n = model.n_x
+        X = _points(x, P, c)
+        Y = np.array([_model_vector("model.f", model.f(xi, u), n) for xi in X])
+        mean, _, cov = _moments(Y, Wm, Wc)
+        return mean, _symmetric(cov + Q)
+    X, _ = _manifold_points(x, P, c, model)
+    Y = [_model_vector("model.f", model.f(xi, u), state_size(model)) for xi in X]
+    mean = model.plus(Y[0], Wm @ np.array([model.minus(yi, Y[0]) for yi in Y]))
+    D = np.array([model.minus(yi, mean) for yi in Y])
+    return mean, _symmetric((D * Wc[:, None]).T @ D + Q)
+
+
+def _measured(model, xi, y, idx):
+    yi = _model_vector("model.h", model.h(xi), model.n_y)
+    if hasattr(model, "measurement_signs"):
+        yi = model.measurement_signs(y, yi) * yi
+    return yi[idx]
 
 
 def _ukf_update(x, P, y, model, R, idx, c, Wm, Wc) -> Update:
-    X = _points(x, P, c)
-    Y = np.array([_model_vector("model.h", model.h(xi), model.n_y)[idx] for xi in X])
+    if hasattr(model, "plus"):
+        X, dX = _manifold_points(x, P, c, model)
+    else:
+        X = _points(x, P, c)
+        dX = X - x
+    Y = np.array([_measured(model, xi, y, idx) for xi in X])
     y_hat, D, Pyy = _moments(Y, Wm, Wc)
     S = _symmetric(Pyy + R)
-    C = ((X - x) * Wc[:, None]).T @ D  # P_xy
+    C = (dX * Wc[:, None]).T @ D  # P_xy
     nu = y[idx] - y_hat
     K, nis = _gain_and_nis(C, S, nu)
+    x_new = model.plus(x, K @ nu) if hasattr(model, "plus") else x + K @ nu
     # P - K S K^T (not Joseph's form, which needs an H): exact for the optimal gain, symmetrized
-    return Update(x + K @ nu, _symmetric(P - K @ S @ K.T), nu, S, nis)
+    return Update(x_new, _symmetric(P - K @ S @ K.T), nu, S, nis)
 
 
 def predict(x, P, u, model, Q, alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0):
@@ -156,7 +188,7 @@ def predict(x, P, u, model, Q, alpha: float = 1.0, beta: float = 2.0, kappa: flo
     """
     n = model.n_x
     c, Wm, Wc = ut_weights(n, alpha, beta, kappa)
-    return _ukf_predict(finite_vector("x", x, n), check_covariance("P", P, n),
+    return _ukf_predict(finite_vector("x", x, state_size(model)), check_covariance("P", P, n),
                         finite_vector("u", u, model.n_u), model, check_covariance("Q", Q, n), c, Wm, Wc)
 
 
@@ -168,7 +200,7 @@ def update(x, P, y, model, R, measurement_indices=None, alpha: float = 1.0, beta
     c, Wm, Wc = ut_weights(n, alpha, beta, kappa)
     idx = check_indices(measurement_indices, model.n_y)
     R = measurement_covariance(R, idx, model.n_y)
-    return _ukf_update(finite_vector("x", x, n), check_covariance("P", P, n),
+    return _ukf_update(finite_vector("x", x, state_size(model)), check_covariance("P", P, n),
                        finite_vector("y", y, model.n_y), model, R, idx, c, Wm, Wc)
 
 

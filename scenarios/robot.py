@@ -1,7 +1,7 @@
 """What a scenario on a robot from a URDF/SDFormat file needs beside the thesis's: loading it, its
 path check, its figures (the one scenario driver, ``chapter5.run``, writes the results folder).
 
-    ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian --out DIR
+    ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian|spatial7_s4 --out DIR
     ffsms-drake run my_robot.yaml --out DIR
 
 A robot scenario is a scenario file (``scenario.ScenarioConfig``, the same schema as the thesis's)
@@ -16,7 +16,7 @@ from pydrake.common.yaml import yaml_load
 
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import simulate
-from ffsms_drake.diagrams.controller_config import ControllerConfig
+from ffsms_drake.diagrams.controller_config import ControllerConfig, EstimatorConfig
 from ffsms_drake.diagrams.loop_start import file_model
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped robot scenarios are
@@ -27,7 +27,7 @@ from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped 
 )
 
 #: The shipped robot scenarios (``scenarios/<name>.yaml``).
-ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian")
+ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian", "spatial7_s4")
 
 
 def is_robot_scenario(path) -> bool:
@@ -76,6 +76,7 @@ def check_robot_scenario(scenario: ScenarioConfig, *, t_final=None) -> dict | No
     cfg.controller = ControllerConfig(kind="pd", omega_n=first.omega_n, singularity_threshold=first.singularity_threshold)
     cfg.model.inertia_factors, cfg.model.momentum = dict(cfg.robot.inertia_factors), None
     cfg.disturbance, cfg.noise_variance = [], 0.0
+    cfg.estimator = EstimatorConfig()  # the path's own check: exact measurements, no filter
     cfg.t_final = max(t_final or base.t_final, base.trajectory.t_f)
     cfg.publish_period = None
     try:

@@ -223,8 +223,9 @@ def state_size(model) -> int:
 
 def _ekf_predict(x, P, u, model, Q):
     n = model.n_x
-    xp = _model_vector("model.f", model.f(x, u), state_size(model))
+    # F first: a model may give f(x, u) from the same pass (DiscreteArmModel does)
     F = _model_matrix("model.F", model.F(x, u), (n, n))
+    xp = _model_vector("model.f", model.f(x, u), state_size(model))
     return xp, _symmetric(F @ P @ F.T + Q)
 
 
@@ -266,8 +267,8 @@ def _gain_and_nis(PHt, S, nu):
 
 def _ekf_update(x, P, y, model, R, idx) -> Update:
     n = model.n_x
+    H = _model_matrix("model.H", model.H(x), (model.n_y, n))  # first, as F above
     hx = _model_vector("model.h", model.h(x), model.n_y)
-    H = _model_matrix("model.H", model.H(x), (model.n_y, n))
     if hasattr(model, "measurement_signs"):
         s = model.measurement_signs(y, hx)
         hx, H = s * hx, s[:, None] * H

@@ -187,6 +187,8 @@ class DiscreteArmModel:
         self._nq, self._nv = plant.num_positions(), plant.num_velocities()
         self._x_default = plant.GetDefaultPositions().copy()
         self._x_default[self._bq] = 0.0
+        # the value of the last F (H) pass, by its (x, u) (x): an EKF asks for f (h) right after
+        self._last_f, self._last_h = (None, None), (None, None)
 
     def _base_momentum(self, momentum) -> np.ndarray:
         """p_b, the base's generalized momentum: N_b^T [h; 0] with N_b the constant map of the base
@@ -365,6 +367,9 @@ class DiscreteArmModel:
     def f(self, x, u) -> np.ndarray:
         """x_{k+1}: ``substeps`` RK4 steps of Ts / substeps with u (+ d) held; d constant."""
         x, u = self._x(x), self._u(u)
+        key, value = self._last_f
+        if key is not None and np.array_equal(key, np.concatenate([x, u])):
+            return value.copy()
         att, q, qd, d = self._seed(x, derivatives=False)
         tau = (u + d[0], d[1]) if self.with_disturbance else (u.copy(), np.zeros((self.n, 0)))
         att, q, qd = self._step_pairs(att, q, qd, tau)
@@ -372,7 +377,10 @@ class DiscreteArmModel:
 
     def F(self, x, u) -> np.ndarray:
         """d(f(x (+) dx, u) (-) f(x, u))/ddx at dx = 0, n_x x n_x (forward-mode, exact)."""
-        return self._propagate(self._x(x), self._u(u))[1]
+        x, u = self._x(x), self._u(u)
+        x1, F = self._propagate(x, u)
+        self._last_f = (np.concatenate([x, u]), x1)
+        return F
 
     def rates(self, x, u) -> np.ndarray:
         """dx/dt at (x, u) in the stored layout: (attitude', q', q'' [, d' = 0])."""
@@ -412,11 +420,18 @@ class DiscreteArmModel:
 
     def h(self, x) -> np.ndarray:
         """The measured signals at x (``layout``'s order, quaternions with w >= 0)."""
-        return self._output_pairs(self._x(x), derivatives=False)[0]
+        x = self._x(x)
+        key, value = self._last_h
+        if key is not None and np.array_equal(key, x):
+            return value.copy()
+        return self._output_pairs(x, derivatives=False)[0]
 
     def H(self, x) -> np.ndarray:
         """dh(x (+) dx)/ddx at dx = 0, n_y x n_x (forward-mode, exact; the d columns are zero)."""
-        return self._output_pairs(self._x(x))[1]
+        x = self._x(x)
+        y, H = self._output_pairs(x)
+        self._last_h = (x, y)
+        return H
 
     def measurement_signs(self, y, y_hat) -> np.ndarray:
         """+1 per signal, -1 on a quaternion of ``y_hat`` in the other hemisphere than ``y``'s: a

@@ -63,6 +63,7 @@ def _perfect(name, kind, t_final=None):
     run = next(r for r, c in s.controllers.items() if c.kind == kind)
     cfg = s.run_config(run, t_final=t_final)
     cfg.disturbance = []
+    cfg.noise_variance = 0.0  # an estimator keeps its R (measurement_variance) and reads exact signals
     return cfg
 
 
@@ -70,10 +71,12 @@ def _perfect(name, kind, t_final=None):
 def test_perfect_model_tracks_to_rounding(name):
     """Each shipped example with a perfect model and no disturbance: final error below 1e-6 (it is
     ~1e-12: the model-based law cancels the dynamics exactly)."""
-    r = simulate(_perfect(name, "pid"))
+    cfg = _perfect(name, "pid")
+    r = simulate(cfg)
     m = r.error.shape[1] // 2
     assert np.abs(r.error[-1, :m]).max() < 1e-6
-    assert np.abs(r.error[:, :m]).max() < 1e-9
+    if cfg.controller.sampling == "continuous":  # a sampled law (spatial7_s4's, 1/256 s) lags by its hold
+        assert np.abs(r.error[:, :m]).max() < 1e-9
     # and the robot really moved
     assert np.abs(r.desired[-1, :m] - r.desired[0, :m]).max() > 0.1
 

@@ -97,7 +97,12 @@ def make_estimator(cfg: LoopConfig, model_params, zoh: bool = False):
     Q, R = default_covariances(r, model.n_x, e.disturbance, Ts, acceleration_std=e.acceleration_std,
                                disturbance_rate_std=e.disturbance_rate_std, **kw)
     filt = (ExtendedKalmanFilter if e.kind == "ekf" else UnscentedKalmanFilter)(model, Q, R)
-    p0 = np.full(model.n_x, e.initial_variance if e.initial_variance is not None else r)
+    if e.initial_variance is not None:
+        p0 = np.full(model.n_x, e.initial_variance)
+    elif cfg.is_thesis_arm:
+        p0 = np.full(model.n_x, r)
+    else:  # the first measurement's state: a spatial attitude from a noisy quaternion is 4 r per axis
+        p0 = model.measured_state_variance(r)
     if e.disturbance:
         p0[-model.n_u:] = e.initial_disturbance_std**2
     # with a sampled torque law the estimate must be ready when the hold samples at t_k

@@ -454,6 +454,17 @@ class DiscreteArmModel:
             att = y[L.theta0:L.theta0 + 1]
         return np.concatenate([att, y[L.q], y[L.qdot], np.zeros(self.n_d)])
 
+    def measured_state_variance(self, noise_variance: float) -> np.ndarray:
+        """The error state's variances of ``state_from_measured(y)`` when every signal carries noise
+        of ``noise_variance``: the signals' own for theta0, q, q'; 4 sigma^2 per axis of a spatial
+        attitude (the rotation vector of a normalized noisy quaternion is twice its noise across
+        the quaternion, to first order); 0 for d (not measured: the caller's prior)."""
+        v = np.full(self.n_x, float(noise_variance))
+        if self.spatial:
+            v[:3] *= 4.0
+        v[self.n_x - self.n_d:] = 0.0
+        return v
+
     def velocity_pairs(self):
         """(position, rate) index pairs of the error state, for ``default_covariances``."""
         a, n = self.n_att, self.n

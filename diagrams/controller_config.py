@@ -163,12 +163,15 @@ class EstimatorConfig:
     """A state estimator between the (noisy) sensors and the controller (issue #19).
 
     ``kind``: none (the controller reads the measured signals), ``ekf`` or ``ukf``
-    (``ffsms_drake.estimation``): the controller reads the 14 signals rebuilt from the estimate.
+    (``ffsms_drake.estimation``): the controller reads the measured signals rebuilt from the
+    estimate (the thesis arm's 14; a file robot's whole layout, its joint part for a joint-space law).
     An estimator needs a sampled controller (``controller.sampling: zoh``) at its own period: the
     estimate x_{k|k} is held over [t_k, t_{k+1}), and a continuous-time law comparing it with the
     continuous x_d(t) would track up to one sample late (measured on S4: an end-effector error of
     2.8e-4 m, the path's speed times 1/1024 s, against 1.1e-5 m sampled).
-    The filter's model is the controller's (``model.thesis_arm``, ``model.momentum``), discretized by RK4
+    The filter's model is the controller's (``model.thesis_arm``, ``model.momentum``; a file robot's
+    ``model.inertia_factors`` and angular ``model.momentum``, a spatial base's attitude as a
+    multiplicative quaternion error, ``model.discrete_arm_model``), discretized by RK4
     at ``sample_period`` (null: ``noise_sampling_interval``, the sensors' period).
     ``disturbance``: augment the state with a constant joint torque d (a random walk): a
     disturbance observer. ``feedforward``: subtract the estimated d from the commanded torque
@@ -176,7 +179,8 @@ class EstimatorConfig:
     R = ``measurement_variance`` I (null: ``noise_variance``, the noise the loop injects; it must
     then be > 0), Q from an unmodelled acceleration of ``acceleration_std`` (rad/s^2; null:
     0.1 sigma / Ts) and a random walk of d of ``disturbance_rate_std`` N m / sqrt(s).
-    P0: ``initial_variance`` on every state (rad^2, (rad/s)^2; null: R's variance) and
+    P0: ``initial_variance`` on every state (rad^2, (rad/s)^2; null: R's variance, 4 times it on a
+    spatial attitude, what a normalized noisy quaternion gives) and
     ``initial_disturbance_std``^2 on d; the first estimate comes from the first measurement.
     """
 

@@ -48,7 +48,6 @@ import numpy as np
 from ffsms_drake.common.checks import finite_vector
 from ffsms_drake.estimation.ekf import (
     KalmanFilterBase,
-    state_size,
     Update,
     _gain_and_nis,
     _model_vector,
@@ -56,6 +55,7 @@ from ffsms_drake.estimation.ekf import (
     check_covariance,
     check_indices,
     measurement_covariance,
+    state_size,
 )
 
 __all__ = ["UnscentedKalmanFilter", "predict", "sigma_points", "unscented_transform", "update",

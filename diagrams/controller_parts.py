@@ -83,8 +83,8 @@ def discrete_model(cfg: LoopConfig, model_params=None):
     try:
         return DiscreteArmModel(file_model(cfg, cfg.model.inertia_factors), Ts, momentum=cfg.controller_momentum(),
                                 with_disturbance=e.disturbance)
-    except ValueError as err:
-        raise ConfigError(f"model.momentum: {err}") from err
+    except ValueError as err:  # "momentum: ...": the model's assumed momentum (validate refuses it first)
+        raise ConfigError(f"model.{err}") from err
 
 
 def make_estimator(cfg: LoopConfig, model_params, zoh: bool = False):

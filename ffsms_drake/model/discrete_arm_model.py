@@ -267,6 +267,10 @@ class DiscreteArmModel:
         d = (x[s + 2 * n:].copy(), eye[na + 2 * n:])
         return att, q, qd, d
 
+    def _torque(self, u, d):
+        """The torque pair driving the arm: u + d (d a state, with its derivative), or u."""
+        return (u + d[0], d[1].copy()) if self.with_disturbance else (u.copy(), np.zeros((self.n, d[1].shape[1])))
+
     def _positions(self, att, q):
         """The plant's positions as a pair (base at the origin: the dynamics are translation-free)."""
         nd = q[1].shape[1]
@@ -280,7 +284,8 @@ class DiscreteArmModel:
         return v, g
 
     def _mass(self, att, q):
-        """(plant AD, its context, M as a pair, the positions pair) at (att, q)."""
+        """(plant, its context at (att, q), the mass matrix M as a pair): the AutoDiffXd plant when the
+        pairs carry derivatives, else the float one."""
         if q[1].shape[1]:
             plant, ctx = self.arm._autodiff()  # the model's AutoDiffXd plant, its inertia factors synced
         else:
@@ -352,7 +357,7 @@ class DiscreteArmModel:
     def _propagate(self, x, u):
         """(x_{k+1} stored, d x_{k+1} / d dx in the error state at x_{k+1})."""
         att, q, qd, d = self._seed(x)
-        tau = (u + d[0], d[1]) if self.with_disturbance else (u.copy(), np.zeros((self.n, self.n_x)))
+        tau = self._torque(u, d)
         att, q, qd = self._step_pairs(att, q, qd, tau)
         if self.spatial:
             # the error state of the result: 2 vec(q1^* (x) q(dx)), whose derivative at q1 is exact
@@ -371,7 +376,7 @@ class DiscreteArmModel:
         if key is not None and np.array_equal(key, np.concatenate([x, u])):
             return value.copy()
         att, q, qd, d = self._seed(x, derivatives=False)
-        tau = (u + d[0], d[1]) if self.with_disturbance else (u.copy(), np.zeros((self.n, 0)))
+        tau = self._torque(u, d)
         att, q, qd = self._step_pairs(att, q, qd, tau)
         return np.concatenate([att[0], q[0], qd[0], d[0]])
 
@@ -386,7 +391,7 @@ class DiscreteArmModel:
         """dx/dt at (x, u) in the stored layout: (attitude', q', q'' [, d' = 0])."""
         x, u = self._x(x), self._u(u)
         att, q, qd, d = self._seed(x, derivatives=False)
-        tau = (u + d[0], d[1]) if self.with_disturbance else (u.copy(), np.zeros((self.n, 0)))
+        tau = self._torque(u, d)
         a, qv, qa = self._rates(att, q, qd, tau)
         return np.concatenate([a[0], qv[0], qa[0], np.zeros(self.n_d)])
 

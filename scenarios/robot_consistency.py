@@ -151,7 +151,7 @@ def run(out_dir, *, seeds: int = 50, steps: int = 100, force: bool = False) -> d
     with atomic_output_dir(out_dir, force=force) as tmp:
         for what, series, dof in (("nees", series_e, model.n_x), ("nis", series_n, model.n_y)):
             fig = figures.single_panel(t, series, f"{what.upper()} averaged over {seeds} seeds (chi2({dof}))",
-                                       f"{SCENARIO}: filter consistency, {what.upper()}")
+                                       f"{SCENARIO}: {what.upper()} of the EKF and the UKF (the curves nearly coincide)")
             figures.save(fig, tmp / f"fig_consistency_{what}.png")
         metrics["figures"] = ["fig_consistency_nees.png", "fig_consistency_nis.png"]
         write_json(tmp / "metrics.json", metrics)

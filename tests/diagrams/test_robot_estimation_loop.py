@@ -92,3 +92,28 @@ def test_a_linear_momentum_is_refused_with_an_estimator_in_one_line():
     assert msg.startswith("momentum: ") and "\n" not in msg and "angular momentum only" in msg
     cfg.momentum = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0]  # angular momentum alone is the model's
     cfg.validate()
+
+
+@pytest.mark.parametrize("initial_variance, overconfident", [(None, False), (VAR, True)],
+                         ids=["first-measurement variance", "sigma^2 on the attitude too"])
+def test_the_loops_first_estimates_on_the_spatial_robot_are_consistent(initial_variance, overconfident):
+    """In the loop (spatial7_s4's EKF, 10 seeds, the first 6 samples): P0 is the first measurement's own
+    variance, 4 sigma^2 on each axis of the attitude a normalized noisy quaternion gives; sigma^2 there
+    instead makes the start overconfident."""
+    from ffsms_drake.estimation import consistency as cons
+
+    E = []
+    for seed in range(10):
+        cfg = load_robot_scenario("spatial7_s4").run_config("pid", t_final=6 * TS)
+        cfg.noise_seed, cfg.estimator.initial_variance = seed, initial_variance
+        r = simulate(cfg)
+        model = discrete_model(cfg)
+        every = int(round(TS / (r.t[1] - r.t[0])))
+        truth = [model.state_from_measured(y) for y in r.measured[:-every:every]]
+        P = r.covariance[every::every].reshape(-1, model.n_x, model.n_x)
+        E.append([cons.nees(model.minus(x, e), p) for x, e, p in zip(truth, r.estimate[every::every], P)])
+    te = cons.chi2_average_test(np.array(E), model.n_x)
+    # measured: NEES 16.4 at the first sample against the upper bound 20.8 (22.2 with sigma^2), then 14-16
+    assert (te.mean[0] > te.upper) == overconfident, (np.round(te.mean, 2), te.upper)
+    if not overconfident:
+        assert np.all(te.mean <= te.upper), (np.round(te.mean, 2), te.upper)

@@ -70,7 +70,7 @@ class KalmanEstimator(LeafSystem):
 
     Ports:
         measured (input, n_y): the (noisy) measured signals, the model's order (the 14 of
-            Section 4.4 for DiscreteFFSMSModel; SI units, rad, rad/s, m, m/s). The filter uses
+            Section 4.4 for DiscreteFFSMSModel, the robot's ``MeasuredLayout`` for DiscreteArmModel; SI units, rad, rad/s, m, m/s). The filter uses
             its ``measurement_indices`` of them.
         tau (input, n_u): the applied (commanded) torque, N m, held over the sample; without
             an estimated disturbance (the filter estimates d when the model's state has it).

@@ -30,7 +30,7 @@ from ffsms_drake.diagrams.controller_parts import (
 )
 from ffsms_drake.diagrams.loop_config import LoopConfig
 from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output, logged, read_logs
-from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, loop_start
+from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, loop_start, prismatic_flags
 from ffsms_drake.diagrams.plants import make_plant
 from ffsms_drake.model.signals import THESIS_LAYOUT, MeasuredLayout, tracking_error
 from ffsms_drake.systems.controllers import (
@@ -80,7 +80,7 @@ def _file_parts(cfg: LoopConfig, h: dict, builder, start: LoopStart, integral_st
     controller's own FreeFloatingModel."""
     model = file_model(cfg, cfg.model.inertia_factors)
     law = h["law"] = file_law(cfg, model, start)
-    use_mpc = cfg.controller.kind == "pd_mpc"
+    use_mpc = cfg.controller.kind in ("pd_mpc", "pd_dmpc", "tube_mpc")
     ctrl = FreeFloatingController(law, use_mpc, start.singularity_threshold, integral_time_step=integral_step)
     # a joint-space law reads the encoders only: their C++ pick, not the whole measured vector
     measured = plant.GetOutputPort("joint_measured" if cfg.trajectory.space == "joint" else "measured")
@@ -234,19 +234,22 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
 def _mpc(cfg: LoopConfig, h: dict, ctrl, zoh: bool):
     """The sampled MPC of ``cfg``'s kind (pd_mpc, pd_dmpc, tube_mpc) on the per-axis error model."""
     m, c = ctrl.GetInputPort("u_mpc").size(), cfg.controller
+    law = h["law"]  # a file robot's: its own model, its m axes
     if c.kind == "pd_dmpc":
-        return DiscreteLaguerreMPCController(discrete_mpc_designs(h["gains"], c.mpc), dt=c.mpc.dt)
+        return DiscreteLaguerreMPCController(discrete_mpc_designs(h["gains"], c.mpc, m), dt=c.mpc.dt)
     if c.kind == "tube_mpc":
         from ffsms_drake.systems.tube_mpc import TubeMPCController
 
-        return TubeMPCController(tube_designs(cfg, h["model_params"], h["gains"]), dt=c.mpc.dt)
+        set_law = None if law is None else file_law(cfg, file_model(cfg, cfg.model.inertia_factors), h["start"])
+        return TubeMPCController(tube_designs(cfg, h["model_params"], h["gains"], m, set_law), dt=c.mpc.dt)
     # Drake applies all unrestricted updates of an instant on the state before it, then the discrete
     # ones: with zoh the MPC updates first so the held torque uses u_MPC(t_k); with an estimator
     # (itself an unrestricted update) the MPC must read the estimate x_{k|k}, so it updates with the
     # hold, which then uses u_MPC(t_{k-1}) (a one-sample delay of the MPC's increment only; an
     # error x_d(t_k) - x_{k-1|k-1} would instead feed it the path's speed times the period)
     event = "unrestricted" if zoh and h["estimator"] is None else "discrete"
-    return LaguerreMPCController(mpc_designs(h["gains"], c.mpc, m), dt=c.mpc.dt, schedule=schedule_of(cfg),
+    prismatic = None if law is None or cfg.trajectory.space != "joint" else prismatic_flags(law.model)
+    return LaguerreMPCController(mpc_designs(h["gains"], c.mpc, m), dt=c.mpc.dt, schedule=schedule_of(cfg, prismatic),
                                  solver=c.mpc.solver, acceleration_error=c.mpc.acceleration_error, update_event=event)
 
 

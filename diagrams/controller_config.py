@@ -20,16 +20,12 @@ INF = math.inf
 # tube MPC on the per-axis error model (issue #21)
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
 #: Kinds built on the thesis's arm alone (its analytic model), not on robots from files.
-THESIS_ONLY_KINDS = ("pd_dmpc", "nmpc", "tube_mpc")
+THESIS_ONLY_KINDS = ("nmpc",)
 NMPC_SOLVERS = ("snopt", "ipopt")
 TUBE_COSTS = ("lqr", "effort")
 
 #: Values of ``controller.sampling``: the torque law in continuous time, or sampled and held.
 CONTROLLER_SAMPLINGS = ("continuous", "zoh")
-
-
-def _f3(default):
-    return dataclasses.field(default_factory=lambda: list(default))
 
 
 @dataclasses.dataclass
@@ -131,7 +127,7 @@ class TubeConfig:
     null: none); ``horizon``: prediction samples (null: the design's default). ``cost``: ``lqr``
     (the LQR cost increase: the ancillary law unless a constraint binds) or ``effort`` (the
     increments of u_MPC: the PD law alone unless the error constraint needs the MPC). The disturbance set comes from the declared
-    uncertainty, never from the run's true plant: ``torque_bound`` (N m per joint, |d_i| <= it),
+    uncertainty, never from the run's true plant: ``torque_bound`` (N m per joint, |d_i| <= it; empty: none),
     ``parameter_spread`` (+- that fraction on every mass, length and radius, each inertia with
     its mass) or ``parameter_ranges: eq_5_15`` (Scenario 2's ranges, Eq. (5-15)), evaluated on
     ``samples`` parameter sets (seed ``seed``) and scaled by ``safety_factor``
@@ -144,7 +140,7 @@ class TubeConfig:
     u_max: Optional[list[float]] = None
     horizon: Optional[int] = None
     cost: str = "lqr"
-    torque_bound: list[float] = _f3([0.0, 0.0, 0.0])
+    torque_bound: list[float] = dataclasses.field(default_factory=list)
     parameter_spread: float = 0.0
     parameter_ranges: Optional[str] = None
     samples: Optional[int] = None
@@ -273,10 +269,10 @@ def _check_nmpc(n: NMPCConfig, m: int, bad) -> None:
         bad("controller.nmpc", str(e))
 
 
-def _check_tube(t: TubeConfig, m: int, bad) -> None:
+def _check_tube(t: TubeConfig, m, n, bad) -> None:
     for k in ("e_max", "u_max", "w_bar", "delta_bar"):
         v = getattr(t, k)
-        if v is not None and (len(v) != m or not all(math.isfinite(x) and x > 0 for x in v)):
+        if v is not None and ((m is not None and len(v) != m) or not all(math.isfinite(x) and x > 0 for x in v)):
             bad(f"controller.tube.{k}", f"must be {m} finite numbers > 0 or null, got {v}")
     if t.e_max is not None and t.e_max_factor is not None:
         bad("controller.tube", "give e_max or e_max_factor, not both")
@@ -286,8 +282,10 @@ def _check_tube(t: TubeConfig, m: int, bad) -> None:
         bad("controller.tube.cost", f"must be one of {', '.join(TUBE_COSTS)}, got {t.cost!r}")
     if (t.w_bar is None) != (t.delta_bar is None):
         bad("controller.tube", "w_bar and delta_bar go together (or both null: derived from the uncertainty)")
-    if len(t.torque_bound) != m or not all(math.isfinite(x) and x >= 0 for x in t.torque_bound):
-        bad("controller.tube.torque_bound", f"must be {m} finite numbers >= 0 (N m), got {t.torque_bound}")
+    if (n is not None and len(t.torque_bound) not in (0, n)) or not all(math.isfinite(x) and x >= 0
+                                                                          for x in t.torque_bound):
+        bad("controller.tube.torque_bound", f"must be {n if n is not None else 'n'} finite numbers >= 0 (N m, one "
+            f"per joint) or none, got {t.torque_bound}")
     if not (math.isfinite(t.parameter_spread) and 0 <= t.parameter_spread < 1):
         bad("controller.tube.parameter_spread", f"must be a fraction in [0, 1), got {t.parameter_spread}")
     if t.parameter_ranges not in (None, "eq_5_15"):
@@ -300,8 +298,10 @@ def _check_tube(t: TubeConfig, m: int, bad) -> None:
         bad("controller.tube.safety_factor", f"must be a finite number >= 1 or null, got {t.safety_factor}")
 
 
-def check_controller(c: ControllerConfig, m: int, bad) -> None:
-    """Check ``controller`` for a loop of m tracked axes; ``bad(field, message)`` raises."""
+def check_controller(c: ControllerConfig, m, bad, n=None) -> None:
+    """Check ``controller`` for a loop of m tracked axes and n joints; ``bad(field, message)`` raises.
+    ``m`` or ``n`` None (a file robot's, before its model is parsed) skips those lengths, which
+    ``LoopConfig.validate_for`` checks again with the robot's m and n."""
     if c.kind not in CONTROLLER_KINDS:
         bad("controller.kind", f"must be one of {', '.join(CONTROLLER_KINDS)}, got {c.kind!r}")
     for k in ("omega_n", "zeta"):
@@ -335,7 +335,7 @@ def check_controller(c: ControllerConfig, m: int, bad) -> None:
         for fam in ("output", "input"):
             lim = getattr(mp.constraints, f"{fam}_max")
             win = getattr(mp.constraints, f"{fam}_window")
-            if lim is not None and (len(lim) != m or any(not x > 0 for x in lim)):
+            if lim is not None and ((m is not None and len(lim) != m) or any(not x > 0 for x in lim)):
                 bad(f"controller.mpc.constraints.{fam}_max", f"must be {m} numbers > 0, got {lim}")
             if fam == "output" and mp.constraints.barrier_time is not None and not mp.constraints.barrier_time > 0:
                 bad("controller.mpc.constraints.barrier_time", f"must be > 0 or null, got {mp.constraints.barrier_time}")
@@ -344,7 +344,7 @@ def check_controller(c: ControllerConfig, m: int, bad) -> None:
     if c.kind == "nmpc":
         _check_nmpc(c.nmpc, m, bad)
     if c.kind == "tube_mpc":
-        _check_tube(c.tube, m, bad)
+        _check_tube(c.tube, m, n, bad)
     if c.kind in ("nmpc", "tube_mpc") and mp.constraints is not None:
         bad("controller.mpc.constraints", f"belong to pd_mpc; {c.kind} has its own limits "
             f"({'nmpc.tau_max' if c.kind == 'nmpc' else 'tube.e_max, tube.u_max'})")

@@ -14,8 +14,9 @@ from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.control.free_floating_law import FreeFloatingLaw
 from ffsms_drake.control.gains import ControlGains, pd_gains
 from ffsms_drake.control.task_space import RedundancyRule
+from ffsms_drake.diagrams.controller_config import ControllerConfig, EstimatorConfig
 from ffsms_drake.diagrams.loop_config import LoopConfig
-from ffsms_drake.diagrams.loop_start import LoopStart, control_space, prismatic_flags, trajectory_of
+from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, prismatic_flags, trajectory_of
 from ffsms_drake.estimation.ekf import ExtendedKalmanFilter, default_covariances
 from ffsms_drake.estimation.ukf import UnscentedKalmanFilter
 from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
@@ -27,43 +28,53 @@ from ffsms_drake.mpc.discrete_laguerre import error_model_discrete_design
 from ffsms_drake.systems.estimators import KalmanEstimator
 
 
-def mpc_designs(gains: ControlGains, mpc_cfg, m: int = 3) -> list:
-    """One error-model design per axis (Eq. (4-10), Eq. (4-11)), computed once per distinct (K_P, K_D):
-    the axes usually share one. ``m``: the number of axes (a file robot's m tracked axes share the
-    gains' one value)."""
+def axis_gains(gains: ControlGains, m: int = 3) -> list:
+    """The (K_P, K_D) of each of m axes: the gains' own per axis, or their one value broadcast to a
+    file robot's m tracked axes (ValueError if distinct per-axis gains cannot serve m axes)."""
     pairs = list(zip(gains.kp, gains.kd))
     if m != len(pairs):
         if len(set(pairs)) != 1:
             raise ValueError(f"{len(pairs)} distinct per-axis gains cannot serve {m} axes")
         pairs = pairs[:1] * m
+    return pairs
+
+
+def mpc_designs(gains: ControlGains, mpc_cfg, m: int = 3) -> list:
+    """One error-model design per axis (Eq. (4-10), Eq. (4-11)), computed once per distinct (K_P, K_D):
+    the axes usually share one. ``m``: the number of axes (a file robot's m tracked axes share the
+    gains' one value)."""
     by_gains = {}
+    pairs = axis_gains(gains, m)
     for kp_kd in pairs:
         if kp_kd not in by_gains:
             by_gains[kp_kd] = error_model_design(*kp_kd, N=mpc_cfg.N, Tp=mpc_cfg.Tp, R=mpc_cfg.R, p=mpc_cfg.p)
     return [by_gains[kp_kd] for kp_kd in pairs]
 
 
-def discrete_mpc_designs(gains: ControlGains, mpc_cfg) -> list:
+def discrete_mpc_designs(gains: ControlGains, mpc_cfg, m: int = 3) -> list:
     """One discrete Laguerre design per axis (Wang Chapter 3) on the exact ZOH error model at
     ``mpc.dt``, with the continuous design's N, Tp and R (``error_model_discrete_design``); the
-    Laguerre pole a = exp(-p dt) when ``mpc.p`` is set, else the discrete LQR's dominant pole."""
+    Laguerre pole a = exp(-p dt) when ``mpc.p`` is set, else the discrete LQR's dominant pole.
+    ``m``: the number of axes, as :func:`mpc_designs`."""
     by_gains = {}
-    for kp, kd in zip(gains.kp, gains.kd):
+    pairs = axis_gains(gains, m)
+    for kp, kd in pairs:
         if (kp, kd) not in by_gains:
             a = None if mpc_cfg.p is None else math.exp(-mpc_cfg.p * mpc_cfg.dt)
             by_gains[(kp, kd)] = error_model_discrete_design(kp, kd, mpc_cfg.dt, a=a, N=mpc_cfg.N, Tp=mpc_cfg.Tp,
                                                             R=mpc_cfg.R)
-    return [by_gains[k] for k in zip(gains.kp, gains.kd)]
+    return [by_gains[k] for k in pairs]
 
 
-def schedule_of(cfg: LoopConfig):
-    """The MPC ConstraintSchedule in SI units, or None when unconstrained."""
+def schedule_of(cfg: LoopConfig, prismatic=None):
+    """The MPC ConstraintSchedule in SI units (``prismatic``: a file robot's joints in m, joint
+    space), or None when unconstrained."""
     cons = cfg.controller.mpc.constraints
     if cons is None or (cons.output_max is None and cons.input_max is None):
         return None
     out = inp = None
     if cons.output_max is not None:
-        out = Limits.symmetric(cfg.trajectory.si(cons.output_max), (TimeWindow(*cons.output_window),))
+        out = Limits.symmetric(cfg.trajectory.si(cons.output_max, prismatic), (TimeWindow(*cons.output_window),))
     if cons.input_max is not None:
         inp = Limits.symmetric(np.asarray(cons.input_max, float), (TimeWindow(*cons.input_window),))
     return ConstraintSchedule(input_limits=inp, output_limits=out, barrier_time=cons.barrier_time)
@@ -102,33 +113,85 @@ def make_nmpc(cfg: LoopConfig, model_params, gains: ControlGains):
     return NonlinearMPCController(ocp, trajectory_of(cfg).evaluate, period=n.period, fallback_gains=gains, **kw)
 
 
-def tube_designs(cfg: LoopConfig, model_params, gains: ControlGains) -> list:
-    """One tube-MPC design per axis (``ffsms_drake.mpc.tube``) for ``cfg``: the error model at
+def tube_designs(cfg: LoopConfig, model_params, gains: ControlGains, m: int = 3, law=None) -> list:
+    """One tube-MPC design per axis (``ffsms_drake.mpc.tube``) for ``cfg``'s m axes: the error model at
     ``mpc.dt`` with the PD gains and ``mpc.R``, the disturbance set from ``controller.tube``'s
-    declared uncertainty (``disturbance_set.disturbance_bounds`` on the controller's model along the
-    planned path; cached) unless ``w_bar`` / ``delta_bar`` are given."""
+    declared uncertainty unless ``w_bar`` / ``delta_bar`` are given: on the thesis's arm
+    ``disturbance_set.disturbance_bounds`` on the controller's model along the planned path, on a
+    file's robot (``law``: its FreeFloatingLaw) ``arm_disturbance_set`` on its own model (cached)."""
     from ffsms_drake.mpc.tube import design_tube_mpc
 
-    t, m, tr = cfg.controller.tube, cfg.controller.mpc, cfg.trajectory
+    t, mp, tr = cfg.controller.tube, cfg.controller.mpc, cfg.trajectory
     if t.w_bar is not None:
         w_bar, delta_bar = np.asarray(t.w_bar, float), np.asarray(t.delta_bar, float)
     else:
-        b = tube_disturbance_bounds(cfg, model_params, gains)
+        b = tube_disturbance_bounds(cfg, model_params, gains) if law is None else robot_tube_bounds(cfg, law)
         w_bar, delta_bar = b.w_bar, b.delta_bar
     u_max = None if t.u_max is None else np.asarray(t.u_max, float)
+    e_max = None if t.e_max is None else tr.si(t.e_max, None if law is None else prismatic_flags(law.model))
     kw = {"cost": t.cost} if t.horizon is None else {"cost": t.cost, "horizon": int(t.horizon)}
     designs = []
-    for j in range(3):
-        args = (gains.kp[j], gains.kd[j], m.dt)
-        common = dict(R=m.R, w_bar=float(w_bar[j]), delta_bar=float(delta_bar[j]),
+    for j, (kp, kd) in enumerate(axis_gains(gains, m)):
+        args = (kp, kd, mp.dt)
+        common = dict(R=mp.R, w_bar=float(w_bar[j]), delta_bar=float(delta_bar[j]),
                       u_max=None if u_max is None else float(u_max[j]), **kw)
         if t.e_max_factor is not None:
             # the tube's largest tightening (the nominal MPC gets the same constraint, untightened)
             e_j = t.e_max_factor * design_tube_mpc(*args, e_max=None, tighten=True, **common).t_first_max
         else:
-            e_j = None if t.e_max is None else float(tr.si(t.e_max)[j])
+            e_j = None if e_max is None else float(e_max[j])
         designs.append(design_tube_mpc(*args, e_max=e_j, tighten=t.tighten, **common))
     return designs
+
+
+#: Samples of the nominal path a file robot's disturbance set is evaluated on (its perfect PD run).
+ROBOT_SET_GRID = 240
+#: Random factor sets drawn for a file robot's set when ``tube.samples`` is null (besides the corners).
+ROBOT_SET_SAMPLES = 20
+
+
+def robot_tube_bounds(cfg: LoopConfig, law: FreeFloatingLaw):
+    """A file robot's disturbance set (``control.arm_disturbance_set``) from ``controller.tube``'s
+    declared uncertainty on the controller's model, cached by its inputs. The states are those of
+    the model's own loop along the path: a PD run with the plant equal to the model (its factors
+    and momentum), no disturbance and no noise, recorded at ``ROBOT_SET_GRID`` points to t_f."""
+    import copy
+
+    from ffsms_drake.control.arm_disturbance_set import arm_disturbance_bounds
+    from ffsms_drake.diagrams.closed_loop import simulate  # the loop that calls this part
+
+    c, t, tr = cfg.controller, cfg.controller.tube, cfg.trajectory
+    key = (str(cfg.robot_path()), cfg.robot.base, cfg.robot.resolved_mode, repr(cfg.robot.end_effector),
+           repr(cfg.model), repr(tr), c.omega_n, c.zeta, c.singularity_threshold, repr(cfg.redundancy),
+           float(c.mpc.dt), tuple(t.torque_bound), float(t.parameter_spread), t.samples, int(t.seed),
+           t.safety_factor, repr(cfg.controller_momentum()))
+    if key in _BOUNDS:
+        return _BOUNDS[key]
+    nominal = copy.deepcopy(cfg)
+    nominal.name = f"{cfg.name}_disturbance_set"
+    nominal.controller = ControllerConfig(kind="pd", omega_n=c.omega_n, zeta=c.zeta,
+                                          singularity_threshold=c.singularity_threshold)
+    nominal.robot.inertia_factors = dict(cfg.model.inertia_factors)
+    nominal.momentum = list(cfg.model.momentum) if cfg.model.momentum is not None else list(cfg.momentum)
+    nominal.model.momentum = None
+    nominal.disturbance, nominal.noise_variance = [], 0.0
+    nominal.estimator = EstimatorConfig()
+    nominal.t_final = float(tr.t_f)
+    nominal.publish_period = float(tr.t_f) / ROBOT_SET_GRID
+    nominal.simulator = None
+    r = simulate(nominal)
+    plant = file_model(cfg, cfg.model.inertia_factors)
+    kw = {k: v for k, v in (("samples", t.samples), ("safety_factor", t.safety_factor)) if v is not None}
+    kw.setdefault("samples", ROBOT_SET_SAMPLES)
+    try:
+        _BOUNDS[key] = arm_disturbance_bounds(law, plant, r.t, r.desired, r.measured_used, c.mpc.dt,
+                                              torque_bound=list(t.torque_bound),
+                                              parameter_spread=float(t.parameter_spread), seed=int(t.seed),
+                                              momentum=cfg.controller_momentum(),
+                                              declared_factors=cfg.model.inertia_factors or None, **kw)
+    except ValueError as e:
+        raise ConfigError(f"controller.tube: {e}") from e
+    return _BOUNDS[key]
 
 
 def tube_disturbance_bounds(cfg: LoopConfig, model_params, gains: ControlGains):
@@ -138,8 +201,9 @@ def tube_disturbance_bounds(cfg: LoopConfig, model_params, gains: ControlGains):
 
     t, tr = cfg.controller.tube, cfg.trajectory
     start, end = tr.boundary(True)
+    torque_bound = tuple(t.torque_bound) or (0.0, 0.0, 0.0)  # none declared: zero on every joint
     key = (model_params, control_space(cfg), tuple(tr.si(start)), tuple(tr.si(end)), tuple(tr.rates_si("vf", 3)),
-           float(tr.t_f), tuple(gains.kp), tuple(gains.kd), float(cfg.controller.mpc.dt), tuple(t.torque_bound),
+           float(tr.t_f), tuple(gains.kp), tuple(gains.kd), float(cfg.controller.mpc.dt), torque_bound,
            float(t.parameter_spread), t.parameter_ranges, t.samples, int(t.seed), t.safety_factor, float(tr.theta0), int(tr.elbow),
            float(cfg.controller_h_cm()))
     if key not in _BOUNDS:
@@ -147,7 +211,7 @@ def tube_disturbance_bounds(cfg: LoopConfig, model_params, gains: ControlGains):
         if t.parameter_ranges == "eq_5_15":
             kw["parameter_ranges"] = EQ_5_15_RANGES
         _BOUNDS[key] = disturbance_bounds(model_params, control_space(cfg), trajectory_of(cfg), gains,
-                                          cfg.controller.mpc.dt, torque_bound=tuple(t.torque_bound),
+                                          cfg.controller.mpc.dt, torque_bound=torque_bound,
                                           parameter_spread=float(t.parameter_spread), seed=int(t.seed),
                                           theta0=float(np.radians(tr.theta0)), elbow=int(tr.elbow),
                                           h_cm=cfg.controller_h_cm(), **kw)

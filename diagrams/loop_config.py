@@ -38,7 +38,7 @@ Optional = typing.Optional
 
 #: Controller kinds built on the thesis arm's closed-form model only; robots from files take
 #: the others (issue #27 generalizes these).
-THESIS_ONLY_KINDS = ("pd_dmpc", "nmpc", "tube_mpc")
+THESIS_ONLY_KINDS = ("nmpc",)
 
 # A loop sampled more slowly than this still integrates its plant at this step (s, exact in binary).
 MAX_SAMPLED_STEP = 1.0 / 1024.0
@@ -308,12 +308,14 @@ class LoopConfig:
         c = self.controller
         if not thesis and c.kind in THESIS_ONLY_KINDS:
             bad("controller.kind", f"{c.kind} runs on the thesis's arm only so far; a robot from a file takes "
-                "pd, pid or pd_mpc")
-        if not thesis and c.mpc.constraints is not None:
-            bad("controller.mpc.constraints", "are not supported on robots from a file yet")
-        # the per-axis lists (constraints, NMPC weights, the tube's set) belong to the thesis arm's 3 axes:
-        # a file robot is refused those controllers and constraints just above
-        check_controller(c, 3, bad)
+                "pd, pid, pd_mpc, pd_dmpc or tube_mpc")
+        # the per-axis lists (constraints, NMPC weights, the tube's set) have one entry per tracked axis:
+        # the thesis arm's 3; a file robot's m is known from its mode in Cartesian space, and in joint
+        # space only once its model is parsed (validate_for checks them again then)
+        check_controller(c, self.task_axes(), bad, n=3 if thesis else None)
+        if not thesis and c.kind == "tube_mpc" and c.tube.parameter_ranges is not None:
+            bad("controller.tube.parameter_ranges", "eq_5_15 are the thesis arm's ranges; a robot from a file "
+                "declares parameter_spread (on its links' inertias)")
         if c.kind == "nmpc" and self.trajectory.planner == "optimized":
             bad("trajectory.planner", "nmpc tracks the quintic reference (an optimized plan is not wired for it)")
         check_redundancy(self.redundancy, bad)
@@ -441,8 +443,21 @@ class LoopConfig:
         if e.feedforward and not e.disturbance:
             bad("estimator.feedforward", "needs an estimator with disturbance: true (it feeds the estimated d forward)")
 
+    def task_axes(self, n: Optional[int] = None) -> Optional[int]:
+        """The number m of tracked axes: 3 on the thesis's arm; a file robot's n joints in joint space
+        (None while n is unknown), 3 (planar) or 6 (spatial) in Cartesian space."""
+        if self.is_thesis_arm:
+            return 3
+        if self.trajectory.space == "joint" or self.trajectory.planner == "optimized":
+            return n
+        return 3 if self.robot.resolved_mode == "planar" else 6
+
     def validate_for(self, n: int, prismatic=None) -> None:
         """Check the lengths that depend on a file's model: n joints (``prismatic``: per joint)."""
+        def bad(field, msg):
+            raise ConfigError(f"{field}: {msg} (the robot has {n} joints)")
+
+        check_controller(self.controller, self.task_axes(n), bad, n=n)
         tr = self.trajectory
         if tr.space == "joint":
             start, end = tr.boundary(self.is_thesis_arm)

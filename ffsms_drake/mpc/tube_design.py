@@ -99,15 +99,29 @@ class TubeMPCDesign:
         return self.free @ np.asarray(X, float) + self.forced @ np.asarray(c, float)
 
 
+def _input_response(A_c, b, dt) -> np.ndarray:
+    """e^{A_c s} b at the midpoint nodes s of [0, dt], (2, nodes): the same for every axis with the
+    same gains, so computed once per (A_c, b, dt) (each expm costs ~3 ms; an arm of m axes asks m times)."""
+    A_c, b = np.asarray(A_c, float), np.asarray(b, float)
+    key = (A_c.tobytes(), A_c.shape, b.tobytes(), b.shape, float(dt))
+    if key not in _RESPONSES:
+        s = (np.arange(_NODES) + 0.5) * (dt / _NODES)
+        Xi = np.stack([scipy.linalg.expm(A_c * si) @ b for si in s], axis=1)
+        Xi.setflags(write=False)
+        _RESPONSES[key] = Xi
+    return _RESPONSES[key]
+
+
+_RESPONSES: dict = {}
+
+
 def support_sequence(A_K, G, A_c, b, dt, n, scale=1.0) -> np.ndarray:
     """h_j = scale int_0^dt |C A_K^j G e^{A_c s} b| ds, j = 0 .. n-1 (C = [0, 0, 1]).
 
     The support of C A_K^j G {int e^{A_c (dt-s)} b v(s) ds : |v| <= scale} (module docstring),
     by a midpoint rule with ``_NODES`` nodes.
     """
-    s = (np.arange(_NODES) + 0.5) * (dt / _NODES)
-    Xi = np.stack([scipy.linalg.expm(A_c * si) @ b for si in s], axis=1)  # (2, nodes)
-    GXi = G @ Xi  # (3, nodes)
+    GXi = G @ _input_response(A_c, b, dt)  # (3, nodes)
     out = np.empty(n)
     row = np.array([0.0, 0.0, 1.0])
     for j in range(n):

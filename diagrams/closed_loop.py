@@ -30,7 +30,13 @@ from ffsms_drake.diagrams.controller_parts import (
 )
 from ffsms_drake.diagrams.loop_config import LoopConfig
 from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output, logged, read_logs
-from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, loop_start, prismatic_flags
+from ffsms_drake.diagrams.loop_start import (
+    LoopStart,
+    control_space,
+    file_model,
+    loop_start,
+    prismatic_flags,
+)
 from ffsms_drake.diagrams.plants import make_plant
 from ffsms_drake.model.signals import THESIS_LAYOUT, MeasuredLayout, tracking_error
 from ffsms_drake.systems.controllers import (

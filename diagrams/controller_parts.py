@@ -16,7 +16,13 @@ from ffsms_drake.control.gains import ControlGains, pd_gains
 from ffsms_drake.control.task_space import RedundancyRule
 from ffsms_drake.diagrams.controller_config import ControllerConfig, EstimatorConfig
 from ffsms_drake.diagrams.loop_config import LoopConfig
-from ffsms_drake.diagrams.loop_start import LoopStart, control_space, file_model, prismatic_flags, trajectory_of
+from ffsms_drake.diagrams.loop_start import (
+    LoopStart,
+    control_space,
+    file_model,
+    prismatic_flags,
+    trajectory_of,
+)
 from ffsms_drake.estimation.ekf import ExtendedKalmanFilter, default_covariances
 from ffsms_drake.estimation.ukf import UnscentedKalmanFilter
 from ffsms_drake.model.discrete_model import DiscreteFFSMSModel

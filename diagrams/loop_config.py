@@ -23,7 +23,8 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from ffsms_drake.common.yaml_config import ConfigError, load_config
 from ffsms_drake.control.gains import OMEGA_N, ControlGains
-from ffsms_drake.diagrams.controller_config import (
+from ffsms_drake.diagrams.controller_config import (  # THESIS_ONLY_KINDS: defined there, re-exported
+    THESIS_ONLY_KINDS,
     ControllerConfig,
     EstimatorConfig,
     RedundancyConfig,
@@ -36,9 +37,6 @@ from ffsms_drake.model.signals import SPACES
 
 Optional = typing.Optional
 
-#: Controller kinds built on the thesis arm's closed-form model only; robots from files take
-#: the others (issue #27 generalizes these).
-THESIS_ONLY_KINDS = ("nmpc",)
 
 # A loop sampled more slowly than this still integrates its plant at this step (s, exact in binary).
 MAX_SAMPLED_STEP = 1.0 / 1024.0

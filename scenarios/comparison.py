@@ -3,7 +3,9 @@
     ffsms-drake run comparison --out DIR [--plant analytic] [--t-final T] [--force]
 
 Runs Scenarios 1 to 4 with each controller (``COMPARISON_RUNS``: the runs of each scenario's
-YAML, the constrained variants included; ``DERIVED_RUNS``: S4's NMPC behind an EKF) and a Monte-Carlo of Scenario 2 (the controller's
+YAML, the constrained variants included; ``DERIVED_RUNS``: S4's NMPC behind an EKF), the robots
+from files under their S1-like disturbances with every kind they take (planar4_cartesian,
+spatial7_constrained; on their MultibodyPlant whatever ``--plant`` says) and a Monte-Carlo of Scenario 2 (the controller's
 model drawn from the Eq. (5-15) ranges, the plant nominal, the analytic plant, as Section 5.3.1)
 with ``MC_RUNS``. Per run: max and RMS errors, max torque and torque rate, constraint
 violations, compute time per control step (median, max; ``diagrams.step_timing``) against the
@@ -26,12 +28,17 @@ from ffsms_drake.scenarios.scenario import load_scenario
 
 NAME = "comparison"
 
+#: The runs of the robot scenarios compared (every controller kind a robot from a file takes).
+ROBOT_RUNS = ("pd", "pid", "pd_mpc", "pd_mpc_constrained", "pd_dmpc", "tube_mpc")
 #: The runs compared per scenario (names of each scenario's ``controllers``).
 COMPARISON_RUNS = {
     "s1": ("pid", "pd_mpc", "pd_mpc_constrained", "nmpc", "nmpc_constrained", "tube_mpc"),
     "s2": ("pid", "pd_mpc", "pd_mpc_constrained", "nmpc", "tube_mpc", "tube_mpc_effort", "tube_mpc_nominal"),
     "s3": ("pid", "pd_mpc", "nmpc", "tube_mpc"),
     "s4": ("pid", "pd_mpc", "nmpc", "tube_mpc"),
+    # robots from files (issue #27), S1-like constant disturbances: every kind they take (nmpc: the thesis's arm)
+    "planar4_cartesian": ROBOT_RUNS,
+    "spatial7_constrained": ROBOT_RUNS,
 }
 #: Runs derived from a scenario's own: {scenario: {name: (run, estimator kind)}}. Scenario 4's
 #: NMPC also reads an EKF's estimate (``estimator:``, docs/estimation.md), as a deadbeat law on raw
@@ -53,18 +60,18 @@ def violations(cfg, r) -> dict | None:
     """
     c, tr = cfg.controller, cfg.trajectory
     out = {}
-    t = r.t
+    t, m = r.t, r.error.shape[1] // 2
     if c.kind == "pd_mpc" and c.mpc.constraints is not None:
         k = c.mpc.constraints
         if k.output_max is not None:
             on = (t >= k.output_window[0]) & (t < k.output_window[1])
-            out["error"] = int(np.any(np.abs(r.error[on, :3]) > tr.si(k.output_max), axis=1).sum())
+            out["error"] = int(np.any(np.abs(r.error[on, :m]) > tr.si(k.output_max), axis=1).sum())
             out["checked"] = int(on.sum())
         if k.input_max is not None and r.u_mpc is not None:
             on = (t >= k.input_window[0]) & (t < k.input_window[1])
             out["u_mpc"] = int(np.any(np.abs(r.u_mpc[on]) > np.asarray(k.input_max) * (1 + 1e-9), axis=1).sum())
     if c.kind == "tube_mpc" and getattr(r, "tube_e_max", None) is not None:
-        out["error"] = int(np.any(np.abs(r.error[:, :3]) > r.tube_e_max, axis=1).sum())
+        out["error"] = int(np.any(np.abs(r.error[:, :m]) > r.tube_e_max, axis=1).sum())
         out["checked"] = int(len(t))
         out["e_max"] = [float(x) for x in r.tube_e_max]
     if c.kind == "nmpc" and c.nmpc.tau_max is not None:
@@ -153,8 +160,10 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, mc_sam
     timeseries.npz); returns the metrics. ``mc_samples``: the S2 Monte-Carlo's size."""
     del animate  # no replay: the scenarios' own folders have them
     scenarios = {name: load_scenario(name) for name in COMPARISON_RUNS}
+    # a robot from a file has one plant, its MultibodyPlant, whatever ``plant`` says
+    plants = {name: (plant if sc.base.is_thesis_arm else None) for name, sc in scenarios.items()}
     for name, sc in scenarios.items():  # every configuration checked before anything runs
-        sc.validate(plant=plant, t_final=t_final)
+        sc.validate(plant=plants[name], t_final=t_final)
         sc.runs(COMPARISON_RUNS[name])
         for run, estimator in DERIVED_RUNS.get(name, {}).values():
             cfg = sc.run_config(run, plant=plant, t_final=t_final, noise_variance=(sc.noise_levels or [None])[0])
@@ -176,7 +185,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, mc_sam
                 runs = {run: (run, "none") for run in COMPARISON_RUNS[name]}
                 runs.update(DERIVED_RUNS.get(name, {}))
                 for label, (run, estimator) in runs.items():
-                    cfg = sc.run_config(run, plant=plant, t_final=t_final, noise_variance=var)
+                    cfg = sc.run_config(run, plant=plants[name], t_final=t_final, noise_variance=var)
                     cfg.estimator.kind = estimator
                     res[label] = simulate(cfg)
                     block[label] = compare_metrics(cfg, res[label])

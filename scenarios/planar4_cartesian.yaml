@@ -18,6 +18,28 @@ base:
   # (12, 6, 4) N m is d_i / H_ii = 0.06, 0.04, 0.25 rad/s^2 at the start of Table 5-2
   disturbance: [4.6, 1.9, 0.25, 0.015]  # N m
   t_final: 6.0
+default_runs: [pid, pd_mpc]   # the others for the comparison (``run comparison``) or --controllers
 controllers:
   pid: {kind: pid, omega_n: 7.532, zeta: 0.7}
   pd_mpc: {kind: pd_mpc, omega_n: 7.532, zeta: 0.7, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
+  pd: {kind: pd, omega_n: 7.532, zeta: 0.7}
+  pd_mpc_constrained:                  # S1's limits (Eqs. (5-13)-(5-14)) on x_E, y_E, theta_E
+    kind: pd_mpc
+    omega_n: 7.532
+    zeta: 0.7
+    mpc:
+      N: 10
+      Tp: 6.0
+      R: 1.0e-6
+      constraints:
+        output_max: [1.0e-6, 1.0e-6, 1.0e-4]   # m, m, deg
+        output_window: [0.0, 0.01]
+        input_max: [0.5, 0.5, 0.5]             # u_MPC, SI; priority over the output limits
+        barrier_time: 0.01
+        input_window: [0.0, 0.01]
+  pd_dmpc: {kind: pd_dmpc, omega_n: 7.532, zeta: 0.7, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
+  tube_mpc:                            # PD + tube MPC; the set from the declared torque bound (the disturbance)
+    kind: tube_mpc
+    omega_n: 7.532
+    zeta: 0.7
+    tube: {torque_bound: [4.6, 1.9, 0.25, 0.015], e_max_factor: 1.2}

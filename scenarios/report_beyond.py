@@ -98,7 +98,10 @@ def _section_s6(d: Path) -> list:
 
 _COMPARISON_TITLES = {"s1": "Scenario 1 (constant disturbances)", "s2": "Scenario 2, worst case (Table 5-3 model)",
                       "s3": "Scenario 3 (captured object)", "s4@1e-10": "Scenario 4, noise variance 1e-10",
-                      "s4@1e-08": "Scenario 4, noise variance 1e-8"}
+                      "s4@1e-08": "Scenario 4, noise variance 1e-8",
+                      "planar4_cartesian": "Planar 4-joint robot (S1-like constant disturbances, x_E, y_E m, theta_E rad)",
+                      "spatial7_constrained": "Spatial 7-joint robot (S1-like constant disturbances, x, y, z m, "
+                                              "attitude rad)"}
 
 
 def _ms(x) -> str:

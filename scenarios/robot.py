@@ -1,7 +1,7 @@
 """What a scenario on a robot from a URDF/SDFormat file needs beside the thesis's: loading it, its
 path check, its figures (the one scenario driver, ``chapter5.run``, writes the results folder).
 
-    ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian --out DIR
+    ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian|spatial7_constrained --out DIR
     ffsms-drake run my_robot.yaml --out DIR
 
 A robot scenario is a scenario file (``scenario.ScenarioConfig``, the same schema as the thesis's)
@@ -27,7 +27,8 @@ from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped 
 )
 
 #: The shipped robot scenarios (``scenarios/<name>.yaml``).
-ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian")
+ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian",
+                   "spatial7_constrained")
 
 
 def is_robot_scenario(path) -> bool:

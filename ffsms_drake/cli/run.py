@@ -33,6 +33,7 @@ SCENARIOS = {
     "planar4_cartesian": "ffsms_drake.scenarios.robot",
     "spatial7_joint": "ffsms_drake.scenarios.robot",
     "spatial7_cartesian": "ffsms_drake.scenarios.robot",
+    "spatial7_constrained": "ffsms_drake.scenarios.robot",  # the constrained PD + MPC on 7 joints (#27)
 }
 ROBOT_DRIVER = "ffsms_drake.scenarios.robot"
 
@@ -82,7 +83,7 @@ MANIFEST = "run_all.json"
 
 
 # Longest first, so that with two jobs the short scenarios fill in behind the long ones.
-_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "s2", "spatial7_joint", "planar4_joint", "s1",
+_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "spatial7_constrained", "planar4_cartesian", "s2", "spatial7_joint", "planar4_joint", "s1",
                   "example", "s3", "msd")
 
 

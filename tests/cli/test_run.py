@@ -13,7 +13,7 @@ CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analyt
 
 
 # the robots from model files run on their MultibodyPlant whatever --plant says
-ROBOTS = ("planar4_cartesian", "planar4_joint", "spatial7_cartesian", "spatial7_joint")
+ROBOTS = ("planar4_cartesian", "planar4_joint", "spatial7_cartesian", "spatial7_constrained", "spatial7_joint")
 
 
 def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):

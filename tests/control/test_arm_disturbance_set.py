@@ -8,7 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ffsms_drake.control.arm_disturbance_set import arm_disturbance_bounds, arm_disturbance_series, factor_pairs
+from ffsms_drake.control.arm_disturbance_set import (
+    arm_disturbance_bounds,
+    arm_disturbance_series,
+    factor_pairs,
+)
 from ffsms_drake.control.free_floating_law import FreeFloatingLaw
 from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.planning.quintic import QuinticTrajectory

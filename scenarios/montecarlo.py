@@ -208,7 +208,7 @@ def _robot_path(scenario) -> Path:
 def _check_runs(sc, runs) -> list:
     have = list(sc.controllers)
     if runs is None:
-        return have
+        return sc.runs()  # as ``run`` does: the scenario's default_runs, else all
     runs = [runs] if isinstance(runs, str) else list(runs)
     if not runs or not all(isinstance(r, str) and r for r in runs):
         raise SweepConfigError(f"--runs must name at least one run of {sc.name} ({', '.join(have)}), got {runs!r}")

@@ -153,10 +153,12 @@ def register(subparsers) -> None:
                         "scenario's own, 0 for S1: a controller that ignores the momentum)")
     p.add_argument("--robot-scenario", default=None, metavar="NAME_OR_YAML",
                    help="sweep a robot from a model file instead: a shipped robot scenario (planar4_joint, "
-                        "planar4_cartesian, spatial7_joint, spatial7_cartesian) or a robot scenario YAML; "
+                        "planar4_cartesian, spatial7_joint, spatial7_cartesian, spatial7_constrained) or a "
+                        "robot scenario YAML; "
                         "Eq. (5-15) on its link inertias; every other option applies")
     p.add_argument("--runs", default=None, metavar="RUN,RUN",
-                   help="with --robot-scenario: the runs to simulate, e.g. pid,pd_mpc (default: all)")
+                   help="with --robot-scenario: the runs to simulate, e.g. pid,pd_mpc (default: the scenario's "
+                        "default_runs, else all)")
     p.set_defaults(func=run)
     r = subparsers.add_parser("montecarlo-report", help="analyse a sweep: Table 5-3, Figures 5-11 and 5-12")
     r.add_argument("out", help="the sweep's folder (read-only on its store; may be a live sweep)")

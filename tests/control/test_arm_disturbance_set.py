@@ -94,3 +94,25 @@ def test_bad_arguments_are_refused_naming_them(kw, fragment):
     t, des, meas = _joint_path(5)
     with pytest.raises(ValueError, match=fragment):
         arm_disturbance_bounds(law, _model(), t, des, meas, DT, **kw)
+
+
+def test_on_the_thesis_arm_it_is_the_closed_forms_set():
+    """The thesis's arm through the interface (ThesisArmModel), joint space, S1's torque bound: the same
+    w_bar and delta_bar as the closed forms' ``disturbance_bounds`` on the same grid (no spread: the
+    thesis's factors include lengths, a file's do not)."""
+    from ffsms_drake.control.gains import ControlGains
+    from ffsms_drake.model.parameters import FFSMSParameters
+    from ffsms_drake.model.thesis_arm_model import ThesisArmModel
+    from ffsms_drake.mpc.disturbance_set import disturbance_bounds
+
+    P = FFSMSParameters.nominal()
+    traj = QuinticTrajectory.from_boundary(6.0, np.radians([45.0, 110.0, 40.0]), np.radians([20.0, 70.0, -60.0]))
+    t = np.linspace(0.0, 6.0, 601)
+    des = np.array([np.concatenate(traj.evaluate(float(x))) for x in t])
+    law = FreeFloatingLaw(ThesisArmModel(P), "joint", 56.7, 10.5)
+    d = (12.0, 6.0, 4.0)
+    general = arm_disturbance_bounds(law, ThesisArmModel(P), t, des, des[:, :6], DT, torque_bound=d)
+    closed = disturbance_bounds(P, "joint", traj, ControlGains.pd(), DT, torque_bound=d)
+    assert np.allclose(general.w_bar, closed.w_bar, rtol=1e-12, atol=0)
+    assert np.allclose(general.delta_bar, closed.delta_bar, rtol=1e-10, atol=0)
+    assert np.allclose(general.w_max, closed.w_max, rtol=1e-12, atol=0)

@@ -133,6 +133,9 @@ class TubeConfig:
     ``samples`` parameter sets (seed ``seed``) and scaled by ``safety_factor``
     (``ffsms_drake.mpc.disturbance_set``); or given directly as ``w_bar`` / ``delta_bar`` (SI
     accelerations per axis). ``tighten: false`` gives the nominal MPC (no margins), for comparison.
+    A robot from a file (m axes, n joints): the spread is on its links' inertia factors (no lengths;
+    ``parameter_ranges`` is the thesis arm's), ``samples`` null means 20, and the set is evaluated
+    on its model's own loop along the path (``ffsms_drake.control.arm_disturbance_set``).
     """
 
     e_max: Optional[list[float]] = None

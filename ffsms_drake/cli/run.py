@@ -35,6 +35,7 @@ SCENARIOS = {
     "spatial7_joint": "ffsms_drake.scenarios.robot",
     "spatial7_cartesian": "ffsms_drake.scenarios.robot",
     "spatial7_s4": "ffsms_drake.scenarios.robot",  # noise and an EKF on the spatial arm (#27)
+    "spatial7_constrained": "ffsms_drake.scenarios.robot",  # the constrained PD + MPC on 7 joints (#27)
 }
 ROBOT_DRIVER = "ffsms_drake.scenarios.robot"
 
@@ -84,7 +85,7 @@ MANIFEST = "run_all.json"
 
 
 # Longest first, so that with two jobs the short scenarios fill in behind the long ones.
-_LONGEST_FIRST = ("comparison", "spatial7_s4", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "planar4_s6", "s2", "spatial7_joint", "planar4_joint", "s1",
+_LONGEST_FIRST = ("comparison", "spatial7_s4", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "spatial7_constrained", "planar4_cartesian", "planar4_s6", "s2", "spatial7_joint", "planar4_joint", "s1",
                   "example", "s3", "msd")
 
 

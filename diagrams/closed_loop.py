@@ -122,13 +122,13 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
         start = loop_start(cfg)
         plant, measured, ctrl, layout, recomputable = _thesis_parts(cfg, h, builder, start, integral_step)
     else:
+        from ffsms_drake.diagrams.plants import make_file_plant
         from ffsms_drake.model.free_floating import ModelError
-        from ffsms_drake.systems.free_floating_plant import FreeFloatingPlant
 
         r = cfg.robot
         try:
-            fp = FreeFloatingPlant(cfg.robot_path(), base=r.base, mode=r.resolved_mode,
-                                   end_effector=(r.end_effector.link, r.end_effector.offset))
+            fp = make_file_plant(cfg.plant, cfg.robot_path(), base=r.base, mode=r.resolved_mode,
+                                 end_effector=(r.end_effector.link, r.end_effector.offset))
             fp.model.set_inertia_factors(r.inertia_factors or None)  # the plant's start and threshold
         except ModelError as e:
             from ffsms_drake.common.yaml_config import ConfigError

@@ -178,8 +178,8 @@ class LoopConfig:
     """Everything a closed-loop run needs, for any robot; the defaults are the Section 4.5 example
     with PID on the thesis's arm.
 
-    ``plant``: multibody (a MultibodyPlant; the only plant of a file's robot) or analytic (the
-    thesis arm's closed-form reduced dynamics, Eq. (2-56)). ``disturbance``: a constant torque
+    ``plant``: multibody (a MultibodyPlant) or analytic (the reduced dynamics, Eq. (2-56): the
+    thesis arm's closed forms, a file robot's H* and b* with the base recovered from the momentum). ``disturbance``: a constant torque
     per joint, N m (empty: none), Eq. (5-5). ``momentum``: the system's momentum about its CM,
     the plant's (empty: zero): planar [h_z] or [P_x, P_y, h_z] (kg m^2/s, kg m/s; the thesis's
     arm [h_CM] of Eq. (2-27)), spatial [h (3); P (3)]; ``model.momentum`` is what the controller
@@ -302,8 +302,6 @@ class LoopConfig:
         thesis, mode = self.is_thesis_arm, self.robot.resolved_mode
         if self.plant not in PLANT_KINDS:
             bad("plant", f"must be one of {', '.join(PLANT_KINDS)}, got {self.plant!r}")
-        if not thesis and self.plant != "multibody":
-            bad("plant", f"a robot from a model file runs on its MultibodyPlant only, got {self.plant!r}")
         self._validate_trajectory(bad, thesis, mode)
         c = self.controller
         if not thesis and c.kind in THESIS_ONLY_KINDS:

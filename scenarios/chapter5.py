@@ -121,16 +121,14 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
     thesis = scenario.base.is_thesis_arm
     if name not in THESIS_SCENARIOS:
         name = scenario.name
-    if not thesis and plant not in (None, "multibody"):
-        raise ConfigError(f"--plant {plant}: a robot from a model file runs on its MultibodyPlant only")
     runs = scenario.runs(runs)
     if thesis:
         check_scenario(scenario, plant, t_final, runs=runs)
         path_check = None
     else:
-        scenario.validate(t_final=t_final)
+        scenario.validate(plant=plant, t_final=t_final)
         path_check = robot.check_robot_scenario(scenario, t_final=t_final)
-    plant_name = (plant or scenario.base.plant) if thesis else "multibody (model file)"
+    plant_name = (plant or scenario.base.plant) + ("" if thesis else " (model file)")
     with atomic_output_dir(out_dir, force=force) as tmp:
         names = []
 
@@ -141,7 +139,7 @@ def run(name, out_dir, *, plant=None, force=False, t_final=None, animate=False, 
         metrics = {"scenario": name, "plant": plant_name, "description": scenario.description}
         space = scenario.base.trajectory.space
         if not thesis:
-            results = run_scenario(scenario, t_final=t_final, runs=runs)
+            results = run_scenario(scenario, plant=plant, t_final=t_final, runs=runs)
             first, r = next(iter(results.values())), scenario.base.robot
             metrics.update(robot={"file": r.file, "mode": r.resolved_mode, "joints": list(first.joint_names),
                                   "end_effector": r.end_effector.link}, space=space)

@@ -276,7 +276,7 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         scheduler: a Dask scheduler address, or "local:N" for a LocalCluster of N workers.
         resume: run only the samples missing from an existing database of the same sweep.
         force: start over, deleting an existing database and its report (not with ``resume``).
-        plant: "analytic" (the thesis's default) or "multibody" (a robot's only plant).
+        plant: "analytic" (the thesis's default) or "multibody" (a robot's default).
         perturb: "plant" (Section 5.3.1) or "model" (the controller's parameters, as in 5.3.2).
         t_final: shorter horizon for quick checks (default the scenario's; at least ``MIN_T_FINAL``).
         method: "random" (uniform samples, Section 5.3.1) or "sobol": Saltelli's design with
@@ -310,9 +310,6 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
 
     if robot_scenario is None and runs is not None:
         raise SweepConfigError("--runs needs --robot-scenario (the thesis arm's sweep runs pid and pd_mpc)")
-    if robot_scenario is not None and plant == "analytic":
-        raise SweepConfigError("--plant analytic is the thesis arm's closed forms; a robot from a file runs "
-                               "on its MultibodyPlant (--plant multibody, the default with --robot-scenario)")
     plant = ("analytic" if robot_scenario is None else "multibody") if plant is None else plant
     _check_options(samples=samples, seed=seed, workers=workers, scheduler=scheduler, resume=resume,
                    force=force, plant=plant, perturb=perturb, t_final=t_final, method=method, chunk=chunk,

@@ -210,7 +210,7 @@ def robot_sample(task: dict, edit=None):
         params["momentum"] = sample_momentum(task["seed"], task["id"], task["h_range"], mode)
     cfgs = {}
     for run in task["runs"]:
-        cfg = sc.run_config(run, t_final=task.get("t_final"))
+        cfg = sc.run_config(run, plant=task.get("plant"), t_final=task.get("t_final"))
         if task["perturb"] == "plant":
             cfg.robot.inertia_factors = dict(factors)
         else:

@@ -8,8 +8,8 @@ interrupted sweep keeps every row it stored and says how many, and ``--resume`` 
 ``--robot-scenario NAME_OR_YAML`` sweeps a robot from a model file instead of the thesis arm
 (``scenarios.sweep_sampling``): Eq. (5-15) on its links' inertias, every run of the scenario (or
 ``--runs``, refused without --robot-scenario) per sample, with every other option of the sweep
-(the same store, --resume, --scheduler, --chunk, --perturb, --method sobol, --h-range, --model-h;
---plant multibody only, a file robot's plant).
+(the same store, --resume, --scheduler, --chunk, --perturb, --method sobol, --h-range, --model-h,
+--plant: its MultibodyPlant by default, analytic its reduced dynamics).
 
 ``--h-range LO HI`` makes the plant's angular momentum about its CM (kg m^2/s) a parametric
 uncertainty: sample i's uniform in [LO, HI] (from its own generator, so the Eq. (5-15) factors
@@ -133,7 +133,7 @@ def register(subparsers) -> None:
     p.add_argument("--force", action="store_true",
                    help="start over, replacing an existing sweep (store and report) in DIR")
     p.add_argument("--plant", choices=("analytic", "multibody"), default=None,
-                   help="default analytic (the thesis arm); multibody, the only plant with --robot-scenario")
+                   help="default analytic (the thesis arm's sweep), multibody with --robot-scenario")
     p.add_argument("--perturb", choices=("plant", "model"), default=None,
                    help="which side gets the sampled parameters: the plant (5.3.1, default) or the model (5.3.2)")
     p.add_argument("--t-final", type=float, default=None,

@@ -74,8 +74,8 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None, 
 
 
 def _plant_for(name, plant):
-    """``run all --plant``: the thesis's scenarios take it; a robot from a file has one plant."""
-    return None if SCENARIOS.get(name) == ROBOT_DRIVER else plant
+    """``run all --plant``: every scenario takes it (a robot's analytic plant is its reduced dynamics)."""
+    return plant
 
 
 MANIFEST = "run_all.json"

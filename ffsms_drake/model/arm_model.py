@@ -86,6 +86,12 @@ class ArmModel(abc.ABC):
     def arm_dynamics(self, q, qdot, momentum=None, base_pose=None):
         """(H*, b*) at (q, q'): the same values as ``H_star`` and ``reduced_bias``, in one pass."""
 
+    def reduced_dynamics(self, q, qdot, momentum=None, base_pose=None):
+        """(H*, b*, v_b) at (q, q'): ``arm_dynamics`` and ``base_velocity`` together, what a plant
+        integrating the reduced dynamics needs at every stage (a back-end may share one pass)."""
+        H, b = self.arm_dynamics(q, qdot, momentum, base_pose)
+        return H, b, self.base_velocity(q, qdot, momentum, base_pose)
+
     @abc.abstractmethod
     def J_star(self, q, base_pose=None, expressed_in: str = "world") -> np.ndarray:
         """J*(q): the end-effector twist at zero momentum is J* q' (rows per mode)."""

@@ -403,6 +403,27 @@ class FreeFloatingModel(ArmModel):
         Mqb = Mbq.T
         return Mqq - Mqb @ X[:, :-1], Cv[self._av] - Mqb @ X[:, -1]
 
+    def reduced_dynamics(self, q, qdot, momentum=None, base_pose=None):
+        """(H*, b*, v_b) from one mass matrix and one factorization of M_bb (see
+        :meth:`arm_dynamics` and :meth:`base_velocity`; Eq. (2-56), Eq. (2-28) in general)."""
+        ctx, (Mbq, Mqq), chol, Cv = self._dynamics_state(q, qdot, momentum, base_pose)
+        X = _cho_solve(chol, np.column_stack([Mbq, Cv[self._bv]]))
+        Mqb = Mbq.T
+        v_b = self._plant.GetVelocities(ctx)[self._bv]
+        return Mqq - Mqb @ X[:, :-1], Cv[self._av] - Mqb @ X[:, -1], v_b
+
+    def frame_states(self, q, qdot, base_pose, base_velocity):
+        """(X_WB, V_WB, X_WE, V_WE): the base frame's and the end-effector frame's poses
+        (RigidTransform) and twists ([w; v], world) at the full state: arm (q, q'), base pose
+        (as in :meth:`H_star`; its translation is used here) and base velocity (as
+        :meth:`base_velocity` returns it). What a plant that integrates the base itself measures."""
+        qdot = _vector(qdot, self.n, "qdot")
+        v_b = _vector(base_velocity, len(self._bv), "base_velocity")
+        ctx = self._set(q, base_pose, qdot, v_b)
+        base = self._base_body.body_frame()
+        return (base.CalcPoseInWorld(ctx), base.CalcSpatialVelocityInWorld(ctx).get_coeffs(),
+                self._ee_frame.CalcPoseInWorld(ctx), self._ee_frame.CalcSpatialVelocityInWorld(ctx).get_coeffs())
+
     def task_terms(self, q, qdot, momentum=None, base_pose=None):
         """(H*, b*, J*, a_0): everything a task-space law needs at one state, world frame.
 

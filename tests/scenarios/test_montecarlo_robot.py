@@ -192,7 +192,6 @@ BAD = [
     (ROBOT + ["--samples", "2", "--runs", "pid,nope"], "--runs: scenario planar4_cartesian has no run 'nope'"),
     (ROBOT + ["--samples", "2", "--runs", "pid,pid"], "--runs names a run twice"),
     (ROBOT + ["--samples", "2", "--runs", ","], "--runs must be run names separated by commas"),
-    (ROBOT + ["--samples", "2", "--plant", "analytic"], "--plant analytic is the thesis arm's"),
     (ROBOT + ["--samples", "3", "--method", "sobol"], "--method sobol needs --samples a power of 2"),
     (ROBOT + ["--samples", "2", "--h-range", "1", "0"], "--h-range LO HI needs LO <= HI"),
     (ROBOT + ["--samples", "2", "--scheduler", "local:0"], "--scheduler local:N needs N a positive"),

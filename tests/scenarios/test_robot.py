@@ -46,15 +46,17 @@ def test_a_singular_path_is_refused_before_anything_is_written(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
-def test_cli_runs_a_robot_scenario_file_and_refuses_the_analytic_plant(tmp_path):
+def test_cli_runs_a_robot_scenario_file_on_either_plant(tmp_path):
     f = robot.SCENARIO_DIR / "spatial7_joint.yaml"
     r = subprocess.run([*CLI, "run", str(f), "--out", str(tmp_path / "s7"), "--t-final", "0.1"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "spatial7_joint.yaml: wrote" in r.stdout
-    r = subprocess.run([*CLI, "run", "spatial7_joint", "--plant", "analytic", "--out", str(tmp_path / "x")],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 2 and "MultibodyPlant only" in r.stderr and not (tmp_path / "x").exists()
+    r = subprocess.run([*CLI, "run", "spatial7_joint", "--plant", "analytic", "--out", str(tmp_path / "x"),
+                        "--t-final", "0.1", "--controllers", "pd"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "x" / "metrics.json").read_text())
+    assert m["plant"] == "analytic (model file)"
 
 
 def test_report_has_a_robot_section(tmp_path):

@@ -159,7 +159,21 @@ def _file_start(cfg: LoopConfig, plant_model: FreeFloatingModel) -> LoopStart:
                 np.concatenate([np.asarray(tr.end[0:3], float), r]))
             R_ref = R0
     thr = cfg.singularity_threshold(plant_model.singularity_measure(q0)) if tr.space == "cartesian" else None
-    return LoopStart(q0, np.zeros(plant_model.n), base_att, traj, R_ref, thr)
+    return LoopStart(q0, _start_rate(cfg, plant_model, q0, base_att), base_att, traj, R_ref, thr)
+
+
+def _start_rate(cfg: LoopConfig, model: FreeFloatingModel, q0, base_att) -> np.ndarray:
+    """q'(0) of a file robot: zero, but in Cartesian space with momentum the one that holds the
+    end-effector still (the path's start rate) while the base drifts, q' = -J*^+ x'_drift, as the
+    thesis arm's :func:`initial_configuration`: the end-effector twist is J* q' + x'_drift, x'_drift
+    its twist with the arm at rest and the base carrying the plant's momentum (Eq. (2-28))."""
+    n, m = model.n, cfg.plant_momentum()
+    if cfg.trajectory.space != "cartesian" or m is None or not np.any(m):
+        return np.zeros(n)
+    rest = np.zeros(n)
+    V = model.frame_states(q0, rest, base_att, model.base_velocity(q0, rest, m, base_att))[3]  # [w; v]
+    drift = V[[3, 4, 2]] if model.mode == "planar" else V
+    return -np.linalg.pinv(model.J_star(q0, base_att)) @ drift
 
 
 def loop_start(cfg: LoopConfig, plant_model=None) -> LoopStart:

@@ -238,7 +238,10 @@ def _h_lines(meta) -> list:
     """The report's sentence on the angular momentum, or none for a sweep at h_CM = 0 throughout."""
     h_range, model_h = meta.get("h_range"), meta.get("model_h")
     robot = meta.get("scenario") is not None
-    if h_range is None and (model_h is None or (not robot and model_h == 0.0)):
+    p_range = meta.get("p_range")
+    linear = ("" if p_range is None else f"; its linear momentum, each component uniform in [{p_range[0]:g}, "
+              f"{p_range[1]:g}] kg m/s (a generator of its own)")
+    if h_range is None and p_range is None and (model_h is None or (not robot and model_h == 0.0)):
         return []
     spatial = meta.get("mode") == "spatial"
     plant = ("the plant's angular momentum about its CM is the scenario's" if h_range is None and robot else
@@ -252,7 +255,7 @@ def _h_lines(meta) -> list:
         model = "every controller's model assumes h = 0 (it ignores the momentum)"
     else:
         model = f"every controller's model assumes h = {model_h:g} kg m^2/s"
-    return [f"Beyond Section 5.3.1: {plant}; {model}.", ""]
+    return [f"Beyond Section 5.3.1: {plant}{linear}; {model}.", ""]
 
 
 def _thesis_table(tab, meta) -> list:
@@ -326,11 +329,12 @@ def _title(meta, lay) -> list:
         return ["## Monte-Carlo over parametric uncertainty (Section 5.3.1)", ""], (
             f"{meta.get('plant')} plant, horizon {meta.get('t_final') or 6.0} s")
     name = Path(meta["scenario"]).stem
+    plant = "MultibodyPlant" if meta.get("plant", "multibody") == "multibody" else "reduced-dynamics (analytic)"
     return [f"## Monte-Carlo over parametric uncertainty on {name} (Section 5.3.1, Eq. (5-15) per link)", "",
             f"Robot scenario {meta['scenario']}; runs {', '.join(lay.runs)}; factors (base first: "
             "[0.80, 1.05], the other links [0.95, 1.05], each link's rotational inertia with its mass; the "
             f"file's lengths and centre-of-mass offsets are not perturbed): {', '.join(lay.factor_names)}.",
-            ""], "MultibodyPlant, horizon " + (f"{meta['t_final']:g} s" if meta.get("t_final") else "the scenario's t_final")
+            ""], f"{plant} plant, horizon " + (f"{meta['t_final']:g} s" if meta.get("t_final") else "the scenario's t_final")
 
 
 def write_report(out_dir) -> Path:

@@ -2,6 +2,7 @@
 path check, its figures (the one scenario driver, ``chapter5.run``, writes the results folder).
 
     ffsms-drake run planar4_joint|planar4_cartesian|spatial7_joint|spatial7_cartesian --out DIR
+    ffsms-drake run spatial7_s1|spatial7_s2|spatial7_s5 --out DIR [--plant analytic]
     ffsms-drake run my_robot.yaml --out DIR
 
 A robot scenario is a scenario file (``scenario.ScenarioConfig``, the same schema as the thesis's)
@@ -27,7 +28,9 @@ from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped 
 )
 
 #: The shipped robot scenarios (``scenarios/<name>.yaml``).
-ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian")
+ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian",
+                   # the spatial arm's analogues of Chapter 5's S1, S2 and S5 (issue #27)
+                   "spatial7_s1", "spatial7_s2", "spatial7_s5")
 
 
 def is_robot_scenario(path) -> bool:

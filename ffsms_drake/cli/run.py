@@ -33,6 +33,9 @@ SCENARIOS = {
     "planar4_cartesian": "ffsms_drake.scenarios.robot",
     "spatial7_joint": "ffsms_drake.scenarios.robot",
     "spatial7_cartesian": "ffsms_drake.scenarios.robot",
+    "spatial7_s1": "ffsms_drake.scenarios.robot",  # S1, S2, S5 analogues on the spatial arm (#27)
+    "spatial7_s2": "ffsms_drake.scenarios.robot",
+    "spatial7_s5": "ffsms_drake.scenarios.robot",
 }
 ROBOT_DRIVER = "ffsms_drake.scenarios.robot"
 
@@ -82,8 +85,8 @@ MANIFEST = "run_all.json"
 
 
 # Longest first, so that with two jobs the short scenarios fill in behind the long ones.
-_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "planar4_cartesian", "s2", "spatial7_joint", "planar4_joint", "s1",
-                  "example", "s3", "msd")
+_LONGEST_FIRST = ("comparison", "estimation", "s5", "s6", "s4", "spatial7_s5", "spatial7_s1", "spatial7_cartesian",
+                  "planar4_cartesian", "spatial7_s2", "s2", "spatial7_joint", "planar4_joint", "s1", "example", "s3", "msd")
 
 
 def _animate_mode(args):

@@ -12,8 +12,9 @@ CLI = [sys.executable, "-m", "ffsms_drake.cli", "run", "all", "--plant", "analyt
        "--montecarlo-samples", "0", "--no-sampling-study", "--comparison-samples", "1"]
 
 
-# the robots from model files run on their MultibodyPlant whatever --plant says
-ROBOTS = ("planar4_cartesian", "planar4_joint", "spatial7_cartesian", "spatial7_joint")
+# the robots from model files take --plant too (analytic: their reduced dynamics)
+ROBOTS = ("planar4_cartesian", "planar4_joint", "spatial7_cartesian", "spatial7_joint", "spatial7_s1", "spatial7_s2",
+          "spatial7_s5")
 
 
 def test_run_all_in_two_jobs_equals_one_job_bit_for_bit(tmp_path):

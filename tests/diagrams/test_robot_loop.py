@@ -63,13 +63,14 @@ def _perfect(name, kind, t_final=None):
     run = next(r for r, c in s.controllers.items() if c.kind == kind)
     cfg = s.run_config(run, t_final=t_final)
     cfg.disturbance = []
+    cfg.model.inertia_factors, cfg.model.momentum = {}, None  # the plant's (S2's and S5's misestimates off)
     return cfg
 
 
 @pytest.mark.parametrize("name", ROBOT_SCENARIOS)
 def test_perfect_model_tracks_to_rounding(name):
     """Each shipped example with a perfect model and no disturbance: final error below 1e-6 (it is
-    ~1e-12: the model-based law cancels the dynamics exactly)."""
+    ~1e-12: the model-based law cancels the dynamics exactly), spatial7_s5 with its momentum."""
     r = simulate(_perfect(name, "pid"))
     m = r.error.shape[1] // 2
     assert np.abs(r.error[-1, :m]).max() < 1e-6

@@ -88,7 +88,7 @@ DEFAULT_ROBOT_CHUNK = 1
 MIN_T_FINAL = 1.0 / 128.0
 SEED_MAX = 2**63 - 1  # SQLite's INTEGER
 # The command-line flag of each meta key that names an h_CM option (a resume mismatch names it).
-_H_FLAGS = {"h_range": "--h-range", "model_h": "--model-h"}
+_H_FLAGS = {"h_range": "--h-range", "model_h": "--model-h", "p_range": "--p-range"}
 # What ``montecarlo-report`` writes into the sweep folder; ``force`` removes these with the store
 # (and the per-run figures, ``_REPORT_GLOBS``), so no report of an older sweep is left next to a new one.
 REPORT_FILES = ("REPORT.md", "analysis.json", "samples.csv", "fig_5_11_errors.png",
@@ -110,25 +110,31 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
-def _check_h(h_range, model_h, method) -> None:
-    """Refuse a bad --h-range or --model-h (kg m^2/s), each named after its flag."""
+def _check_range(flag, unit, v, method) -> None:
+    """Refuse a bad LO HI range option (``--h-range``, ``--p-range``), named after its flag."""
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 2:
+        raise SweepConfigError(f"{flag} must be two numbers LO HI ({unit}), got {v!r}")
+    if not all(_is_number(x) and math.isfinite(x) for x in v):
+        raise SweepConfigError(f"{flag} LO HI must be finite numbers ({unit}), got {' '.join(repr(x) for x in v)}")
+    if v[0] > v[1]:
+        raise SweepConfigError(f"{flag} LO HI needs LO <= HI, got {v[0]:g} {v[1]:g}")
+    if method == "sobol":
+        raise SweepConfigError(f"{flag} is not an option of --method sobol (its Saltelli design covers "
+                               "the Eq. (5-15) factors only); use --method random")
+
+
+def _check_h(h_range, model_h, method, p_range=None) -> None:
+    """Refuse a bad --h-range or --model-h (kg m^2/s) or --p-range (kg m/s), each named after its flag."""
     if h_range is not None:
-        if isinstance(h_range, (str, bytes)) or not hasattr(h_range, "__len__") or len(h_range) != 2:
-            raise SweepConfigError(f"--h-range must be two numbers LO HI (kg m^2/s), got {h_range!r}")
-        if not all(_is_number(v) and math.isfinite(v) for v in h_range):
-            raise SweepConfigError(f"--h-range LO HI must be finite numbers (kg m^2/s), got "
-                                   f"{' '.join(repr(v) for v in h_range)}")
-        if h_range[0] > h_range[1]:
-            raise SweepConfigError(f"--h-range LO HI needs LO <= HI, got {h_range[0]:g} {h_range[1]:g}")
-        if method == "sobol":
-            raise SweepConfigError("--h-range is not an option of --method sobol (its Saltelli design covers "
-                                   "the Eq. (5-15) factors only); use --method random")
+        _check_range("--h-range", "kg m^2/s", h_range, method)
+    if p_range is not None:
+        _check_range("--p-range", "kg m/s", p_range, method)
     if model_h is not None and not (_is_number(model_h) and math.isfinite(model_h)):
         raise SweepConfigError(f"--model-h must be a finite number (kg m^2/s), got {model_h!r}")
 
 
 def _check_options(*, samples, seed, workers, scheduler, resume, force, plant, perturb, t_final, method,
-                   chunk, out_dir, h_range=None, model_h=None) -> None:
+                   chunk, out_dir, h_range=None, model_h=None, p_range=None) -> None:
     """Refuse bad options before anything runs, each named after its command-line flag."""
     def is_int(v):
         return isinstance(v, int) and not isinstance(v, bool)
@@ -146,7 +152,7 @@ def _check_options(*, samples, seed, workers, scheduler, resume, force, plant, p
                                "sweep, --force deletes it and starts over")
     if method not in ("random", "sobol"):
         raise SweepConfigError(f"--method must be random or sobol, got {method!r}")
-    _check_h(h_range, model_h, method)
+    _check_h(h_range, model_h, method, p_range)
     if method == "sobol":
         if samples < 2 or samples & (samples - 1):
             raise SweepConfigError(f"--method sobol needs --samples a power of 2 (base points), got {samples}")
@@ -265,7 +271,7 @@ def _remove_sweep(out: Path) -> None:
 def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=False, force=False,
           plant=None, perturb="plant", t_final=None, method="random", hooks=None,
           chunk=None, progress_stream=None, report=False, h_range=None, model_h=None,
-          robot_scenario=None, runs=None) -> dict:
+          robot_scenario=None, runs=None, p_range=None) -> dict:
     """Run (or resume) a sweep into ``out_dir``; returns a summary {ok, failed, total, ran, wall_time_s}
     (and "report", the REPORT.md path, with ``report``).
 
@@ -295,6 +301,9 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
         model_h: the angular momentum every controller's model assumes, kg m^2/s (default: the
             scenario's own). A thesis sample with a plant or model h_CM other than 0 runs alone,
             not in an ensemble (slower).
+        p_range: (lo, hi), kg m/s, with ``robot_scenario``: each component of the plant's linear
+            momentum of sample i uniform in [lo, hi] (planar 2, spatial 3), generator [seed, i, 2];
+            the angular part is ``h_range``'s draw, else the scenario's. None: the scenario's.
         robot_scenario: a shipped robot scenario's name or a robot scenario YAML file: sweep that
             robot instead of the thesis arm (``sweep_sampling``).
         runs: with ``robot_scenario``, the runs to simulate (default: all of the scenario's).
@@ -308,12 +317,15 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
     """
     from ffsms_drake.common.io import exclusive_lock
 
+    if robot_scenario is None and p_range is not None:
+        raise SweepConfigError("--p-range needs --robot-scenario (the thesis arm's plants carry angular momentum "
+                               "alone, Eq. (2-27))")
     if robot_scenario is None and runs is not None:
         raise SweepConfigError("--runs needs --robot-scenario (the thesis arm's sweep runs pid and pd_mpc)")
     plant = ("analytic" if robot_scenario is None else "multibody") if plant is None else plant
     _check_options(samples=samples, seed=seed, workers=workers, scheduler=scheduler, resume=resume,
                    force=force, plant=plant, perturb=perturb, t_final=t_final, method=method, chunk=chunk,
-                   out_dir=out_dir, h_range=h_range, model_h=model_h)
+                   out_dir=out_dir, h_range=h_range, model_h=model_h, p_range=p_range)
     robot = None if robot_scenario is None else _robot_meta(robot_scenario, runs, t_final)
     n_base = None
     if method == "sobol":
@@ -329,7 +341,8 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             "perturb": perturb, "t_final": t_final, "method": method, "n_base": n_base,
             "h_range": None if h_range is None else [float(v) for v in h_range],
             "model_h": float(scenario_model_h() if model_h is None else model_h) if robot is None else
-            (None if model_h is None else float(model_h)), "scenario": None}
+            (None if model_h is None else float(model_h)), "scenario": None,
+            "p_range": None if p_range is None else [float(v) for v in p_range]}
     if robot is not None:
         meta.update(robot)
     # the lock is named after the folder's real path, so two spellings of one folder share it
@@ -382,7 +395,7 @@ def _h_text(v) -> str:
 
 def tasks_of(meta, ids, hooks=None) -> list:
     """The tasks (``sweep_executor``) of samples ``ids`` of the sweep ``meta`` describes."""
-    keys = ("seed", "perturb", "plant", "t_final", "method", "n_base", "h_range", "model_h", "scenario")
+    keys = ("seed", "perturb", "plant", "t_final", "method", "n_base", "h_range", "model_h", "scenario", "p_range")
     return [{"id": i, **{k: meta.get(k) for k in keys}, "runs": meta.get("runs") or list(RUNS),
              **({"hook": hooks[i]} if hooks and i in hooks else {})} for i in ids]
 

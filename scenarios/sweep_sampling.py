@@ -147,17 +147,30 @@ def robot_saltelli_factors(body_names, seed: int, n_base: int) -> np.ndarray:
     return _robot_saltelli(tuple(body_names), int(seed), n_base)
 
 
-def sample_momentum(seed: int, index: int, h_range, mode: str) -> list:
+def sample_momentum(seed: int, index: int, h_range, mode: str, p_range=None, own=()) -> list:
     """A robot's momentum of sample ``index`` (the loop's ``momentum``): planar [h_z], the draw
     of ``sampling.sample_h_cm``; spatial [h_x, h_y, h_z, 0, 0, 0], each h uniform in ``h_range``
-    from the same generator ``default_rng([seed, index, 1])`` (kg m^2/s; no linear momentum)."""
+    from the same generator ``default_rng([seed, index, 1])`` (kg m^2/s; no linear momentum).
+    With ``p_range`` (kg m/s) the linear momentum too, each component uniform in it from
+    ``default_rng([seed, index, 2])``: planar [P_x, P_y, h_z], spatial [h; P]; the angular part
+    is then ``h_range``'s draw, or (``h_range`` None) that of ``own``, the scenario's momentum."""
     from ffsms_drake.analysis.sampling import sample_h_cm
 
-    if mode == "planar":
-        return [sample_h_cm(seed, index, h_range)]
-    lo, hi = (float(v) for v in h_range)
-    u = np.random.default_rng([int(seed), int(index), 1]).random(3)
-    return [float(x) for x in lo + (hi - lo) * u] + [0.0, 0.0, 0.0]
+    planar = mode == "planar"
+    if h_range is not None:
+        if planar:
+            h = [sample_h_cm(seed, index, h_range)]
+        else:
+            lo, hi = (float(v) for v in h_range)
+            h = [float(x) for x in lo + (hi - lo) * np.random.default_rng([int(seed), int(index), 1]).random(3)]
+    else:  # the scenario's angular momentum: planar [h_z] or [P_x, P_y, h_z], spatial [h; P]
+        own = list(own or [])
+        h = ([float(own[-1])] if own else [0.0]) if planar else ([float(x) for x in own[:3]] if own else [0.0] * 3)
+    if p_range is None:
+        return h if planar else h + [0.0, 0.0, 0.0]
+    lo, hi = (float(v) for v in p_range)
+    P = [float(x) for x in lo + (hi - lo) * np.random.default_rng([int(seed), int(index), 2]).random(2 if planar else 3)]
+    return P + h if planar else h + P
 
 
 def model_momentum(model_h, mode: str):
@@ -206,8 +219,9 @@ def robot_sample(task: dict, edit=None):
         edit(sc)
     params = {"inertia_factors": factors}
     mode = sc.base.robot.resolved_mode
-    if task.get("h_range") is not None:
-        params["momentum"] = sample_momentum(task["seed"], task["id"], task["h_range"], mode)
+    if task.get("h_range") is not None or task.get("p_range") is not None:
+        params["momentum"] = sample_momentum(task["seed"], task["id"], task.get("h_range"), mode,
+                                             task.get("p_range"), sc.base.momentum)
     cfgs = {}
     for run in task["runs"]:
         cfg = sc.run_config(run, plant=task.get("plant"), t_final=task.get("t_final"))

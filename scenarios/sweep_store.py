@@ -29,7 +29,8 @@ THESIS_RUNS = ("pid", "pd_mpc")
 THESIS_AXES = ("x", "y", "theta")
 PERTURB_SIDES = ("plant", "model")
 SAMPLE_COLUMNS = ("id", "seed", "status", "error", "factors", "params", "metrics", "wall_time_s")
-_META_KEYS = ("schema", "samples", "seed", "plant", "perturb", "t_final", "method", "n_base", "h_range", "model_h")
+_META_KEYS = ("schema", "samples", "seed", "plant", "perturb", "t_final", "method", "n_base", "h_range", "model_h",
+              "p_range")
 #: What a robot sweep adds to the meta besides its ``scenario`` and ``mode`` (planar or spatial); the
 #: thesis's sweep writes ``scenario`` null only.
 ROBOT_META_KEYS = ("runs", "factor_names", "axes", "joints")
@@ -139,8 +140,8 @@ def _check_params(r, meta, lay, bad) -> None:
         f = r["params"].get("inertia_factors") if isinstance(r["params"], dict) else None
         if not (isinstance(f, dict) and list(f) == list(lay.factor_names) and finite_list(list(f.values()))):
             raise bad("params lack the inertia_factors of the sweep's links")
-        if meta["h_range"] is not None and not finite_list(r["params"].get("momentum")):
-            raise bad("params lack the sample's finite momentum (the sweep has --h-range)")
+        if (meta["h_range"] is not None or meta["p_range"] is not None) and not finite_list(r["params"].get("momentum")):
+            raise bad("params lack the sample's finite momentum (the sweep has --h-range or --p-range)")
         return
     if not (isinstance(r["params"], dict) and all(finite_list(r["params"].get(k)) for k in ("m", "I", "l", "r"))):
         raise bad("params lack the lists m, I, l, r")
@@ -222,6 +223,7 @@ def _decode_meta(pairs, db) -> dict:
     meta.setdefault("h_range", None)  # stores from before --h-range: h_CM 0, S1's controllers assume 0
     meta.setdefault("model_h", 0.0)
     meta.setdefault("scenario", None)  # stores from before robot sweeps: the thesis arm's
+    meta.setdefault("p_range", None)  # stores from before --p-range: the scenario's linear momentum
     robot = meta["scenario"] is not None
     missing = [k for k in (*_META_KEYS, *((*ROBOT_META_KEYS, "mode") if robot else ())) if k not in meta]
     if missing:
@@ -237,6 +239,7 @@ def _decode_meta(pairs, db) -> dict:
               "method": lambda v: v in ("random", "sobol"),
               "n_base": lambda v: v is None or (isinstance(v, int) and v >= 1),
               "h_range": lambda v: v is None or (finite_list(v, 2) and v[0] <= v[1]),
+              "p_range": lambda v: v is None or (robot and finite_list(v, 2) and v[0] <= v[1]),
               # a robot's controllers assume their scenario's model momentum unless --model-h is given
               "model_h": lambda v: (robot and v is None) or finite_list([v]),
               "scenario": lambda v: v is None or (isinstance(v, str) and v != "")}

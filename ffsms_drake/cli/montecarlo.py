@@ -16,7 +16,10 @@ uncertainty: sample i's uniform in [LO, HI] (from its own generator, so the Eq. 
 are those of the sweep without it); ``--model-h H`` is what every controller assumes (default the
 scenario's own, 0 for S1: a controller that ignores the momentum). Such samples run one at a
 time, not in ensembles. A spatial robot draws each component of its angular momentum in [LO, HI]
-(no linear momentum) and its controllers assume [H, H, H] with --model-h H.
+and its controllers assume [H, H, H] with --model-h H. ``--p-range LO HI`` (with --robot-scenario)
+adds the linear momentum, kg m/s: each of its components (planar P_x, P_y; spatial P_x, P_y, P_z)
+uniform in [LO, HI] from a generator of its own; the angular part is then --h-range's draw, else
+the scenario's own.
 """
 
 from __future__ import annotations
@@ -82,6 +85,7 @@ def run(args) -> int:
                       scheduler=args.scheduler, resume=args.resume, force=args.force, plant=args.plant,
                       perturb=args.perturb, t_final=args.t_final, method=args.method, chunk=args.chunk,
                       report=True, h_range=getattr(args, "h_range", None), model_h=getattr(args, "model_h", None),
+                      p_range=getattr(args, "p_range", None),
                       robot_scenario=getattr(args, "robot_scenario", None), runs=runs)
         except (SweepConfigError, OutputError) as e:  # bad options, a damaged store, a locked folder
             raise UsageError(str(e)) from e
@@ -148,12 +152,16 @@ def register(subparsers) -> None:
                    help="perturb the plant's angular momentum about its CM, kg m^2/s: sample i's uniform in "
                         "[LO, HI] (default: 0, as in Section 5.3.1); the Eq. (5-15) factors stay those of the "
                         "sweep without it; such samples run one at a time (slower)")
+    p.add_argument("--p-range", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="with --robot-scenario: perturb the plant's linear momentum too, kg m/s: each component "
+                        "of sample i's uniform in [LO, HI] (the full [h; P] of a spatial robot)")
     p.add_argument("--model-h", type=float, default=None, metavar="H",
                    help="the angular momentum every controller's model assumes, kg m^2/s (default: the "
                         "scenario's own, 0 for S1: a controller that ignores the momentum)")
     p.add_argument("--robot-scenario", default=None, metavar="NAME_OR_YAML",
                    help="sweep a robot from a model file instead: a shipped robot scenario (planar4_joint, "
-                        "planar4_cartesian, spatial7_joint, spatial7_cartesian) or a robot scenario YAML; "
+                        "planar4_cartesian, spatial7_joint, spatial7_cartesian, spatial7_s1, spatial7_s2 (the S2 "
+                        "analogue's: with --perturb model), spatial7_s5) or a robot scenario YAML; "
                         "Eq. (5-15) on its link inertias; every other option applies")
     p.add_argument("--runs", default=None, metavar="RUN,RUN",
                    help="with --robot-scenario: the runs to simulate, e.g. pid,pd_mpc (default: all)")

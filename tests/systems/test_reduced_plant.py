@@ -138,3 +138,47 @@ def test_the_context_holds_the_parameters():
     assert np.array_equal(plant.GetOutputPort("joint_measured").Eval(ctxs[0]), np.concatenate([q, np.zeros(7)]))
     X = RigidTransform(Quaternion(ys[0][lay.base_quaternion]), ys[0][lay.base_position])
     assert np.allclose(X.rotation().matrix(), np.eye(3), atol=1e-15)
+
+
+def test_on_the_thesis_arm_it_equals_the_closed_form_analytic_plant():
+    """The general reduced plant on the thesis arm's URDF and the thesis's own closed-form plant
+    (``AnalyticFFSMSPlant``): the same 14 measured signals at random states with h_CM != 0, and over
+    6 s of the same torques (two implementations of Eq. (2-56) and Eq. (2-28), one on Drake's sums)."""
+    from ffsms_drake.model.parameters import FFSMSParameters
+    from ffsms_drake.model.urdf import ffsms_urdf
+    from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
+    from ffsms_drake.systems.reduced_plant import ReducedFreeFloatingPlant
+
+    params, h = FFSMSParameters.nominal(), 3.0
+    general = ReducedFreeFloatingPlant(FreeFloatingModel.from_string(ffsms_urdf(params), end_effector=EE,
+                                                                     mode="planar"))
+    thesis = AnalyticFFSMSPlant(params, h)
+    cg, ct = general.CreateDefaultContext(), thesis.CreateDefaultContext()
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q, qd, th0 = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-1, 1, 3), rng.uniform(-np.pi, np.pi)
+        general.set_initial_state(cg, q, qd, th0, h)
+        thesis.set_initial_state(ct, q, qd, th0)
+        a, b = general.GetOutputPort("measured").Eval(cg), thesis.GetOutputPort("measured").Eval(ct)
+        assert np.abs(a - b).max() < 1e-11
+    logs = []
+    for plant in (general, thesis):
+        b = DiagramBuilder()
+        b.AddSystem(plant)
+        src = b.AddSystem(Sine([12.0, 6.0, 2.0], [0.9, 1.7, 2.3], [0.0, 0.6, 1.3]))
+        b.Connect(src.get_output_port(0), plant.GetInputPort("tau"))
+        log = LogVectorOutput(plant.GetOutputPort("measured"), b, 0.01)
+        sim = Simulator(b.Build())
+        ApplySimulatorConfig(SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-12, max_step_size=0.1,
+                                             use_error_control=True), sim)
+        pc = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
+        q0 = np.radians([45.0, 110.0, 40.0])
+        if plant is general:
+            plant.set_initial_state(pc, q0, None, 0.0, h)
+        else:
+            plant.set_initial_state(pc, q0)
+        sim.AdvanceTo(6.0)
+        logs.append(log.FindLog(sim.get_context()).data())
+    assert np.ptp(logs[1][:3], axis=1).min() > 0.05
+    print(f"general vs closed-form analytic plant, 6 s: {np.abs(logs[0] - logs[1]).max():.1e}")
+    assert np.abs(logs[0] - logs[1]).max() < 1e-9

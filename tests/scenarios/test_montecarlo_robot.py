@@ -250,3 +250,22 @@ def test_fifty_samples_of_planar4_cartesian_all_ok_and_pd_mpc_beats_pid_on_every
     analysis = json.loads((out / "analysis.json").read_text())
     worst = {run: [c["max_error"] for c in analysis["worst_case"][run]] for run in ("pid", "pd_mpc")}
     assert worst["pid"] == pid.max(axis=0).tolist() and worst["pd_mpc"] == mpc.max(axis=0).tolist()
+
+
+def test_the_analytic_plant_serves_a_reused_sweep_like_the_multibody_plant(tmp_path):
+    """--plant analytic on a plant-side joint-space sweep: one reduced-dynamics diagram per worker, each
+    sample's inertia factors in its Context (``sweep_loop.ReusedRobotLoop``), the MultibodyPlant's
+    errors to rounding (measured 2e-18 rad)."""
+    from ffsms_drake.scenarios.sweep_loop import reusable
+    from ffsms_drake.scenarios.sweep_sampling import robot_sample
+
+    errs = {}
+    for plant in ("multibody", "analytic"):
+        mc.sweep(tmp_path / plant, samples=3, seed=1, workers=1, plant=plant, t_final=0.3,
+                 robot_scenario="spatial7_joint", runs=["pd"])
+        errs[plant] = np.array([r["metrics"]["pd"]["max_abs_error"] for r in mc.load_rows(tmp_path / plant / mc.DB_NAME)])
+    task = {"id": 0, "seed": 1, "perturb": "plant", "plant": "analytic", "t_final": 0.3, "runs": ["pd"],
+            "scenario": str(mc._robot_path("spatial7_joint"))}
+    _, cfgs, _, _ = robot_sample(task)
+    assert cfgs["pd"].plant == "analytic" and reusable(cfgs["pd"])
+    assert np.abs(errs["multibody"] - errs["analytic"]).max() < 1e-12 < errs["multibody"].min()

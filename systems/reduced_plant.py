@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from ffsms_drake.model.arm_model import ModelError, check_vector
 from ffsms_drake.model.free_floating import BASE_JOINT, FreeFloatingModel
@@ -81,6 +82,11 @@ class ReducedFreeFloatingPlant(LeafSystem):
         self.DeclareContinuousState(BasicVector(x0))
         self.tau_port = self.DeclareVectorInputPort("tau", self.n)
         deps = {self.all_state_ticket(), self.all_parameters_ticket()}
+        # (pose, q, q', H*, b*, v_b) once per state: the derivatives, ``measured`` and
+        # ``multibody_state`` of one integrator stage share one mass matrix
+        self._dynamics = self.DeclareCacheEntry(
+            "reduced dynamics", ValueProducer(allocate=lambda: AbstractValue.Make(()), calc=self._calc_dynamics),
+            deps)
         self.DeclareVectorOutputPort("measured", BasicVector(self._layout.size), self._calc_measured,
                                      prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("joint_measured", BasicVector(2 * self.n), self._calc_joints,
@@ -159,11 +165,14 @@ class ReducedFreeFloatingPlant(LeafSystem):
         w = x[:4] / np.linalg.norm(x[:4])
         return RigidTransform(Quaternion(w), x[4:7]), q, qdot
 
-    def DoCalcTimeDerivatives(self, context, derivatives):
+    def _calc_dynamics(self, context, value):
         L = self._use(context)
         pose, q, qdot = self._split(context)
+        value.set_value((pose, q, qdot, *self.model.reduced_dynamics(q, qdot, L, pose)))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        _, _, qdot, H, b, v_b = self._dynamics.Eval(context)
         tau = self.tau_port.Eval(context)
-        H, b, v_b = self.model.reduced_dynamics(q, qdot, L, pose)
         qddot = np.linalg.solve(H, tau - b)  # Eq. (2-56)
         if self._planar:
             pose_rate = v_b  # (x', y', theta'), the base velocity of Eq. (2-28) in general
@@ -176,9 +185,7 @@ class ReducedFreeFloatingPlant(LeafSystem):
         derivatives.SetFromVector(np.concatenate([pose_rate, qdot, qddot]))
 
     def _calc_measured(self, context, output):
-        L = self._use(context)
-        pose, q, qdot = self._split(context)
-        v_b = self.model.base_velocity(q, qdot, L, pose)
+        pose, q, qdot, _, _, v_b = self._dynamics.Eval(context)
         X_WB, V_WB, X_WE, V_WE = self.model.frame_states(q, qdot, pose, v_b)
         if self._planar:
             p = X_WE.translation()
@@ -191,12 +198,11 @@ class ReducedFreeFloatingPlant(LeafSystem):
             X_WE.translation(), _wxyz(X_WE.rotation()), V_WE]))
 
     def _calc_multibody_state(self, context, output):
-        L = self._use(context)
-        pose, q, qdot = self._split(context)
+        pose, q, qdot, _, _, v_b = self._dynamics.Eval(context)
         x = np.zeros(output.size())
         base = pose if self._planar else np.concatenate([pose.rotation().ToQuaternion().wxyz(), pose.translation()])
         x[self._mb_q] = np.concatenate([base, q])
-        x[self._mb_v] = np.concatenate([self.model.base_velocity(q, qdot, L, pose), qdot])
+        x[self._mb_v] = np.concatenate([v_b, qdot])
         output.SetFromVector(x)
 
     def _calc_joints(self, context, output):

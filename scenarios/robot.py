@@ -3,6 +3,7 @@ path check, its figures (the one scenario driver, ``chapter5.run``, writes the r
 
     ffsms-drake run planar4_joint|planar4_cartesian|planar4_s6|spatial7_joint|spatial7_cartesian|spatial7_s4|
         spatial7_constrained --out DIR
+    ffsms-drake run spatial7_s1|spatial7_s2|spatial7_s5 --out DIR [--plant analytic]
     ffsms-drake run my_robot.yaml --out DIR
 
 A robot scenario is a scenario file (``scenario.ScenarioConfig``, the same schema as the thesis's)
@@ -30,7 +31,9 @@ from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped 
 
 #: The shipped robot scenarios (``scenarios/<name>.yaml``).
 ROBOT_SCENARIOS = ("planar4_joint", "planar4_cartesian", "planar4_s6", "spatial7_joint", "spatial7_cartesian",
-                   "spatial7_s4", "spatial7_constrained")
+                   "spatial7_s4", "spatial7_constrained",
+                   # the spatial arm's analogues of Chapter 5's S1, S2 and S5 (issue #27)
+                   "spatial7_s1", "spatial7_s2", "spatial7_s5")
 
 
 def is_robot_scenario(path) -> bool:

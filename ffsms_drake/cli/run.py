@@ -36,6 +36,9 @@ SCENARIOS = {
     "spatial7_cartesian": "ffsms_drake.scenarios.robot",
     "spatial7_s4": "ffsms_drake.scenarios.robot",  # noise and an EKF on the spatial arm (#27)
     "spatial7_constrained": "ffsms_drake.scenarios.robot",  # the constrained PD + MPC on 7 joints (#27)
+    "spatial7_s1": "ffsms_drake.scenarios.robot",  # S1, S2, S5 analogues on the spatial arm (#27)
+    "spatial7_s2": "ffsms_drake.scenarios.robot",
+    "spatial7_s5": "ffsms_drake.scenarios.robot",
 }
 ROBOT_DRIVER = "ffsms_drake.scenarios.robot"
 
@@ -77,16 +80,17 @@ def _run_one(name, out_dir, *, plant, t_final, force, animate=False, runs=None, 
 
 
 def _plant_for(name, plant):
-    """``run all --plant``: the thesis's scenarios take it; a robot from a file has one plant."""
-    return None if SCENARIOS.get(name) == ROBOT_DRIVER else plant
+    """``run all --plant``: every scenario takes it (a robot's analytic plant is its reduced dynamics)."""
+    return plant
 
 
 MANIFEST = "run_all.json"
 
 
 # Longest first, so that with two jobs the short scenarios fill in behind the long ones.
-_LONGEST_FIRST = ("comparison", "spatial7_s4", "estimation", "s5", "s6", "s4", "spatial7_cartesian", "spatial7_constrained", "planar4_cartesian", "planar4_s6", "s2", "spatial7_joint", "planar4_joint", "s1",
-                  "example", "s3", "msd")
+_LONGEST_FIRST = ("comparison", "spatial7_s4", "estimation", "s5", "s6", "s4", "spatial7_s5", "spatial7_s1",
+                  "spatial7_cartesian", "spatial7_constrained", "planar4_cartesian", "planar4_s6", "spatial7_s2", "s2",
+                  "spatial7_joint", "planar4_joint", "s1", "example", "s3", "msd")
 
 
 def _animate_mode(args):

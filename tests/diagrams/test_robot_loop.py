@@ -65,13 +65,14 @@ def _perfect(name, kind, t_final=None):
     cfg = s.run_config(run, t_final=t_final)
     cfg.disturbance = []
     cfg.noise_variance = 0.0  # an estimator keeps its R (measurement_variance) and reads exact signals
+    cfg.model.inertia_factors, cfg.model.momentum = {}, None  # the plant's (S2's and S5's misestimates off)
     return cfg
 
 
 @pytest.mark.parametrize("name", ROBOT_SCENARIOS)
 def test_perfect_model_tracks_to_rounding(name):
     """Each shipped example with a perfect model and no disturbance: final error below 1e-6 (it is
-    ~1e-12: the model-based law cancels the dynamics exactly)."""
+    ~1e-12: the model-based law cancels the dynamics exactly), spatial7_s5 with its momentum."""
     cfg = _perfect(name, "pid")
     r = simulate(cfg)
     m = r.error.shape[1] // 2
@@ -129,7 +130,7 @@ def test_a_singular_path_stops_with_time_and_configuration():
     (lambda c: setattr(c.model, "inertia_factors", {"wing": 1.1}), "link 'wing': no such link"),
     (lambda c: setattr(c, "momentum", [1.0, 2.0]), "momentum"),
     (lambda c: setattr(c.controller, "singularity_threshold", 0.0), "controller.singularity_threshold"),
-    (lambda c: setattr(c, "plant", "analytic"), "plant: a robot from a model file runs on its MultibodyPlant"),
+    (lambda c: setattr(c, "plant", "reduced"), "plant: must be one of multibody, analytic"),
     (lambda c: setattr(c.controller, "kind", "nmpc"), "controller.kind: nmpc runs on the thesis's arm only"),
     (lambda c: setattr(c.trajectory, "start", [1.0, 2.0, 3.0]), "trajectory.start: a file robot's Cartesian"),
 ])

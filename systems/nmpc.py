@@ -5,15 +5,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ffsms_drake.common.checks import positive
 from ffsms_drake.control.control_laws import model_based_torque
 from ffsms_drake.control.gains import ControlGains
-from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.model.reduced_model import reduced_model
 from ffsms_drake.mpc.nmpc import NMPCSolution, NonlinearMPC
+from ffsms_drake.mpc.nmpc_model import ThesisPrediction
 
 __all__ = ["NMPC_STATS_FIELDS", "NonlinearMPCController"]
 
@@ -70,18 +69,24 @@ class NonlinearMPCController(LeafSystem):
     torque is never NaN. A non-finite measurement skips the solve (the PD law, then the hold);
     a state the OCP refuses as diverged (``ffsms_drake.mpc.nmpc.MAX_STATE``) is a failed solve.
 
-    Ports:
-        measured (input, 14): the signals of Section 4.4 (``ffsms_drake.model.signals.MEASURED_NAMES``),
-            rad, rad/s, m, m/s.
-        desired (input, 9): [x_d, x_d', x_d''] from the planner, used only by the PD fallback.
-        tau (output, 3): joint torques, N m, a discrete state held between samples.
+    The same controller serves a file robot's OCP (``NonlinearMPC`` on a FreeFloatingModel): its
+    state, offset and observer come from the OCP's prediction model (``mpc.nmpc_model``), its
+    fallback is ``fallback_law`` (the general law's torque); the spatial Cartesian output offset is
+    not applied (an offset of the attitude is not wired; it is zero with the model's kinematics).
+
+    Ports (the thesis arm's sizes; a file robot's n joints and m axes in brackets):
+        measured (input, 14 [the robot's ``MeasuredLayout``; [q, q'] in joint space]): the signals
+            of Section 4.4 (``ffsms_drake.model.signals.MEASURED_NAMES``), rad, rad/s, m, m/s.
+        desired (input, 9 [3m]): [x_d, x_d', x_d''] from the planner, used only by the PD fallback.
+        tau (output, 3 [n]): joint torques, N m, a discrete state held between samples.
         stats (output, 5): cumulative counts ``NMPC_STATS_FIELDS``: solves, failures (solves not
             used), fallbacks (samples that applied the PD law), total_iterations and
             max_iterations (the solver's iterations; as neither solver reports them through
             pydrake, the dynamics-gradient evaluations of a solve).
 
-    Discrete state (groups): 0: tau (3, N m); 1: stats (5); 2: memory [x_pred (7), d_hat (3,
-    N m), pinv(G) (21, row-major 3 x 7), has_prediction (1)]; 3: plan [u_0..u_{N-1} (3N, N m),
+    Discrete state (groups; n_x states, n joints): 0: tau (n, N m); 1: stats (5); 2: memory
+    [x_pred (n_x), d_hat (n, N m), pinv(G) (n n_x, row-major n x n_x), has_prediction (1)]; 3:
+    plan [u_0..u_{N-1} (nN, N m),
     the plan's time (1, s), valid (1)]; 4: the latest solve [samples so far, wall time (s), solved]. Everything
     that changes during a run is in the Context, so one controller serves any number of contexts.
 
@@ -91,21 +96,23 @@ class NonlinearMPCController(LeafSystem):
 
     Args:
         ocp: the NonlinearMPC (its model is the controller's).
-        reference: t -> (p (3,), v (3,), a (3,)) of the tracked coordinates in SI units (e.g.
+        reference: t -> (p (m,), v (m,), a (m,)) of the tracked coordinates in SI units (e.g.
             ``QuinticTrajectory.evaluate``).
         period: the sample period, s (a binary fraction keeps the samples on the integrator's grid).
         fallback_gains: ControlGains of the PD fallback (e.g. ``ControlGains.pd()``).
+        fallback_law: (desired, measured) -> tau, the fallback torque (required for a file
+            robot's OCP; default the thesis arm's ``model_based_torque`` with ``fallback_gains``).
         disturbance_gain: the observer gain in [0, 2) (0: no estimate). Default 0.5: on the
             S1-like run (``benchmarks/bench_nmpc.py``'s loop, 0.5 s) the max error over [0.25,
             0.5] s is 1.5e-8 m with 0.5 or 1 and 6.5e-6 m without the estimate; 1 lowers the
             first samples' error (4.1e-6 against 4.8e-6 m) but, with the model's link 3 25 %
             too heavy and S1's disturbance, the loop diverges within 1 s at 1 and 1.5 and tracks
             to 4.8e-5 (rad, the worst axis) at 0.5.
-        u_initial: the torque before the first sample (3, N m; default 0).
+        u_initial: the torque before the first sample (n, N m; default 0).
     """
 
     def __init__(self, ocp: NonlinearMPC, reference, *, period: float, fallback_gains: ControlGains,
-                 disturbance_gain: float = DISTURBANCE_GAIN, u_initial=None):
+                 disturbance_gain: float = DISTURBANCE_GAIN, u_initial=None, fallback_law=None):
         super().__init__()
         if not isinstance(ocp, NonlinearMPC):
             raise ValueError(f"ocp must be a NonlinearMPC, got {type(ocp).__name__}")
@@ -117,9 +124,15 @@ class NonlinearMPCController(LeafSystem):
         g = disturbance_gain
         if isinstance(g, bool) or not isinstance(g, (int, float)) or not (0.0 <= g < 2.0):
             raise ValueError(f"disturbance_gain must be a number in [0, 2), got {g!r}")
-        u0 = np.zeros(3) if u_initial is None else np.asarray(u_initial, dtype=float).reshape(-1)
-        if u0.shape != (3,) or not np.all(np.isfinite(u0)):
-            raise ValueError(f"u_initial must have 3 finite entries, got {u_initial!r}")
+        nu, nx = ocp.n_u, ocp.n_x
+        u0 = np.zeros(nu) if u_initial is None else np.asarray(u_initial, dtype=float).reshape(-1)
+        if u0.shape != (nu,) or not np.all(np.isfinite(u0)):
+            raise ValueError(f"u_initial must have {nu} finite entries, got {u_initial!r}")
+        thesis = isinstance(ocp.prediction, ThesisPrediction)
+        if fallback_law is None and not thesis:
+            raise ValueError("a file robot's NMPC needs its fallback_law (the general law's torque)")
+        if fallback_law is not None and not callable(fallback_law):
+            raise ValueError("fallback_law must be a callable (desired, measured) -> tau")
         self.ocp = ocp
         self.reference = reference
         self.period = period
@@ -127,17 +140,21 @@ class NonlinearMPCController(LeafSystem):
         self.disturbance_gain = float(g)
         N = ocp.N
         # the one-period predictor of the disturbance observer (the OCP's interval may differ)
-        self._predictor = DiscreteFFSMSModel(ocp.params, period, h_cm=ocp.h_cm, substeps=ocp.settings.substeps)
-        self._law_model = reduced_model(ocp.params)
-        tm = ocp.settings.tau_max
-        self._tau_max = None if tm is None else np.asarray(tm, float)
+        self._predictor = ocp.prediction.with_interval(period)
+        if fallback_law is None:
+            law_model = reduced_model(ocp.params)
+            fallback_law = (lambda desired, y: model_based_torque(law_model, fallback_gains, ocp.space, desired, y,
+                                                                  h_cm=ocp.h_cm))
+        self._fallback = fallback_law
+        self._tau_max = ocp._tau_max
+        self._nx, self._nu = nx, nu
 
-        self._measured = self.DeclareVectorInputPort("measured", BasicVector(14))
-        self._desired = self.DeclareVectorInputPort("desired", BasicVector(9))
+        self._measured = self.DeclareVectorInputPort("measured", BasicVector(ocp.prediction.layout.size))
+        self._desired = self.DeclareVectorInputPort("desired", BasicVector(3 * ocp.m))
         self._tau_index = self.DeclareDiscreteState(u0)
         self._stats_index = self.DeclareDiscreteState(np.zeros(len(NMPC_STATS_FIELDS)))
-        self._mem_index = self.DeclareDiscreteState(np.zeros(7 + 3 + 21 + 1))
-        self._plan_index = self.DeclareDiscreteState(np.zeros(3 * N + 2))
+        self._mem_index = self.DeclareDiscreteState(np.zeros(nx + nu + nu * nx + 1))
+        self._plan_index = self.DeclareDiscreteState(np.zeros(nu * N + 2))
         self._solve_index = self.DeclareDiscreteState(np.zeros(3))
         self.DeclareStateOutputPort("tau", self._tau_index)
         self.DeclareStateOutputPort("stats", self._stats_index)
@@ -164,12 +181,14 @@ class NonlinearMPCController(LeafSystem):
 
     def _prediction(self, x, tau):
         """(f(x, tau) over one period, pinv(df/du)) by one AutoDiffXd pass seeded on tau."""
-        a = InitializeAutoDiff(np.asarray(tau, float)).ravel().tolist()
-        out = np.array(self._predictor.step_scalar(x.tolist(), a), dtype=object)
-        return ExtractValue(out).ravel(), np.linalg.pinv(ExtractGradient(out))
+        f, _, G = self._predictor.step(x, np.asarray(tau, float), False)
+        return f, np.linalg.pinv(G)
 
     def _update(self, context, discrete_state):
         ocp, N = self.ocp, self.ocp.N
+        nx, nu = self._nx, self._nu
+        i_d, i_g, i_has = nx, nx + nu, nx + nu + nu * nx  # where d_hat, pinv(G), the flag sit in memory
+        pN = nu * N
         t = context.get_time()
         y = self._measured.Eval(context)
         tau_view = discrete_state.get_mutable_vector(self._tau_index).get_mutable_value()
@@ -179,19 +198,19 @@ class NonlinearMPCController(LeafSystem):
         solve = discrete_state.get_mutable_vector(self._solve_index).get_mutable_value()
         solve[0], solve[1], solve[2] = solve[0] + 1.0, 0.0, 0.0
         u_prev = np.array(tau_view)
-        x = ocp.model.state_from_measured(y) if np.all(np.isfinite(y)) else None
+        x = ocp.prediction.state_from_measured(y) if np.all(np.isfinite(y)) else None
 
-        d_hat = np.array(mem[7:10])
-        if x is not None and mem[31] > 0.5 and self.disturbance_gain > 0:
-            innovation = x - mem[0:7]
-            step = self.disturbance_gain * (mem[10:31].reshape(3, 7) @ innovation)
+        d_hat = np.array(mem[i_d:i_g])
+        if x is not None and mem[i_has] > 0.5 and self.disturbance_gain > 0:
+            innovation = x - mem[0:nx]
+            step = self.disturbance_gain * (mem[i_g:i_has].reshape(nu, nx) @ innovation)
             if np.all(np.isfinite(step)):
                 d_hat = d_hat + step
 
         u = None
         if x is not None:
-            has_plan = plan[3 * N + 1] > 0.5
-            warm = plan[:3 * N].reshape(N, 3) if has_plan else None
+            has_plan = plan[pN + 1] > 0.5
+            warm = plan[:pN].reshape(N, nu) if has_plan else None
             sol: NMPCSolution | None
             try:
                 rows = []
@@ -199,12 +218,12 @@ class NonlinearMPCController(LeafSystem):
                     p, v, _ = self.reference(t + j * ocp.dt)
                     rows.append(np.concatenate([p, v]))
                 y_ref = np.array(rows)
-                if ocp.space == "cartesian":
-                    o = y[8:14] - ocp.model.h(x)[8:14]  # the output offset: pose, rate
+                o = ocp.prediction.output_offset(y, x) if ocp.space == "cartesian" else None
+                if o is not None:  # the output offset: pose, rate
                     lead = ocp.dt * np.arange(N + 1)[:, None]
                     y_ref = y_ref - np.hstack([o[:3] + lead * o[3:], np.broadcast_to(o[3:], (N + 1, 3))])
                 sol = ocp.solve(x, y_ref, u_prev, d_hat, warm_start=warm,
-                                elapsed=(t - plan[3 * N]) if has_plan else None)
+                                elapsed=(t - plan[pN]) if has_plan else None)
             except (ValueError, RuntimeError):  # a non-finite reference, a solver error: a failure
                 sol = None
             stats[0] += 1
@@ -215,22 +234,21 @@ class NonlinearMPCController(LeafSystem):
                 stats[4] = max(stats[4], n_it)
             if sol is not None and sol.success and np.all(np.isfinite(sol.u)):
                 u = sol.u[0].copy()
-                plan[:3 * N] = sol.u.ravel()
-                plan[3 * N], plan[3 * N + 1] = t, 1.0
+                plan[:pN] = sol.u.ravel()
+                plan[pN], plan[pN + 1] = t, 1.0
             else:
                 stats[1] += 1
-        if u is None and plan[3 * N + 1] > 0.5:
-            k = int(math.floor((t - plan[3 * N]) / ocp.dt + 1e-9))
-            if 0 <= k < N and np.all(np.isfinite(plan[3 * k:3 * k + 3])):
-                u = np.array(plan[3 * k:3 * k + 3])  # the last good plan, shifted
+        if u is None and plan[pN + 1] > 0.5:
+            k = int(math.floor((t - plan[pN]) / ocp.dt + 1e-9))
+            if 0 <= k < N and np.all(np.isfinite(plan[nu * k:nu * k + nu])):
+                u = np.array(plan[nu * k:nu * k + nu])  # the last good plan, shifted
         if u is None:
             stats[2] += 1
             desired = self._desired.Eval(context)
             try:
-                u = np.array(model_based_torque(self._law_model, self.fallback_gains, ocp.space, desired, y,
-                                                h_cm=ocp.h_cm), dtype=float)
+                u = np.array(self._fallback(desired, y), dtype=float)
             except (ValueError, ArithmeticError, np.linalg.LinAlgError):
-                u = np.full(3, np.nan)
+                u = np.full(nu, np.nan)
             if not np.all(np.isfinite(u)):
                 u = u_prev  # finite: it is a state that only ever receives finite values
         if self._tau_max is not None:
@@ -245,9 +263,9 @@ class NonlinearMPCController(LeafSystem):
             except (ArithmeticError, ValueError, np.linalg.LinAlgError):  # an overflowed state
                 x_pred = pinv_g = np.full(1, np.nan)
             if np.all(np.isfinite(x_pred)) and np.all(np.isfinite(pinv_g)):
-                mem[0:7], mem[10:31], mem[31] = x_pred, pinv_g.ravel(), 1.0
+                mem[0:nx], mem[i_g:i_has], mem[i_has] = x_pred, pinv_g.ravel(), 1.0
             else:
-                mem[31] = 0.0
+                mem[i_has] = 0.0
         else:
-            mem[31] = 0.0
-        mem[7:10] = d_hat
+            mem[i_has] = 0.0
+        mem[i_d:i_g] = d_hat

@@ -53,15 +53,15 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
-from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
+from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.mpc.nmpc_model import FreeFloatingPrediction, ThesisPrediction
 from ffsms_drake.mpc.nmpc_settings import SOLVERS, SPACES, NMPCSettings, NMPCSolution
 
 __all__ = ["MAX_STATE", "N_U", "N_X", "SOLVERS", "SPACES", "NMPCSettings", "NMPCSolution", "NonlinearMPC"]
 
-N_X = 7  # (theta0, q1, q2, q3, q1', q2', q3')
-N_U = 3  # joint torques, N m
-_CARTESIAN = slice(8, 14)  # x_E, y_E, theta_E and their rates among the 14 measured signals
+N_X = 7  # the thesis arm's states (theta0, q1, q2, q3, q1', q2', q3')
+N_U = 3  # the thesis arm's joint torques, N m
 # |z| (rad, rad/s, N m) beyond which a guess is not handed to the solvers: the loop has diverged
 MAX_STATE = 1e6
 
@@ -70,35 +70,57 @@ class NonlinearMPC:
     """The NMPC's optimal-control problem on the controller's own ("hat") model; see the module.
 
     Args:
-        params: the controller's model parameters.
-        space: "joint" (y = (q, q')) or "cartesian" (y = end-effector pose and rate).
-        settings: an :class:`NMPCSettings`.
-        h_cm: the model's angular momentum about the system CM, kg m^2/s.
+        params: the controller's model: the thesis arm's FFSMSParameters (its closed forms) or a
+            file robot's FreeFloatingModel (its AutoDiffXd plant; ``mpc.nmpc_model``).
+        space: "joint" (y = (q, q')) or "cartesian" (y = end-effector pose and rate; spatial:
+            position and attitude, the attitude error on SO(3)).
+        settings: an :class:`NMPCSettings` (its per-axis vectors broadcast from one number).
+        h_cm: the model's angular momentum about the system CM, kg m^2/s (thesis arm only).
+        R_ref: spatial Cartesian: the attitude the reference's rotation vectors are measured from.
+
+    Attributes: ``n_x`` states, ``n_u`` joints, ``m`` tracked axes, ``prediction`` (the interval
+    map of ``mpc.nmpc_model``), ``model`` (its DiscreteFFSMSModel or FreeFloatingModel).
 
     Raises:
         ValueError: a bad argument, named in one line.
     """
 
-    def __init__(self, params: FFSMSParameters, space: str, settings: NMPCSettings, *, h_cm: float = 0.0):
-        if not isinstance(params, FFSMSParameters):
-            raise ValueError(f"params must be FFSMSParameters, got {type(params).__name__}")
+    def __init__(self, params, space: str, settings: NMPCSettings, *, h_cm: float = 0.0, R_ref=None):
+        if isinstance(params, FreeFloatingModel):
+            if space not in SPACES:
+                raise ValueError(f"space must be one of {', '.join(SPACES)}, got {space!r}")
+            if h_cm:
+                raise ValueError("a FreeFloatingModel's NMPC predicts at zero momentum only")
+            prediction = FreeFloatingPrediction(params, space, settings.interval, substeps=settings.substeps,
+                                                R_ref=R_ref)
+        elif isinstance(params, FFSMSParameters):
+            prediction = None
+        else:
+            raise ValueError(f"params must be FFSMSParameters or a FreeFloatingModel, got {type(params).__name__}")
         if space not in SPACES:
             raise ValueError(f"space must be one of {', '.join(SPACES)}, got {space!r}")
         if not isinstance(settings, NMPCSettings):
             raise ValueError(f"settings must be NMPCSettings, got {type(settings).__name__}")
+        if prediction is None:
+            # the interval's map: ``substeps`` RK4 steps of Eq. (2-56) with the torque held
+            prediction = ThesisPrediction(params, settings.interval, h_cm=h_cm, substeps=settings.substeps)
         self.params, self.space, self.settings = params, space, settings
+        self.prediction = p = prediction
+        self.model = getattr(p, "model")
+        self.n_x, self.n_u, self.m, self.n_att = p.n_x, p.n, p.m, p.n_att
         N = self.N = settings.intervals
         self.dt = settings.interval
-        # the interval's map: ``substeps`` RK4 steps of Eq. (2-56) with the torque held
-        self.model = DiscreteFFSMSModel(params, self.dt, h_cm=h_cm, substeps=settings.substeps)
-        self.h_cm = self.model.h_cm
+        self.h_cm = p.h_cm
         w = np.ones(N)
         w[-1] = settings.terminal_factor
         self._node_w = w
-        self._W = np.concatenate([settings.q_position, settings.q_rate])
-        self._x0 = np.zeros(N_X)  # written by solve(): the evaluators read these arrays
-        self._d = np.zeros(N_U)
-        self._yref = np.zeros((N, 6))
+        self._q_pos = settings.axis_vector("q_position", self.m)
+        self._W = np.concatenate([self._q_pos, settings.axis_vector("q_rate", self.m)])
+        self._r_rate = settings.axis_vector("r_rate", self.n_u)
+        self._tau_max = None if settings.tau_max is None else settings.axis_vector("tau_max", self.n_u)
+        self._x0 = np.zeros(self.n_x)  # written by solve(): the evaluators read these arrays
+        self._d = np.zeros(self.n_u)
+        self._yref = np.zeros((N, 2 * self.m))
         self._cache_key = None
         self._cache = None
         self._evaluations = 0
@@ -109,6 +131,7 @@ class NonlinearMPC:
     def _build(self):
         N, s = self.N, self.settings
         prog = self.prog = MathematicalProgram()
+        N_X, N_U = self.n_x, self.n_u
         self._X = prog.NewContinuousVariables(N, N_X, "x")
         self._U = prog.NewContinuousVariables(N, N_U, "u")
         self._z = np.concatenate([self._X.ravel(), self._U.ravel()])
@@ -123,20 +146,21 @@ class NonlinearMPC:
         # torque changes: sum_k (u_k - u_{k-1})^T R (u_k - u_{k-1}), u_{-1} the torque applied last;
         # a quadratic in U, rewritten in the program's variables by solve()
         D = np.eye(N * N_U) - np.eye(N * N_U, k=-N_U)
-        R = np.diag(np.tile(s.r_rate, N))
+        R = np.diag(np.tile(self._r_rate, N))
         self._rate_Q = 2.0 * D.T @ R @ D
         self._rate = prog.AddQuadraticCost(np.eye(nz), np.zeros(nz), 0.0, self._z, is_convex=True)
 
         if self.space == "joint":
             # y_k = (q_k, q_k') = x_k[1:7]: the tracking cost is quadratic in X
-            self._track_Wd = np.concatenate([np.concatenate([[0.0], self._W]) * wk for wk in self._node_w])
+            self._track_Wd = np.concatenate([np.concatenate([np.zeros(self.n_att), self._W]) * wk
+                                             for wk in self._node_w])
             self._track = prog.AddQuadraticCost(np.eye(nz), np.zeros(nz), 0.0, self._z, is_convex=True)
         else:
             self._track = prog.AddCost(self._cartesian_cost_eval, self._z, description="Cartesian tracking")
 
         self._box = None
-        if s.tau_max is not None:
-            tm = np.tile(s.tau_max, N)
+        if self._tau_max is not None:
+            tm = np.tile(self._tau_max, N)
             self._box = prog.AddLinearConstraint(np.zeros((N * N_U, nz)), -tm, tm, self._z)
         self._nz = nz
         # the program's variables are delta, z = z_g + T delta (see _preconditioner); solve() writes z_g, T
@@ -168,7 +192,7 @@ class NonlinearMPC:
     # -- evaluators (closures over self._x0, self._d, self._yref) ---------------------------
 
     def _split(self, z):
-        return z[: self._iu].reshape(self.N, N_X), z[self._iu:].reshape(self.N, N_U)
+        return z[: self._iu].reshape(self.N, self.n_x), z[self._iu:].reshape(self.N, self.n_u)
 
     # The evaluators run inside the solvers' C++ callbacks: a Python exception there (math.cos of
     # an overflowed angle raises "math domain error") crashed the process in a diverging loop, so
@@ -179,15 +203,15 @@ class NonlinearMPC:
         try:
             return self._defects_values_raw(z)
         except self._ARITHMETIC:
-            return np.full(self.N * N_X, np.nan)
+            return np.full(self.N * self.n_x, np.nan)
 
     def _defects_values_raw(self, z):
         X, U = self._split(z)
-        step = self.model.step_scalar
-        out = np.empty((self.N, N_X))
+        step = self.prediction.step_value
+        out = np.empty((self.N, self.n_x))
         prev = self._x0
         for k in range(self.N):
-            out[k] = X[k] - np.array(step(prev.tolist(), (U[k] + self._d).tolist()))
+            out[k] = X[k] - step(prev, U[k] + self._d)
             prev = X[k]
         return out.ravel()
 
@@ -200,30 +224,24 @@ class NonlinearMPC:
         try:
             out = self._defects_with_jacobian_raw(z)
         except self._ARITHMETIC:
-            out = (np.full(self.N * N_X, np.nan), np.full((self.N * N_X, self._nz), np.nan))
+            out = (np.full(self.N * self.n_x, np.nan), np.full((self.N * self.n_x, self._nz), np.nan))
         self._cache_key, self._cache = key, out
         return out
 
     def _defects_with_jacobian_raw(self, z):
         X, U = self._split(z)
-        N, iu = self.N, self._iu
-        step = self.model.step_scalar
+        N, iu, N_X, N_U = self.N, self._iu, self.n_x, self.n_u
+        step = self.prediction.step
         val = np.empty((N, N_X))
         J = np.zeros((N * N_X, self._nz))
         for k in range(N):
             tau = U[k] + self._d  # u_k + d_hat, held over the interval
             r = slice(k * N_X, (k + 1) * N_X)
-            if k == 0:  # x_0 is the measurement: seed the torque only
-                a = InitializeAutoDiff(tau).ravel().tolist()
-                out = step(self._x0.tolist(), a)  # Eq. (2-28), Eq. (2-56)
-                G = ExtractGradient(np.array(out, dtype=object))
-            else:
-                a = InitializeAutoDiff(np.concatenate([X[k - 1], tau])).ravel().tolist()
-                out = step(a[:N_X], a[N_X:])  # Eq. (2-28), Eq. (2-56)
-                FG = ExtractGradient(np.array(out, dtype=object))
-                J[r, (k - 1) * N_X: k * N_X] = -FG[:, :N_X]
-                G = FG[:, N_X:]
-            val[k] = X[k] - ExtractValue(np.array(out, dtype=object)).ravel()
+            # x_0 is the measurement: the first interval seeds the torque only; Eq. (2-28), Eq. (2-56)
+            f, F, G = step(self._x0 if k == 0 else X[k - 1], tau, k > 0)
+            if k > 0:
+                J[r, (k - 1) * N_X: k * N_X] = -F
+            val[k] = X[k] - f
             J[r, k * N_X: (k + 1) * N_X] += np.eye(N_X)
             J[r, iu + k * N_U: iu + (k + 1) * N_U] = -G
         return val.ravel(), J
@@ -241,23 +259,16 @@ class NonlinearMPC:
             return math.nan, (np.full(Xflat.size, np.nan) if with_gradient else None)
 
     def _cartesian_terms_raw(self, Xflat, with_gradient):
-        X = Xflat.reshape(self.N, N_X)
-        meas = self.model.measured_scalar
+        X = Xflat.reshape(self.N, self.n_x)
+        err = self.prediction.cartesian_error  # Eq. (2-9), Eq. (2-21); spatial: the attitude on SO(3)
         val = 0.0
         grad = np.zeros(Xflat.size) if with_gradient else None
         for k in range(self.N):
             wk = self._node_w[k]
-            if with_gradient:
-                a = InitializeAutoDiff(X[k]).ravel().tolist()
-                out = np.array(meas(a)[_CARTESIAN], dtype=object)  # Eq. (2-9), Eq. (2-21)
-                y = ExtractValue(out).ravel()
-                H = ExtractGradient(out)
-            else:
-                y = np.array(meas(X[k].tolist())[_CARTESIAN], dtype=float)
-            e = y - self._yref[k]
+            e, H = err(X[k], self._yref[k], with_gradient)
             val += wk * float(e @ (self._W * e))
             if with_gradient:
-                grad[k * N_X: (k + 1) * N_X] = 2.0 * wk * (H.T @ (self._W * e))
+                grad[k * self.n_x: (k + 1) * self.n_x] = 2.0 * wk * (H.T @ (self._W * e))
         return val, grad
 
     def _cartesian_cost_eval(self, delta):
@@ -268,17 +279,15 @@ class NonlinearMPC:
         return self._cartesian_terms(self._zg[: self._iu] + Tx @ np.asarray(delta, float), False)[0]
 
     def _output_jacobians(self, Xflat):
-        """(N, 6, 7): d y / d x at the nodes x_1..x_N (AutoDiffXd in Cartesian space)."""
+        """(N, 2m, n_x): d e / d x of the tracked error at the nodes x_1..x_N (AutoDiffXd in
+        Cartesian space)."""
+        m, N_X = self.m, self.n_x
         if self.space == "joint":
-            C = np.zeros((6, N_X))
-            C[:, 1:] = np.eye(6)
-            return np.broadcast_to(C, (self.N, 6, N_X))
+            C = np.zeros((2 * m, N_X))
+            C[:, self.n_att:] = np.eye(2 * m)
+            return np.broadcast_to(C, (self.N, 2 * m, N_X))
         X = Xflat.reshape(self.N, N_X)
-        out = []
-        for k in range(self.N):
-            a = InitializeAutoDiff(X[k]).ravel().tolist()
-            out.append(ExtractGradient(np.array(self.model.measured_scalar(a)[_CARTESIAN], dtype=object)))
-        return np.array(out)
+        return np.array([self.prediction.cartesian_error(X[k], self._yref[k], True)[1] for k in range(self.N)])
 
     # -- guesses -----------------------------------------------------------------------------
 
@@ -286,8 +295,8 @@ class NonlinearMPC:
         """(N, 3) torques: ``previous`` (an NMPCSolution or an (N, 3) array) sampled ``elapsed``
         seconds later at the node times (piecewise constant; its last torque held beyond its end)."""
         U = np.asarray(previous.u if isinstance(previous, NMPCSolution) else previous, dtype=float)
-        if U.shape != (self.N, N_U):
-            raise ValueError(f"warm_start must have {self.N} x 3 torques, got shape {U.shape}")
+        if U.shape != (self.N, self.n_u):
+            raise ValueError(f"warm_start must have {self.N} x {self.n_u} torques, got shape {U.shape}")
         elapsed = float(elapsed)
         if not math.isfinite(elapsed) or elapsed < 0:
             raise ValueError(f"elapsed must be a finite number >= 0, got {elapsed!r}")
@@ -295,14 +304,14 @@ class NonlinearMPC:
         return U[np.minimum(idx, self.N - 1)]
 
     def rollout(self, x0, U, d_hat=None) -> np.ndarray:
-        """(N + 1, 7) states from x0 under the torques U (N, 3) plus d_hat, held per interval."""
-        d = np.zeros(N_U) if d_hat is None else np.asarray(d_hat, float)
+        """(N + 1, n_x) states from x0 under the torques U (N, n) plus d_hat, held per interval."""
+        d = np.zeros(self.n_u) if d_hat is None else np.asarray(d_hat, float)
         xs = [np.asarray(x0, float)]
         try:
             for k in range(self.N):
-                xs.append(np.array(self.model.step_scalar(xs[-1].tolist(), (U[k] + d).tolist())))
+                xs.append(self.prediction.step_value(xs[-1], U[k] + d))
         except self._ARITHMETIC:  # an overflowed state: NaN from there on
-            xs += [np.full(N_X, np.nan)] * (self.N + 1 - len(xs))
+            xs += [np.full(self.n_x, np.nan)] * (self.N + 1 - len(xs))
         return np.array(xs)
 
     # -- solve -------------------------------------------------------------------------------
@@ -311,12 +320,13 @@ class NonlinearMPC:
         """Solve the problem at the measured state ``x0``; see the module.
 
         Args:
-            x0: (7,) measured (theta0, q, q'), rad, rad/s.
-            y_ref: (N + 1, 6) reference [position, rate] of the tracked coordinates at the node
-                times t0 + k horizon / N (row 0, at t0, is not weighted: x_0 is fixed).
-            u_prev: (3,) the torque applied last, N m (the first torque change is against it).
-            d_hat: (3,) joint-torque disturbance estimate, N m, added to every u_k (default 0).
-            warm_start: the previous NMPCSolution (or its (N, 3) torques), or None: hold u_prev.
+            x0: (n_x,) measured state (the thesis arm: (theta0, q, q'); see ``nmpc_model``), rad, rad/s.
+            y_ref: (N + 1, 2m) reference [position, rate] of the tracked coordinates at the node
+                times t0 + k horizon / N (row 0, at t0, is not weighted: x_0 is fixed); spatial
+                Cartesian: [p, r, v, w], r the rotation vector of R_d R_ref^T.
+            u_prev: (n,) the torque applied last, N m (the first torque change is against it).
+            d_hat: (n,) joint-torque disturbance estimate, N m, added to every u_k (default 0).
+            warm_start: the previous NMPCSolution (or its (N, n) torques), or None: hold u_prev.
             elapsed: s since ``warm_start``'s x_0 (default one interval).
 
         Returns:
@@ -324,9 +334,9 @@ class NonlinearMPC:
             finite or the time budget was exceeded (the caller decides what to apply).
         """
         t_start = time.perf_counter()
-        s, N = self.settings, self.N
-        x0 = self._array("x0", x0, (N_X,))
-        y_ref = self._array("y_ref", y_ref, (N + 1, 6))
+        s, N, N_U = self.settings, self.N, self.n_u
+        x0 = self._array("x0", x0, (self.n_x,))
+        y_ref = self._array("y_ref", y_ref, (N + 1, 2 * self.m))
         u_prev = self._array("u_prev", u_prev, (N_U,))
         d = np.zeros(N_U) if d_hat is None else self._array("d_hat", d_hat, (N_U,))
         self._x0[:], self._d[:] = x0, d
@@ -338,8 +348,8 @@ class NonlinearMPC:
             U0 = self.shift_plan(warm_start, self.dt if elapsed is None else elapsed)
         else:
             U0 = np.tile(u_prev, (N, 1))
-        if s.tau_max is not None:
-            U0 = np.clip(U0, -np.asarray(s.tau_max), np.asarray(s.tau_max))
+        if self._tau_max is not None:
+            U0 = np.clip(U0, -self._tau_max, self._tau_max)
         X0 = self.rollout(x0, U0, d)
         if not np.all(np.isfinite(X0)):
             X0 = np.tile(x0, (N + 1, 1))
@@ -359,14 +369,14 @@ class NonlinearMPC:
         Tx, Tu, Xg, Ug = T[:iu], T[iu:], zg[:iu], zg[iu:]
 
         # torque changes in delta: U = U_g + T_u delta; the first change against u_prev
-        R = np.asarray(s.r_rate)
+        R = self._r_rate
         b = np.zeros(N * N_U)
         b[:N_U] = -2.0 * R * u_prev
         Q = self._rate_Q
         with np.errstate(all="ignore"):
             rate = (Tu.T @ Q @ Tu, Tu.T @ (Q @ Ug + b), float(0.5 * Ug @ Q @ Ug + b @ Ug + u_prev @ (R * u_prev)))
             if self.space == "joint":
-                ref = np.concatenate([np.zeros((N, 1)), y_ref[1:]], axis=1).ravel()  # (theta0, q, q') layout
+                ref = np.concatenate([np.zeros((N, self.n_att)), y_ref[1:]], axis=1).ravel()  # the x layout
                 Wd = self._track_Wd
                 e = Xg - ref
                 track = (2.0 * Tx.T @ (Wd[:, None] * Tx), 2.0 * Tx.T @ (Wd * e), float(e @ (Wd * e)))
@@ -381,7 +391,7 @@ class NonlinearMPC:
         if track:
             self._track.evaluator().UpdateCoefficients(*track)
         if self._box is not None:
-            tm = np.tile(s.tau_max, N)
+            tm = np.tile(self._tau_max, N)
             self._box.evaluator().UpdateCoefficients(Tu, -tm - Ug, tm - Ug)
 
         result = self._solver.Solve(self.prog, np.zeros(self._nz), self._options)
@@ -422,7 +432,7 @@ class NonlinearMPC:
 
     def _preconditioner_of(self, zg):
         """:meth:`_preconditioner`'s T, or None where the linearization is not finite."""
-        N, iu = self.N, self._iu
+        N, iu, N_X, N_U = self.N, self._iu, self.n_x, self.n_u
         _, J = self._defects_with_jacobian(zg)
         Gam = np.zeros((N * N_X, N * N_U))  # d x_{1..N} / d u_{0..N-1} on the linearized dynamics
         for k in range(N):
@@ -437,9 +447,9 @@ class NonlinearMPC:
         for k in range(N):
             CG = C[k] @ Gam[k * N_X:(k + 1) * N_X]
             Hr += 2.0 * self._node_w[k] * CG.T @ (self._W[:, None] * CG)
-        qp = float(np.mean(self.settings.q_position))
+        qp = float(np.mean(self._q_pos))
         sp = 1.0 / math.sqrt(qp) if qp > 0 else 1e-3
-        eps = np.tile([sp] * 4 + [sp / self.dt] * 3, N)
+        eps = np.tile([sp] * (self.n_att + N_U) + [sp / self.dt] * N_U, N)
         try:
             Hr += 1e-12 * max(np.trace(Hr), 1e-300) * np.eye(N * N_U)
             Tv = np.linalg.inv(np.linalg.cholesky(Hr)).T  # L^-T: Tv^T Hr Tv = I

@@ -15,15 +15,16 @@ SOLVERS = ("snopt", "ipopt")
 SPACES = ("joint", "cartesian")
 
 
-def _vector3(name, v, *, positive=False):
-    """``v`` as a tuple of 3 finite floats (>= 0, or > 0 with ``positive``), else a one-line ValueError."""
+def _vector(name, v, size, *, positive=False):
+    """``v`` as a tuple of ``size`` finite floats (one number broadcast; >= 0, or > 0 with
+    ``positive``), else a one-line ValueError."""
     try:
-        a = np.broadcast_to(np.asarray(v, dtype=float), (3,))
+        a = np.broadcast_to(np.asarray(v, dtype=float), (size,))
     except (TypeError, ValueError):
-        raise ValueError(f"NMPCSettings.{name} must be 3 finite numbers, got {v!r}") from None
+        raise ValueError(f"NMPCSettings.{name} must be {size} finite numbers, got {v!r}") from None
     if not np.all(np.isfinite(a)) or np.any(a < 0) or (positive and np.any(a <= 0)):
         kind = "> 0" if positive else ">= 0"
-        raise ValueError(f"NMPCSettings.{name} must be 3 finite numbers {kind}, got {v!r}")
+        raise ValueError(f"NMPCSettings.{name} must be {size} finite numbers {kind}, got {v!r}")
     return tuple(float(x) for x in a)
 
 
@@ -45,6 +46,9 @@ class NMPCSettings:
         max_iterations: the solver's iteration limit (SNOPT: major iterations), >= 1.
         tolerance: the solver's feasibility and optimality tolerance (> 0).
         time_budget: s of wall time per solve, or None; a solve that takes longer is a failure.
+        axes, joints: the problem's tracked axes m (the length of ``q_position``, ``q_rate``) and
+            joints n (``r_rate``, ``tau_max``); 3 and 3 for the thesis's arm. One number for a
+            vector stands for every axis.
 
     Why these defaults (``benchmarks/bench_nmpc.py`` and ``tests/systems/test_nmpc.py``, 2-core
     machine, analytic plant, RK3 at 1/1024 s, sampled at 1/64 s):
@@ -94,6 +98,8 @@ class NMPCSettings:
     max_iterations: int = 50
     tolerance: float = 1e-8
     time_budget: float | None = None
+    axes: int = 3
+    joints: int = 3
 
     def __post_init__(self):
         def finite_positive(name):
@@ -111,20 +117,30 @@ class NMPCSettings:
         finite_positive("horizon")
         integer("intervals")
         integer("substeps")
-        for name in ("q_position", "q_rate", "r_rate"):
-            object.__setattr__(self, name, _vector3(name, getattr(self, name)))
+        integer("axes")
+        integer("joints")
+        for name, size in (("q_position", self.axes), ("q_rate", self.axes), ("r_rate", self.joints)):
+            object.__setattr__(self, name, _vector(name, getattr(self, name), size))
         tf = self.terminal_factor
         if isinstance(tf, bool) or not isinstance(tf, numbers.Real) or not math.isfinite(tf) or tf < 0:
             raise ValueError(f"NMPCSettings.terminal_factor must be a finite number >= 0, got {tf!r}")
         object.__setattr__(self, "terminal_factor", float(tf))
         if self.tau_max is not None:
-            object.__setattr__(self, "tau_max", _vector3("tau_max", self.tau_max, positive=True))
+            object.__setattr__(self, "tau_max", _vector("tau_max", self.tau_max, self.joints, positive=True))
         if self.solver not in SOLVERS:
             raise ValueError(f"NMPCSettings.solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         integer("max_iterations")
         finite_positive("tolerance")
         if self.time_budget is not None:
             finite_positive("time_budget")
+
+    def axis_vector(self, name: str, size: int) -> np.ndarray:
+        """The per-axis vector ``name`` for ``size`` axes (ValueError when its length differs)."""
+        v = np.asarray(getattr(self, name), float)
+        if v.size != size:
+            raise ValueError(f"NMPCSettings.{name} has {v.size} entries; the problem has {size} "
+                             f"({'joints' if name in ('r_rate', 'tau_max') else 'tracked axes'})")
+        return v
 
     @property
     def interval(self) -> float:
@@ -137,8 +153,8 @@ class NMPCSolution:
     """The result of one :meth:`NonlinearMPC.solve`.
 
     Attributes:
-        u: (N, 3) planned torques u_0..u_{N-1}, N m (without d_hat), each held over an interval.
-        x: (N + 1, 7) predicted states x_0 (the measurement)..x_N.
+        u: (N, n) planned torques u_0..u_{N-1}, N m (without d_hat), each held over an interval.
+        x: (N + 1, n_x) predicted states x_0 (the measurement)..x_N.
         success: the solver reported success, every number is finite and the time budget held.
         status: the solver's result (and SNOPT's exit code), or why it counts as a failure.
         solver: "snopt" or "ipopt".

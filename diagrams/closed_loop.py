@@ -22,6 +22,7 @@ from ffsms_drake.diagrams.controller_parts import (
     discrete_mpc_designs,
     file_law,
     make_estimator,
+    make_file_nmpc,
     make_nmpc,
     momentum_law,
     mpc_designs,
@@ -81,7 +82,10 @@ def _file_parts(cfg: LoopConfig, h: dict, builder, start: LoopStart, integral_st
     model = file_model(cfg, cfg.model.inertia_factors)
     law = h["law"] = file_law(cfg, model, start)
     use_mpc = cfg.controller.kind == "pd_mpc"
-    ctrl = FreeFloatingController(law, use_mpc, start.singularity_threshold, integral_time_step=integral_step)
+    if cfg.controller.kind == "nmpc":
+        ctrl = make_file_nmpc(cfg, model, law, start)
+    else:
+        ctrl = FreeFloatingController(law, use_mpc, start.singularity_threshold, integral_time_step=integral_step)
     # a joint-space law reads the encoders only: their C++ pick, not the whole measured vector
     measured = plant.GetOutputPort("joint_measured" if cfg.trajectory.space == "joint" else "measured")
     return plant, measured, ctrl, law.layout, False
@@ -152,7 +156,9 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     builder.Connect(planner.GetOutputPort("desired"), ctrl.GetInputPort("desired"))
     if c.kind == "nmpc":
         # the error the run logs: the NMPC computes none of its own (it tracks a reference over a horizon)
-        err = builder.AddNamedSystem("tracking_error", TrackingError(control_space(cfg)))
+        # (a file robot's: its general law's error, a rotation error in spatial mode)
+        err = builder.AddNamedSystem("tracking_error", TrackingError(control_space(cfg)) if cfg.is_thesis_arm
+                                     else FreeFloatingController(h["law"], False, start.singularity_threshold))
         builder.Connect(planner.GetOutputPort("desired"), err.GetInputPort("desired"))
         error_port = err.GetOutputPort("error")
     else:

@@ -20,7 +20,7 @@ INF = math.inf
 # tube MPC on the per-axis error model (issue #21)
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
 #: Kinds built on the thesis's arm alone (its analytic model), not on robots from files.
-THESIS_ONLY_KINDS = ("pd_dmpc", "nmpc", "tube_mpc")
+THESIS_ONLY_KINDS = ("pd_dmpc", "tube_mpc")
 NMPC_SOLVERS = ("snopt", "ipopt")
 TUBE_COSTS = ("lqr", "effort")
 
@@ -259,16 +259,19 @@ def _check_nmpc(n: NMPCConfig, m: int, bad) -> None:
             bad(f"controller.nmpc.{k}", f"must be an integer >= 1 or null, got {v}")
     for k in ("q_position", "q_rate", "r_rate", "tau_max"):
         v = getattr(n, k)
-        if v is not None and (len(v) != m or not all(math.isfinite(x) and x >= 0 for x in v)
+        if v is not None and ((m is not None and len(v) != m) or not all(math.isfinite(x) and x >= 0 for x in v)
                               or (k == "tau_max" and not all(x > 0 for x in v))):
-            bad(f"controller.nmpc.{k}", f"must be {m} finite numbers {'> 0' if k == 'tau_max' else '>= 0'} "
-                f"or null, got {v}")
+            bad(f"controller.nmpc.{k}", f"must be {m or 'per-axis'} finite numbers "
+                f"{'> 0' if k == 'tau_max' else '>= 0'} or null, got {v}")
     if n.solver is not None and n.solver not in NMPC_SOLVERS:
         bad("controller.nmpc.solver", f"must be one of {', '.join(NMPC_SOLVERS)} or null, got {n.solver!r}")
     try:  # the OCP's own checks (e.g. a horizon shorter than one interval's steps)
         from ffsms_drake.mpc.nmpc import NMPCSettings
 
-        NMPCSettings(**n.settings_kwargs())
+        kw = n.settings_kwargs()
+        if m is None:  # the lengths are the robot's (LoopConfig.validate_for): check the numbers alone
+            kw = {k: (v[0] if isinstance(v, tuple) else v) for k, v in kw.items()}
+        NMPCSettings(**kw)
     except (TypeError, ValueError) as e:
         bad("controller.nmpc", str(e))
 
@@ -301,7 +304,8 @@ def _check_tube(t: TubeConfig, m: int, bad) -> None:
 
 
 def check_controller(c: ControllerConfig, m: int, bad) -> None:
-    """Check ``controller`` for a loop of m tracked axes; ``bad(field, message)`` raises."""
+    """Check ``controller`` for a loop of m tracked axes (None: a file robot's, whose NMPC vector
+    lengths ``LoopConfig.validate_for`` checks); ``bad(field, message)`` raises."""
     if c.kind not in CONTROLLER_KINDS:
         bad("controller.kind", f"must be one of {', '.join(CONTROLLER_KINDS)}, got {c.kind!r}")
     for k in ("omega_n", "zeta"):

@@ -102,6 +102,27 @@ def make_nmpc(cfg: LoopConfig, model_params, gains: ControlGains):
     return NonlinearMPCController(ocp, trajectory_of(cfg).evaluate, period=n.period, fallback_gains=gains, **kw)
 
 
+def make_file_nmpc(cfg: LoopConfig, model: FreeFloatingModel, law: FreeFloatingLaw, start: LoopStart):
+    """The NonlinearMPCController of ``cfg.controller.nmpc`` on a file robot's own ``model`` (zero
+    momentum), tracking the start's quintic (spatial Cartesian: its rotation vectors from R_ref);
+    the general ``law`` (PD) is its fallback."""
+    from ffsms_drake.mpc.nmpc import NMPCSettings, NonlinearMPC
+    from ffsms_drake.systems.nmpc import NonlinearMPCController
+
+    n = cfg.controller.nmpc
+    if cfg.controller_momentum() is not None and np.any(np.asarray(cfg.controller_momentum(), float)):
+        raise ConfigError("controller.kind: nmpc predicts at zero momentum on a robot from a file "
+                          "(the controller's momentum is not zero)")
+    try:
+        settings = NMPCSettings(axes=law.m, joints=model.n, **n.settings_kwargs())
+        ocp = NonlinearMPC(model, cfg.trajectory.space, settings, R_ref=start.R_ref)
+    except ValueError as e:
+        raise ConfigError(f"controller.nmpc: {e}") from e
+    kw = {} if n.disturbance_gain is None else {"disturbance_gain": float(n.disturbance_gain)}
+    return NonlinearMPCController(ocp, start.trajectory.evaluate, period=n.period, fallback_gains=cfg.gains(),
+                                  fallback_law=law.torque, **kw)
+
+
 def tube_designs(cfg: LoopConfig, model_params, gains: ControlGains) -> list:
     """One tube-MPC design per axis (``ffsms_drake.mpc.tube``) for ``cfg``: the error model at
     ``mpc.dt`` with the PD gains and ``mpc.R``, the disturbance set from ``controller.tube``'s

@@ -38,7 +38,7 @@ Optional = typing.Optional
 
 #: Controller kinds built on the thesis arm's closed-form model only; robots from files take
 #: the others (issue #27 generalizes these).
-THESIS_ONLY_KINDS = ("pd_dmpc", "nmpc", "tube_mpc")
+THESIS_ONLY_KINDS = ("pd_dmpc", "tube_mpc")
 
 # A loop sampled more slowly than this still integrates its plant at this step (s, exact in binary).
 MAX_SAMPLED_STEP = 1.0 / 1024.0
@@ -308,12 +308,13 @@ class LoopConfig:
         c = self.controller
         if not thesis and c.kind in THESIS_ONLY_KINDS:
             bad("controller.kind", f"{c.kind} runs on the thesis's arm only so far; a robot from a file takes "
-                "pd, pid or pd_mpc")
+                "pd, pid, pd_mpc or nmpc")
         if not thesis and c.mpc.constraints is not None:
             bad("controller.mpc.constraints", "are not supported on robots from a file yet")
         # the per-axis lists (constraints, NMPC weights, the tube's set) belong to the thesis arm's 3 axes:
         # a file robot is refused those controllers and constraints just above
-        check_controller(c, 3, bad)
+        # (a file robot's NMPC vectors are checked against its joints and axes by validate_for)
+        check_controller(c, 3 if thesis else None, bad)
         if c.kind == "nmpc" and self.trajectory.planner == "optimized":
             bad("trajectory.planner", "nmpc tracks the quintic reference (an optimized plan is not wired for it)")
         check_redundancy(self.redundancy, bad)
@@ -453,6 +454,15 @@ class LoopConfig:
             raise ConfigError(f"trajectory.q0: the robot has {n} joints, got {len(tr.q0)} values")
         if self.disturbance and len(self.disturbance) != n:
             raise ConfigError(f"disturbance: the robot has {n} joints, got {len(self.disturbance)} values")
+        if self.controller.kind == "nmpc" and not self.is_thesis_arm:
+            from ffsms_drake.control.free_floating_law import task_size
+
+            m = task_size(tr.space, self.robot.resolved_mode, n)
+            for k, size, what in (("q_position", m, "tracked axes"), ("q_rate", m, "tracked axes"),
+                                  ("r_rate", n, "joints"), ("tau_max", n, "joints")):
+                v = getattr(self.controller.nmpc, k)
+                if v is not None and len(v) not in (1, size):
+                    raise ConfigError(f"controller.nmpc.{k}: the robot has {size} {what}, got {len(v)} values")
         if self.redundancy.q_ref and len(self.redundancy.q_ref) != n:
             raise ConfigError(f"redundancy.q_ref: the robot has {n} joints, got {len(self.redundancy.q_ref)}")
 

@@ -89,9 +89,9 @@ class NMPCSettings:
     horizon: float = 1.0 / 16.0
     intervals: int = 4
     substeps: int = 1
-    q_position: tuple = (1e8, 1e8, 1e8)
-    q_rate: tuple = (1e4, 1e4, 1e4)
-    r_rate: tuple = (1e-6, 1e-6, 1e-6)
+    q_position: tuple | float = 1e8  # one number: every axis (a tuple of ``axes`` after construction)
+    q_rate: tuple | float = 1e4
+    r_rate: tuple | float = 1e-6
     terminal_factor: float = 1.0
     tau_max: tuple | None = None
     solver: str = "ipopt"

@@ -72,6 +72,8 @@ def run_s1(t_final, settings, period, plant="analytic", disturbance_gain=0.5, *,
     n = cfg.controller.nmpc
     n.period, n.disturbance_gain = float(period), float(disturbance_gain)
     for f in dataclasses.fields(settings):
+        if not hasattr(n, f.name):  # the problem's sizes (axes, joints) are not configuration keys
+            continue
         v = getattr(settings, f.name)
         setattr(n, f.name, list(v) if isinstance(v, tuple) else v)
     r = simulate(cfg)

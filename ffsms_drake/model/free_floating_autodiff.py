@@ -34,7 +34,11 @@ class Dual:
 
     @classmethod
     def of(cls, A) -> "Dual":
-        """From an AutoDiffXd array (entries without derivatives count as constants)."""
+        """From an AutoDiffXd array (entries without derivatives count as constants), or a
+        float array (a constant with no seeds)."""
+        if np.asarray(A).dtype != object:
+            A = np.asarray(A, float)
+            return cls(A, np.zeros(A.shape + (0,)))
         A = np.asarray(A, dtype=object)
         flat = A.reshape(-1)
         G = ExtractGradient(flat)
@@ -56,7 +60,9 @@ class Dual:
         return self.g.shape[-1]
 
     def autodiff(self) -> np.ndarray:
-        """As an AutoDiffXd array of the same shape."""
+        """As an AutoDiffXd array of the same shape (floats without seeds)."""
+        if self.k == 0:
+            return self.v
         return InitializeAutoDiff(self.v.reshape(-1), self.g.reshape(self.v.size, self.k)).reshape(self.v.shape)
 
     def __getitem__(self, i):
@@ -120,11 +126,16 @@ class FreeFloatingAutoDiff:
         self.model, self.n, self.mode = model, model.n, model.mode
         plant, ctx = model._autodiff()
         ctx.SetTimeStateAndParametersFrom(model._context)  # the model's inertia factors
-        self.plant, self.context = plant, ctx
+        ctx_double = model.plant.CreateDefaultContext()
+        ctx_double.SetTimeStateAndParametersFrom(model._context)
+        # one code path, two scalar types: AutoDiffXd where the caller seeds derivatives, the double
+        # plant for values alone (a solver's line search; a third of the AutoDiffXd pass's time)
+        self._scalar = {True: (plant, ctx, plant.get_frame(model._ee_frame.index())),
+                        False: (model.plant, ctx_double, model._ee_frame)}
+        self.plant, self.context, self._ee = self._scalar[True]
         self.n_att = (1 if model.mode == "planar" else 4) if with_attitude else 0
         self.n_x = self.n_att + 2 * self.n
         self._bq, self._bv, self._aq, self._av = model._bq, model._bv, model._aq, model._av
-        self._ee = plant.get_frame(model._ee_frame.index())
         self._x_default = model._x_default.copy()
         self._x_default[self._bq] = [0.0, 0.0, 0.0] if model.mode == "planar" else [1.0, 0, 0, 0, 0, 0, 0]
         # the rows of the base's positions that the attitude sets
@@ -140,8 +151,9 @@ class FreeFloatingAutoDiff:
         pv[self._aq], pg[self._aq] = x.v[na:na + n], x.g[na:na + n]
         if na:
             pv[self._att_rows], pg[self._att_rows] = x.v[:na], x.g[:na]
+        self.plant, self.context, self._ee = self._scalar[k > 0]  # the later calls read these
         plant, ctx = self.plant, self.context
-        plant.SetPositions(ctx, InitializeAutoDiff(pv, pg).reshape(-1))
+        plant.SetPositions(ctx, Dual(pv, pg).autodiff())
         M = Dual.of(plant.CalcMassMatrix(ctx))
         bv, av = self._bv, self._av
         Mbb, Mbq, Mqq = M[np.ix_(bv, bv)], M[np.ix_(bv, av)], M[np.ix_(av, av)]

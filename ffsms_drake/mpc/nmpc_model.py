@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-
-from ffsms_drake.control.task_space import exp_rotation
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RotationMatrix
 from ffsms_drake.model.discrete_model import DiscreteFFSMSModel
 from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.model.free_floating_autodiff import Dual, FreeFloatingAutoDiff, concat
@@ -81,6 +81,14 @@ class ThesisPrediction:
     def output_offset(self, y, x) -> np.ndarray:
         """The measured end-effector pose and rate minus the model's at x (6)."""
         return y[_CARTESIAN] - self.model.h(x)[_CARTESIAN]
+
+
+def _exp_rotation(r) -> np.ndarray:
+    """The rotation matrix of a rotation vector r (rad; the law's ``task_space.exp_rotation``)."""
+    angle = float(np.linalg.norm(r))
+    if angle == 0.0:
+        return np.eye(3)
+    return RotationMatrix(AngleAxis(angle, np.asarray(r, float) / angle)).matrix()
 
 
 def _rotation_vector(M: Dual) -> Dual:
@@ -167,7 +175,7 @@ class FreeFloatingPrediction:
             y = concat([p[:2], self.ad.planar_theta_E(xd), v[:2], w[2:3]])  # Eq. (2-9), Eq. (2-21)
             e = Dual(y.v - ref, y.g)
         else:
-            R_d = exp_rotation(ref[3:6]) @ self.R_ref
+            R_d = _exp_rotation(ref[3:6]) @ self.R_ref
             e_R = _rotation_vector((R.T).matmul_const(R_d))  # log(R_d R^T) on SO(3)
             e = concat([Dual(ref[0:3] - p.v, -p.g), e_R, Dual(ref[6:9] - v.v, -v.g), Dual(ref[9:12] - w.v, -w.g)])
         return e.v, (e.g if with_gradient else None)

@@ -40,3 +40,7 @@ def test_lengths_the_robot_does_not_have_are_refused():
     cfg.controller.nmpc.tau_max = [10.0] * 6  # 7 joints
     with pytest.raises(ConfigError, match=r"controller\.nmpc\.tau_max: the robot has 7 joints"):
         build_loop(cfg)
+    cfg = _nmpc("planar4_joint", 0.1)
+    cfg.momentum = [0.0, 0.0, 1.0]  # (P_x, P_y, h_z): the plant and, by default, the model drift
+    with pytest.raises(ConfigError, match="nmpc predicts at zero momentum"):
+        build_loop(cfg)

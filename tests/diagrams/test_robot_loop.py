@@ -121,7 +121,7 @@ def test_a_singular_path_stops_with_time_and_configuration():
     (lambda c: setattr(c, "momentum", [1.0, 2.0]), "momentum"),
     (lambda c: setattr(c.controller, "singularity_threshold", 0.0), "controller.singularity_threshold"),
     (lambda c: setattr(c, "plant", "analytic"), "plant: a robot from a model file runs on its MultibodyPlant"),
-    (lambda c: setattr(c.controller, "kind", "nmpc"), "controller.kind: nmpc runs on the thesis's arm only"),
+    (lambda c: setattr(c.controller, "kind", "tube_mpc"), "controller.kind: tube_mpc runs on the thesis's arm only"),
     (lambda c: setattr(c.trajectory, "start", [1.0, 2.0, 3.0]), "trajectory.start: a file robot's Cartesian"),
 ])
 def test_bad_configurations_are_refused_naming_the_field(change, fragment):

@@ -52,11 +52,13 @@ class Dual:
 
     @classmethod
     def constant(cls, v, k: int) -> "Dual":
+        """A constant (zero gradient) among k seeds."""
         v = np.asarray(v, float)
         return cls(v, np.zeros(v.shape + (k,)))
 
     @property
     def k(self) -> int:
+        """The number of seeds."""
         return self.g.shape[-1]
 
     def autodiff(self) -> np.ndarray:
@@ -78,10 +80,12 @@ class Dual:
         return Dual(-self.v, -self.g)
 
     def scale(self, c: float) -> "Dual":
+        """c times this, c a float."""
         return Dual(c * self.v, c * self.g)
 
     @property
     def T(self) -> "Dual":
+        """The transpose of a matrix."""
         return Dual(self.v.T, np.swapaxes(self.g, 0, 1))
 
     def __matmul__(self, o):
@@ -140,11 +144,10 @@ class FreeFloatingAutoDiff:
         self._x_default[self._bq] = [0.0, 0.0, 0.0] if model.mode == "planar" else [1.0, 0, 0, 0, 0, 0, 0]
         # the rows of the base's positions that the attitude sets
         self._att_rows = self._bq[[2]] if model.mode == "planar" else self._bq[:4]
-        self._state = None
 
     def _load(self, x: Dual):
-        """Positions and (zero-momentum) velocities of the plant's AutoDiffXd context at x; returns
-        (q', v_b, M blocks) as Duals."""
+        """Positions and (zero-momentum) velocities of the plant's context at x (AutoDiffXd when x
+        carries seeds, double otherwise); returns (q', v_b, v, M blocks) as Duals."""
         n, na, k = self.n, self.n_att, x.k
         pv = self._x_default.copy()
         pg = np.zeros((pv.size, k))

@@ -54,9 +54,11 @@ class ThesisPrediction:
         return ThesisPrediction(self.params, dt, h_cm=self.h_cm, substeps=self.substeps)
 
     def step_value(self, x, u) -> np.ndarray:
+        """x_{k+1} at (x, u) on floats."""
         return np.array(self.model.step_scalar(np.asarray(x, float).tolist(), np.asarray(u, float).tolist()))
 
     def step(self, x, u, seed_state: bool):
+        """(x_{k+1}, df/dx (None unless ``seed_state``), df/du) by one AutoDiffXd pass."""
         step = self.model.step_scalar
         if seed_state:
             a = InitializeAutoDiff(np.concatenate([x, u])).ravel().tolist()
@@ -68,6 +70,7 @@ class ThesisPrediction:
         return ExtractValue(out).ravel(), None, ExtractGradient(out)
 
     def cartesian_error(self, x, ref, with_gradient: bool):
+        """(y(x) - ref, dy/dx or None): the end-effector pose and rates against one reference row."""
         meas = self.model.measured_scalar
         if with_gradient:
             out = np.array(meas(InitializeAutoDiff(np.asarray(x, float)).ravel().tolist())[_CARTESIAN],
@@ -76,6 +79,7 @@ class ThesisPrediction:
         return np.array(meas(np.asarray(x, float).tolist())[_CARTESIAN], dtype=float) - ref, None
 
     def state_from_measured(self, y) -> np.ndarray:
+        """(theta0, q, q') from the 14 measured signals."""
         return self.model.state_from_measured(y)
 
     def output_offset(self, y, x) -> np.ndarray:
@@ -156,10 +160,11 @@ class FreeFloatingPrediction:
         return x
 
     def step_value(self, x, u) -> np.ndarray:
-        k = 0
-        return self._rk4(Dual.constant(x, k), Dual.constant(u, k)).v
+        """x_{k+1} at (x, u), values alone (the double plant)."""
+        return self._rk4(Dual.constant(x, 0), Dual.constant(u, 0)).v
 
     def step(self, x, u, seed_state: bool):
+        """(x_{k+1}, df/dx (None unless ``seed_state``), df/du), forward-mode AutoDiffXd."""
         nx = self.n_x
         if seed_state:
             z = Dual.seed(np.concatenate([x, u]))
@@ -169,6 +174,8 @@ class FreeFloatingPrediction:
         return out.v, None, out.g
 
     def cartesian_error(self, x, ref, with_gradient: bool):
+        """(e, de/dx or None) of one reference row (see the module): planar y(x) - ref, spatial the
+        law's [p_d - p; log(R_d R^T); v_d - v; w_d - w]."""
         xd = Dual.seed(x) if with_gradient else Dual.constant(x, 0)
         p, R, w, v = self.ad.end_effector(xd)
         if self.mode == "planar":
@@ -181,6 +188,7 @@ class FreeFloatingPrediction:
         return e.v, (e.g if with_gradient else None)
 
     def state_from_measured(self, y) -> np.ndarray:
+        """x from the measured signals (the base quaternion normalized)."""
         L = self.layout
         y = np.asarray(y, float)
         q, qd = y[L.q], y[L.qdot]

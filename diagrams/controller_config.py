@@ -19,8 +19,6 @@ INF = math.inf
 # pd_dmpc: PD + discrete Laguerre MPC (Wang Ch. 3); nmpc: nonlinear MPC on Eq. (2-56); tube_mpc: PD + a
 # tube MPC on the per-axis error model (issue #21)
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
-#: Kinds built on the thesis's arm alone (its analytic model), not on robots from files.
-THESIS_ONLY_KINDS = ("nmpc",)
 NMPC_SOLVERS = ("snopt", "ipopt")
 TUBE_COSTS = ("lqr", "effort")
 
@@ -248,7 +246,9 @@ class RedundancyConfig:
     q_ref: list[float] = dataclasses.field(default_factory=list)
 
 
-def _check_nmpc(n: NMPCConfig, m: int, bad) -> None:
+def _check_nmpc(n: NMPCConfig, m, joints, bad) -> None:
+    """The NMPC's keys; the per-axis weights have 1 or m entries, the per-joint ones 1 or n (None:
+    not known yet, a file robot's before its model is parsed: the numbers alone are checked)."""
     if not (math.isfinite(n.period) and n.period > 0):
         bad("controller.nmpc.period", f"must be a finite number > 0 (s), got {n.period}")
     for k in ("horizon", "terminal_factor", "tolerance", "time_budget", "disturbance_gain"):
@@ -260,18 +260,25 @@ def _check_nmpc(n: NMPCConfig, m: int, bad) -> None:
         v = getattr(n, k)
         if v is not None and v < 1:
             bad(f"controller.nmpc.{k}", f"must be an integer >= 1 or null, got {v}")
-    for k in ("q_position", "q_rate", "r_rate", "tau_max"):
+    for k, size, what in (("q_position", m, "tracked axes"), ("q_rate", m, "tracked axes"),
+                          ("r_rate", joints, "joints"), ("tau_max", joints, "joints")):
         v = getattr(n, k)
-        if v is not None and (len(v) != m or not all(math.isfinite(x) and x >= 0 for x in v)
+        if v is not None and ((size is not None and len(v) not in (1, size))
+                              or not all(math.isfinite(x) and x >= 0 for x in v)
                               or (k == "tau_max" and not all(x > 0 for x in v))):
-            bad(f"controller.nmpc.{k}", f"must be {m} finite numbers {'> 0' if k == 'tau_max' else '>= 0'} "
-                f"or null, got {v}")
+            bad(f"controller.nmpc.{k}", f"must be one number or {size or 'one per ' + what[:-1]} "
+                f"({what}), finite and {'> 0' if k == 'tau_max' else '>= 0'}, or null, got {v}")
     if n.solver is not None and n.solver not in NMPC_SOLVERS:
         bad("controller.nmpc.solver", f"must be one of {', '.join(NMPC_SOLVERS)} or null, got {n.solver!r}")
     try:  # the OCP's own checks (e.g. a horizon shorter than one interval's steps)
         from ffsms_drake.mpc.nmpc import NMPCSettings
 
-        NMPCSettings(**n.settings_kwargs())
+        kw = n.settings_kwargs()
+        if m is None or joints is None:  # the lengths are the robot's (LoopConfig.validate_for)
+            kw = {k: (v[0] if isinstance(v, tuple) else v) for k, v in kw.items()}
+        else:
+            kw.update(axes=m, joints=joints)
+        NMPCSettings(**kw)
     except (TypeError, ValueError) as e:
         bad("controller.nmpc", str(e))
 
@@ -349,7 +356,7 @@ def check_controller(c: ControllerConfig, m, bad, n=None) -> None:
             if len(win) != 2 or not win[0] < win[1]:
                 bad(f"controller.mpc.constraints.{fam}_window", f"must be [t_on, t_off] with t_on < t_off, got {win}")
     if c.kind == "nmpc":
-        _check_nmpc(c.nmpc, m, bad)
+        _check_nmpc(c.nmpc, m, n, bad)
     if c.kind == "tube_mpc":
         _check_tube(c.tube, m, n, bad)
     if c.kind in ("nmpc", "tube_mpc") and mp.constraints is not None:

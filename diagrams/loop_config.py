@@ -23,8 +23,7 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from ffsms_drake.common.yaml_config import ConfigError, load_config
 from ffsms_drake.control.gains import OMEGA_N, ControlGains
-from ffsms_drake.diagrams.controller_config import (  # THESIS_ONLY_KINDS: defined there, re-exported
-    THESIS_ONLY_KINDS,
+from ffsms_drake.diagrams.controller_config import (
     ControllerConfig,
     EstimatorConfig,
     RedundancyConfig,
@@ -317,9 +316,6 @@ class LoopConfig:
             bad("plant", f"must be one of {', '.join(PLANT_KINDS)}, got {self.plant!r}")
         self._validate_trajectory(bad, thesis, mode)
         c = self.controller
-        if not thesis and c.kind in THESIS_ONLY_KINDS:
-            bad("controller.kind", f"{c.kind} runs on the thesis's arm only so far; a robot from a file takes "
-                "pd, pid, pd_mpc, pd_dmpc or tube_mpc")
         # the per-axis lists (constraints, NMPC weights, the tube's set) have one entry per tracked axis:
         # the thesis arm's 3; a file robot's m is known from its mode in Cartesian space, and in joint
         # space only once its model is parsed (validate_for checks them again then)
@@ -516,5 +512,5 @@ def load_loop_config(filename=None, *, data=None) -> LoopConfig:
 
 
 __all__ = ["DEFAULT_SINGULARITY_FRACTION", "LoopConfig", "MAX_SAMPLED_STEP", "PLANNERS", "PLAN_COSTS",
-           "PlanConfig", "SECTION_4_5", "THESIS_ONLY_KINDS", "THESIS_SINGULARITY_THRESHOLD", "TrajectoryConfig",
+           "PlanConfig", "SECTION_4_5", "THESIS_SINGULARITY_THRESHOLD", "TrajectoryConfig",
            "auto_simulator", "load_loop_config"]

@@ -9,8 +9,7 @@ import pytest
 
 from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import build_loop, simulate
-from ffsms_drake.diagrams.controller_config import THESIS_ONLY_KINDS, ConstraintsConfig
-from ffsms_drake.diagrams.loop_config import THESIS_ONLY_KINDS as LOOP_THESIS_ONLY
+from ffsms_drake.diagrams.controller_config import ConstraintsConfig
 from ffsms_drake.scenarios.comparison import violations
 from ffsms_drake.scenarios.robot import load_robot_scenario
 
@@ -99,12 +98,14 @@ def test_the_tube_keeps_its_error_bound_on_an_uncertain_planar_robot():
     assert np.all(np.abs(r.error[:, :3]).max(axis=0) > 1e-5)  # the uncertainty acts: not rounding
 
 
-def test_thesis_only_kinds_name_the_nmpc_alone():
-    assert THESIS_ONLY_KINDS == LOOP_THESIS_ONLY == ("nmpc",)
-    cfg = load_robot_scenario("spatial7_joint").run_config("pd")
-    cfg.controller.kind = "nmpc"
-    with pytest.raises(ConfigError, match="controller.kind: nmpc runs on the thesis's arm only"):
-        build_loop(cfg)
+def test_every_controller_kind_is_accepted_on_a_file_robot():
+    """No kind is the thesis arm's alone any more (the NMPC on a file's robot: issue #27)."""
+    from ffsms_drake.diagrams.controller_config import CONTROLLER_KINDS
+
+    for kind in CONTROLLER_KINDS:
+        cfg = load_robot_scenario("spatial7_joint").run_config("pd")
+        cfg.controller.kind = kind
+        cfg.validate()
 
 
 @pytest.mark.parametrize("name, change, fragment", [

@@ -32,6 +32,7 @@ import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
 from pydrake.systems.framework import EventStatus
 
+from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.robot_spec import JOINT_LIMIT_MODES, SELF_COLLISION_MODES
 from ffsms_drake.model.joint_limits import LIMIT_SLACK, joint_limits
 
@@ -86,13 +87,21 @@ class RunGuard:
     """
 
     def __init__(self, free_floating_plant, self_collision: str, collision_margin: float, limits_mode: str):
-        self._fp, self._plant = free_floating_plant, free_floating_plant.plant
         model = free_floating_plant.model
+        # the reduced-dynamics plant (plant: analytic) has no SceneGraph and no contact: its joint
+        # positions come from its multibody_state port, laid out as its model's MultibodyPlant's
+        self._reduced = not hasattr(free_floating_plant, "scene_graph")
+        self._fp = free_floating_plant
+        self._plant = model.plant if self._reduced else free_floating_plant.plant
         self.collision_mode, self.margin, self.limits_mode = self_collision, float(collision_margin), limits_mode
         self.limits = joint_limits(model)
         self._q_index = np.array([self._plant.GetJointByName(n).position_start() for n in model.joint_names])
         self.n_geometries = self._plant.num_collision_geometries()
-        self.filtered = filter_all_collisions(free_floating_plant) if self_collision == "ignore" else 0
+        if self._reduced and self_collision != "ignore" and self.n_geometries > 1:
+            raise ConfigError(f"robot.self_collision: {self_collision} needs the MultibodyPlant and its SceneGraph "
+                              f"(the file has {self.n_geometries} collision geometries); the reduced-dynamics "
+                              "plant (plant: analytic) has no contact: set self_collision: ignore, or plant: multibody")
+        self.filtered = filter_all_collisions(free_floating_plant) if self_collision == "ignore" and not self._reduced else 0
         self._watch_collisions = self_collision == "stop" and self.n_geometries > 1
         self._watch_limits = limits_mode != "ignore" and self.limits.any
         self._probe = None
@@ -119,17 +128,24 @@ class RunGuard:
         self._worst = np.zeros(n)
         self._worst_t = np.zeros(n)
 
+    def _positions(self, root_context) -> np.ndarray:
+        """The plant's generalized positions (its MultibodyPlant's layout) at ``root_context``."""
+        if self._reduced:
+            x = self._fp.GetOutputPort("multibody_state").Eval(self._fp.GetMyContextFromRoot(root_context))
+            return x[:self._plant.num_positions()]
+        return self._plant.GetPositions(self._plant.GetMyContextFromRoot(root_context))
+
     def __call__(self, root_context):
-        pc = self._plant.GetMyContextFromRoot(root_context)
         t = root_context.get_time()
-        q = self._plant.GetPositions(pc)[self._q_index]
+        positions = self._positions(root_context)
+        q = positions[self._q_index]
         if self._watch_limits:
             status = self._check_limits(t, q)
             if status is not None:
                 return status
         if self._watch_collisions:
             probe = self._probe[1]
-            self._plant.SetPositions(probe, self._plant.GetPositions(pc))
+            self._plant.SetPositions(probe, positions)
             close = closest_pair(self._plant, probe, self.margin)
             if close is not None:
                 a, b, distance = close

@@ -34,11 +34,11 @@ def test_a_perfect_model_tracks_below_1e_6(scenario):
 def test_lengths_the_robot_does_not_have_are_refused():
     cfg = _nmpc("planar4_joint", 0.1)
     cfg.controller.nmpc.q_position = [1e8, 1e8, 1e8]  # 4 joints
-    with pytest.raises(ConfigError, match=r"controller\.nmpc\.q_position: the robot has 4 tracked axes"):
+    with pytest.raises(ConfigError, match=r"controller\.nmpc\.q_position: must be one number or 4 \(tracked axes\).*\(the robot has 4 joints\)"):
         build_loop(cfg)
     cfg = _nmpc("spatial7_cartesian", 0.1)
     cfg.controller.nmpc.tau_max = [10.0] * 6  # 7 joints
-    with pytest.raises(ConfigError, match=r"controller\.nmpc\.tau_max: the robot has 7 joints"):
+    with pytest.raises(ConfigError, match=r"controller\.nmpc\.tau_max: must be one number or 7 \(joints\).*\(the robot has 7 joints\)"):
         build_loop(cfg)
     cfg = _nmpc("planar4_joint", 0.1)
     cfg.momentum = [0.0, 0.0, 1.0]  # (P_x, P_y, h_z): the plant and, by default, the model drift

@@ -112,7 +112,7 @@ def test_bad_controllers_are_one_line_errors(tmp_path, args, fragment):
 @pytest.mark.parametrize("yaml, fragment", [
     ("controller: {kind: nmpc, nmpc: {solver: osqp}}", "controller.nmpc.solver: must be one of snopt, ipopt"),
     ("controller: {kind: nmpc, nmpc: {period: 0}}", "controller.nmpc.period: must be a finite number > 0"),
-    ("controller: {kind: nmpc, nmpc: {tau_max: [1, 2]}}", "controller.nmpc.tau_max: must be 3 finite numbers > 0"),
+    ("controller: {kind: nmpc, nmpc: {tau_max: [1, 2]}}", "controller.nmpc.tau_max: must be one number or 3 (joints), finite and > 0"),
     ("controller: {kind: nmpc}\nnoise_variance: 1.0e-10\nestimator: {kind: ekf, sample_period: 0.01}",
      "estimator.sample_period: must divide controller.nmpc.period = 0.015625 s, got 0.01 s"),
     ("controller: {kind: nmpc}\nnoise_variance: 1.0e-10\nestimator: {kind: ekf, disturbance: true, "

@@ -194,7 +194,8 @@ class FreeFloatingLaw:
 
 def is_finite(y) -> bool:
     """Whether every entry is finite (one NaN or inf makes the sum non-finite: one pass)."""
-    return math.isfinite(float(np.sum(y))) or bool(np.all(np.isfinite(y)))
+    s = y.sum() if type(y) is np.ndarray else np.sum(y)  # the method: np.sum's dispatch costs 1.5 us a stage
+    return math.isfinite(float(s)) or bool(np.all(np.isfinite(y)))
 
 
 __all__ = ["FreeFloatingLaw", "MeasuredLayout", "SPACES", "task_size"]

@@ -32,16 +32,22 @@ import math
 import numpy as np
 
 
+_FLOAT = np.dtype(float)
+
+
 class ModelError(ValueError):
     """A model or an argument the arm model refuses; the one-line message names the element."""
 
 
 def check_vector(x, n: int, name: str) -> np.ndarray:
     """``x`` as n finite floats, or ModelError naming ``name``."""
-    try:
-        v = np.asarray(x, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ModelError(f"{name} must be {n} numbers, got {x!r}") from None
+    if type(x) is np.ndarray and x.dtype is _FLOAT and x.shape == (n,):
+        v = x  # already n floats (the torque laws' q and q' at every stage): asarray would return it
+    else:
+        try:
+            v = np.asarray(x, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ModelError(f"{name} must be {n} numbers, got {x!r}") from None
     # a finite sum proves every entry finite (one pass; the hot path of the torque laws)
     if v.shape != (n,) or not (math.isfinite(float(v.sum())) or np.all(np.isfinite(v))):
         raise ModelError(f"{name} must be {n} finite numbers, got {x!r}")

@@ -149,8 +149,18 @@ class FreeFloatingModel(ArmModel):
         self._av = np.array([j.velocity_start() for j in arm], dtype=int)
         self._context = plant.CreateDefaultContext()
         self._x_default = plant.GetDefaultPositions().copy()
-        self._block_index = (np.ix_(self._bv, self._bv), np.ix_(self._bv, self._av), np.ix_(self._av, self._av))
+        # the hot path indexes with slices where the coordinates are contiguous (fancy indexing
+        # costs 2.5 us per mass matrix); the values are the same
+        self._bqs, self._bvs, self._aqs, self._avs = (_as_slice(i) for i in (self._bq, self._bv, self._aq, self._av))
+        self._block_index = tuple(
+            (r, c) if isinstance(r, slice) and isinstance(c, slice) else np.ix_(ri, ci)
+            for (r, ri), (c, ci) in (((self._bvs, self._bv), (self._bvs, self._bv)),
+                                     ((self._bvs, self._bv), (self._avs, self._av)),
+                                     ((self._avs, self._av), (self._avs, self._av))))
         self._ad = None  # the AutoDiffXd plant and context, built on first use
+        self._last_dynamics = (None, None)  # arm_dynamics' last (key, (H*, b*)); cleared with the inertias
+        self._x_at_origin = self._x_default.copy()  # with the base at the origin, unrotated
+        self._x_at_origin[self._bq] = [0.0, 0.0, 0.0] if self._mode == "planar" else [1.0, 0, 0, 0, 0, 0, 0]
         _check_masses(plant, arm, self._mode, self._context)
         if mode == "planar":
             # theta_E = theta + sum s_i q_i + c: every axis is +-z in the world (s_i its sign,
@@ -226,11 +236,13 @@ class FreeFloatingModel(ArmModel):
         or a RotationMatrix (at the origin). Default the identity at the origin.
         """
         q = _vector(q, self.n, "q")
+        if base_pose is None:
+            x = self._x_at_origin.copy()
+            x[self._aqs] = q
+            return x
         x = self._x_default.copy()
         x[self._aq] = q
-        if base_pose is None:
-            x[self._bq] = [0.0, 0.0, 0.0] if self._mode == "planar" else [1.0, 0, 0, 0, 0, 0, 0]
-        elif self._mode == "planar":
+        if self._mode == "planar":
             if np.ndim(base_pose) == 0:
                 base_pose = (0.0, 0.0, base_pose)
             x[self._bq] = _vector(base_pose, 3, "base_pose (x m, y m, theta rad)")
@@ -305,7 +317,9 @@ class FreeFloatingModel(ArmModel):
     def _blocks(self, M):
         """(M_bb, M_bq, M_qq) of a mass matrix (or its derivative)."""
         bb, bq, qq = self._block_index
-        return M[bb], M[bq], M[qq]
+        # contiguous copies, as fancy indexing makes: BLAS sums a strided view's products in
+        # another order (results differ at rounding level)
+        return M[bb].copy(), M[bq].copy(), M[qq].copy()
 
     def _frame(self, expressed_in, plant=None):
         plant = plant or self._plant
@@ -396,12 +410,28 @@ class FreeFloatingModel(ArmModel):
         """(H*, b*) at (q, q') from one mass matrix: the arm's H* q'' + b* = tau (Eq. (2-56)).
 
         The same values as :meth:`H_star` and :meth:`reduced_bias`, for a torque law that needs
-        both at every integrator stage.
+        both at every integrator stage. The last state's (H*, b*) are kept (copies): a loop
+        evaluates its law twice at many states (a logged step end is the next step's first
+        stage; a PD + MPC step's discrete update changes only u_MPC there), and the second
+        evaluation returns the first's values without the plant's calls.
         """
+        q, qdot = _vector(q, self.n, "q"), _vector(qdot, self.n, "qdot")
+        key = None
+        if base_pose is None:
+            key = (q.tobytes(), qdot.tobytes(),
+                   None if momentum is None else np.asarray(momentum, dtype=float).tobytes())
+            if key == self._last_dynamics[0]:
+                H, b = self._last_dynamics[1]
+                return H.copy(), b.copy()
         _, (Mbq, Mqq), chol, Cv = self._dynamics_state(q, qdot, momentum, base_pose)
-        X = _cho_solve(chol, np.column_stack([Mbq, Cv[self._bv]]))  # M_bb^-1 [M_bq, (C v)_b]
+        B = np.empty((Mbq.shape[0], Mbq.shape[1] + 1))  # [M_bq, (C v)_b], as column_stack but cheaper
+        B[:, :-1], B[:, -1] = Mbq, Cv[self._bvs]
+        X = _cho_solve(chol, B)  # M_bb^-1 [M_bq, (C v)_b]
         Mqb = Mbq.T
-        return Mqq - Mqb @ X[:, :-1], Cv[self._av] - Mqb @ X[:, -1]
+        H, b = Mqq - Mqb @ X[:, :-1], Cv[self._avs] - Mqb @ X[:, -1]  # Eq. (2-57), Eq. (2-56)
+        if key is not None:
+            self._last_dynamics = (key, (H.copy(), b.copy()))
+        return H, b
 
     def task_terms(self, q, qdot, momentum=None, base_pose=None):
         """(H*, b*, J*, a_0): everything a task-space law needs at one state, world frame.
@@ -442,9 +472,9 @@ class FreeFloatingModel(ArmModel):
         if info != 0:
             raise ModelError(f"the base's locked inertia is not positive definite at q = {np.round(q, 6).tolist()}")
         v = np.empty(len(self._bv) + len(self._av))
-        v[self._av] = qdot
+        v[self._avs] = qdot
         rhs = -(Mbq @ qdot) if momentum is None else self._base_momentum(ctx, momentum) - Mbq @ qdot
-        v[self._bv] = _cho_solve(chol, rhs)
+        v[self._bvs] = _cho_solve(chol, rhs)
         self._plant.SetVelocities(ctx, v)
         return ctx, (Mbq, Mqq), chol, self._plant.CalcBiasTerm(ctx)
 
@@ -467,6 +497,7 @@ class FreeFloatingModel(ArmModel):
         of inertia varies with its body's mass). Every later evaluation uses the new values.
         """
         apply_inertia_factors(self._plant, self._context, factors)
+        self._last_dynamics = (None, None)
         if self._ad is not None:
             self._ad[1].SetTimeStateAndParametersFrom(self._context)
 
@@ -507,6 +538,13 @@ class FreeFloatingModel(ArmModel):
             self._ad = (plant_ad, plant_ad.CreateDefaultContext())
             self._ad[1].SetTimeStateAndParametersFrom(self._context)  # inertia factors too
         return self._ad
+
+
+def _as_slice(index):
+    """``index`` (ascending integers) as the slice it spans if it is contiguous, else itself."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
 
 
 def _cho_solve(chol, B):

@@ -287,6 +287,31 @@ def test_arm_dynamics_is_H_star_and_reduced_bias(name, mode, with_momentum):
     assert worst_H < 1e-12 and worst_b < 1e-12
 
 
+def test_arm_dynamics_again_at_a_state_is_its_values_and_follows_momentum_and_inertias():
+    """arm_dynamics keeps its last state's (H*, b*) for a loop that evaluates its law twice there: a
+    second call returns them bit for bit (a fresh model's), unchanged by what the caller did to the
+    first call's arrays; another momentum or new inertias are computed anew."""
+    def planar4():
+        return FreeFloatingModel.from_file(ROBOTS / "planar4.urdf", end_effector=EE, mode="planar")
+
+    m, fresh = planar4(), planar4()
+    q, qd = np.array([0.5, 1.0, -0.5, 0.3]), np.array([0.2, -0.1, 0.4, 0.05])
+    H1, b1 = m.arm_dynamics(q, qd)
+    H_ref, b_ref = fresh.arm_dynamics(q, qd)
+    H1[:], b1[:] = 0.0, 0.0  # the caller's arrays are its own
+    H2, b2 = m.arm_dynamics(q.copy(), qd.copy())
+    assert np.array_equal(H2, H_ref) and np.array_equal(b2, b_ref)
+    _, b_h = m.arm_dynamics(q, qd, (0.0, 0.0, 5.0))
+    assert np.array_equal(b_h, fresh.arm_dynamics(q, qd, (0.0, 0.0, 5.0))[1]) and not np.array_equal(b_h, b_ref)
+    m.arm_dynamics(q, qd)
+    factors = {m.body_names[1]: 1.3}
+    m.set_inertia_factors(factors)
+    fresh.set_inertia_factors(factors)
+    H3, b3 = m.arm_dynamics(q, qd)
+    H_new, b_new = fresh.arm_dynamics(q, qd)
+    assert np.array_equal(H3, H_new) and np.array_equal(b3, b_new) and np.abs(H3 - H_ref).max() > 1e-3
+
+
 @pytest.mark.parametrize("name,mode", MODELS)
 def test_task_terms_at_zero_momentum_are_H_b_J_star_and_J_star_dot_qdot(name, mode):
     m = _model(name, mode)

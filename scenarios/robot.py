@@ -18,7 +18,6 @@ from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.controller_config import ControllerConfig
 from ffsms_drake.diagrams.loop_start import file_model
-from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped robot scenarios are
     SCENARIO_DIR,
     ScenarioConfig,
@@ -100,6 +99,8 @@ def _axis_labels(result):
 
 def write_figures(results: dict, put, name: str) -> None:
     """Errors and torques of every run, and the singularity measure (Cartesian)."""
+    from ffsms_drake.scenarios import figures  # here: a sweep's workers import this module, never draw
+
     first = next(iter(results.values()))
     labels, ylabels = _axis_labels(first)
     m = len(labels)

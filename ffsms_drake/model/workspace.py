@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ffsms_drake.model.barycentric import a_coefficients, abcd
 from ffsms_drake.model.parameters import FFSMSParameters
@@ -106,6 +105,8 @@ class Workspace:
 
 
 def _branch_extrema(params, branch: int, n: int):
+    from scipy.optimize import minimize_scalar  # here: 0.1 s of import that a file robot's loop never needs
+
     q1 = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
     q2 = singular_q2(params, q1)[branch]
     R = barycenter_radius(params, q1, q2)

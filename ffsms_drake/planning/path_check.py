@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ffsms_drake.model.kinematics import (
     det_generalized_jacobian,
@@ -68,6 +67,8 @@ def predict_cartesian_path(params: FFSMSParameters, trajectory: QuinticTrajector
         qd = np.linalg.solve(jacobian(params, q, th0), xd)  # Eq. (4-15)
         D, Dq = momentum_terms(params, q)
         return np.concatenate([qd, [(h_cm - Dq @ qd) / D]])  # Eq. (2-28)
+
+    from scipy.integrate import solve_ivp  # here: 0.2 s of import that a file robot's loop never needs
 
     ts = np.linspace(0.0, t_final, n)
     sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([q0, [theta0]]), t_eval=ts, events=stop,

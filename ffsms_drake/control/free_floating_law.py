@@ -194,7 +194,7 @@ class FreeFloatingLaw:
 
 def is_finite(y) -> bool:
     """Whether every entry is finite (one NaN or inf makes the sum non-finite: one pass)."""
-    s = y.sum() if type(y) is np.ndarray else np.sum(y)  # the method: np.sum's dispatch costs 1.5 us a stage
+    s = np.add.reduce(y) if type(y) is np.ndarray else np.sum(y)  # np.sum's dispatch costs 1.5 us a stage
     return math.isfinite(float(s)) or bool(np.all(np.isfinite(y)))
 
 

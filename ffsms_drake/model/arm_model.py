@@ -33,6 +33,7 @@ import numpy as np
 
 
 _FLOAT = np.dtype(float)
+_add = np.add.reduce  # what ndarray.sum calls, without its wrapper (the torque laws' hot path)
 
 
 class ModelError(ValueError):
@@ -49,7 +50,7 @@ def check_vector(x, n: int, name: str) -> np.ndarray:
         except (TypeError, ValueError):
             raise ModelError(f"{name} must be {n} numbers, got {x!r}") from None
     # a finite sum proves every entry finite (one pass; the hot path of the torque laws)
-    if v.shape != (n,) or not (math.isfinite(float(v.sum())) or np.all(np.isfinite(v))):
+    if v.shape != (n,) or not (math.isfinite(float(_add(v))) or np.all(np.isfinite(v))):
         raise ModelError(f"{name} must be {n} finite numbers, got {x!r}")
     return v
 

@@ -423,7 +423,7 @@ class FreeFloatingModel(ArmModel):
             if key == self._last_dynamics[0]:
                 H, b = self._last_dynamics[1]
                 return H.copy(), b.copy()
-        _, (Mbq, Mqq), chol, Cv = self._dynamics_state(q, qdot, momentum, base_pose)
+        _, (Mbq, Mqq), chol, Cv = self._dynamics_state(q, qdot, momentum, base_pose, checked=True)
         B = np.empty((Mbq.shape[0], Mbq.shape[1] + 1))  # [M_bq, (C v)_b], as column_stack but cheaper
         B[:, :-1], B[:, -1] = Mbq, Cv[self._bvs]
         X = _cho_solve(chol, B)  # M_bb^-1 [M_bq, (C v)_b]
@@ -456,17 +456,21 @@ class FreeFloatingModel(ArmModel):
             plant.world_frame()).get_coeffs()
         return H, b, self._rows(J[:, self._av] - Jb @ X), self._rows(A_bias - Jb @ x_b)
 
-    def _dynamics_state(self, q, qdot, momentum, base_pose):
+    def _dynamics_state(self, q, qdot, momentum, base_pose, checked=False):
         """(context at (q, [v_b; q']), (M_bq, M_qq), Cholesky factor of M_bb, C v), v_b the base
         velocity of ``momentum``.
 
         The hot path of every torque law: positions once (M depends on q alone), velocities
         once, and M_bb (the whole system's locked inertia about the base, positive definite)
-        factored once for v_b, H* and b*.
+        factored once for v_b, H* and b*. ``checked``: q and q' are already n finite floats.
         """
-        qdot = _vector(qdot, self.n, "qdot")
+        if checked and base_pose is None:
+            x = self._x_at_origin.copy()
+            x[self._aqs] = q
+        else:
+            qdot, x = _vector(qdot, self.n, "qdot"), self._positions(q, base_pose)
         ctx = self._context
-        self._plant.SetPositions(ctx, self._positions(q, base_pose))
+        self._plant.SetPositions(ctx, x)
         Mbb, Mbq, Mqq = self._blocks(self._plant.CalcMassMatrix(ctx))
         chol, info = dpotrf(Mbb)  # LAPACK directly: numpy's solve costs 5 us of checks at 6 x 6
         if info != 0:

@@ -72,3 +72,23 @@ def test_simulate_sample_keeps_one_diagram_per_run():
     assert list(sweep_loop._cache.values()) == [loop]
     sweep_loop.simulate_sample(_cfg("planar4_joint", "pid", 0))
     assert len(sweep_loop._cache) == 2
+
+
+def test_a_robot_sweep_worker_imports_no_plotting_and_no_scipy_solvers():
+    """A worker's start is part of every sweep's time: running a robot sample (in a fresh
+    interpreter, as a spawned worker) imports neither matplotlib nor scipy.optimize /
+    scipy.integrate, which only the thesis arm's checks and the figures use (0.4 s a worker)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from ffsms_drake.scenarios.robot import scenario_path\n"
+        "from ffsms_drake.scenarios.sweep_executor import run_sample\n"
+        "row = run_sample({'id': 0, 'seed': 0, 'perturb': 'plant', 'plant': 'multibody', 't_final': 0.05,\n"
+        "                  'method': 'random', 'n_base': None, 'h_range': None, 'model_h': None,\n"
+        "                  'scenario': str(scenario_path('planar4_joint').resolve()), 'runs': ['pd_mpc']})\n"
+        "assert row['status'] == 'ok', row['error']\n"
+        "print(sorted(m for m in ('matplotlib', 'scipy.optimize', 'scipy.integrate') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout

@@ -11,6 +11,30 @@ the time is that of the sweep call, its worker processes' start and its report i
 same workers and horizon for both. Prints the medians, the ratio old / new, and whether the two
 sweeps' numbers (max |e|, final |e| per axis, max |tau| per joint of every sample and run) agree
 bit for bit.
+
+Measured (``--samples 50 --t-final 1 --workers 2 --repeats 3``, the 2-core machine shared with
+other jobs, old and new alternating in one run; numbers identical bit for bit each time):
+
+- at 9dc990e (one diagram per worker and run, ``sweep_loop.ReusedRobotLoop``): old 10.46 s, new
+  8.92 s, 1.17x;
+- now: old 10.34 s, new 7.27 s, 1.42x (a quiet spell); old 19.39 s, new 13.32 s, 1.46x (load ~4).
+
+Where the time went at 9dc990e (cProfile, process time and ``-X importtime`` of one worker's 25
+samples): a sample costs ~245 ms of CPU (PD 30-35, PID 40, PD + MPC 165-170 ms), all of it in
+``Simulator.AdvanceTo`` (its set-up, a Context, factors, checks and metrics, take ~1.5 ms a run).
+There the torque law (``FreeFloatingLaw.torque`` -> ``FreeFloatingModel.arm_dynamics``, ~17 us a
+call) is ~60 %: with it returning zeros the runs take 12, 17 and 65 ms (Drake's integrator and
+plant, the MPC's 1024 updates, the measured port of the per-step logs). The law runs 897 times a
+PD or PID run (128 RK5 steps x 6 stages + one per logged step end) and 4097 times a PD + MPC run
+(1024 RK3 steps x 3 + 1025), and each logged step end is the state of the next step's first stage.
+A worker's start was ~0.8 s (imports 0.7 s, of which matplotlib 0.2, scipy.integrate 0.2 and
+scipy.optimize 0.1 s that a robot's loop never uses; three diagram builds 0.08 s); the parent's
+checks take ~0.4 s before the pool starts and the report ~1.7 s after it (matplotlib 0.55 s, four
+figures 1.2 s). Now: ~200 ms a sample (``arm_dynamics`` keeps its last state's values, which serve
+1 in 4 PD + MPC calls and 1 in 7 PD/PID calls, and lost its fancy indexing and repeated checks) and
+imports of 0.33 s a worker. 2x would need the law's per-member cost out of Python (with a zero-cost
+law the sweep would take ~5 s, 2.1x): an ensemble of file robots evaluating N members per call, whose
+batched LAPACK and BLAS sums would no longer be bit for bit those of one member.
 """
 
 from __future__ import annotations

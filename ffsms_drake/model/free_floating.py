@@ -418,9 +418,12 @@ class FreeFloatingModel(ArmModel):
         q, qdot = _vector(q, self.n, "q"), _vector(qdot, self.n, "qdot")
         key = None
         if base_pose is None:
-            key = (q.tobytes(), qdot.tobytes(),
-                   None if momentum is None else np.asarray(momentum, dtype=float).tobytes())
-            if key == self._last_dynamics[0]:
+            try:
+                key = (q.tobytes(), qdot.tobytes(),
+                       None if momentum is None else np.asarray(momentum, dtype=float).tobytes())
+            except (TypeError, ValueError):  # not numbers: _momentum below names the argument
+                key = None
+            if key is not None and key == self._last_dynamics[0]:
                 H, b = self._last_dynamics[1]
                 return H.copy(), b.copy()
         _, (Mbq, Mqq), chol, Cv = self._dynamics_state(q, qdot, momentum, base_pose, checked=True)

@@ -303,6 +303,8 @@ def test_arm_dynamics_again_at_a_state_is_its_values_and_follows_momentum_and_in
     assert np.array_equal(H2, H_ref) and np.array_equal(b2, b_ref)
     _, b_h = m.arm_dynamics(q, qd, (0.0, 0.0, 5.0))
     assert np.array_equal(b_h, fresh.arm_dynamics(q, qd, (0.0, 0.0, 5.0))[1]) and not np.array_equal(b_h, b_ref)
+    with pytest.raises(ModelError, match="momentum"):  # not numbers: refused as before, by name
+        m.arm_dynamics(q, qd, "abc")
     m.arm_dynamics(q, qd)
     factors = {m.body_names[1]: 1.3}
     m.set_inertia_factors(factors)

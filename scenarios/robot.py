@@ -21,7 +21,6 @@ from ffsms_drake.common.yaml_config import ConfigError
 from ffsms_drake.diagrams.closed_loop import simulate
 from ffsms_drake.diagrams.controller_config import ControllerConfig, EstimatorConfig
 from ffsms_drake.diagrams.loop_start import file_model, loop_start
-from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.scenario import (  # SCENARIO_DIR: where the shipped robot scenarios are
     SCENARIO_DIR,
     ScenarioConfig,
@@ -185,6 +184,8 @@ def final_pose_errors(scenario: ScenarioConfig, results: dict) -> dict:
 
 def plan_figure(scenario: ScenarioConfig, put, t_final=None) -> None:
     """The plan's joint angles, base attitude and singularity measure against its margin."""
+    from ffsms_drake.scenarios import figures  # here: a sweep's workers never draw (no matplotlib import)
+
     path, name = planned_path_of(scenario, t_final), scenario.name
     n = path.q.shape[1]
     put(figures.grid_panels(path.t, {"plan": (path.t, np.column_stack([path.q, np.degrees(path.theta0)]))},
@@ -209,6 +210,8 @@ def _axis_labels(result):
 
 def write_figures(results: dict, put, name: str) -> None:
     """Errors and torques of every run, and the singularity measure (Cartesian)."""
+    from ffsms_drake.scenarios import figures  # here: a sweep's workers import this module, never draw
+
     first = next(iter(results.values()))
     labels, ylabels = _axis_labels(first)
     m = len(labels)

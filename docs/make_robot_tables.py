@@ -20,8 +20,8 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 BEGIN, END = "<!-- robot-tables:begin -->", "<!-- robot-tables:end -->"
 
 
-def _fmt(values) -> str:
-    return ", ".join("n/a" if v is None else f"{v:.3g}" for v in values)
+def _fmt(values, spec: str) -> str:
+    return ", ".join("n/a" if v is None else format(v, spec) for v in values)
 
 
 def _axes(metrics: dict) -> str:
@@ -35,8 +35,7 @@ def _table(title: str, metrics: dict, controllers: dict) -> list:
     lines = [f"**{title}** ({_axes(metrics)}; torques N m):", "",
              "| run | max \\|e\\| per axis | max \\|tau\\| per joint |", "|---|---|---|"]
     for run, m in controllers.items():
-        lines.append(f"| {run} | {_fmt(m['max_abs_error'][:len(m['max_abs_error']) // 2])} | "
-                     f"{_fmt(m['max_abs_torque'])} |")
+        lines.append(f"| {run} | {_fmt(m['max_abs_error'], '.3e')} | {_fmt(m['max_abs_torque'], '.3g')} |")
     return lines + [""]
 
 

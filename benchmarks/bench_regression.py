@@ -23,6 +23,13 @@ it 65f12b2 (96cf904 against 65f12b2 itself: 1.00-1.03). With the measurement as 
 plant (749aa97), new / old: MultibodyPlant 0.87 (Section 4.5 PID), 0.91 (PD + MPC), 0.90
 (S1 PID), 0.94 (S1 PD + MPC); analytic 0.97-0.99. Instructions inside AdvanceTo
 (``instructions.py``), the same cases: 0.88, 0.92, 0.91, 0.94 of fd0e3a9's.
+
+With the dynamic-singularity stop through the Simulator's monitor (issue #26 item 6: the Cartesian
+laws' shortfall integral and a Python monitor call at every step), ``instructions.py --scenario s1``
+against fd0e3a9, 2026-12-24: PID analytic 1.479e9 / 1.446e9 = 1.023, PD + MPC analytic 5.954e9 /
+5.723e9 = 1.040, PID MultibodyPlant 1.595e9 / 1.707e9 = 0.934, PD + MPC MultibodyPlant 6.503e9 /
+6.627e9 = 0.981 (Section 4.5 is joint space: no stop, unchanged). A witness function that
+isolated the crossing within the step took PD + MPC analytic to 1.069 and was left out.
 """
 
 from __future__ import annotations

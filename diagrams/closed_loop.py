@@ -337,12 +337,10 @@ def run_loop(diagram, handles, config: LoopConfig, start=None, *, on_simulator=N
 def _singularity_monitor(sim, law, config: LoopConfig) -> bool:
     """Install the dynamic-singularity stop of a Cartesian ``law`` (``systems.singularity_stop``) as
     the Simulator's monitor, after any monitor a caller set (which keeps priority); True when
-    installed. The witnesses isolate the crossing to the Context's accuracy, set here to the
-    integrator's (the integrator already uses that value; a fixed step ignores it)."""
+    installed."""
     if not getattr(law, "stops_at_singularity", False):
         return False
     ctx = sim.get_mutable_context()
-    ctx.SetAccuracy(config.simulator_config().accuracy)
     before = sim.get_monitor()
     law_ctx = law.GetMyContextFromRoot(ctx)  # the Simulator keeps this Context for the whole run
 

@@ -139,7 +139,7 @@ class EnsembleTorqueLaw(SingularityStop, LeafSystem):
 
     ``desired`` (9) shared; ``measured`` (14N); ``integral`` and ``u_mpc`` (3N); ``tau`` (3N).
     No state. A non-finite measurement raises FloatingPointError naming the member. In Cartesian
-    space ``singularity_measure`` (N) is each member's det J* (m^2, signed), with the witnesses and
+    space ``singularity_measure`` (N) is each member's det J* (m^2, signed), with the
     monitor status of ``singularity_stop.SingularityStop``: the run stops when any member's
     |det J*| falls below ``singularity_threshold``, the message naming the member.
 
@@ -223,7 +223,7 @@ class EnsembleTorqueLaw(SingularityStop, LeafSystem):
         with np.errstate(divide="ignore", invalid="ignore"):  # a member at det J* = 0 is zeroed below
             tau = model_based_torque(self._model, self.gains, self.space, d, list(y), z, u, jac=jac)
         below = rate > 0.0
-        if below.any():  # those members' stages the witness isolation cuts back (singularity_stop)
+        if below.any():  # those members' stages below the threshold: the run stops at this step's end
             tau = [np.where(below, 0.0, t) for t in tau]
         return np.concatenate(tau), rate
 
@@ -237,8 +237,8 @@ class EnsembleTorqueLaw(SingularityStop, LeafSystem):
     def _singularity_message(self, context, w):
         bad = np.abs(self.shortfall_port.Eval(context)) > SHORTFALL_TOLERANCE * self.singularity_threshold
         i = int(np.flatnonzero(bad)[0])
-        return self._member_error(context, f"dynamic singularity, |det J*| fell to {w[i]:.6g} m^2 (threshold "
-                                           f"{self.singularity_threshold:g} m^2)", bad)
+        return self._member_error(context, f"dynamic singularity, |det J*| went below {self.singularity_threshold:g} m^2 in the "
+                                           f"step ending here ({w[i]:.6g} m^2 now)", bad)
 
 
 class EnsembleLaguerreMPC(LeafSystem):

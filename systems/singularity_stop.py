@@ -13,24 +13,25 @@ A Cartesian law divides by its task Jacobian J*: near a dynamic singularity its 
   Integrator (C++; a DiscreteTimeIntegrator for a sampled law) turns it into the shortfall s,
   zero as long as every integrator stage is clear of the threshold, so it changes nothing else in
   a run until the measure dips below it;
-- one witness function on ``tolerance - max |s|`` makes the Simulator isolate, within a step, the
-  instant the first stage went below: at a fixed step the measure can dip and come back between
-  two step ends (planar4's path through the stretched arm at 1/128 s: manipulability 0.041 and
-  0.048 at two step ends, 0.032 at a stage between, threshold 0.035) or jump clean over
-  det J* = 0 (|det J*| 0.116 at one step end, 0.690 at the next on S1's path to
-  (-3.5, 2.5, 150 deg) at 1/128 s). The isolation needs the Context's accuracy
-  (``closed_loop.run_loop`` sets it);
 - :meth:`SingularityStop.singularity_status` is what the monitor calls at every step's end: a
-  ``ReachedTermination`` naming the time and configuration once s is above the tolerance.
+  ``ReachedTermination`` naming the time and configuration once s is above the tolerance, i.e. at
+  the end of the step in which an integrator stage first went below the threshold. A step end
+  alone would miss both failures seen at fixed steps: the measure dipping and coming back between
+  two step ends (planar4's path through the stretched arm at 1/128 s: manipulability 0.041 and
+  0.048 at two step ends, 0.032 at a stage between, threshold 0.035), and det J* jumping clean over
+  zero (|det J*| 0.116 at one step end, 0.690 at the next on S1's path to (-3.5, 2.5, 150 deg) at
+  1/128 s). A witness function isolating the crossing within the step was tried and left out: it
+  cost 3 % of Scenario 1's PD + MPC run (a Python call and a context copy at every step) for a
+  stop time finer than one step.
 
-While an integrator stage (of a step the isolation will cut back) is below the threshold the law
-outputs zero torque rather than 1 / det J*-sized values that would turn the step into NaN.
+While an integrator stage of that last step is below the threshold the law outputs zero torque
+rather than 1 / det J*-sized values that would turn the step into NaN.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, EventStatus, InputPortIndex, LeafSystem, WitnessFunctionDirection
+from pydrake.systems.framework import BasicVector, EventStatus, InputPortIndex, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, DiscreteTimeIntegrator, Integrator
 
 #: |s| (threshold x s) above which the stop fires: a dip of the whole threshold lasting 1e-12 s;
@@ -70,7 +71,7 @@ class SingularitySign(LeafSystem):
 
 
 class SingularityStop:
-    """Mixin for a Cartesian LeafSystem law: the stop's ports, witness and status.
+    """Mixin for a Cartesian LeafSystem law: the stop's ports and the monitor's status.
 
     The law calls :meth:`_declare_singularity_stop` in its constructor after its own ports and
     implements ``_torque_and_rate(context) -> (tau, rate)`` (a single law: a sequence of n floats and
@@ -82,7 +83,10 @@ class SingularityStop:
     ``tau_and_shortfall`` (n + k) and ``singularity_measure`` (k, signed).
     """
 
-    _singularity_witnesses: list = []
+    @property
+    def stops_at_singularity(self) -> bool:
+        """Whether this law has the stop (Cartesian space): ``closed_loop.run_loop`` installs the monitor."""
+        return getattr(self, "n_stop", 0) > 0
 
     def _declare_singularity_stop(self, n_tau: int, size: int) -> None:
         self.n_tau, self.n_stop = int(n_tau), int(size)
@@ -94,9 +98,6 @@ class SingularityStop:
         self.singularity_measure_port = self.DeclareVectorOutputPort(
             "singularity_measure", BasicVector(size), lambda c, o: o.SetFromVector(self._signed_measure(c)),
             prerequisites_of_calc=inputs)
-        tol = SHORTFALL_TOLERANCE * self.singularity_threshold
-        self._singularity_witnesses = [self.MakeWitnessFunction(
-            "singularity shortfall", WitnessFunctionDirection.kCrossesZero, lambda c: tol - self._worst_shortfall(c))]
 
     def _worst_shortfall(self, context) -> float:
         s = self.shortfall_port.Eval(context)
@@ -105,14 +106,6 @@ class SingularityStop:
     def _calc_tau_and_shortfall(self, context, output):
         tau, rate = self._torque_and_rate(context)
         output.SetFromVector(np.concatenate([tau, rate]) if self.n_stop > 1 else [*tau, rate])
-
-    def DoGetWitnessFunctions(self, context):
-        return self._singularity_witnesses
-
-    @property
-    def stops_at_singularity(self) -> bool:
-        """Whether this law has the stop (Cartesian space)."""
-        return bool(self._singularity_witnesses)
 
     def singularity_status(self, context) -> EventStatus:
         """``ReachedTermination`` with the stop's message once the shortfall at this law's ``context``

@@ -151,7 +151,7 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
 
     ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`; the pieces as
     :class:`CartesianController`. ``singularity_measure`` (1): det J* (m^2, signed), with the
-    witnesses and monitor status of ``singularity_stop.SingularityStop``. No state.
+    monitor status of ``singularity_stop.SingularityStop``. No state.
     """
 
     space = "cartesian"
@@ -169,7 +169,7 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
         jac = self._model.jacobian_star_and_dot(y[Q], y[QDOT])  # J*, J*', det J*: Eq. (2-37), Eq. (2-38)
         rate = shortfall_rate_one(self.singularity_threshold, v[-1], jac[2])  # sigma_0 is last in ``inputs``
         if rate > 0.0:
-            return (0.0, 0.0, 0.0), rate  # a stage the witness isolation cuts back (singularity_stop)
+            return (0.0, 0.0, 0.0), rate  # a stage below the threshold: the run stops at this step's end
         return model_based_torque(self._model, self.gains, "cartesian", d, y, z, u, jac=jac), rate  # Eq. (4-20)
 
     def _calc_tau(self, context, output):
@@ -182,8 +182,8 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
     def _singularity_message(self, context, w):
         y = self.inputs_port.Eval(context)[9:23]
         qd, m = np.degrees(y[Q]), Measured(y)
-        return (f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| fell to "
-                f"{w[0]:.6g} m^2 (threshold {self.singularity_threshold:g} m^2) at "
+        return (f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| went below "
+                f"{self.singularity_threshold:g} m^2 in the step ending here ({w[0]:.6g} m^2 now) at "
                 f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
                 f"end-effector ({m.x_E:.4f} m, {m.y_E:.4f} m, {np.degrees(m.theta_E):.3f} deg)")
 
@@ -212,7 +212,7 @@ class FreeFloatingTorqueLaw(LeafSystem):
     - ``tau`` (n): N m (N for a prismatic joint); ``error`` (2m): [e, e'].
 
     - ``singularity_measure`` (1): det J* (signed) for a square J*, else the manipulability,
-      with the witnesses and monitor status of ``singularity_stop.SingularityStop``: the run
+      with the monitor status of ``singularity_stop.SingularityStop``: the run
       stops when it falls below ``singularity_threshold``.
     """
 
@@ -289,7 +289,7 @@ class CartesianFreeFloatingTorqueLaw(SingularityStop, FreeFloatingTorqueLaw):
         try:
             tau = self.law.torque(*self._inputs(context), check=check)
         except BelowThreshold:
-            tau = np.zeros(self.law.n)  # a stage the witness isolation cuts back (singularity_stop)
+            tau = np.zeros(self.law.n)  # a stage below the threshold: the run stops at this step's end
         return tau, rate
 
     def _calc_tau(self, context, output):
@@ -300,8 +300,8 @@ class CartesianFreeFloatingTorqueLaw(SingularityStop, FreeFloatingTorqueLaw):
 
     def _singularity_message(self, context, w):
         q = self.measured_port.Eval(context)[self.law.layout.q]
-        return (f"dynamic singularity at t = {context.get_time():.6f} s: singularity measure fell to "
-                f"{w[0]:.6g} (threshold {self.singularity_threshold:g}) at q = "
+        return (f"dynamic singularity at t = {context.get_time():.6f} s: the singularity measure went below "
+                f"{self.singularity_threshold:g} in the step ending here ({w[0]:.6g} now) at q = "
                 f"{np.array2string(np.degrees(q), precision=3)} deg")
 
 

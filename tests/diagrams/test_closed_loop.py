@@ -105,24 +105,26 @@ def test_noise_same_seed_same_run():
     assert np.std(noise) == pytest.approx(1e-4, rel=0.1)
 
 
-def _stop_measure(err) -> float:
-    return float(re.search(r"\|det J\*\| fell to ([0-9.e+-]+) m\^2 \(threshold 0.1 m\^2\)", str(err.value)).group(1))
-
-
-@pytest.mark.parametrize("step", [None, 1.0 / 128.0])
-def test_target_through_singularity_stops_with_documented_error(step):
-    """The Simulator's monitor stops the run where |det J*| reaches the threshold (0.1 m^2), isolated
-    by the witnesses to well inside the last step. At a fixed 1/128 s step this path jumps clean over
-    det J* = 0 between two step ends (|det J*| 0.116, then 0.690): a check at step ends alone runs on
-    to NaN; the signed-det witness catches the crossing."""
+def _stop_time(step: float) -> float:
     tr = TrajectoryConfig(space="cartesian", start=[0.2675, 1.9220, 195.0], end=[-3.5, 2.5, 150.0])
     cfg = LoopConfig(plant="analytic", trajectory=tr, t_final=3.5)
-    if step is not None:
-        cfg.simulator = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step,
-                                        use_error_control=False, accuracy=1e-10)
-    with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s") as err:
+    cfg.simulator = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step,
+                                    use_error_control=False, accuracy=1e-10)
+    with pytest.raises(DynamicSingularityError, match=r"dynamic singularity at t = 3\.\d+ s: \|det J\*\| went "
+                       r"below 0.1 m\^2 in the step ending here") as err:
         simulate(cfg)
-    assert _stop_measure(err) == pytest.approx(0.1, rel=1e-3)  # isolated: not a stage's value far below
+    return float(re.search(r"at t = ([0-9.]+) s", str(err.value)).group(1))
+
+
+def test_target_through_singularity_stops_at_the_end_of_the_step_that_crossed():
+    """The Simulator's monitor stops the run at the end of the step in which an integrator stage first
+    went below the threshold (0.1 m^2). At a fixed 1/128 s step this path jumps clean over det J* = 0
+    between two step ends (|det J*| 0.116, then 0.690): a check at step ends alone runs on to NaN; the
+    shortfall integral with sigma_0 catches it. The crossing, located by a 32x finer step, lies in the
+    last step."""
+    t_coarse, t_fine = _stop_time(1.0 / 128.0), _stop_time(1.0 / 4096.0)
+    assert abs(t_coarse * 128 - round(t_coarse * 128)) < 1e-3  # a step end (printed to 1e-6 s)
+    assert 0.0 < t_coarse - t_fine < 1.0 / 128.0 + 1.0 / 4096.0
 
 
 def test_config_errors_name_the_key():

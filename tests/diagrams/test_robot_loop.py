@@ -111,11 +111,9 @@ def test_a_singular_path_stops_with_time_and_configuration():
     cfg.disturbance = []
     with pytest.raises(DynamicSingularityError, match=r"t = [0-9.]+ s.*q = \[") as err:
         simulate(cfg)
-    # the stop is isolated where the manipulability reaches the threshold, although at this fixed step
-    # it dips below it only between two step ends (seen by the integrator's stages: the shortfall state)
-    w, thr = map(float, re.search(r"measure fell to ([0-9.e+-]+) \(threshold ([0-9.e+-]+)\) at",
-                                  str(err.value)).groups())
-    assert w == pytest.approx(thr, rel=1e-3)  # the stage that dipped was at 0.032, 8 % below
+    # at this fixed step the manipulability dips below the threshold only between two step ends (0.041,
+    # 0.048; 0.032 at a stage between): the stages' shortfall stops the run at the step's end all the same
+    assert re.search(r"the singularity measure went below [0-9.e+-]+ in the step ending here", str(err.value))
 
 
 @pytest.mark.parametrize("change, fragment", [

@@ -133,7 +133,7 @@ def test_cartesian_controller_stops_at_singularity(nominal):
     shortfall.set_integral_value(sctx, [1e-9])
     status = law.singularity_status(law.GetMyContextFromRoot(ctx))
     assert status.severity() == status.Severity.kReachedTermination
-    assert re.search(r"t = 1.250000 s: \|det J\*\| fell to .* m\^2 \(threshold 0.1 m\^2\) at q = ", status.message())
+    assert re.search(r"t = 1.250000 s: \|det J\*\| went below 0.1 m\^2 in the step ending here \(.* m\^2 now\) at q = ", status.message())
     with pytest.raises(ValueError, match="singularity_threshold"):
         CartesianController(nominal, ControlGains.pd(), singularity_threshold=0.0)
 

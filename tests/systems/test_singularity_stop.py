@@ -46,8 +46,8 @@ def _stop_time(sampling: str) -> float:
 def test_a_sampled_law_stops_at_the_step_after_its_sample():
     """With ``controller.sampling: zoh`` the law, and its shortfall (a forward-Euler sum), are evaluated at
     the samples only: the run stops at the end of the step after the first sample below the threshold, a
-    sample instant itself, a few periods after the continuous law's isolated crossing (3.1723 s; the held
-    torque's path crosses a little later, between the samples at 3.1729 and 3.1738 s)."""
+    sample instant itself, a few periods after the continuous law's stop (at its 1/1024 s steps: 3.17285 s;
+    the held torque's path crosses a little later, between the samples at 3.1729 and 3.1738 s)."""
     dt = ControllerConfig().mpc.dt
     t_continuous, t_sampled = _stop_time("continuous"), _stop_time("zoh")
     assert abs(t_sampled / dt - round(t_sampled / dt)) < 1e-3  # a sample instant (printed to 1e-6 s)

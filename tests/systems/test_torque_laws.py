@@ -171,7 +171,7 @@ def test_dynamic_singularity_stops_the_cartesian_law(rng):
     sys.GetInputPort("shortfall").FixValue(ctx, [1e-9])
     status = sys.singularity_status(ctx)
     assert status.severity() == status.Severity.kReachedTermination
-    assert re.search(r"t = 2\.500000 s: singularity measure fell to .* \(threshold 0.1\) at q = ", status.message())
+    assert re.search(r"t = 2\.500000 s: the singularity measure went below 0.1 in the step ending here \(.* now\) at q = ", status.message())
     # the error output does not stop: only the torque needs J*^-1
     assert sys.GetOutputPort("error").Eval(ctx).shape == (6,)
     # at a regular posture the same system computes a torque, with a zero shortfall rate

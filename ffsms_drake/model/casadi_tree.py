@@ -1,0 +1,341 @@
+"""A robot file's floating-base dynamics as a CasADi expression graph (math only: numpy + casadi).
+
+The tree is read from a ``FreeFloatingModel``'s finalized plant (the same parse: its bodies,
+inertias, joint frames and axes, base and end-effector frame) and written in spatial algebra
+(Featherstone's Plucker vectors [angular; linear], all in one frame at its origin O):
+
+* kinematics with the base frame at O, unrotated: each body's pose, each arm joint's motion
+  subspace S_i ([a; p x a] revolute about the unit axis a through p, [0; a] prismatic), the base's
+  S_b (spatial: the identity on [w; v_B]; planar: the columns of (x', y', theta')),
+* the mass matrix by the composite rigid bodies: M_ij = S_i^T I^c_i S_j, I^c_i the inertia of
+  body i's subtree (zero unless one joint is the other's ancestor),
+* the bias C(q, v) v by recursive Newton-Euler at zero acceleration (no gravity in orbit):
+  A_i = A_parent + V_i x S_i q_i', f_i = I_i A_i + V_i x* I_i V_i, tau_i = S_i^T (f_i + its
+  children's), with the base's A_b = [0; -w x v_B] (its origin's acceleration zero, v' = 0),
+
+and the base eliminated as ``FreeFloatingModel.arm_dynamics`` does (Eq. (2-57), Eq. (2-56)):
+
+    v_b = M_bb^-1 (p_b - M_bq q'),  H* = M_qq - M_qb M_bb^-1 M_bq,  b* = (C v)_q - M_qb M_bb^-1 (C v)_b
+
+M_bb, the system's locked inertia at the base, is inverted through its Schur complement on the
+translational block (m 1): the system's rotational inertia about its CM, 1 x 1 (planar) or 3 x 3
+(spatial, a closed-form inverse), so the graph holds no general linear solve.
+
+Because H* and b* at zero momentum do not depend on the base pose, they are built with the base at
+O; the outputs rotate the same base-frame quantities by the base attitude.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ffsms_drake.model.arm_model import ModelError
+from ffsms_drake.model.casadi_functions import ArmFunctions
+from ffsms_drake.model.free_floating import BASE_JOINT, END_EFFECTOR_FRAME, FreeFloatingModel
+
+_MOVING = {"revolute": "revolute", "prismatic": "prismatic"}
+
+
+def _skew(a):
+    """[a]x, the cross-product matrix of a 3-vector (SX or numpy)."""
+    return ca.vertcat(ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0))
+
+
+def _crm(V):
+    """V x, the motion cross product of a spatial velocity [w; v] (6 x 6)."""
+    W, U = _skew(V[:3]), _skew(V[3:])
+    return ca.vertcat(ca.horzcat(W, ca.SX.zeros(3, 3)), ca.horzcat(U, W))
+
+
+def _crf(V):
+    """V x*, the force cross product (-(V x)^T)."""
+    return -_crm(V).T
+
+
+def _rotation_about(axis, angle):
+    """Rodrigues' rotation by ``angle`` about the unit ``axis`` (numpy 3)."""
+    K = ca.DM(_skew_np(axis))
+    return ca.DM.eye(3) + ca.sin(angle) * K + (1 - ca.cos(angle)) * (K @ K)
+
+
+def _skew_np(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def _quaternion_rotation(quat):
+    """R(quat) of [w, x, y, z], normalized inside (any nonzero quaternion)."""
+    w, x, y, z = (quat[i] for i in range(4))
+    s = 2 / (w * w + x * x + y * y + z * z)
+    return ca.vertcat(
+        ca.horzcat(1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)),
+        ca.horzcat(s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)),
+        ca.horzcat(s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)))
+
+
+class _Tree:
+    """The plant's tree as constants: bodies (mass, CM and rotational inertia about the origin, in
+    the body frame) and joints from the base outwards (parent, child, X_PF, X_MC, kind, axis)."""
+
+    def __init__(self, model: FreeFloatingModel, context):
+        plant = model.plant
+        base_joint = plant.GetJointByName(BASE_JOINT)
+        self.base = int(base_joint.child_body().index())
+        joints = [plant.get_joint(j) for j in plant.GetJointIndices() if j != base_joint.index()]
+        arm_index = {name: i for i, name in enumerate(model.joint_names)}
+        self.bodies = {}  # body index -> (m, c_B, I_Bo_B)
+        self.joints = []  # from the base outwards: every parent before its children
+        placed, pending = {self.base}, list(joints)
+        while pending:
+            ready = [j for j in pending if int(j.parent_body().index()) in placed]
+            if not ready:  # FreeFloatingModel already refused such a tree
+                raise ModelError(f"joint '{pending[0].name()}' is not connected to the base")
+            for j in ready:
+                self.joints.append(self._joint(j, arm_index))
+                placed.add(int(j.child_body().index()))
+                pending.remove(j)
+        for b in placed:
+            M = plant.get_body(_body_index(b)).CalcSpatialInertiaInBodyFrame(context)
+            self.bodies[b] = (M.get_mass(), ca.DM(M.get_com()),
+                              ca.DM(M.CalcRotationalInertia().CopyToFullMatrix3()))
+        self.mass = sum(m for m, _, _ in self.bodies.values())
+        ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
+        X = ee.GetFixedPoseInBodyFrame()
+        self.ee_body, self.ee_pose = int(ee.body().index()), (ca.DM(X.rotation().matrix()), ca.DM(X.translation()))
+        self.n = model.n
+
+    @staticmethod
+    def _joint(j, arm_index):
+        X_PF = j.frame_on_parent().GetFixedPoseInBodyFrame()
+        X_MC = j.frame_on_child().GetFixedPoseInBodyFrame().inverse()
+        kind = j.type_name()
+        if kind == "weld":
+            X_FM = j.X_FM()
+            fixed, axis = (ca.DM(X_FM.rotation().matrix()), ca.DM(X_FM.translation())), None
+        else:
+            fixed = None
+            axis = np.array(j.revolute_axis() if kind == "revolute" else j.translation_axis())
+        return dict(parent=int(j.parent_body().index()), child=int(j.child_body().index()),
+                    R_PF=ca.DM(X_PF.rotation().matrix()), p_PF=ca.DM(X_PF.translation()),
+                    R_MC=ca.DM(X_MC.rotation().matrix()), p_MC=ca.DM(X_MC.translation()), kind=kind, axis=axis,
+                    fixed=fixed, arm=arm_index.get(j.name()))
+
+
+def _body_index(i):
+    from pydrake.multibody.tree import BodyIndex
+
+    return BodyIndex(i)
+
+
+def _kinematics(tree: _Tree, q):
+    """Poses (R, p) of every body and each arm joint's S (6 x 1, Plucker at O), base at O."""
+    pose = {tree.base: (ca.SX.eye(3), ca.SX.zeros(3))}
+    S = [None] * tree.n
+    for j in tree.joints:
+        R_P, p_P = pose[j["parent"]]
+        R_F, p_F = R_P @ j["R_PF"], p_P + R_P @ j["p_PF"]
+        if j["kind"] == "weld":
+            R_FM, p_FM = j["fixed"]
+            R_M, p_M = R_F @ R_FM, p_F + R_F @ p_FM
+        else:
+            qi = q[j["arm"]]
+            a = R_F @ ca.DM(j["axis"])  # the axis in O's frame (Drake's axis is the same in F and M)
+            if j["kind"] == "revolute":
+                R_M, p_M = R_F @ _rotation_about(j["axis"], qi), p_F
+                S[j["arm"]] = ca.vertcat(a, ca.cross(p_F, a))
+            else:
+                R_M, p_M = R_F, p_F + a * qi
+                S[j["arm"]] = ca.vertcat(ca.SX.zeros(3), a)
+        pose[j["child"]] = (R_M @ j["R_MC"], p_M + R_M @ j["p_MC"])
+    return pose, S
+
+
+def _inertia_at_origin(body, R, p):
+    """The body's spatial inertia in Plucker coordinates at O (6 x 6), from its pose (R, p)."""
+    m, c_B, I_B = body
+    c = R @ c_B  # body origin to CM
+    r = p + c  # O to CM
+    I_cm = R @ I_B @ R.T + m * (_skew(c) @ _skew(c))  # rotational inertia about the CM
+    Sr = _skew(r)
+    return ca.vertcat(ca.horzcat(I_cm - m * (Sr @ Sr), m * Sr), ca.horzcat(-m * Sr, m * ca.SX.eye(3)))
+
+
+def _base_subspace(mode):
+    """S_b: the base's velocities (planar (x', y', theta'), spatial [w; v_B]) to its twist at O."""
+    if mode == "planar":
+        S = np.zeros((6, 3))
+        S[3, 0] = S[4, 1] = S[2, 2] = 1.0
+        return ca.DM(S), [0, 1], [2]
+    return ca.DM.eye(6), [3, 4, 5], [0, 1, 2]
+
+
+class _Graph:
+    """The tree's mass-matrix blocks, CM and per-body quantities at symbolic q (base at O)."""
+
+    def __init__(self, tree: _Tree, mode: str, q):
+        self.tree, self.mode, self.n = tree, mode, tree.n
+        self.pose, self.S = _kinematics(tree, q)
+        self.I = {b: _inertia_at_origin(tree.bodies[b], *self.pose[b]) for b in tree.bodies}
+        self.children = {b: [] for b in tree.bodies}
+        for j in tree.joints:
+            self.children[j["parent"]].append(j["child"])
+        self.arm_child = {j["arm"]: j["child"] for j in tree.joints if j["arm"] is not None}
+        # the arm joints on the path from the base to each body, innermost first
+        path = {tree.base: []}
+        for j in tree.joints:
+            path[j["child"]] = path[j["parent"]] + ([j["arm"]] if j["arm"] is not None else [])
+        self.path = path
+        self.Sb, self.t_rows, self.r_rows = _base_subspace(mode)
+        Ic = dict(self.I)  # composite inertias: every child before its parent
+        for j in reversed(tree.joints):
+            Ic[j["parent"]] = Ic[j["parent"]] + Ic[j["child"]]
+        n = self.n
+        Mqq = ca.SX.zeros(n, n)
+        Mbq = ca.SX.zeros(self.Sb.shape[1], n)
+        for i in range(n):
+            F = Ic[self.arm_child[i]] @ self.S[i]
+            Mbq[:, i] = self.Sb.T @ F
+            for k in path[self.arm_child[i]]:  # i itself and the arm joints inboard of it
+                Mqq[i, k] = Mqq[k, i] = ca.dot(self.S[k], F)
+        self.Mbb, self.Mbq, self.Mqq = self.Sb.T @ Ic[tree.base] @ self.Sb, Mbq, Mqq
+        self.p_cm = sum((tree.bodies[b][0] * (self.pose[b][1] + self.pose[b][0] @ tree.bodies[b][1])
+                         for b in tree.bodies), ca.SX.zeros(3)) / tree.mass
+
+    def solve_bb(self, B):
+        """M_bb^-1 B through the Schur complement of M_bb's translational block (m 1)."""
+        t, r, m = self.t_rows, self.r_rows, self.tree.mass
+        Mbb = self.Mbb
+        T = Mbb[r, t]  # rotational-translational coupling
+        Sc = Mbb[r, r] - (T @ T.T) / m  # the rotational inertia about the system CM
+        Br, Bt = B[r, :], B[t, :]
+        ur = _inverse(Sc) @ (Br - T @ Bt / m)
+        ut = (Bt - T.T @ ur) / m
+        X = ca.SX.zeros(B.shape[0], B.shape[1])
+        X[r, :], X[t, :] = ur, ut
+        return X
+
+    def base_momentum(self, L):
+        """p_b = S_b^T [h_O; P] of a momentum [h; P] about the system CM (6, base coordinates)."""
+        h_O = L[:3] + ca.cross(self.p_cm, L[3:])
+        return self.Sb.T @ ca.vertcat(h_O, L[3:])
+
+    def twists(self, v_b, qd):
+        """Each body's spatial velocity V (Plucker at O) and bias acceleration A (q'' = 0, v_b' = 0)."""
+        V0 = self.Sb @ v_b
+        V = {self.tree.base: V0}
+        A = {self.tree.base: ca.vertcat(ca.SX.zeros(3), -ca.cross(V0[:3], V0[3:]))}
+        for j in self.tree.joints:
+            p, c = j["parent"], j["child"]
+            if j["arm"] is None:
+                V[c], A[c] = V[p], A[p]
+            else:
+                vJ = self.S[j["arm"]] * qd[j["arm"]]
+                V[c] = V[p] + vJ
+                A[c] = A[p] + _crm(V[c]) @ vJ
+        return V, A
+
+    def bias(self, V, A):
+        """(C v)_b and (C v)_q by recursive Newton-Euler at zero acceleration."""
+        F = {b: self.I[b] @ A[b] + _crf(V[b]) @ (self.I[b] @ V[b]) for b in self.tree.bodies}
+        for j in reversed(self.tree.joints):
+            F[j["parent"]] = F[j["parent"]] + F[j["child"]]
+        Cq = ca.vertcat(*[ca.dot(self.S[i], F[self.arm_child[i]]) for i in range(self.n)])
+        return self.Sb.T @ F[self.tree.base], Cq
+
+
+def _inverse(S):
+    """The inverse of a 1 x 1 or 3 x 3 symmetric positive-definite SX matrix, in closed form."""
+    if S.shape == (1, 1):
+        return 1 / S
+    adj = ca.SX.zeros(3, 3)
+    for i in range(3):
+        for k in range(3):
+            r = [x for x in range(3) if x != k]
+            c = [x for x in range(3) if x != i]
+            adj[i, k] = (-1) ** (i + k) * (S[r[0], c[0]] * S[r[1], c[1]] - S[r[0], c[1]] * S[r[1], c[0]])
+    det = S[0, 0] * adj[0, 0] + S[0, 1] * adj[1, 0] + S[0, 2] * adj[2, 0]
+    return adj / det
+
+
+def _momentum6(model: FreeFloatingModel, momentum):
+    """[h; P] (6, numpy) from the model's form of the momentum (``FreeFloatingModel``)."""
+    return model._momentum(momentum)
+
+
+def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> ArmFunctions:
+    """The model's reduced dynamics and end-effector output as CasADi SX Functions.
+
+    Args:
+        model: a FreeFloatingModel (planar or spatial, any tree it accepts).
+        momentum: the system's momentum about its CM in the world frame, in the model's form
+            (planar (P_x, P_y, h_z) or h_z; spatial [h; P]); default zero. The dynamics take it
+            with the base unrotated, as ``FreeFloatingModel.arm_dynamics`` without a base pose
+            (at zero momentum H* and b* do not depend on the base pose).
+        context: a context of ``model.plant`` whose link inertias to use; default the model's
+            own (its inertia factors included).
+
+    Returns:
+        ArmFunctions: ``dynamics`` (q, q') -> (H*, b*) (Eq. (2-57), Eq. (2-56)) and ``output``
+        (q, q', base) -> (x, x'), world frame, the system CM at the origin (Eq. (2-8)):
+
+        * planar: base = [theta0, theta0']; x = [x_E, y_E, theta_E] (theta_E = theta0 +
+          sum s_i q_i + c, winding kept, as ``FreeFloatingModel.theta_E``), x' = [x_E', y_E',
+          theta_E']. The base turns at the given theta0' and translates so that the linear
+          momentum is the given one; with theta0' from momentum conservation
+          (``base_velocity``) x' is the end-effector's velocity of the free-floating system.
+        * spatial: base = the base quaternion [w, x, y, z] (normalized inside); x = [p_E;
+          vec(R_E)] (vec stacks R_E's columns), x' = [v_E; omega_E], the end-effector point's
+          velocity and angular velocity; the base moves at the velocity that carries the
+          momentum (``base_velocity``).
+    """
+    ctx = model._context if context is None else context
+    tree, mode, n = _Tree(model, ctx), model.mode, model.n
+    q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    L = _momentum6(model, momentum)
+    g = _Graph(tree, mode, q)
+
+    def dynamics_at(L_base, base_rate=None):
+        p_b = g.base_momentum(ca.DM(L_base) if not isinstance(L_base, ca.SX) else L_base)
+        if base_rate is None:  # Eq. (2-28) in general
+            v_b = g.solve_bb(p_b - g.Mbq @ qd)
+        else:  # planar: theta0' given, the translation from the linear momentum's rows
+            t = g.t_rows
+            v_t = (p_b[t] - g.Mbb[t, 2] * base_rate - g.Mbq[t, :] @ qd) / tree.mass
+            v_b = ca.vertcat(v_t, base_rate)
+        V, A = g.twists(v_b, qd)
+        Cb, Cq = g.bias(V, A)
+        X = g.solve_bb(ca.horzcat(g.Mbq, Cb))
+        H = g.Mqq - g.Mbq.T @ X[:, :n]  # Eq. (2-57)
+        b = Cq - g.Mbq.T @ X[:, n]  # Eq. (2-56)
+        return H, b, V
+
+    H, b, _ = dynamics_at(L)
+    dynamics = ca.Function("tree_dynamics", [q, qd], [ca.cse(H), ca.cse(b)], ["q", "qd"], ["H", "b"])
+
+    # the output: base-frame quantities (base at O, unrotated), then the base attitude applied
+    R_e, p_e = tree.ee_pose
+    R_L, p_L = g.pose[tree.ee_body]
+    R_E, p_E = R_L @ R_e, p_L + R_L @ p_e
+    if mode == "planar":
+        base = ca.SX.sym("base", 2)
+        c, s = ca.cos(base[0]), ca.sin(base[0])
+        R0 = ca.vertcat(ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0), ca.horzcat(0, 0, 1))
+        rate = base[1]
+    else:
+        base = ca.SX.sym("base", 4)
+        R0, rate = _quaternion_rotation(base), None
+    L_base = ca.vertcat(R0.T @ L[:3], R0.T @ L[3:])  # the momentum in the base's frame
+    _, _, V = dynamics_at(L_base, rate)
+    w = V[tree.ee_body][:3]
+    v_E = V[tree.ee_body][3:] + ca.cross(w, p_E)  # the point's velocity from the twist at O
+    p_W, v_W, w_W = R0 @ (p_E - g.p_cm), R0 @ v_E, R0 @ w
+    if mode == "planar":
+        theta_E = base[0] + ca.dot(ca.DM(model._axis_signs), q) + model._theta_offset
+        x, xd = ca.vertcat(p_W[:2], theta_E), ca.vertcat(v_W[:2], w_W[2])
+    else:
+        x, xd = ca.vertcat(p_W, ca.reshape(R0 @ R_E, 9, 1)), ca.vertcat(v_W, w_W)
+    output = ca.Function("tree_output", [q, qd, base], [ca.cse(x), ca.cse(xd)], ["q", "qd", "base"], ["x", "xd"])
+    return ArmFunctions(n=n, dynamics=dynamics, output=output)
+
+
+__all__ = ["tree_functions"]

@@ -29,12 +29,11 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+from pydrake.multibody.tree import BodyIndex
 
 from ffsms_drake.model.arm_model import ModelError
 from ffsms_drake.model.casadi_functions import ArmFunctions
 from ffsms_drake.model.free_floating import BASE_JOINT, END_EFFECTOR_FRAME, FreeFloatingModel
-
-_MOVING = {"revolute": "revolute", "prismatic": "prismatic"}
 
 
 def _skew(a):
@@ -95,7 +94,7 @@ class _Tree:
                 placed.add(int(j.child_body().index()))
                 pending.remove(j)
         for b in placed:
-            M = plant.get_body(_body_index(b)).CalcSpatialInertiaInBodyFrame(context)
+            M = plant.get_body(BodyIndex(b)).CalcSpatialInertiaInBodyFrame(context)
             self.bodies[b] = (M.get_mass(), ca.DM(M.get_com()),
                               ca.DM(M.CalcRotationalInertia().CopyToFullMatrix3()))
         self.mass = sum(m for m, _, _ in self.bodies.values())
@@ -119,12 +118,6 @@ class _Tree:
                     R_PF=ca.DM(X_PF.rotation().matrix()), p_PF=ca.DM(X_PF.translation()),
                     R_MC=ca.DM(X_MC.rotation().matrix()), p_MC=ca.DM(X_MC.translation()), kind=kind, axis=axis,
                     fixed=fixed, arm=arm_index.get(j.name()))
-
-
-def _body_index(i):
-    from pydrake.multibody.tree import BodyIndex
-
-    return BodyIndex(i)
 
 
 def _kinematics(tree: _Tree, q):
@@ -257,11 +250,6 @@ def _inverse(S):
     return adj / det
 
 
-def _momentum6(model: FreeFloatingModel, momentum):
-    """[h; P] (6, numpy) from the model's form of the momentum (``FreeFloatingModel``)."""
-    return model._momentum(momentum)
-
-
 def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> ArmFunctions:
     """The model's reduced dynamics and end-effector output as CasADi SX Functions.
 
@@ -291,7 +279,7 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
     ctx = model._context if context is None else context
     tree, mode, n = _Tree(model, ctx), model.mode, model.n
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
-    L = _momentum6(model, momentum)
+    L = model._momentum(momentum)  # [h; P], refused by name as the model refuses it
     g = _Graph(tree, mode, q)
 
     def dynamics_at(L_base, base_rate=None):

@@ -2,17 +2,21 @@
 against ``FreeFloatingModel.arm_dynamics`` (MultibodyPlant), and the rates' Jacobian through the
 graph against the AutoDiffXd plant (``FreeFloatingAutoDiff``), per state, medians side by side.
 
-    python benchmarks/bench_casadi_tree.py [--robot spatial7|planar4] [--states 200] [--repeats 7]
+    python benchmarks/bench_casadi_tree.py [--robot spatial7|planar4] [--states 200] [--repeats 7] [--c]
 
 Rows: the Python call of each (numpy in and out), and the graph's own cost inside a larger graph
 (an OCP), measured as one call of the Function mapped over every state, divided by the states.
-Every call sees a new state (the model's one-state cache never hits).
+Every call sees a new state (the model's one-state cache never hits). ``--c`` adds the same two
+Functions generated as C and compiled (gcc -O1, about 10 s), skipped with a note without a compiler.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -48,11 +52,22 @@ def mapped(f, args, repeats):
     return statistics.median(ts[1:])
 
 
+def compiled(f, directory):
+    """``f`` generated as C, compiled to a shared library in ``directory`` and loaded."""
+    src = Path(directory) / f"{f.name()}.c"
+    f.generate(str(src.name), {"with_header": False})
+    shutil.move(src.name, src)
+    lib = src.with_suffix(".so")
+    subprocess.run(["gcc", "-O1", "-shared", "-fPIC", str(src), "-o", str(lib)], check=True)
+    return ca.external(f.name(), str(lib))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--robot", default="spatial7", choices=["spatial7", "planar4"])
     ap.add_argument("--states", type=int, default=200)
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--c", action="store_true", help="also time the Functions generated as C")
     args = ap.parse_args(argv)
     mode = "planar" if args.robot == "planar4" else "spatial"
     model = FreeFloatingModel.from_file(ROBOTS / f"{args.robot}.urdf", mode=mode)
@@ -71,24 +86,37 @@ def main(argv=None):
     jac = ca.Function("rates_jacobian", [x, tau], [qdd, ca.jacobian(qdd, x)])
     ad = FreeFloatingAutoDiff(model, with_attitude=False)
 
-    rows = [
-        ("(H*, b*), Python call",
-         per_state(lambda q, qd, _: model.arm_dynamics(q, qd), states, args.repeats),
+    names = ["(H*, b*)", "q'' and d q''/d(q, q')"]
+    calls = [
+        (per_state(lambda q, qd, _: model.arm_dynamics(q, qd), states, args.repeats),
          per_state(lambda q, qd, _: fns.dynamics(q, qd), states, args.repeats)),
-        ("q'' and d q''/d(q, q'), Python call",
-         per_state(lambda q, qd, u: ad.rates(Dual.seed(np.concatenate([q, qd])), Dual.constant(u, 2 * n)),
+        (per_state(lambda q, qd, u: ad.rates(Dual.seed(np.concatenate([q, qd])), Dual.constant(u, 2 * n)),
                    states, args.repeats),
          per_state(lambda q, qd, u: jac(np.concatenate([q, qd]), u), states, args.repeats)),
     ]
     Q, QD, U = (np.column_stack([s[i] for s in states]) for i in range(3))
-    in_graph = [mapped(fns.dynamics, [Q, QD], args.repeats), mapped(jac, [np.vstack([Q, QD]), U], args.repeats)]
+    inputs = [[Q, QD], [np.vstack([Q, QD]), U]]
+    in_graph = [mapped(f, a, args.repeats) for f, a in zip((fns.dynamics, jac), inputs)]
+    in_c, note = [None, None], ""
+    if args.c and shutil.which("gcc") is None:
+        note = "generated C: skipped (no gcc on the PATH)"
+    elif args.c:
+        with tempfile.TemporaryDirectory() as d:
+            lib = [compiled(f, d) for f in (fns.dynamics, jac)]
+            in_c = [mapped(f, a, args.repeats) for f, a in zip(lib, inputs)]
+            gap = np.abs(np.array(lib[1].map(Q.shape[1])(*inputs[1])[1])
+                         - np.array(jac.map(Q.shape[1])(*inputs[1])[1])).max()
+        note = f"generated C against the interpreted graph: largest Jacobian difference {gap:.1e}"
 
     print(f"{args.robot} ({mode}, n = {n}): {args.states} states, medians of {args.repeats} passes; "
           f"graph built in {build * 1e3:.0f} ms, (H*, b*) {fns.dynamics.n_instructions()} instructions")
-    print(f"{'':40s} {'Drake':>10s} {'CasADi':>10s} {'ratio':>7s} {'in a graph':>11s}")
-    for (name, drake, cas), inner in zip(rows, in_graph):
-        print(f"{name:40s} {drake * 1e6:8.1f} us {cas * 1e6:8.1f} us {drake / cas:6.1f}x {inner * 1e6:8.1f} us")
-
+    print("time per state, us (ratio: Drake's Python call / this)")
+    print(f"{'':24s} {'Drake call':>12s} {'CasADi call':>18s} {'CasADi in a graph':>18s} {'C in a graph':>18s}")
+    for name, (drake, cas), inner, c in zip(names, calls, in_graph, in_c):
+        cells = [f"{t * 1e6:8.1f} ({drake / t:5.1f}x)" if t else f"{'-':>16s}" for t in (cas, inner, c)]
+        print(f"{name:24s} {drake * 1e6:12.1f} " + " ".join(f"{x:>18s}" for x in cells))
+    if note:
+        print(note)
 
 if __name__ == "__main__":
     main()

@@ -41,15 +41,39 @@ def _skew(a):
     return ca.vertcat(ca.horzcat(0, -a[2], a[1]), ca.horzcat(a[2], 0, -a[0]), ca.horzcat(-a[1], a[0], 0))
 
 
-def _crm(V):
-    """V x, the motion cross product of a spatial velocity [w; v] (6 x 6)."""
-    W, U = _skew(V[:3]), _skew(V[3:])
-    return ca.vertcat(ca.horzcat(W, ca.SX.zeros(3, 3)), ca.horzcat(U, W))
+def _cross_motion(V, U):
+    """V x U, the motion cross product of spatial velocities [w; v] (6)."""
+    w, v = V[:3], V[3:]
+    return ca.vertcat(ca.cross(w, U[:3]), ca.cross(w, U[3:]) + ca.cross(v, U[:3]))
 
 
-def _crf(V):
-    """V x*, the force cross product (-(V x)^T)."""
-    return -_crm(V).T
+def _cross_force(V, F):
+    """V x* F, the force cross product of a spatial velocity [w; v] and a force [n; f] (6)."""
+    w, v = V[:3], V[3:]
+    return ca.vertcat(ca.cross(w, F[:3]) + ca.cross(v, F[3:]), ca.cross(w, F[3:]))
+
+
+class _Inertia:
+    """A spatial inertia at O by its parameters: mass m (kg), first moment h = m r_CM (kg m) and
+    rotational inertia J about O (3 x 3, kg m^2); the 6 x 6 [[J, [h]x], [-[h]x, m 1]] never formed
+    but for the base, so a composite costs 10 sums and I V a dozen products."""
+
+    __slots__ = ("m", "h", "J")
+
+    def __init__(self, m, h, J):
+        self.m, self.h, self.J = m, h, J
+
+    def __add__(self, o):
+        return _Inertia(self.m + o.m, self.h + o.h, self.J + o.J)
+
+    def times(self, V):
+        """I V: the momentum [J w + h x v; m v - h x w] of the spatial velocity V = [w; v]."""
+        w, v = V[:3], V[3:]
+        return ca.vertcat(self.J @ w + ca.cross(self.h, v), self.m * v - ca.cross(self.h, w))
+
+    def matrix(self):
+        Sh = _skew(self.h)
+        return ca.vertcat(ca.horzcat(self.J, Sh), ca.horzcat(-Sh, self.m * ca.SX.eye(3)))
 
 
 def _rotation_about(axis, angle):
@@ -95,8 +119,10 @@ class _Tree:
                 pending.remove(j)
         for b in placed:
             M = plant.get_body(BodyIndex(b)).CalcSpatialInertiaInBodyFrame(context)
-            self.bodies[b] = (M.get_mass(), ca.DM(M.get_com()),
-                              ca.DM(M.CalcRotationalInertia().CopyToFullMatrix3()))
+            c = np.array(M.get_com())
+            # about the CM, constant in the body frame: I_Bo + m [c]x^2 (the parallel-axis shift)
+            I_cm = M.CalcRotationalInertia().CopyToFullMatrix3() + M.get_mass() * _skew_np(c) @ _skew_np(c)
+            self.bodies[b] = (M.get_mass(), ca.DM(c), ca.DM(I_cm))
         self.mass = sum(m for m, _, _ in self.bodies.values())
         ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
         X = ee.GetFixedPoseInBodyFrame()
@@ -144,13 +170,17 @@ def _kinematics(tree: _Tree, q):
 
 
 def _inertia_at_origin(body, R, p):
-    """The body's spatial inertia in Plucker coordinates at O (6 x 6), from its pose (R, p)."""
-    m, c_B, I_B = body
-    c = R @ c_B  # body origin to CM
-    r = p + c  # O to CM
-    I_cm = R @ I_B @ R.T + m * (_skew(c) @ _skew(c))  # rotational inertia about the CM
-    Sr = _skew(r)
-    return ca.vertcat(ca.horzcat(I_cm - m * (Sr @ Sr), m * Sr), ca.horzcat(-m * Sr, m * ca.SX.eye(3)))
+    """The body's spatial inertia at O from its pose (R, p): J = R I_cm R^T + m (|r|^2 1 - r r^T)."""
+    m, c_B, I_cm_B = body
+    r = p + R @ c_B  # O to the body's CM
+    A = R @ I_cm_B
+    J = ca.SX.zeros(3, 3)
+    rr = ca.dot(r, r)
+    for i in range(3):
+        for k in range(i, 3):  # symmetric: the upper triangle, mirrored
+            J[i, k] = ca.dot(A[i, :].T, R[k, :].T) + m * ((rr if i == k else 0) - r[i] * r[k])
+            J[k, i] = J[i, k]
+    return _Inertia(m, m * r, J)
 
 
 def _base_subspace(mode):
@@ -186,13 +216,12 @@ class _Graph:
         Mqq = ca.SX.zeros(n, n)
         Mbq = ca.SX.zeros(self.Sb.shape[1], n)
         for i in range(n):
-            F = Ic[self.arm_child[i]] @ self.S[i]
+            F = Ic[self.arm_child[i]].times(self.S[i])
             Mbq[:, i] = self.Sb.T @ F
             for k in path[self.arm_child[i]]:  # i itself and the arm joints inboard of it
                 Mqq[i, k] = Mqq[k, i] = ca.dot(self.S[k], F)
-        self.Mbb, self.Mbq, self.Mqq = self.Sb.T @ Ic[tree.base] @ self.Sb, Mbq, Mqq
-        self.p_cm = sum((tree.bodies[b][0] * (self.pose[b][1] + self.pose[b][0] @ tree.bodies[b][1])
-                         for b in tree.bodies), ca.SX.zeros(3)) / tree.mass
+        self.Mbb, self.Mbq, self.Mqq = self.Sb.T @ Ic[tree.base].matrix() @ self.Sb, Mbq, Mqq
+        self.p_cm = Ic[tree.base].h / tree.mass
 
     def solve_bb(self, B):
         """M_bb^-1 B through the Schur complement of M_bb's translational block (m 1)."""
@@ -224,12 +253,12 @@ class _Graph:
             else:
                 vJ = self.S[j["arm"]] * qd[j["arm"]]
                 V[c] = V[p] + vJ
-                A[c] = A[p] + _crm(V[c]) @ vJ
+                A[c] = A[p] + _cross_motion(V[c], vJ)
         return V, A
 
     def bias(self, V, A):
         """(C v)_b and (C v)_q by recursive Newton-Euler at zero acceleration."""
-        F = {b: self.I[b] @ A[b] + _crf(V[b]) @ (self.I[b] @ V[b]) for b in self.tree.bodies}
+        F = {b: self.I[b].times(A[b]) + _cross_force(V[b], self.I[b].times(V[b])) for b in self.tree.bodies}
         for j in reversed(self.tree.joints):
             F[j["parent"]] = F[j["parent"]] + F[j["child"]]
         Cq = ca.vertcat(*[ca.dot(self.S[i], F[self.arm_child[i]]) for i in range(self.n)])
@@ -282,22 +311,27 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
     L = model._momentum(momentum)  # [h; P], refused by name as the model refuses it
     g = _Graph(tree, mode, q)
 
+    X = g.solve_bb(g.Mbq)  # M_bb^-1 M_bq, once for v_b, H* and b*
+    H = ca.SX.zeros(n, n)
+    for i in range(n):  # Eq. (2-57), symmetric: the upper triangle, mirrored
+        for k in range(i, n):
+            H[i, k] = g.Mqq[i, k] - ca.dot(g.Mbq[:, i], X[:, k])
+            H[k, i] = H[i, k]
+
     def dynamics_at(L_base, base_rate=None):
+        free = isinstance(L_base, ca.SX) or np.any(L_base)
         p_b = g.base_momentum(ca.DM(L_base) if not isinstance(L_base, ca.SX) else L_base)
         if base_rate is None:  # Eq. (2-28) in general
-            v_b = g.solve_bb(p_b - g.Mbq @ qd)
+            v_b = (g.solve_bb(p_b) if free else 0) - X @ qd
         else:  # planar: theta0' given, the translation from the linear momentum's rows
             t = g.t_rows
             v_t = (p_b[t] - g.Mbb[t, 2] * base_rate - g.Mbq[t, :] @ qd) / tree.mass
             v_b = ca.vertcat(v_t, base_rate)
         V, A = g.twists(v_b, qd)
         Cb, Cq = g.bias(V, A)
-        X = g.solve_bb(ca.horzcat(g.Mbq, Cb))
-        H = g.Mqq - g.Mbq.T @ X[:, :n]  # Eq. (2-57)
-        b = Cq - g.Mbq.T @ X[:, n]  # Eq. (2-56)
-        return H, b, V
+        return Cq - X.T @ Cb, V  # Eq. (2-56): M_qb M_bb^-1 = X^T, M_bb symmetric
 
-    H, b, _ = dynamics_at(L)
+    b, _ = dynamics_at(L)
     dynamics = ca.Function("tree_dynamics", [q, qd], [ca.cse(H), ca.cse(b)], ["q", "qd"], ["H", "b"])
 
     # the output: base-frame quantities (base at O, unrotated), then the base attitude applied
@@ -313,7 +347,7 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
         base = ca.SX.sym("base", 4)
         R0, rate = _quaternion_rotation(base), None
     L_base = ca.vertcat(R0.T @ L[:3], R0.T @ L[3:])  # the momentum in the base's frame
-    _, _, V = dynamics_at(L_base, rate)
+    _, V = dynamics_at(L_base, rate)
     w = V[tree.ee_body][:3]
     v_E = V[tree.ee_body][3:] + ca.cross(w, p_E)  # the point's velocity from the twist at O
     p_W, v_W, w_W = R0 @ (p_E - g.p_cm), R0 @ v_E, R0 @ w

@@ -2,15 +2,17 @@
 
 The tree is read from a ``FreeFloatingModel``'s finalized plant (the same parse: its bodies,
 inertias, joint frames and axes, base and end-effector frame) and written in spatial algebra
-(Featherstone's Plucker vectors [angular; linear], all in one frame at its origin O):
+(Featherstone's Plucker vectors [angular; linear]), each body's quantities in its own frame at
+its origin, where its inertia (m, h = m c, J) and its joint's motion subspace S_i ([a; p x a]
+revolute about the unit axis a through p, [0; a] prismatic) are constants; the joint transforms
+(E, r) (the child's rotation from its parent and its origin in the parent) carry the rest:
 
-* kinematics with the base frame at O, unrotated: each body's pose, each arm joint's motion
-  subspace S_i ([a; p x a] revolute about the unit axis a through p, [0; a] prismatic), the base's
-  S_b (spatial: the identity on [w; v_B]; planar: the columns of (x', y', theta')),
-* the mass matrix by the composite rigid bodies: M_ij = S_i^T I^c_i S_j, I^c_i the inertia of
-  body i's subtree (zero unless one joint is the other's ancestor),
+* the base frame at the origin O, unrotated; its velocities v_b enter by S_b (spatial: the
+  identity on [w; v_B]; planar: the columns of (x', y', theta')),
+* the mass matrix by the composite rigid bodies: M_ij = S_j^T I^c_i S_i, I^c_i the inertia of
+  body i's subtree, the force I^c_i S_i carried inwards to each joint j of its path (zero off it),
 * the bias C(q, v) v by recursive Newton-Euler at zero acceleration (no gravity in orbit):
-  A_i = A_parent + V_i x S_i q_i', f_i = I_i A_i + V_i x* I_i V_i, tau_i = S_i^T (f_i + its
+  A_i = X_i A_parent + V_i x S_i q_i', f_i = I_i A_i + V_i x* I_i V_i, tau_i = S_i^T (f_i + its
   children's), with the base's A_b = [0; -w x v_B] (its origin's acceleration zero, v' = 0),
 
 and the base eliminated as ``FreeFloatingModel.arm_dynamics`` does (Eq. (2-57), Eq. (2-56)):
@@ -106,7 +108,7 @@ class _Tree:
         self.base = int(base_joint.child_body().index())
         joints = [plant.get_joint(j) for j in plant.GetJointIndices() if j != base_joint.index()]
         arm_index = {name: i for i, name in enumerate(model.joint_names)}
-        self.bodies = {}  # body index -> (m, c_B, I_Bo_B)
+        self.bodies = {}  # body index -> (m kg, CM in the body frame m, inertia about its origin kg m^2)
         self.joints = []  # from the base outwards: every parent before its children
         placed, pending = {self.base}, list(joints)
         while pending:
@@ -119,10 +121,8 @@ class _Tree:
                 pending.remove(j)
         for b in placed:
             M = plant.get_body(BodyIndex(b)).CalcSpatialInertiaInBodyFrame(context)
-            c = np.array(M.get_com())
-            # about the CM, constant in the body frame: I_Bo + m [c]x^2 (the parallel-axis shift)
-            I_cm = M.CalcRotationalInertia().CopyToFullMatrix3() + M.get_mass() * _skew_np(c) @ _skew_np(c)
-            self.bodies[b] = (M.get_mass(), ca.DM(c), ca.DM(I_cm))
+            self.bodies[b] = (M.get_mass(), ca.DM(M.get_com()),
+                              ca.DM(M.CalcRotationalInertia().CopyToFullMatrix3()))
         self.mass = sum(m for m, _, _ in self.bodies.values())
         ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
         X = ee.GetFixedPoseInBodyFrame()
@@ -146,41 +146,53 @@ class _Tree:
                     fixed=fixed, arm=arm_index.get(j.name()))
 
 
-def _kinematics(tree: _Tree, q):
-    """Poses (R, p) of every body and each arm joint's S (6 x 1, Plucker at O), base at O."""
-    pose = {tree.base: (ca.SX.eye(3), ca.SX.zeros(3))}
-    S = [None] * tree.n
-    for j in tree.joints:
-        R_P, p_P = pose[j["parent"]]
-        R_F, p_F = R_P @ j["R_PF"], p_P + R_P @ j["p_PF"]
-        if j["kind"] == "weld":
-            R_FM, p_FM = j["fixed"]
-            R_M, p_M = R_F @ R_FM, p_F + R_F @ p_FM
+def _joint_transform(j, q):
+    """(E, r, S) of a joint at q: E turns the parent's coordinates into the child's, r is the
+    child's origin in the parent's coordinates, S the motion subspace in the child's (None if fixed)."""
+    R_MC, p_MC = j["R_MC"], j["p_MC"]
+    S = None
+    if j["kind"] == "weld":
+        R_FM, p_FM = j["fixed"]
+    elif j["kind"] == "revolute":
+        R_FM, p_FM = _rotation_about(j["axis"], q[j["arm"]]), ca.DM.zeros(3)
+    else:
+        R_FM, p_FM = ca.DM.eye(3), ca.DM(j["axis"]) * q[j["arm"]]
+    R_PC = j["R_PF"] @ R_FM @ R_MC
+    r = j["p_PF"] + j["R_PF"] @ (p_FM + R_FM @ p_MC)
+    if j["kind"] != "weld":  # constant in the child's frame: the axis through the joint origin
+        a_C = R_MC.T @ ca.DM(j["axis"])  # Drake's axis is the same in F and M
+        if j["kind"] == "revolute":
+            S = ca.DM(ca.vertcat(a_C, ca.cross(-R_MC.T @ p_MC, a_C)))
         else:
-            qi = q[j["arm"]]
-            a = R_F @ ca.DM(j["axis"])  # the axis in O's frame (Drake's axis is the same in F and M)
-            if j["kind"] == "revolute":
-                R_M, p_M = R_F @ _rotation_about(j["axis"], qi), p_F
-                S[j["arm"]] = ca.vertcat(a, ca.cross(p_F, a))
-            else:
-                R_M, p_M = R_F, p_F + a * qi
-                S[j["arm"]] = ca.vertcat(ca.SX.zeros(3), a)
-        pose[j["child"]] = (R_M @ j["R_MC"], p_M + R_M @ j["p_MC"])
-    return pose, S
+            S = ca.DM(ca.vertcat(ca.DM.zeros(3), a_C))
+    return R_PC.T, r, S
 
 
-def _inertia_at_origin(body, R, p):
-    """The body's spatial inertia at O from its pose (R, p): J = R I_cm R^T + m (|r|^2 1 - r r^T)."""
-    m, c_B, I_cm_B = body
-    r = p + R @ c_B  # O to the body's CM
-    A = R @ I_cm_B
+def _to_child(E, r, V):
+    """A spatial velocity from the parent's Plucker coordinates to the child's: [E w; E (v - r x w)]."""
+    w = V[:3]
+    return ca.vertcat(E @ w, E @ (V[3:] - ca.cross(r, w)))
+
+
+def _to_parent(E, r, F):
+    """A spatial force from the child's Plucker coordinates to the parent's: [E^T n + r x f'; f'], f' = E^T f."""
+    f = E.T @ F[3:]
+    return ca.vertcat(E.T @ F[:3] + ca.cross(r, f), f)
+
+
+def _inertia_to_parent(I, E, r):
+    """A spatial inertia (m, h, J) from the child's coordinates to the parent's, the parallel-axis
+    shift by r: h' = E^T h + m r, J' = E^T J E - ([E^T h]x [r]x + [r]x [E^T h]x) - m [r]x^2."""
+    h_rot = E.T @ I.h
+    J_rot = E.T @ I.J @ E
+    Sh, Sr = _skew(h_rot), _skew(r)
     J = ca.SX.zeros(3, 3)
-    rr = ca.dot(r, r)
     for i in range(3):
         for k in range(i, 3):  # symmetric: the upper triangle, mirrored
-            J[i, k] = ca.dot(A[i, :].T, R[k, :].T) + m * ((rr if i == k else 0) - r[i] * r[k])
+            J[i, k] = J_rot[i, k] - (ca.dot(Sh[i, :].T, Sr[:, k]) + ca.dot(Sr[i, :].T, Sh[:, k])
+                                     + I.m * ca.dot(Sr[i, :].T, Sr[:, k]))
             J[k, i] = J[i, k]
-    return _Inertia(m, m * r, J)
+    return _Inertia(I.m, h_rot + I.m * r, J)
 
 
 def _base_subspace(mode):
@@ -193,35 +205,46 @@ def _base_subspace(mode):
 
 
 class _Graph:
-    """The tree's mass-matrix blocks, CM and per-body quantities at symbolic q (base at O)."""
+    """The tree's mass-matrix blocks, CM and per-body quantities at symbolic q, each body's in its
+    own frame (Featherstone's body coordinates: inertias and motion subspaces constant), the base
+    frame at O, unrotated."""
 
     def __init__(self, tree: _Tree, mode: str, q):
         self.tree, self.mode, self.n = tree, mode, tree.n
-        self.pose, self.S = _kinematics(tree, q)
-        self.I = {b: _inertia_at_origin(tree.bodies[b], *self.pose[b]) for b in tree.bodies}
-        self.children = {b: [] for b in tree.bodies}
-        for j in tree.joints:
-            self.children[j["parent"]].append(j["child"])
+        self.X = {j["child"]: _joint_transform(j, q) for j in tree.joints}  # (E, r, S)
+        self.parent = {j["child"]: j["parent"] for j in tree.joints}
+        self.arm = {j["child"]: j["arm"] for j in tree.joints}
+        self.I = {b: _Inertia(m, m * c, I_Bo) for b, (m, c, I_Bo) in tree.bodies.items()}
         self.arm_child = {j["arm"]: j["child"] for j in tree.joints if j["arm"] is not None}
-        # the arm joints on the path from the base to each body, innermost first
-        path = {tree.base: []}
-        for j in tree.joints:
-            path[j["child"]] = path[j["parent"]] + ([j["arm"]] if j["arm"] is not None else [])
-        self.path = path
         self.Sb, self.t_rows, self.r_rows = _base_subspace(mode)
         Ic = dict(self.I)  # composite inertias: every child before its parent
         for j in reversed(tree.joints):
-            Ic[j["parent"]] = Ic[j["parent"]] + Ic[j["child"]]
+            E, r, _ = self.X[j["child"]]
+            Ic[j["parent"]] = Ic[j["parent"]] + _inertia_to_parent(Ic[j["child"]], E, r)
         n = self.n
         Mqq = ca.SX.zeros(n, n)
         Mbq = ca.SX.zeros(self.Sb.shape[1], n)
-        for i in range(n):
-            F = Ic[self.arm_child[i]].times(self.S[i])
+        for i in range(n):  # M_ik = S_k^T I^c_i S_i, the force I^c_i S_i carried inwards
+            body = self.arm_child[i]
+            F = Ic[body].times(self.X[body][2])
+            Mqq[i, i] = ca.dot(self.X[body][2], F)
+            while body != tree.base:
+                E, r, _ = self.X[body]
+                F, body = _to_parent(E, r, F), self.parent[body]
+                if body != tree.base and self.arm[body] is not None:
+                    k = self.arm[body]
+                    Mqq[i, k] = Mqq[k, i] = ca.dot(self.X[body][2], F)
             Mbq[:, i] = self.Sb.T @ F
-            for k in path[self.arm_child[i]]:  # i itself and the arm joints inboard of it
-                Mqq[i, k] = Mqq[k, i] = ca.dot(self.S[k], F)
         self.Mbb, self.Mbq, self.Mqq = self.Sb.T @ Ic[tree.base].matrix() @ self.Sb, Mbq, Mqq
         self.p_cm = Ic[tree.base].h / tree.mass
+
+    def pose(self, body):
+        """(R, p) of a body in the base's coordinates (the chain of joint transforms)."""
+        if body == self.tree.base:
+            return ca.SX.eye(3), ca.SX.zeros(3)
+        R_P, p_P = self.pose(self.parent[body])
+        E, r, _ = self.X[body]
+        return R_P @ E.T, p_P + R_P @ r
 
     def solve_bb(self, B):
         """M_bb^-1 B through the Schur complement of M_bb's translational block (m 1)."""
@@ -242,27 +265,36 @@ class _Graph:
         return self.Sb.T @ ca.vertcat(h_O, L[3:])
 
     def twists(self, v_b, qd):
-        """Each body's spatial velocity V (Plucker at O) and bias acceleration A (q'' = 0, v_b' = 0)."""
+        """Each body's spatial velocity V and bias acceleration A (q'' = 0, v_b' = 0), its frame."""
         V0 = self.Sb @ v_b
         V = {self.tree.base: V0}
         A = {self.tree.base: ca.vertcat(ca.SX.zeros(3), -ca.cross(V0[:3], V0[3:]))}
         for j in self.tree.joints:
             p, c = j["parent"], j["child"]
-            if j["arm"] is None:
-                V[c], A[c] = V[p], A[p]
-            else:
-                vJ = self.S[j["arm"]] * qd[j["arm"]]
-                V[c] = V[p] + vJ
-                A[c] = A[p] + _cross_motion(V[c], vJ)
+            E, r, S = self.X[c]
+            V[c], A[c] = _to_child(E, r, V[p]), _to_child(E, r, A[p])
+            if S is not None:
+                vJ = S * qd[j["arm"]]
+                V[c] = V[c] + vJ
+                A[c] = A[c] + _cross_motion(V[c], vJ)
         return V, A
 
     def bias(self, V, A):
         """(C v)_b and (C v)_q by recursive Newton-Euler at zero acceleration."""
         F = {b: self.I[b].times(A[b]) + _cross_force(V[b], self.I[b].times(V[b])) for b in self.tree.bodies}
         for j in reversed(self.tree.joints):
-            F[j["parent"]] = F[j["parent"]] + F[j["child"]]
-        Cq = ca.vertcat(*[ca.dot(self.S[i], F[self.arm_child[i]]) for i in range(self.n)])
+            E, r, _ = self.X[j["child"]]
+            F[j["parent"]] = F[j["parent"]] + _to_parent(E, r, F[j["child"]])
+        Cq = ca.vertcat(*[ca.dot(self.X[self.arm_child[i]][2], F[self.arm_child[i]]) for i in range(self.n)])
         return self.Sb.T @ F[self.tree.base], Cq
+
+    def end_effector(self, V):
+        """(R_E, p_E, w_E, v_E) of the end-effector frame in the base's coordinates, from the twists V."""
+        R_L, p_L = self.pose(self.tree.ee_body)
+        R_e, p_e = self.tree.ee_pose
+        VL = V[self.tree.ee_body]  # in the link's frame, at its origin
+        w = VL[:3]
+        return R_L @ R_e, p_L + R_L @ p_e, R_L @ w, R_L @ (VL[3:] + ca.cross(w, p_e))
 
 
 def _inverse(S):
@@ -335,9 +367,6 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
     dynamics = ca.Function("tree_dynamics", [q, qd], [ca.cse(H), ca.cse(b)], ["q", "qd"], ["H", "b"])
 
     # the output: base-frame quantities (base at O, unrotated), then the base attitude applied
-    R_e, p_e = tree.ee_pose
-    R_L, p_L = g.pose[tree.ee_body]
-    R_E, p_E = R_L @ R_e, p_L + R_L @ p_e
     if mode == "planar":
         base = ca.SX.sym("base", 2)
         c, s = ca.cos(base[0]), ca.sin(base[0])
@@ -348,8 +377,7 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
         R0, rate = _quaternion_rotation(base), None
     L_base = ca.vertcat(R0.T @ L[:3], R0.T @ L[3:])  # the momentum in the base's frame
     _, V = dynamics_at(L_base, rate)
-    w = V[tree.ee_body][:3]
-    v_E = V[tree.ee_body][3:] + ca.cross(w, p_E)  # the point's velocity from the twist at O
+    R_E, p_E, w, v_E = g.end_effector(V)
     p_W, v_W, w_W = R0 @ (p_E - g.p_cm), R0 @ v_E, R0 @ w
     if mode == "planar":
         theta_E = base[0] + ca.dot(ca.DM(model._axis_signs), q) + model._theta_offset

@@ -311,32 +311,8 @@ def _inverse(S):
     return adj / det
 
 
-def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> ArmFunctions:
-    """The model's reduced dynamics and end-effector output as CasADi SX Functions.
-
-    Args:
-        model: a FreeFloatingModel (planar or spatial, any tree it accepts).
-        momentum: the system's momentum about its CM in the world frame, in the model's form
-            (planar (P_x, P_y, h_z) or h_z; spatial [h; P]); default zero. The dynamics take it
-            with the base unrotated, as ``FreeFloatingModel.arm_dynamics`` without a base pose
-            (at zero momentum H* and b* do not depend on the base pose).
-        context: a context of ``model.plant`` whose link inertias to use; default the model's
-            own (its inertia factors included).
-
-    Returns:
-        ArmFunctions: ``dynamics`` (q, q') -> (H*, b*) (Eq. (2-57), Eq. (2-56)) and ``output``
-        (q, q', base) -> (x, x'), world frame, the system CM at the origin (Eq. (2-8)):
-
-        * planar: base = [theta0, theta0']; x = [x_E, y_E, theta_E] (theta_E = theta0 +
-          sum s_i q_i + c, winding kept, as ``FreeFloatingModel.theta_E``), x' = [x_E', y_E',
-          theta_E']. The base turns at the given theta0' and translates so that the linear
-          momentum is the given one; with theta0' from momentum conservation
-          (``base_velocity``) x' is the end-effector's velocity of the free-floating system.
-        * spatial: base = the base quaternion [w, x, y, z] (normalized inside); x = [p_E;
-          vec(R_E)] (vec stacks R_E's columns), x' = [v_E; omega_E], the end-effector point's
-          velocity and angular velocity; the base moves at the velocity that carries the
-          momentum (``base_velocity``).
-    """
+def _build(model: FreeFloatingModel, momentum, context):
+    """(ArmFunctions, the base-velocity Function) of the model (see :func:`tree_functions`)."""
     ctx = model._context if context is None else context
     tree, mode, n = _Tree(model, ctx), model.mode, model.n
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
@@ -361,9 +337,9 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
             v_b = ca.vertcat(v_t, base_rate)
         V, A = g.twists(v_b, qd)
         Cb, Cq = g.bias(V, A)
-        return Cq - X.T @ Cb, V  # Eq. (2-56): M_qb M_bb^-1 = X^T, M_bb symmetric
+        return Cq - X.T @ Cb, V, v_b  # Eq. (2-56): M_qb M_bb^-1 = X^T, M_bb symmetric
 
-    b, _ = dynamics_at(L)
+    b, _, _ = dynamics_at(L)
     dynamics = ca.Function("tree_dynamics", [q, qd], [ca.cse(H), ca.cse(b)], ["q", "qd"], ["H", "b"])
 
     # the output: base-frame quantities (base at O, unrotated), then the base attitude applied
@@ -376,7 +352,7 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
         base = ca.SX.sym("base", 4)
         R0, rate = _quaternion_rotation(base), None
     L_base = ca.vertcat(R0.T @ L[:3], R0.T @ L[3:])  # the momentum in the base's frame
-    _, V = dynamics_at(L_base, rate)
+    _, V, _ = dynamics_at(L_base, rate)
     R_E, p_E, w, v_E = g.end_effector(V)
     p_W, v_W, w_W = R0 @ (p_E - g.p_cm), R0 @ v_E, R0 @ w
     if mode == "planar":
@@ -385,7 +361,55 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
     else:
         x, xd = ca.vertcat(p_W, ca.reshape(R0 @ R_E, 9, 1)), ca.vertcat(v_W, w_W)
     output = ca.Function("tree_output", [q, qd, base], [ca.cse(x), ca.cse(xd)], ["q", "qd", "base"], ["x", "xd"])
-    return ArmFunctions(n=n, dynamics=dynamics, output=output)
+
+    # the base's velocity from momentum conservation alone, at an attitude (planar theta0, spatial
+    # the quaternion)
+    att = base[:1] if mode == "planar" else base
+    _, _, v_b = dynamics_at(L_base, None)
+    if mode == "planar":
+        v_W = ca.vertcat(R0[:2, :2] @ v_b[:2], v_b[2])
+    else:
+        v_W = ca.vertcat(R0 @ v_b[:3], R0 @ v_b[3:])
+    base_velocity = ca.Function("tree_base_velocity", [q, qd, att], [ca.cse(v_W)], ["q", "qd", "attitude"], ["v_b"])
+    return ArmFunctions(n=n, dynamics=dynamics, output=output), base_velocity
 
 
-__all__ = ["tree_functions"]
+def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> ArmFunctions:
+    """The model's reduced dynamics and end-effector output as CasADi SX Functions.
+
+    Args:
+        model: a FreeFloatingModel (planar or spatial, any tree it accepts).
+        momentum: the system's momentum about its CM in the world frame, in the model's form
+            (planar (P_x, P_y, h_z) or h_z; spatial [h; P]); default zero. The dynamics take it
+            with the base unrotated, as ``FreeFloatingModel.arm_dynamics`` without a base pose
+            (at zero momentum H* and b* do not depend on the base pose).
+        context: a context of ``model.plant`` whose link inertias to use; default the model's
+            own (its inertia factors included).
+
+    Returns:
+        ArmFunctions: ``dynamics`` (q, q') -> (H*, b*) (Eq. (2-57), Eq. (2-56)) and ``output``
+        (q, q', base) -> (x, x'), world frame, the system CM at the origin (Eq. (2-8)):
+
+        * planar: base = [theta0, theta0']; x = [x_E, y_E, theta_E] (theta_E = theta0 +
+          sum s_i q_i + c, winding kept, as ``FreeFloatingModel.theta_E``), x' = [x_E', y_E',
+          theta_E']. The base turns at the given theta0' and translates so that the linear
+          momentum is the given one; with theta0' from momentum conservation
+          (:func:`tree_base_velocity`) x' is the end-effector's velocity of the free-floating system.
+        * spatial: base = the base quaternion [w, x, y, z] (normalized inside); x = [p_E;
+          vec(R_E)] (vec stacks R_E's columns), x' = [v_E; omega_E], the end-effector point's
+          velocity and angular velocity; the base moves at the velocity that carries the
+          momentum (:func:`tree_base_velocity`).
+    """
+    return _build(model, momentum, context)[0]
+
+
+def tree_base_velocity(model: FreeFloatingModel, momentum=None, context=None) -> ca.Function:
+    """Function (q, q', attitude) -> v_b: the base velocity that carries the momentum (Eq. (2-28) in
+    general), as ``FreeFloatingModel.base_velocity``: planar attitude [theta0] (rad), v_b = (x', y',
+    theta') (m/s, rad/s); spatial attitude the quaternion [w, x, y, z], v_b = [w; v] of the base
+    frame, world frame (rad/s, m/s). What an OCP integrates the base attitude with (theta0' =
+    v_b[2]; the quaternion's rate (1/2) [0; w] * quat). Arguments as :func:`tree_functions`."""
+    return _build(model, momentum, context)[1]
+
+
+__all__ = ["tree_base_velocity", "tree_functions"]

@@ -9,7 +9,7 @@ import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from ffsms_drake.model.arm_model import ModelError
-from ffsms_drake.model.casadi_tree import tree_functions
+from ffsms_drake.model.casadi_tree import tree_base_velocity, tree_functions
 from ffsms_drake.model.free_floating import FreeFloatingModel
 from ffsms_drake.model.free_floating_autodiff import Dual, FreeFloatingAutoDiff
 from ffsms_drake.model.parameters import FFSMSParameters
@@ -126,6 +126,18 @@ def test_a_nonzero_momentum_matches_the_plant(name, momentum, rng):
         x_ref, xd_ref, base = _output_reference(model, q, qd, att, momentum)
         x, xd = fn.output(q, qd, base)
         assert _rel(x, x_ref) < TOL and _rel(xd, xd_ref) < TOL
+
+
+@pytest.mark.parametrize("name, momentum", [("planar4", None), ("planar4", (0.3, -0.2, 0.5)),
+                                            ("spatial7", None), ("spatial7", [0.2, -0.1, 0.3, 0.5, -0.4, 0.2]),
+                                            ("branched", None)])
+def test_base_velocity_matches_the_plant(name, momentum, rng):
+    model = _load(name)
+    fn = tree_base_velocity(model, momentum=momentum)
+    for _ in range(5):
+        q, qd = rng.uniform(-np.pi, np.pi, model.n), rng.normal(size=model.n)
+        att, a = _attitude(model, rng)
+        assert _rel(fn(q, qd, a), model.base_velocity(q, qd, momentum, att)) < TOL  # Eq. (2-28)
 
 
 def test_the_quaternion_is_normalized_inside(rng):

@@ -193,3 +193,20 @@ def test_output_gradient_matches_autodiff(model, functions, rng):
 def test_a_bad_momentum_is_refused_by_name():
     with pytest.raises(ModelError, match="momentum"):
         tree_functions(_load("spatial7"), momentum=[1.0, 2.0])
+
+
+def test_the_models_inertia_factors_are_used(rng):
+    """The graph reads the model's own context: scaled link inertias (Eq. (5-15)) change H*, b* as
+    the plant's do, and a fresh graph after a reset gives the file's values again."""
+    model = _load("spatial7")
+    q, qd = rng.normal(size=model.n), rng.normal(size=model.n)
+    nominal = np.array(tree_functions(model).dynamics(q, qd)[0])
+    model.set_inertia_factors({"base": 1.3, "link3": 0.7})
+    try:
+        H, b = model.arm_dynamics(q, qd)
+        Hc, bc = tree_functions(model).dynamics(q, qd)
+        assert _rel(Hc, H) < TOL and _rel(bc, b) < TOL
+        assert _rel(Hc, nominal) > 1e-3  # the factors did change H*
+    finally:
+        model.set_inertia_factors(None)
+    assert _rel(tree_functions(model).dynamics(q, qd)[0], nominal) < 1e-15

@@ -19,7 +19,8 @@ INF = math.inf
 # pd_dmpc: PD + discrete Laguerre MPC (Wang Ch. 3); nmpc: nonlinear MPC on Eq. (2-56); tube_mpc: PD + a
 # tube MPC on the per-axis error model (issue #21)
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
-NMPC_SOLVERS = ("snopt", "ipopt")
+NMPC_SOLVERS = ("snopt", "ipopt", "sqp_rti")
+NMPC_BACKENDS = ("drake", "casadi")
 TUBE_COSTS = ("lqr", "effort")
 
 #: Values of ``controller.sampling``: the torque law in continuous time, or sampled and held.
@@ -81,7 +82,10 @@ class NMPCConfig:
     ``period`` seconds (its torque held in between). Weights: ``q_position``, ``q_rate`` on the
     tracked coordinates' error and rate error, ``r_rate`` on torque changes, the last node's
     weighted ``terminal_factor`` times. ``tau_max``: joint-torque limits, N m (null: none).
-    ``disturbance_gain``: the gain of its offset-free joint-torque estimate. Every field left
+    ``disturbance_gain``: the gain of its offset-free joint-torque estimate. ``backend``: ``drake``
+    (MathematicalProgram; ``solver`` snopt | ipopt) or ``casadi`` (the same problem as a CasADi
+    graph, the thesis arm; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
+    sample). Every field left
     null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
     are justified (``benchmarks/bench_nmpc.py``).
     """
@@ -100,11 +104,12 @@ class NMPCConfig:
     tolerance: Optional[float] = None
     time_budget: Optional[float] = None
     disturbance_gain: Optional[float] = None
+    backend: Optional[str] = None
 
     def settings_kwargs(self) -> dict:
         """The fields set here that ``NMPCSettings`` takes (tuples for its vectors)."""
         keys = ("horizon", "intervals", "substeps", "q_position", "q_rate", "r_rate", "terminal_factor",
-                "tau_max", "solver", "max_iterations", "tolerance", "time_budget")
+                "tau_max", "solver", "max_iterations", "tolerance", "time_budget", "backend")
         out = {}
         for k in keys:
             v = getattr(self, k)
@@ -270,6 +275,8 @@ def _check_nmpc(n: NMPCConfig, m, joints, bad) -> None:
                 f"({what}), finite and {'> 0' if k == 'tau_max' else '>= 0'}, or null, got {v}")
     if n.solver is not None and n.solver not in NMPC_SOLVERS:
         bad("controller.nmpc.solver", f"must be one of {', '.join(NMPC_SOLVERS)} or null, got {n.solver!r}")
+    if n.backend is not None and n.backend not in NMPC_BACKENDS:
+        bad("controller.nmpc.backend", f"must be one of {', '.join(NMPC_BACKENDS)} or null, got {n.backend!r}")
     try:  # the OCP's own checks (e.g. a horizon shorter than one interval's steps)
         from ffsms_drake.mpc.nmpc import NMPCSettings
 

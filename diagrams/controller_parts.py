@@ -132,11 +132,12 @@ def make_nmpc(cfg: LoopConfig, model_params, gains: ControlGains):
     """The NonlinearMPCController of ``cfg.controller.nmpc`` on the controller's model, tracking the
     configured quintic (SI units); the PD law of ``gains`` is its fallback."""
     # imported here: SNOPT / IPOPT programs only when a run asks for the NMPC
-    from ffsms_drake.mpc.nmpc import NMPCSettings, NonlinearMPC
+    from ffsms_drake.mpc.nmpc import NMPCSettings
+    from ffsms_drake.mpc.nmpc_casadi import nonlinear_mpc
     from ffsms_drake.systems.nmpc import NonlinearMPCController
 
     n = cfg.controller.nmpc
-    ocp = NonlinearMPC(model_params, control_space(cfg), NMPCSettings(**n.settings_kwargs()),
+    ocp = nonlinear_mpc(model_params, control_space(cfg), NMPCSettings(**n.settings_kwargs()),
                        h_cm=cfg.controller_h_cm())
     kw = {} if n.disturbance_gain is None else {"disturbance_gain": float(n.disturbance_gain)}
     return NonlinearMPCController(ocp, trajectory_of(cfg).evaluate, period=n.period, fallback_gains=gains, **kw)
@@ -146,7 +147,8 @@ def make_file_nmpc(cfg: LoopConfig, model: FreeFloatingModel, law: FreeFloatingL
     """The NonlinearMPCController of ``cfg.controller.nmpc`` on a file robot's own ``model`` (zero
     momentum), tracking the start's quintic (spatial Cartesian: its rotation vectors from R_ref);
     the general ``law`` (PD) is its fallback."""
-    from ffsms_drake.mpc.nmpc import NMPCSettings, NonlinearMPC
+    from ffsms_drake.mpc.nmpc import NMPCSettings
+    from ffsms_drake.mpc.nmpc_casadi import nonlinear_mpc
     from ffsms_drake.systems.nmpc import NonlinearMPCController
 
     n = cfg.controller.nmpc
@@ -155,7 +157,7 @@ def make_file_nmpc(cfg: LoopConfig, model: FreeFloatingModel, law: FreeFloatingL
                           "(the controller's momentum is not zero)")
     try:
         settings = NMPCSettings(axes=law.m, joints=model.n, **n.settings_kwargs())
-        ocp = NonlinearMPC(model, cfg.trajectory.space, settings, R_ref=start.R_ref)
+        ocp = nonlinear_mpc(model, cfg.trajectory.space, settings, R_ref=start.R_ref)
     except ValueError as e:
         raise ConfigError(f"controller.nmpc: {e}") from e
     kw = {} if n.disturbance_gain is None else {"disturbance_gain": float(n.disturbance_gain)}

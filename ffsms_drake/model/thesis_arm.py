@@ -4,7 +4,8 @@ Every function here takes its numbers as scalars of one type: Python floats (the
 controllers' hot path), NumPy arrays with one entry per member of an ensemble (every operation is
 elementwise and in the same order, so each member's numbers are bit for bit those of a float
 evaluation), AutoDiffXd (exact derivatives for the discrete model's Jacobians, the NMPC and the
-planner) or complex (complex-step checks). ``trig`` picks the cosine and sine for the type; on
+planner), complex (complex-step checks) or CasADi SX / MX symbols (the expression graph of the
+fast NMPC, ``model.casadi_arm``). ``trig`` picks the cosine and sine for the type; on
 floats it is math's, the fast path, with no other branch.
 
 In the absolute body angles psi_i (psi_0 = theta0, psi_i = theta0 + q1 + ... + qi) the kinetic
@@ -50,7 +51,7 @@ _FLOAT_TRIG = (math.cos, math.sin)
 
 def trig(x):
     """(cos, sin) for the scalar type of ``x``: math's on floats, NumPy's (elementwise, the same
-    values) on arrays, AutoDiffXd's, cmath's on complex numbers."""
+    values) on arrays, AutoDiffXd's, cmath's on complex numbers, CasADi's on its symbols."""
     if type(x) is float:  # the hot path first: one type test
         return _FLOAT_TRIG
     if isinstance(x, np.ndarray):
@@ -59,6 +60,10 @@ def trig(x):
         return AutoDiffXd.cos, AutoDiffXd.sin
     if isinstance(x, complex):
         return cmath.cos, cmath.sin
+    if type(x).__module__.startswith("casadi"):  # SX, MX, DM; imported only when a graph is built
+        import casadi
+
+        return casadi.cos, casadi.sin
     return math.cos, math.sin
 
 

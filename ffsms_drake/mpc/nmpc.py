@@ -85,6 +85,8 @@ class NonlinearMPC:
         ValueError: a bad argument, named in one line.
     """
 
+    backend = "drake"
+
     def __init__(self, params, space: str, settings: NMPCSettings, *, h_cm: float = 0.0, R_ref=None):
         if isinstance(params, FreeFloatingModel):
             if space not in SPACES:
@@ -101,6 +103,8 @@ class NonlinearMPC:
             raise ValueError(f"space must be one of {', '.join(SPACES)}, got {space!r}")
         if not isinstance(settings, NMPCSettings):
             raise ValueError(f"settings must be NMPCSettings, got {type(settings).__name__}")
+        if settings.backend != self.backend:  # mpc.nmpc_casadi.nonlinear_mpc picks the class
+            raise ValueError(f"NMPCSettings.backend {settings.backend!r} is not {type(self).__name__}'s")
         if prediction is None:
             # the interval's map: ``substeps`` RK4 steps of Eq. (2-56) with the torque held
             prediction = ThesisPrediction(params, settings.interval, h_cm=h_cm, substeps=settings.substeps)

@@ -11,7 +11,11 @@ import numbers
 
 import numpy as np
 
-SOLVERS = ("snopt", "ipopt")
+SOLVERS = ("snopt", "ipopt", "sqp_rti")
+BACKENDS = ("drake", "casadi")
+# the solvers of each backend: Drake's MathematicalProgram (SNOPT, IPOPT with L-BFGS) and the
+# CasADi graph (IPOPT with the exact Hessian, one Gauss-Newton QP per sample)
+BACKEND_SOLVERS = {"drake": ("snopt", "ipopt"), "casadi": ("ipopt", "sqp_rti")}
 SPACES = ("joint", "cartesian")
 
 
@@ -42,7 +46,9 @@ class NMPCSettings:
             change is against the torque applied last.
         terminal_factor: the last node's tracking weight is this times the stage weights (>= 0).
         tau_max: N m per joint, the box |u| <= tau_max, or None (no box).
-        solver: "snopt" or "ipopt".
+        solver: "snopt" or "ipopt" (backend drake), "ipopt" or "sqp_rti" (backend casadi).
+        backend: "drake" (``mpc.nmpc``'s MathematicalProgram) or "casadi" (``mpc.nmpc_casadi``: the
+            same problem as a CasADi graph; the thesis arm).
         max_iterations: the solver's iteration limit (SNOPT: major iterations), >= 1.
         tolerance: the solver's feasibility and optimality tolerance (> 0).
         time_budget: s of wall time per solve, or None; a solve that takes longer is a failure.
@@ -95,6 +101,7 @@ class NMPCSettings:
     terminal_factor: float = 1.0
     tau_max: tuple | None = None
     solver: str = "ipopt"
+    backend: str = "drake"
     max_iterations: int = 50
     tolerance: float = 1e-8
     time_budget: float | None = None
@@ -129,6 +136,11 @@ class NMPCSettings:
             object.__setattr__(self, "tau_max", _vector("tau_max", self.tau_max, self.joints, positive=True))
         if self.solver not in SOLVERS:
             raise ValueError(f"NMPCSettings.solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"NMPCSettings.backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.solver not in BACKEND_SOLVERS[self.backend]:
+            raise ValueError(f"NMPCSettings.solver {self.solver!r} is not on backend {self.backend!r} "
+                             f"(it has {', '.join(BACKEND_SOLVERS[self.backend])})")
         integer("max_iterations")
         finite_positive("tolerance")
         if self.time_budget is not None:
@@ -157,7 +169,7 @@ class NMPCSolution:
         x: (N + 1, n_x) predicted states x_0 (the measurement)..x_N.
         success: the solver reported success, every number is finite and the time budget held.
         status: the solver's result (and SNOPT's exit code), or why it counts as a failure.
-        solver: "snopt" or "ipopt".
+        solver: "snopt", "ipopt" or "sqp_rti".
         solve_time: wall time of the solve, s (the solver call and the guess).
         iterations: the solver's iteration count, or -1 (neither SNOPT nor IPOPT report it
             through pydrake).

@@ -1,0 +1,230 @@
+"""The NMPC's optimal-control problem as one CasADi expression graph (issue #28, item 1).
+
+The same problem as ``ffsms_drake.mpc.nmpc.NonlinearMPC`` (same states, N intervals of
+horizon / N, ``substeps`` classical RK4 steps per interval with u + d_hat held, the same cost and
+weights, the box |u| <= tau_max, the same warm start and tolerance), built once as an SX graph
+parametrised by the measurement x_0, the disturbance estimate d_hat, the reference, the torque
+applied last u_{-1} and the guess z_g. The model inside is the arm-model interface's CasADi
+functions (``model.casadi_arm.arm_functions``: the thesis arm's closed forms themselves), so the
+derivatives are CasADi's exact ones: no AutoDiffXd pass and no Python callback inside a solve.
+
+Variables: z = (x_1..x_N, u_0..u_{N-1}) as in ``NonlinearMPC``, scaled about the guess,
+z = z_g + S zeta, S diagonal: angles s_p = 1 / sqrt(mean q_position) (an error that costs about
+one), rates s_p / h, torques s_p H_jj(0) / h^2 (the torque that moves joint j by s_p in one
+interval), so that the cost's curvature in zeta is of order one, like the Drake path's
+preconditioner.
+
+Solvers (``NMPCSettings.solver``):
+
+* ``ipopt``: IPOPT with the exact Hessian of the Lagrangian from the graph, started at zeta = 0
+  (the shifted previous plan), tolerance ``tolerance`` on optimality and feasibility.
+* ``sqp_rti``: a real-time iteration: one Gauss-Newton QP per sample at the guess (the cost is a
+  sum of squares |r(z)|^2, its Hessian J_r^T J_r; the defects linearized), solved by qpOASES
+  warm-started with the previous sample's active set and multipliers. It does not iterate to the
+  optimum: its gap to IPOPT's first torque is measured in ``tests/mpc/test_nmpc_casadi.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi
+import numpy as np
+
+from ffsms_drake.model.casadi_arm import arm_functions
+from ffsms_drake.model.parameters import FFSMSParameters
+from ffsms_drake.model.thesis_arm_model import ThesisArmModel
+from ffsms_drake.mpc.nmpc import MAX_STATE, NonlinearMPC
+from ffsms_drake.mpc.nmpc_settings import NMPCSettings, NMPCSolution
+
+__all__ = ["CasadiNMPC", "nonlinear_mpc"]
+
+QP_SOLVER = "qrqp"  # CasADi's active-set QP: 4x faster than qpOASES here (0.6 vs 2.4 ms), no banner
+QP_OPTIONS = {"qpoases": {"printLevel": "none", "error_on_fail": False},
+              "qrqp": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
+              "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-10, "eps_rel": 1e-10}, "error_on_fail": False}}
+
+
+def nonlinear_mpc(params, space: str, settings: NMPCSettings, **kwargs) -> NonlinearMPC:
+    """The OCP of ``settings.backend``: ``NonlinearMPC`` (drake) or :class:`CasadiNMPC` (casadi)."""
+    cls = CasadiNMPC if settings.backend == "casadi" else NonlinearMPC
+    return cls(params, space, settings, **kwargs)
+
+
+class CasadiNMPC(NonlinearMPC):
+    """``NonlinearMPC``'s problem on a CasADi graph; the same constructor and ``solve``.
+
+    The thesis arm only (``params`` FFSMSParameters); its prediction model, guesses
+    (``shift_plan``, ``rollout``) and checks are ``NonlinearMPC``'s.
+
+    Raises:
+        ValueError: a bad argument, or a model other than the thesis arm's, named in one line.
+    """
+
+    backend = "casadi"
+
+    def __init__(self, params, space: str, settings: NMPCSettings, *, h_cm: float = 0.0, R_ref=None):
+        if not isinstance(params, FFSMSParameters):
+            raise ValueError("NMPCSettings.backend 'casadi' serves the thesis arm (FFSMSParameters), got "
+                             f"{type(params).__name__}")
+        super().__init__(params, space, settings, h_cm=h_cm, R_ref=R_ref)
+
+    # -- the graph ---------------------------------------------------------------------------
+
+    def _build(self):
+        s, N = self.settings, self.N
+        nx, nu, m, na = self.n_x, self.n_u, self.m, self.n_att
+        fns = arm_functions(ThesisArmModel(self.params), self.h_cm)
+        self.functions = fns
+        self._iu = iu = N * nx
+        self._nz = nz = iu + N * nu
+
+        x, tau = casadi.SX.sym("x", nx), casadi.SX.sym("tau", nu)
+
+        def rates(x_, tau_):  # (theta0', q', q''): Eq. (2-28), Eq. (2-56)
+            q, qd = x_[na:na + nu], x_[na + nu:]
+            H, b = fns.dynamics(q, qd)
+            return casadi.vertcat(fns.base_rate(q, qd), qd, casadi.solve(H, tau_ - b))
+
+        h = self.dt / s.substeps
+        z = x
+        for _ in range(s.substeps):  # classical RK4, as DiscreteFFSMSModel._step
+            k1 = rates(z, tau)
+            k2 = rates(z + 0.5 * h * k1, tau)
+            k3 = rates(z + 0.5 * h * k2, tau)
+            k4 = rates(z + h * k3, tau)
+            z = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        step = casadi.Function("step", [x, tau], [z])
+
+        if self.space == "joint":
+            output = casadi.Function("y", [x], [x[na:]])
+        else:
+            q, qd = x[na:na + nu], x[na + nu:]
+            pos, vel = fns.output(q, qd, x[0], fns.base_rate(q, qd))  # Eq. (2-9), Eq. (2-21)
+            output = casadi.Function("y", [x], [casadi.vertcat(pos, vel)])
+
+        # parameters p = (x_0, d_hat, y_ref (N x 2m), u_{-1}, z_g)
+        self._p_sizes = (nx, nu, N * 2 * m, nu, nz)
+        p = casadi.SX.sym("p", sum(self._p_sizes))
+        x0, d, yref, u_prev, zg = casadi.vertsplit(p, list(np.cumsum((0,) + self._p_sizes)))
+        self._S = S = self._scaling()
+        zeta = casadi.SX.sym("zeta", nz)
+        zz = zg + S * zeta
+        X = [zz[k * nx:(k + 1) * nx] for k in range(N)]
+        U = [zz[iu + k * nu: iu + (k + 1) * nu] for k in range(N)]
+        sw = np.sqrt(self._W)
+        sr = np.sqrt(self._r_rate)
+        res, defects = [], []
+        prev_x, prev_u = x0, u_prev
+        for k in range(N):
+            e = output(X[k]) - yref[k * 2 * m:(k + 1) * 2 * m]
+            res.append(math.sqrt(self._node_w[k]) * sw * e)  # w_k |y(x_k) - y_ref,k|^2_W
+            res.append(sr * (U[k] - prev_u))  # |u_k - u_{k-1}|^2_R
+            defects.append(X[k] - step(prev_x, U[k] + d))
+            prev_x, prev_u = X[k], U[k]
+        r = casadi.vertcat(*res)
+        g = casadi.vertcat(*defects)
+        f = casadi.dot(r, r)
+        self._cost_fn = casadi.Function("cost", [zeta, p], [f])
+        self._n_g = g.numel()
+
+        if s.solver == "ipopt":
+            opts = {"ipopt.tol": s.tolerance, "ipopt.constr_viol_tol": s.tolerance,
+                    "ipopt.max_iter": s.max_iterations, "ipopt.print_level": 0, "ipopt.sb": "yes",
+                    "print_time": False, "error_on_fail": False,
+                    # the box is |u| <= tau_max itself, as on the Drake path, not relaxed by IPOPT
+                    "ipopt.bound_relax_factor": 0.0}
+            if s.time_budget is not None:
+                opts["ipopt.max_wall_time"] = s.time_budget
+            self._nlp = casadi.nlpsol("nmpc", "ipopt", {"x": zeta, "p": p, "f": f, "g": g}, opts)
+        else:
+            # the Gauss-Newton QP at zeta = 0 (the guess): min 1/2 dz' Jr'Jr dz + (Jr'r)' dz, g + Jg dz = 0
+            Jr = casadi.jacobian(r, zeta)
+            Jg = casadi.jacobian(g, zeta)
+            Hq = Jr.T @ Jr
+            self._qp_data = casadi.Function("qp_data", [zeta, p], [Hq, Jr.T @ r, Jg, g])
+            Hs = casadi.Function("Hs", [zeta, p], [Hq]).sparsity_out(0)
+            self._qp = casadi.conic("rti", QP_SOLVER, {"h": Hs, "a": Jg.sparsity()}, QP_OPTIONS[QP_SOLVER])
+            self._lam_x = np.zeros(nz)
+            self._lam_a = np.zeros(self._n_g)
+
+    def _scaling(self) -> np.ndarray:
+        """S of z = z_g + S zeta (see the module)."""
+        N, nu, na = self.N, self.n_u, self.n_att
+        qp = float(np.mean(self._q_pos))
+        sp = 1.0 / math.sqrt(qp) if qp > 0 else 1e-3
+        c = ThesisArmModel(self.params)
+        H = c.arm_dynamics(np.zeros(nu), np.zeros(nu))[0]
+        su = sp * np.diag(H) / self.dt ** 2
+        sx = np.concatenate([np.full(na + nu, sp), np.full(nu, sp / self.dt)])
+        return np.concatenate([np.tile(sx, N), np.tile(su, N)])
+
+    # -- solve -------------------------------------------------------------------------------
+
+    def solve(self, x0, y_ref, u_prev, d_hat=None, warm_start=None, elapsed: float | None = None) -> NMPCSolution:
+        """``NonlinearMPC.solve`` on the graph (the same arguments and answer); ``iterations`` is
+        IPOPT's count, 1 for the real-time iteration."""
+        t_start = time.perf_counter()
+        s, N, nu = self.settings, self.N, self.n_u
+        x0 = self._array("x0", x0, (self.n_x,))
+        y_ref = self._array("y_ref", y_ref, (N + 1, 2 * self.m))
+        u_prev = self._array("u_prev", u_prev, (nu,))
+        d = np.zeros(nu) if d_hat is None else self._array("d_hat", d_hat, (nu,))
+        self._x0[:], self._d[:] = x0, d
+        if warm_start is not None:
+            U0 = self.shift_plan(warm_start, self.dt if elapsed is None else elapsed)
+        else:
+            U0 = np.tile(u_prev, (N, 1))
+        if self._tau_max is not None:
+            U0 = np.clip(U0, -self._tau_max, self._tau_max)
+        X0 = self.rollout(x0, U0, d)
+        if not np.all(np.isfinite(X0)):
+            X0 = np.tile(x0, (N + 1, 1))
+        zg = np.concatenate([X0[1:].ravel(), U0.ravel()])
+
+        def failed(status):
+            return NMPCSolution(u=np.full((N, nu), np.nan), x=np.vstack([x0, X0[1:]]), success=False,
+                                status=status, solver=s.solver, solve_time=time.perf_counter() - t_start,
+                                iterations=-1, cost=math.inf, max_defect=math.inf)
+
+        if not np.all(np.abs(zg) <= MAX_STATE):  # a diverged loop: not handed to the solvers
+            return failed(f"not solved: the guess leaves |z| <= {MAX_STATE:g}")
+        p = np.concatenate([x0, d, y_ref[1:].ravel(), u_prev, zg])
+        lb, ub = np.full(self._nz, -np.inf), np.full(self._nz, np.inf)
+        if self._tau_max is not None:
+            tm = np.tile(self._tau_max, N)
+            Si = self._S[self._iu:]
+            lb[self._iu:], ub[self._iu:] = (-tm - zg[self._iu:]) / Si, (tm - zg[self._iu:]) / Si
+        zero = np.zeros(self._nz)
+        if s.solver == "ipopt":
+            sol = self._nlp(x0=zero, p=p, lbx=lb, ubx=ub, lbg=0.0, ubg=0.0)
+            st = self._nlp.stats()
+            zeta = np.asarray(sol["x"]).ravel()
+            cost = float(sol["f"])
+            iterations = int(st.get("iter_count", -1))
+        else:
+            Hq, gq, A, g0 = self._qp_data(zero, p)
+            g0 = np.asarray(g0).ravel()
+            sol = self._qp(h=Hq, g=gq, a=A, lba=-g0, uba=-g0, lbx=lb, ubx=ub, x0=zero,
+                           lam_x0=self._lam_x, lam_a0=self._lam_a)
+            st = self._qp.stats()
+            zeta = np.asarray(sol["x"]).ravel()
+            cost = float(self._cost_fn(zeta, p))
+            iterations = 1
+        zs = zg + self._S * zeta
+        solve_time = time.perf_counter() - t_start
+        success = bool(st.get("success", False))
+        status = f"casadi {s.solver}: {st.get('return_status', '?')}"
+        finite = bool(np.all(np.isfinite(zs)))
+        if s.solver == "sqp_rti" and success and finite:  # the next sample's QP starts from these
+            self._lam_x[:] = np.asarray(sol["lam_x"]).ravel()
+            self._lam_a[:] = np.asarray(sol["lam_a"]).ravel()
+        Xs, Us = self._split(zs)
+        max_defect = float(np.max(np.abs(self._defects_values(zs)))) if finite else math.inf
+        if success and not finite:
+            success, status = False, status + "; not finite"
+        if s.time_budget is not None and solve_time > s.time_budget:
+            success, status = False, status + f"; over the time budget ({solve_time:.3g} s > {s.time_budget:g} s)"
+        return NMPCSolution(u=Us.copy(), x=np.vstack([x0, Xs]), success=success, status=status, solver=s.solver,
+                            solve_time=solve_time, iterations=iterations, cost=cost, max_defect=max_defect)

@@ -1,0 +1,55 @@
+"""The CasADi NMPC (controller.nmpc.backend: casadi, issue #28) through the one loop: S1 tracked
+as today's NMPC tracks it, and the settings that do not exist refused by name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ffsms_drake.common.yaml_config import ConfigError
+from ffsms_drake.diagrams.closed_loop import build_loop, simulate
+from ffsms_drake.diagrams.loop_config import load_loop_config
+from ffsms_drake.scenarios.scenario import load_scenario
+
+
+def _s1(t_final, **nmpc):
+    cfg = load_scenario("s1").run_config("nmpc", plant="analytic", t_final=t_final)
+    for k, v in nmpc.items():
+        setattr(cfg.controller.nmpc, k, v)
+    return simulate(cfg)
+
+
+def test_s1_with_the_casadi_nmpc_tracks_as_todays():
+    # 1/2 s: 32 solves, the disturbance estimate's transient (the run's max errors) included
+    runs = {"drake": _s1(0.5), "ipopt": _s1(0.5, backend="casadi"),
+            "sqp_rti": _s1(0.5, backend="casadi", solver="sqp_rti")}
+    ref = np.abs(runs["drake"].error[:, :3]).max(axis=0)
+    assert np.all(ref > 1e-7), ref  # a transient to compare, not numerical noise
+    for name, r in runs.items():
+        s = r.nmpc_stats
+        assert s["solves"] == 32 and s["failures"] == 0 and s["fallbacks"] == 0, (name, s)
+        err = np.abs(r.error[:, :3]).max(axis=0)
+        assert np.all(np.abs(err - ref) <= 0.05 * ref), (name, err, ref)
+    assert runs["sqp_rti"].nmpc_stats["max_iterations"] == 1
+
+
+@pytest.mark.parametrize("yaml, fragment", [
+    ("controller: {kind: nmpc, nmpc: {backend: acados}}", "controller.nmpc.backend: must be one of drake, casadi"),
+    ("controller: {kind: nmpc, nmpc: {solver: sqp_rti}}", "controller.nmpc: NMPCSettings.solver 'sqp_rti' is not on "
+                                                          "backend 'drake'"),
+    ("controller: {kind: nmpc, nmpc: {backend: casadi, solver: snopt}}", "NMPCSettings.solver 'snopt' is not on "
+                                                                         "backend 'casadi'"),
+])
+def test_combinations_that_do_not_exist_name_the_field(yaml, fragment):
+    with pytest.raises(ConfigError) as err:
+        load_loop_config(data=yaml)
+    assert fragment in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_file_robot_is_refused_on_the_casadi_backend():
+    cfg = load_scenario("planar4_joint").run_config("pid", t_final=0.1)
+    cfg.controller.kind = "nmpc"
+    cfg.disturbance = []
+    cfg.controller.nmpc.backend = "casadi"
+    with pytest.raises(ConfigError, match=r"controller\.nmpc: NMPCSettings\.backend 'casadi' serves the thesis arm"):
+        build_loop(cfg)

@@ -7,6 +7,12 @@ S1-like problem: Scenario 1's Cartesian path (Table 5-2: (0.2675 m, 1.9220 m, 19
 (-2.0 m, 1.8 m, 170 deg) in 6 s, theta0 = 0, elbow +1) with its constant joint-torque
 disturbance d = (12, 6, 4) N m, the controller's model exact (Table 5-1).
 
+Part 0 (issue #28): today's NMPC (backend drake, IPOPT through MathematicalProgram) against the
+same problem on the CasADi graph (backend casadi: IPOPT with the exact Hessian, and the
+real-time iteration sqp_rti), side by side in one run on the S1-like loop over ``--t-final`` s:
+per-solve median / p95 / max, their ratios to today's, the load p95 / period, failures,
+fallbacks and the max tracking error (``--backends`` runs this part alone).
+
 Part 1: per-solve wall time (median, p95, max) of SNOPT and IPOPT on the same loop over
 ``--t-final`` s (64 solves at 1/64 s by default), with the default settings otherwise, each run
 ``--repeats`` times (the median of the per-run medians is printed), their failures and the max
@@ -26,7 +32,7 @@ Part 4 (``--full``): the whole 6 s S1 run with the default settings, its wall ti
 whole 6 s S2 worst-case run (Table 5-3's x column as the controller's model, ``scenarios/s2.yaml``;
 no disturbance).
 
-    python benchmarks/bench_nmpc.py [--t-final 1] [--repeats 1] [--plant analytic] [--full]
+    python benchmarks/bench_nmpc.py [--t-final 1] [--repeats 1] [--plant analytic] [--full] [--backends]
 """
 
 from __future__ import annotations
@@ -83,11 +89,36 @@ def run_s1(t_final, settings, period, plant="analytic", disturbance_gain=0.5, *,
     summary = dict(median=float(np.median(st)), p95=float(np.percentile(st, 95)), max=float(st.max()))
     stats = r.nmpc_stats
     return dict(err=e.max(axis=0), late=e[t >= t_final / 2].max(axis=0), wall=r.wall_time_s, stats=stats,
+                over=int(np.sum(st > period)),
                 summary=summary, evals=stats["total_iterations"] / max(stats["solves"], 1))
 
 
 def _fmt(v):
     return " ".join(f"{x:8.2e}" for x in v)
+
+
+BACKENDS = (("today (drake ipopt)", {}), ("casadi ipopt", dict(backend="casadi")),
+            ("casadi sqp_rti", dict(backend="casadi", solver="sqp_rti")))
+
+
+def bench_backends(args):
+    period = 1 / 64
+    print(f"Part 0: today's NMPC against the CasADi graph, S1-like Cartesian run of {args.t_final:g} s at 1/64 s, "
+          f"defaults otherwise, {args.repeats} repeat(s); per-solve wall time in ms, ratio = today's / this")
+    print(f"{'NMPC':19s} {'median':>7s} {'p95':>7s} {'max':>7s} {'x med':>6s} {'x p95':>6s} {'x max':>6s} "
+          f"{'p95/T':>6s} {'over T':>6s} {'fail':>4s} {'fallb':>5s} {'max err x, y (m), theta (rad)':>28s}")
+    base = None
+    for label, kw in BACKENDS:
+        runs = [run_s1(args.t_final, NMPCSettings(**kw), period, args.plant) for _ in range(args.repeats)]
+        med = statistics.median(r["summary"]["median"] for r in runs)
+        p95 = statistics.median(r["summary"]["p95"] for r in runs)
+        mx = max(r["summary"]["max"] for r in runs)
+        over = max(r["over"] for r in runs)
+        base = base or (med, p95, mx)
+        r = runs[0]
+        print(f"{label:19s} {med * 1e3:7.3f} {p95 * 1e3:7.3f} {mx * 1e3:7.3f} {base[0] / med:6.1f} {base[1] / p95:6.1f} "
+              f"{base[2] / mx:6.1f} {p95 / period:6.3f} {over:6d} {int(r['stats']['failures']):4d} "
+              f"{int(r['stats']['fallbacks']):5d} {_fmt(r['err'])}")
 
 
 def bench_solvers(args):
@@ -154,7 +185,11 @@ def main():
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--plant", default="analytic", choices=("analytic", "multibody"))
     ap.add_argument("--full", action="store_true", help="also the whole 6 s S1 run with the defaults")
+    ap.add_argument("--backends", action="store_true", help="Part 0 alone: today's NMPC against the CasADi graph")
     args = ap.parse_args()
+    bench_backends(args)
+    if args.backends:
+        return
     bench_solvers(args)
     bench_study(args)
     bench_robustness(args)

@@ -53,3 +53,11 @@ def test_a_file_robot_is_refused_on_the_casadi_backend():
     cfg.controller.nmpc.backend = "casadi"
     with pytest.raises(ConfigError, match=r"controller\.nmpc: NMPCSettings\.backend 'casadi' serves the thesis arm"):
         build_loop(cfg)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "sqp_rti"])
+def test_a_solve_over_its_time_budget_falls_back(solver):
+    # 1 microsecond: no solve can meet it, so every sample is a failure and the PD law's torque
+    r = _s1(0.125, backend="casadi", solver=solver, time_budget=1e-6)
+    s = r.nmpc_stats
+    assert s["solves"] == 8 and s["failures"] == 8 and s["fallbacks"] == 8, s

@@ -97,6 +97,7 @@ def _fmt(v):
     return " ".join(f"{x:8.2e}" for x in v)
 
 
+S1_TAU_MAX = (80.0, 20.0, 5.2)  # scenarios/s1.yaml's nmpc_constrained, N m
 BACKENDS = (("today (drake ipopt)", {}), ("casadi ipopt", dict(backend="casadi")),
             ("casadi sqp_rti", dict(backend="casadi", solver="sqp_rti")))
 
@@ -104,21 +105,23 @@ BACKENDS = (("today (drake ipopt)", {}), ("casadi ipopt", dict(backend="casadi")
 def bench_backends(args):
     period = 1 / 64
     print(f"Part 0: today's NMPC against the CasADi graph, S1-like Cartesian run of {args.t_final:g} s at 1/64 s, "
-          f"defaults otherwise, {args.repeats} repeat(s); per-solve wall time in ms, ratio = today's / this")
-    print(f"{'NMPC':19s} {'median':>7s} {'p95':>7s} {'max':>7s} {'x med':>6s} {'x p95':>6s} {'x max':>6s} "
+          f"defaults otherwise (and S1's constrained run, tau_max = {S1_TAU_MAX} N m), {args.repeats} repeat(s); "
+          "per-solve wall time in ms, ratio = today's / this")
+    print(f"{'NMPC':36s} {'median':>7s} {'p95':>7s} {'max':>7s} {'x med':>6s} {'x p95':>6s} {'x max':>6s} "
           f"{'p95/T':>6s} {'over T':>6s} {'fail':>4s} {'fallb':>5s} {'max err x, y (m), theta (rad)':>28s}")
-    base = None
-    for label, kw in BACKENDS:
-        runs = [run_s1(args.t_final, NMPCSettings(**kw), period, args.plant) for _ in range(args.repeats)]
-        med = statistics.median(r["summary"]["median"] for r in runs)
-        p95 = statistics.median(r["summary"]["p95"] for r in runs)
-        mx = max(r["summary"]["max"] for r in runs)
-        over = max(r["over"] for r in runs)
-        base = base or (med, p95, mx)
-        r = runs[0]
-        print(f"{label:19s} {med * 1e3:7.3f} {p95 * 1e3:7.3f} {mx * 1e3:7.3f} {base[0] / med:6.1f} {base[1] / p95:6.1f} "
-              f"{base[2] / mx:6.1f} {p95 / period:6.3f} {over:6d} {int(r['stats']['failures']):4d} "
-              f"{int(r['stats']['fallbacks']):5d} {_fmt(r['err'])}")
+    for problem, extra in (("S1", {}), ("S1 constrained", {"tau_max": S1_TAU_MAX})):
+        base = None
+        for label, kw in BACKENDS:
+            runs = [run_s1(args.t_final, NMPCSettings(**kw, **extra), period, args.plant) for _ in range(args.repeats)]
+            med = statistics.median(r["summary"]["median"] for r in runs)
+            p95 = statistics.median(r["summary"]["p95"] for r in runs)
+            mx = max(r["summary"]["max"] for r in runs)
+            over = max(r["over"] for r in runs)
+            base = base or (med, p95, mx)
+            r = runs[0]
+            print(f"{problem + ', ' + label:36s} {med * 1e3:7.3f} {p95 * 1e3:7.3f} {mx * 1e3:7.3f} {base[0] / med:6.1f} "
+                  f"{base[1] / p95:6.1f} {base[2] / mx:6.1f} {p95 / period:6.3f} {over:6d} "
+                  f"{int(r['stats']['failures']):4d} {int(r['stats']['fallbacks']):5d} {_fmt(r['err'])}")
 
 
 def bench_solvers(args):

@@ -32,7 +32,7 @@ import time
 import casadi
 import numpy as np
 
-from ffsms_drake.model.casadi_arm import arm_functions
+from ffsms_drake.model.casadi_arm import arm_functions, base_rate_function
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.thesis_arm_model import ThesisArmModel
 from ffsms_drake.mpc.nmpc import MAX_STATE, NonlinearMPC
@@ -75,7 +75,9 @@ class CasadiNMPC(NonlinearMPC):
     def _build(self):
         s, N = self.settings, self.N
         nx, nu, m, na = self.n_x, self.n_u, self.m, self.n_att
-        fns = arm_functions(ThesisArmModel(self.params), self.h_cm)
+        arm = ThesisArmModel(self.params)
+        fns = arm_functions(arm, self.h_cm)
+        base_rate = base_rate_function(arm, self.h_cm)
         self.functions = fns
         self._iu = iu = N * nx
         self._nz = nz = iu + N * nu
@@ -85,7 +87,7 @@ class CasadiNMPC(NonlinearMPC):
         def rates(x_, tau_):  # (theta0', q', q''): Eq. (2-28), Eq. (2-56)
             q, qd = x_[na:na + nu], x_[na + nu:]
             H, b = fns.dynamics(q, qd)
-            return casadi.vertcat(fns.base_rate(q, qd), qd, casadi.solve(H, tau_ - b))
+            return casadi.vertcat(base_rate(q, qd), qd, casadi.solve(H, tau_ - b))
 
         h = self.dt / s.substeps
         z = x
@@ -101,7 +103,7 @@ class CasadiNMPC(NonlinearMPC):
             output = casadi.Function("y", [x], [x[na:]])
         else:
             q, qd = x[na:na + nu], x[na + nu:]
-            pos, vel = fns.output(q, qd, x[0], fns.base_rate(q, qd))  # Eq. (2-9), Eq. (2-21)
+            pos, vel = fns.output(q, qd, casadi.vertcat(x[0], base_rate(q, qd)))  # Eq. (2-9), Eq. (2-21)
             output = casadi.Function("y", [x], [casadi.vertcat(pos, vel)])
 
         # parameters p = (x_0, d_hat, y_ref (N x 2m), u_{-1}, z_g)

@@ -47,6 +47,7 @@ from ffsms_drake.systems.controllers import (
     JointSpaceController,
     TrackingError,
 )
+from ffsms_drake.systems.computation_delay import ComputationDelay
 from ffsms_drake.systems.discrete_laguerre_mpc import DiscreteLaguerreMPCController
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.torque_laws import DynamicSingularityError
@@ -106,7 +107,8 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
 
     handles: "plant", "planner", "controller", "mpc" (or None), "noise" (or None),
     "estimator" (or None), "disturbance" (or None), "torque_hold" (the ZeroOrderHold of
-    ``controller.sampling: zoh``, or None), "start" (the ``LoopStart``), "layout" (the
+    ``controller.sampling: zoh``, or None), "computation_delay" (the ``ComputationDelay`` of
+    ``controller.nmpc.delay``, or None) and its "log_tau_command" (the NMPC's own torque), "start" (the ``LoopStart``), "layout" (the
     measured layout the plant outputs), "law" (a file robot's ``FreeFloatingLaw``), the
     thesis arm's "plant_params", "model_params", "gains", and the loggers "log_desired",
     "log_measured" (true plant output), "log_measured_used" (what the controller sees, with
@@ -202,6 +204,14 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
         builder.Connect(measured, err.GetInputPort("measured"))
 
     tau = ctrl.GetOutputPort("tau")
+    h["computation_delay"] = None
+    if c.kind == "nmpc" and c.nmpc.delay != "none":  # the solve's time accounted for (issue #28 item 4)
+        delay = h["computation_delay"] = builder.AddNamedSystem("computation_delay", ComputationDelay(
+            n, c.nmpc.period, c.nmpc.delay, ctrl.GetOutputPort("tau").Eval(ctrl.CreateDefaultContext())))
+        builder.Connect(tau, delay.GetInputPort("command"))
+        builder.Connect(ctrl.GetOutputPort("solve_time"), delay.GetInputPort("solve_time"))
+        tau = delay.GetOutputPort("applied")
+        log_torque = True  # the controller's output is not what the plant receives
     if cfg.estimator.feedforward:
         # tau = law - d_hat: the estimated joint disturbance fed forward (Eq. (5-5)'s d, estimated)
         n_s = h["estimator"].n_s  # d is the estimate's last n entries
@@ -250,6 +260,9 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     h["log_error"] = log_output(error_port, builder, period)
     if c.kind == "nmpc":  # its solve times live in its Context; logged every step, each sample's once
         h["log_solve_time"] = log_output(ctrl.GetOutputPort("solve_time"), builder, None)
+    # with a computation delay, what the controller commanded (``tau`` logs what the plant received)
+    h["log_tau_command"] = (log_output(ctrl.GetOutputPort("tau"), builder, period)
+                            if h["computation_delay"] is not None else None)
     diagram = builder.Build()
     diagram.set_name(f"closed_loop_{cfg.name}")
     return diagram, h

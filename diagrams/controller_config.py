@@ -21,6 +21,7 @@ INF = math.inf
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc")
 NMPC_SOLVERS = ("snopt", "ipopt", "sqp_rti")
 NMPC_BACKENDS = ("drake", "casadi")
+NMPC_DELAYS = ("none", "solve_time", "sample")  # systems.computation_delay.DELAY_MODES
 TUBE_COSTS = ("lqr", "effort")
 
 #: Values of ``controller.sampling``: the torque law in continuous time, or sampled and held.
@@ -85,7 +86,9 @@ class NMPCConfig:
     ``disturbance_gain``: the gain of its offset-free joint-torque estimate. ``backend``: ``drake``
     (MathematicalProgram; ``solver`` snopt | ipopt) or ``casadi`` (the same problem as a CasADi
     graph, the thesis arm; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
-    sample). Every field left
+    sample). ``delay``: the computation delay modelled (``systems.computation_delay``): ``none``
+    (the torque applied at the sample it was computed for), ``solve_time`` (applied the solve's
+    measured wall time later) or ``sample`` (one period later). Every field left
     null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
     are justified (``benchmarks/bench_nmpc.py``).
     """
@@ -105,6 +108,7 @@ class NMPCConfig:
     time_budget: Optional[float] = None
     disturbance_gain: Optional[float] = None
     backend: Optional[str] = None
+    delay: str = "none"
 
     def settings_kwargs(self) -> dict:
         """The fields set here that ``NMPCSettings`` takes (tuples for its vectors)."""
@@ -277,6 +281,8 @@ def _check_nmpc(n: NMPCConfig, m, joints, bad) -> None:
         bad("controller.nmpc.solver", f"must be one of {', '.join(NMPC_SOLVERS)} or null, got {n.solver!r}")
     if n.backend is not None and n.backend not in NMPC_BACKENDS:
         bad("controller.nmpc.backend", f"must be one of {', '.join(NMPC_BACKENDS)} or null, got {n.backend!r}")
+    if n.delay not in NMPC_DELAYS:
+        bad("controller.nmpc.delay", f"must be one of {', '.join(NMPC_DELAYS)}, got {n.delay!r}")
     try:  # the OCP's own checks (e.g. a horizon shorter than one interval's steps)
         from ffsms_drake.mpc.nmpc import NMPCSettings
 

@@ -9,6 +9,19 @@ import numpy as np
 from ffsms_drake.analysis.metrics import reduction_percent, run_metrics
 
 
+def solve_time_metrics(solve_times, period: float) -> dict:
+    """A sampled controller's real-time account (issue #28 item 4): ``solve_time_s`` (median, p95,
+    max over the run's solves, s; their count), ``over_period`` (the solves longer than ``period``)
+    and ``load`` (median, p95, max of solve time / period; above 1 the solve missed its sample).
+    None where the run solved nothing."""
+    st = np.asarray(solve_times, float)
+    if not st.size:
+        return {"solve_time_s": None, "over_period": 0, "load": None}
+    stats = {"median": float(np.median(st)), "p95": float(np.percentile(st, 95)), "max": float(st.max())}
+    return {"solve_time_s": dict(stats, count=int(st.size)), "over_period": int(np.sum(st > period)),
+            "load": {k: v / period for k, v in stats.items()}}
+
+
 def metrics_of(results: dict) -> dict:
     """{run: metrics} for a dict of LoopResult; an NMPC run adds its counts and solve times."""
     out = {}
@@ -16,9 +29,8 @@ def metrics_of(results: dict) -> dict:
         m = run_metrics(r.t, r.error, r.tau, wall_time_s=r.wall_time_s, qp_stats=r.qp_stats)
         if getattr(r, "nmpc_stats", None) is not None:
             m["nmpc"] = dict(r.nmpc_stats)
-            st = np.asarray(r.solve_times, float)
-            m["nmpc"]["solve_time_s"] = ({"median": float(np.median(st)), "p95": float(np.percentile(st, 95)),
-                                          "max": float(st.max()), "count": int(st.size)} if st.size else None)
+            m["nmpc"].update(solve_time_metrics(r.solve_times, r.config.controller.nmpc.period))
+            m["nmpc"]["delay"] = r.config.controller.nmpc.delay
         worst = (getattr(r, "contact_and_limits", None) or {}).get("worst_excursion")
         if worst:  # ``robot.joint_limits: report``: how far past the file's limits each joint went
             m["joint_limit_excursion"] = worst

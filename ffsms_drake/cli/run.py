@@ -106,6 +106,12 @@ def _print_run(name, target, m) -> None:
     for run_name, c in m.get("controllers", {}).items():
         e = ", ".join(f"{x:.3e}" for x in c["max_abs_error"])
         print(f"  {run_name:20s} max |e| = [{e}]  wall {c.get('wall_time_s', float('nan')):.2f} s", flush=True)
+        n = c.get("nmpc")
+        if n and n.get("solve_time_s"):  # the real-time account of a sampled NMPC (#28)
+            st, load = n["solve_time_s"], n["load"]
+            print(f"  {'':20s} {st['count']} solves: median {1e3 * st['median']:.2f} ms, p95 {1e3 * st['p95']:.2f} ms, "
+                  f"max {1e3 * st['max']:.2f} ms; load {load['median']:.2f} / {load['p95']:.2f} / {load['max']:.2f}; "
+                  f"{n['over_period']} over the period; delay {n['delay']}", flush=True)
         for joint, w in c.get("joint_limit_excursion", {}).items():
             print(f"  {'':20s} joint {joint} went {w['beyond']:.6g} {w['unit']} beyond its {w['side']} limit "
                   f"(worst at t = {w['t_s']:.3f} s; joint_limits: report)", flush=True)

@@ -211,6 +211,8 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
         builder.Connect(tau, delay.GetInputPort("command"))
         builder.Connect(ctrl.GetOutputPort("solve_time"), delay.GetInputPort("solve_time"))
         tau = delay.GetOutputPort("applied")
+        if c.nmpc.delay == "sample" and c.nmpc.compensate_delay:
+            ctrl.compensate_sample_delay()
         log_torque = True  # the controller's output is not what the plant receives
     if cfg.estimator.feedforward:
         # tau = law - d_hat: the estimated joint disturbance fed forward (Eq. (5-5)'s d, estimated)

@@ -88,7 +88,9 @@ class NMPCConfig:
     graph, the thesis arm; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
     sample). ``delay``: the computation delay modelled (``systems.computation_delay``): ``none``
     (the torque applied at the sample it was computed for), ``solve_time`` (applied the solve's
-    measured wall time later) or ``sample`` (one period later). Every field left
+    measured wall time later) or ``sample`` (one period later); ``compensate_delay`` (with ``sample``):
+    the NMPC plans from the state predicted one period ahead with the torque already sent
+    (``NonlinearMPCController.compensate_sample_delay``). Every field left
     null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
     are justified (``benchmarks/bench_nmpc.py``).
     """
@@ -109,6 +111,7 @@ class NMPCConfig:
     disturbance_gain: Optional[float] = None
     backend: Optional[str] = None
     delay: str = "none"
+    compensate_delay: bool = True
 
     def settings_kwargs(self) -> dict:
         """The fields set here that ``NMPCSettings`` takes (tuples for its vectors)."""
@@ -283,6 +286,8 @@ def _check_nmpc(n: NMPCConfig, m, joints, bad) -> None:
         bad("controller.nmpc.backend", f"must be one of {', '.join(NMPC_BACKENDS)} or null, got {n.backend!r}")
     if n.delay not in NMPC_DELAYS:
         bad("controller.nmpc.delay", f"must be one of {', '.join(NMPC_DELAYS)}, got {n.delay!r}")
+    if not isinstance(n.compensate_delay, bool):
+        bad("controller.nmpc.compensate_delay", f"must be true or false, got {n.compensate_delay!r}")
     try:  # the OCP's own checks (e.g. a horizon shorter than one interval's steps)
         from ffsms_drake.mpc.nmpc import NMPCSettings
 

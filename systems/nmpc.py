@@ -148,6 +148,7 @@ class NonlinearMPCController(LeafSystem):
         self._fallback = fallback_law
         self._tau_max = ocp._tau_max
         self._nx, self._nu = nx, nu
+        self.lead = 0.0  # s: see compensate_sample_delay
 
         self._measured = self.DeclareVectorInputPort("measured", BasicVector(ocp.prediction.layout.size))
         self._desired = self.DeclareVectorInputPort("desired", BasicVector(3 * ocp.m))
@@ -160,6 +161,15 @@ class NonlinearMPCController(LeafSystem):
         self.DeclareStateOutputPort("stats", self._stats_index)
         self.DeclareStateOutputPort("solve_time", self._solve_index)
         self.DeclarePeriodicDiscreteUpdateEvent(period_sec=period, offset_sec=0.0, update=self._update)
+
+    def compensate_sample_delay(self) -> None:
+        """Plan for a plant that receives each torque one period late (``ComputationDelay`` in
+        ``sample`` mode): at t_k the torque over [t_k, t_{k+1}) is already u_{k-1}, so the OCP starts
+        from x_{k+1} = f(x_k, u_{k-1} + d_hat), predicted over one period by the observer's model, with
+        the reference from t_{k+1}; the observer predicts with the torque the plant receives. Without
+        it S1's deadbeat NMPC diverges under the delay (``benchmarks/nmpc_real_time.py``). Call before
+        the first Context is made."""
+        self.lead = self.period
 
     @staticmethod
     def solve_times_from_log(rows) -> np.ndarray:
@@ -199,6 +209,7 @@ class NonlinearMPCController(LeafSystem):
         solve[0], solve[1], solve[2] = solve[0] + 1.0, 0.0, 0.0
         u_prev = np.array(tau_view)
         x = ocp.prediction.state_from_measured(y) if np.all(np.isfinite(y)) else None
+        ahead = self.lead  # 0, or one period: u_prev reaches the plant over [t_k, t_{k+1})
 
         d_hat = np.array(mem[i_d:i_g])
         if x is not None and mem[i_has] > 0.5 and self.disturbance_gain > 0:
@@ -207,23 +218,31 @@ class NonlinearMPCController(LeafSystem):
             if np.all(np.isfinite(step)):
                 d_hat = d_hat + step
 
+        x_start = x
+        if x is not None and ahead > 0:
+            try:
+                x_start, _ = self._prediction(x, u_prev + d_hat)
+            except (ArithmeticError, ValueError, np.linalg.LinAlgError):
+                x_start = None
+            if x_start is not None and not np.all(np.isfinite(x_start)):
+                x_start = None
         u = None
-        if x is not None:
+        if x_start is not None:
             has_plan = plan[pN + 1] > 0.5
             warm = plan[:pN].reshape(N, nu) if has_plan else None
             sol: NMPCSolution | None
             try:
                 rows = []
                 for j in range(N + 1):
-                    p, v, _ = self.reference(t + j * ocp.dt)
+                    p, v, _ = self.reference(t + ahead + j * ocp.dt)
                     rows.append(np.concatenate([p, v]))
                 y_ref = np.array(rows)
                 o = ocp.prediction.output_offset(y, x) if ocp.space == "cartesian" else None
                 if o is not None:  # the output offset: pose, rate
-                    lead = ocp.dt * np.arange(N + 1)[:, None]
+                    lead = ahead + ocp.dt * np.arange(N + 1)[:, None]  # from t_k, where o was measured
                     y_ref = y_ref - np.hstack([o[:3] + lead * o[3:], np.broadcast_to(o[3:], (N + 1, 3))])
-                sol = ocp.solve(x, y_ref, u_prev, d_hat, warm_start=warm,
-                                elapsed=(t - plan[pN]) if has_plan else None)
+                sol = ocp.solve(x_start, y_ref, u_prev, d_hat, warm_start=warm,
+                                elapsed=(t + ahead - plan[pN]) if has_plan else None)
             except (ValueError, RuntimeError):  # a non-finite reference, a solver error: a failure
                 sol = None
             stats[0] += 1
@@ -235,11 +254,11 @@ class NonlinearMPCController(LeafSystem):
             if sol is not None and sol.success and np.all(np.isfinite(sol.u)):
                 u = sol.u[0].copy()
                 plan[:pN] = sol.u.ravel()
-                plan[pN], plan[pN + 1] = t, 1.0
+                plan[pN], plan[pN + 1] = t + ahead, 1.0
             else:
                 stats[1] += 1
         if u is None and plan[pN + 1] > 0.5:
-            k = int(math.floor((t - plan[pN]) / ocp.dt + 1e-9))
+            k = int(math.floor((t + ahead - plan[pN]) / ocp.dt + 1e-9))
             if 0 <= k < N and np.all(np.isfinite(plan[nu * k:nu * k + nu])):
                 u = np.array(plan[nu * k:nu * k + nu])  # the last good plan, shifted
         if u is None:
@@ -259,7 +278,8 @@ class NonlinearMPCController(LeafSystem):
 
         if x is not None:
             try:
-                x_pred, pinv_g = self._prediction(x, u + d_hat)
+                # the torque the plant receives until t_{k+1}: u, or with the lead (ahead) u_prev
+                x_pred, pinv_g = self._prediction(x, (u_prev if ahead > 0 else u) + d_hat)
             except (ArithmeticError, ValueError, np.linalg.LinAlgError):  # an overflowed state
                 x_pred = pinv_g = np.full(1, np.nan)
             if np.all(np.isfinite(x_pred)) and np.all(np.isfinite(pinv_g)):

@@ -64,3 +64,22 @@ def test_an_unknown_delay_names_the_field():
         load_loop_config(data="controller: {kind: nmpc, nmpc: {delay: half}}")
     assert "controller.nmpc.delay: must be one of none, solve_time, sample" in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def _s1_error(t_final, **nmpc):
+    cfg = load_scenario("s1").run_config("nmpc", plant="analytic", t_final=t_final)
+    cfg.controller.nmpc.backend, cfg.controller.nmpc.solver = "casadi", "sqp_rti"
+    for k, v in nmpc.items():
+        setattr(cfg.controller.nmpc, k, v)
+    diagram, h = build_loop(cfg)
+    return np.abs(simulate_built(diagram, h, cfg).error[:, :3]).max(axis=0)
+
+
+def test_a_sample_delay_is_compensated_by_planning_one_period_ahead():
+    # 1/2 s: the disturbance estimate's transient, where S1's max errors are
+    none = _s1_error(0.5)
+    compensated = _s1_error(0.5, delay="sample")
+    raw = _s1_error(0.5, delay="sample", compensate_delay=False)
+    assert np.all(compensated > none)  # the delay costs tracking...
+    assert np.all(compensated < 5 * none), (compensated, none)  # ...within a few times today's error
+    assert not np.all(raw < 1e3 * none), raw  # the deadbeat NMPC planning for t_k diverges under it

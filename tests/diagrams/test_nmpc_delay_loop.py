@@ -83,3 +83,18 @@ def test_a_sample_delay_is_compensated_by_planning_one_period_ahead():
     assert np.all(compensated > none)  # the delay costs tracking...
     assert np.all(compensated < 5 * none), (compensated, none)  # ...within a few times today's error
     assert not np.all(raw < 1e3 * none), raw  # the deadbeat NMPC planning for t_k diverges under it
+
+
+def test_a_file_robot_takes_the_same_delay():
+    # the one loop: the file robot's NMPC behind the same ComputationDelay (4 solves of 1/64 s)
+    cfg = load_scenario("planar4_joint").run_config("pid", t_final=1 / 16)
+    cfg.controller.kind, cfg.disturbance, cfg.controller.nmpc.delay = "nmpc", [], "sample"
+    diagram, h = build_loop(cfg)
+    assert h["computation_delay"] is not None and h["controller"].lead == cfg.controller.nmpc.period
+    sims = []
+    r = simulate_built(diagram, h, cfg, on_simulator=sims.append)
+    command = logged(h, sims[0].get_context(), "log_tau_command")
+    lag = int(np.flatnonzero(np.isclose(r.t, cfg.controller.nmpc.period))[0])
+    assert np.any(command[lag:] != 0)
+    np.testing.assert_array_equal(r.tau[lag:], command[:-lag])
+    assert r.nmpc_stats["solves"] == 4 and r.nmpc_stats["fallbacks"] == 0

@@ -84,7 +84,7 @@ class NMPCConfig:
     weighted ``terminal_factor`` times. ``tau_max``: joint-torque limits, N m (null: none).
     ``disturbance_gain``: the gain of its offset-free joint-torque estimate. ``backend``: ``drake``
     (MathematicalProgram; ``solver`` snopt | ipopt) or ``casadi`` (the same problem as a CasADi
-    graph, the thesis arm; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
+    graph, the thesis arm or a robot from a file; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
     sample). Every field left
     null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
     are justified (``benchmarks/bench_nmpc.py``).

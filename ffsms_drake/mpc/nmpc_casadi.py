@@ -5,7 +5,8 @@ horizon / N, ``substeps`` classical RK4 steps per interval with u + d_hat held, 
 weights, the box |u| <= tau_max, the same warm start and tolerance), built once as an SX graph
 parametrised by the measurement x_0, the disturbance estimate d_hat, the reference, the torque
 applied last u_{-1} and the guess z_g. The model inside is the arm-model interface's CasADi
-functions (``model.casadi_arm.arm_functions``: the thesis arm's closed forms themselves), so the
+functions (``mpc.nmpc_casadi_model``: the thesis arm's closed forms themselves, or a robot file's
+``model.casadi_tree`` graph; spatial attitudes on SO(3) as the Drake path's), so the
 derivatives are CasADi's exact ones: no AutoDiffXd pass and no Python callback inside a solve.
 
 Variables: z = (x_1..x_N, u_0..u_{N-1}) as in ``NonlinearMPC``, scaled about the guess,
@@ -32,10 +33,9 @@ import time
 import casadi
 import numpy as np
 
-from ffsms_drake.model.casadi_arm import arm_functions, base_rate_function
-from ffsms_drake.model.parameters import FFSMSParameters
-from ffsms_drake.model.thesis_arm_model import ThesisArmModel
 from ffsms_drake.mpc.nmpc import MAX_STATE, NonlinearMPC
+from ffsms_drake.mpc.nmpc_casadi_model import prediction_functions
+from ffsms_drake.mpc.nmpc_model import _exp_rotation
 from ffsms_drake.mpc.nmpc_settings import NMPCSettings, NMPCSolution
 
 __all__ = ["CasadiNMPC", "nonlinear_mpc"]
@@ -55,61 +55,50 @@ def nonlinear_mpc(params, space: str, settings: NMPCSettings, **kwargs) -> Nonli
 class CasadiNMPC(NonlinearMPC):
     """``NonlinearMPC``'s problem on a CasADi graph; the same constructor and ``solve``.
 
-    The thesis arm only (``params`` FFSMSParameters); its prediction model, guesses
-    (``shift_plan``, ``rollout``) and checks are ``NonlinearMPC``'s.
+    The thesis arm (``params`` FFSMSParameters, its closed forms) or a robot from a file (a
+    FreeFloatingModel, its ``casadi_tree`` graph; planar or spatial, joint or Cartesian space),
+    the model on the graph from ``mpc.nmpc_casadi_model``; the guesses (``shift_plan``) and checks
+    are ``NonlinearMPC``'s, the guess's rollout the graph's interval map.
 
     Raises:
-        ValueError: a bad argument, or a model other than the thesis arm's, named in one line.
+        ValueError: a bad argument, named in one line.
     """
 
     backend = "casadi"
 
-    def __init__(self, params, space: str, settings: NMPCSettings, *, h_cm: float = 0.0, R_ref=None):
-        if not isinstance(params, FFSMSParameters):
-            raise ValueError("NMPCSettings.backend 'casadi' serves the thesis arm (FFSMSParameters), got "
-                             f"{type(params).__name__}")
-        super().__init__(params, space, settings, h_cm=h_cm, R_ref=R_ref)
+    def rollout(self, x0, U, d_hat=None) -> np.ndarray:
+        """``NonlinearMPC.rollout`` on the graph's interval map (the same RK4 steps)."""
+        d = np.zeros(self.n_u) if d_hat is None else np.asarray(d_hat, float)
+        xs = [np.asarray(x0, float)]
+        for k in range(self.N):
+            xs.append(np.asarray(self._step_fn(xs[-1], U[k] + d), float).ravel())
+        return np.array(xs)
+
+    def _attitude_targets(self, y_ref) -> np.ndarray:
+        """R_d = exp(r_d) R_ref column-stacked at the nodes 1..N (spatial Cartesian), else empty."""
+        if not (self.n_att == 4 and self.space == "cartesian"):
+            return np.zeros(0)
+        R_ref = self.prediction.R_ref
+        return np.concatenate([(_exp_rotation(y_ref[k, 3:6]) @ R_ref).ravel(order="F")
+                               for k in range(1, self.N + 1)])
 
     # -- the graph ---------------------------------------------------------------------------
 
     def _build(self):
         s, N = self.settings, self.N
         nx, nu, m, na = self.n_x, self.n_u, self.m, self.n_att
-        arm = ThesisArmModel(self.params)
-        fns = arm_functions(arm, self.h_cm)
-        base_rate = base_rate_function(arm, self.h_cm)
-        self.functions = fns
+        pf = self.functions = prediction_functions(self)
+        self._step_fn, self._H0 = pf.step, pf.H0
         self._iu = iu = N * nx
         self._nz = nz = iu + N * nu
+        step = pf.step
+        spatial = self.n_att == 4 and self.space == "cartesian"
 
-        x, tau = casadi.SX.sym("x", nx), casadi.SX.sym("tau", nu)
-
-        def rates(x_, tau_):  # (theta0', q', q''): Eq. (2-28), Eq. (2-56)
-            q, qd = x_[na:na + nu], x_[na + nu:]
-            H, b = fns.dynamics(q, qd)
-            return casadi.vertcat(base_rate(q, qd), qd, casadi.solve(H, tau_ - b))
-
-        h = self.dt / s.substeps
-        z = x
-        for _ in range(s.substeps):  # classical RK4, as DiscreteFFSMSModel._step
-            k1 = rates(z, tau)
-            k2 = rates(z + 0.5 * h * k1, tau)
-            k3 = rates(z + 0.5 * h * k2, tau)
-            k4 = rates(z + h * k3, tau)
-            z = z + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        step = casadi.Function("step", [x, tau], [z])
-
-        if self.space == "joint":
-            output = casadi.Function("y", [x], [x[na:]])
-        else:
-            q, qd = x[na:na + nu], x[na + nu:]
-            pos, vel = fns.output(q, qd, casadi.vertcat(x[0], base_rate(q, qd)))  # Eq. (2-9), Eq. (2-21)
-            output = casadi.Function("y", [x], [casadi.vertcat(pos, vel)])
-
-        # parameters p = (x_0, d_hat, y_ref (N x 2m), u_{-1}, z_g)
-        self._p_sizes = (nx, nu, N * 2 * m, nu, nz)
+        # parameters p = (x_0, d_hat, y_ref (N x 2m), u_{-1}, z_g, R_d (N x 9, spatial Cartesian only))
+        self._p_sizes = (nx, nu, N * 2 * m, nu, nz, 9 * N if spatial else 0)
         p = casadi.SX.sym("p", sum(self._p_sizes))
-        x0, d, yref, u_prev, zg = casadi.vertsplit(p, list(np.cumsum((0,) + self._p_sizes)))
+        x0, d, yref, u_prev, zg, Rd = casadi.vertsplit(p, list(np.cumsum((0,) + self._p_sizes)))
+        Rd_k = [Rd[9 * k:9 * (k + 1)] if spatial else casadi.DM.zeros(9) for k in range(N)]
         self._S = S = self._scaling()
         zeta = casadi.SX.sym("zeta", nz)
         zz = zg + S * zeta
@@ -120,7 +109,7 @@ class CasadiNMPC(NonlinearMPC):
         res, defects = [], []
         prev_x, prev_u = x0, u_prev
         for k in range(N):
-            e = output(X[k]) - yref[k * 2 * m:(k + 1) * 2 * m]
+            e = pf.error(X[k], yref[k * 2 * m:(k + 1) * 2 * m], Rd_k[k])
             res.append(math.sqrt(self._node_w[k]) * sw * e)  # w_k |y(x_k) - y_ref,k|^2_W
             res.append(sr * (U[k] - prev_u))  # |u_k - u_{k-1}|^2_R
             defects.append(X[k] - step(prev_x, U[k] + d))
@@ -156,9 +145,7 @@ class CasadiNMPC(NonlinearMPC):
         N, nu, na = self.N, self.n_u, self.n_att
         qp = float(np.mean(self._q_pos))
         sp = 1.0 / math.sqrt(qp) if qp > 0 else 1e-3
-        c = ThesisArmModel(self.params)
-        H = c.arm_dynamics(np.zeros(nu), np.zeros(nu))[0]
-        su = sp * np.diag(H) / self.dt ** 2
+        su = sp * self._H0 / self.dt ** 2
         sx = np.concatenate([np.full(na + nu, sp), np.full(nu, sp / self.dt)])
         return np.concatenate([np.tile(sx, N), np.tile(su, N)])
 
@@ -192,7 +179,7 @@ class CasadiNMPC(NonlinearMPC):
 
         if not np.all(np.abs(zg) <= MAX_STATE):  # a diverged loop: not handed to the solvers
             return failed(f"not solved: the guess leaves |z| <= {MAX_STATE:g}")
-        p = np.concatenate([x0, d, y_ref[1:].ravel(), u_prev, zg])
+        p = np.concatenate([x0, d, y_ref[1:].ravel(), u_prev, zg, self._attitude_targets(y_ref)])
         lb, ub = np.full(self._nz, -np.inf), np.full(self._nz, np.inf)
         if self._tau_max is not None:
             tm = np.tile(self._tau_max, N)

@@ -1,5 +1,6 @@
 """The CasADi NMPC (controller.nmpc.backend: casadi, issue #28) through the one loop: S1 tracked
-as today's NMPC tracks it, and the settings that do not exist refused by name."""
+as today's NMPC tracks it, the robots from files as the Drake path tracks them, and the settings
+that do not exist refused by name."""
 
 from __future__ import annotations
 
@@ -46,13 +47,20 @@ def test_combinations_that_do_not_exist_name_the_field(yaml, fragment):
     assert fragment in str(err.value) and "\n" not in str(err.value)
 
 
-def test_a_file_robot_is_refused_on_the_casadi_backend():
-    cfg = load_scenario("planar4_joint").run_config("pid", t_final=0.1)
+@pytest.mark.parametrize("scenario", ["planar4_joint", "planar4_cartesian", "spatial7_joint", "spatial7_cartesian"])
+def test_a_file_robot_with_a_perfect_model_tracks_below_1e_6(scenario):
+    # as the Drake path in test_nmpc_robot_loop: 1/4 s, 16 solves, the path already moving
+    cfg = load_scenario(scenario).run_config("pid", t_final=0.25)
     cfg.controller.kind = "nmpc"
     cfg.disturbance = []
     cfg.controller.nmpc.backend = "casadi"
-    with pytest.raises(ConfigError, match=r"controller\.nmpc: NMPCSettings\.backend 'casadi' serves the thesis arm"):
-        build_loop(cfg)
+    r = simulate(cfg)
+    s = r.nmpc_stats
+    assert s["solves"] == 16 and s["failures"] == 0 and s["fallbacks"] == 0, s
+    m = r.error.shape[1] // 2
+    assert np.abs(r.error[:, :m]).max() < 1e-6
+    assert np.abs(r.error[-1]).max() < 1e-5
+    assert np.abs(r.desired[-1, :m] - r.desired[0, :m]).max() > 1e-4
 
 
 @pytest.mark.parametrize("solver", ["ipopt", "sqp_rti"])

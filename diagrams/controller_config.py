@@ -84,9 +84,10 @@ class NMPCConfig:
     weighted ``terminal_factor`` times. ``tau_max``: joint-torque limits, N m (null: none).
     ``disturbance_gain``: the gain of its offset-free joint-torque estimate. ``backend``: ``drake``
     (MathematicalProgram; ``solver`` snopt | ipopt) or ``casadi`` (the same problem as a CasADi
-    graph, the thesis arm or a robot from a file; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
-    sample). Every field left
-    null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
+    graph, the thesis arm or a robot from a file; ``solver`` ipopt with the exact Hessian |
+    sqp_rti, one QP per sample). ``codegen`` (casadi): ``off`` | ``on`` | ``auto``, the RTI's
+    functions as C compiled once and cached by the problem's hash in ``codegen_dir`` (default the
+    user's cache folder). Every field left null takes the default of ``NMPCSettings`` / ``NonlinearMPCController``, where the defaults
     are justified (``benchmarks/bench_nmpc.py``).
     """
 
@@ -105,11 +106,14 @@ class NMPCConfig:
     time_budget: Optional[float] = None
     disturbance_gain: Optional[float] = None
     backend: Optional[str] = None
+    codegen: Optional[str] = None
+    codegen_dir: Optional[str] = None
 
     def settings_kwargs(self) -> dict:
         """The fields set here that ``NMPCSettings`` takes (tuples for its vectors)."""
         keys = ("horizon", "intervals", "substeps", "q_position", "q_rate", "r_rate", "terminal_factor",
-                "tau_max", "solver", "max_iterations", "tolerance", "time_budget", "backend")
+                "tau_max", "solver", "max_iterations", "tolerance", "time_budget", "backend", "codegen",
+                "codegen_dir")
         out = {}
         for k in keys:
             v = getattr(self, k)

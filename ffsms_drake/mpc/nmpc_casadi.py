@@ -33,6 +33,7 @@ import time
 import casadi
 import numpy as np
 
+from ffsms_drake.mpc.casadi_codegen import compiled
 from ffsms_drake.mpc.nmpc import MAX_STATE, NonlinearMPC
 from ffsms_drake.mpc.nmpc_casadi_model import prediction_functions
 from ffsms_drake.mpc.nmpc_model import _exp_rotation
@@ -88,7 +89,7 @@ class CasadiNMPC(NonlinearMPC):
         s, N = self.settings, self.N
         nx, nu, m, na = self.n_x, self.n_u, self.m, self.n_att
         pf = self.functions = prediction_functions(self)
-        self._step_fn, self._H0 = pf.step, pf.H0
+        self._step_fn, self._H0 = self._compiled(pf.step), pf.H0
         self._iu = iu = N * nx
         self._nz = nz = iu + N * nu
         step = pf.step
@@ -134,11 +135,20 @@ class CasadiNMPC(NonlinearMPC):
             Jr = casadi.jacobian(r, zeta)
             Jg = casadi.jacobian(g, zeta)
             Hq = Jr.T @ Jr
-            self._qp_data = casadi.Function("qp_data", [zeta, p], [Hq, Jr.T @ r, Jg, g])
+            self._qp_data = self._compiled(casadi.Function("qp_data", [zeta, p], [Hq, Jr.T @ r, Jg, g]))
+            self._cost_fn = self._compiled(self._cost_fn)
             Hs = casadi.Function("Hs", [zeta, p], [Hq]).sparsity_out(0)
             self._qp = casadi.conic("rti", QP_SOLVER, {"h": Hs, "a": Jg.sparsity()}, QP_OPTIONS[QP_SOLVER])
             self._lam_x = np.zeros(nz)
             self._lam_a = np.zeros(self._n_g)
+
+    def _compiled(self, fn):
+        """``fn`` as compiled C per ``settings.codegen`` (``mpc.casadi_codegen``)."""
+        s = self.settings
+        try:
+            return compiled(fn, s.codegen, s.codegen_dir)
+        except ValueError as e:
+            raise ValueError(f"NMPCSettings.{e}") from None
 
     def _scaling(self) -> np.ndarray:
         """S of z = z_g + S zeta (see the module)."""

@@ -49,6 +49,11 @@ class NMPCSettings:
         solver: "snopt" or "ipopt" (backend drake), "ipopt" or "sqp_rti" (backend casadi).
         backend: "drake" (``mpc.nmpc``'s MathematicalProgram) or "casadi" (``mpc.nmpc_casadi``: the
             same problem as a CasADi graph; the thesis arm).
+        codegen: backend casadi: "off" (interpreted graphs), "on" (the real-time iteration's QP
+            data and cost and the guess's interval map as C compiled once, ``mpc.casadi_codegen``;
+            an error without a C compiler) or "auto" ("on" when a compiler is there, else "off"
+            with one note); IPOPT's callbacks stay interpreted.
+        codegen_dir: the compiled libraries' folder, or None (``casadi_codegen.default_cache_dir``).
         max_iterations: the solver's iteration limit (SNOPT: major iterations), >= 1.
         tolerance: the solver's feasibility and optimality tolerance (> 0).
         time_budget: s of wall time per solve, or None; a solve that takes longer is a failure.
@@ -102,6 +107,8 @@ class NMPCSettings:
     tau_max: tuple | None = None
     solver: str = "ipopt"
     backend: str = "drake"
+    codegen: str = "off"
+    codegen_dir: str | None = None
     max_iterations: int = 50
     tolerance: float = 1e-8
     time_budget: float | None = None
@@ -141,6 +148,10 @@ class NMPCSettings:
         if self.solver not in BACKEND_SOLVERS[self.backend]:
             raise ValueError(f"NMPCSettings.solver {self.solver!r} is not on backend {self.backend!r} "
                              f"(it has {', '.join(BACKEND_SOLVERS[self.backend])})")
+        if self.codegen not in ("auto", "on", "off"):
+            raise ValueError(f"NMPCSettings.codegen must be one of auto, on, off, got {self.codegen!r}")
+        if self.codegen != "off" and self.backend != "casadi":
+            raise ValueError(f"NMPCSettings.codegen {self.codegen!r} is on backend 'casadi' only")
         integer("max_iterations")
         finite_positive("tolerance")
         if self.time_budget is not None:

@@ -40,6 +40,9 @@ def test_s1_with_the_casadi_nmpc_tracks_as_todays():
                                                           "backend 'drake'"),
     ("controller: {kind: nmpc, nmpc: {backend: casadi, solver: snopt}}", "NMPCSettings.solver 'snopt' is not on "
                                                                          "backend 'casadi'"),
+    ("controller: {kind: nmpc, nmpc: {backend: casadi, codegen: maybe}}", "controller.nmpc: NMPCSettings.codegen "
+                                                                          "must be one of auto, on, off"),
+    ("controller: {kind: nmpc, nmpc: {codegen: 'on'}}", "NMPCSettings.codegen 'on' is on backend 'casadi' only"),
 ])
 def test_combinations_that_do_not_exist_name_the_field(yaml, fragment):
     with pytest.raises(ConfigError) as err:

@@ -85,8 +85,10 @@ class NMPCConfig:
     weighted ``terminal_factor`` times. ``tau_max``: joint-torque limits, N m (null: none).
     ``disturbance_gain``: the gain of its offset-free joint-torque estimate. ``backend``: ``drake``
     (MathematicalProgram; ``solver`` snopt | ipopt) or ``casadi`` (the same problem as a CasADi
-    graph, the thesis arm; ``solver`` ipopt with the exact Hessian | sqp_rti, one QP per
-    sample). ``delay``: the computation delay modelled (``systems.computation_delay``): ``none``
+    graph, the thesis arm or a robot from a file; ``solver`` ipopt with the exact Hessian |
+    sqp_rti, one QP per sample). ``codegen`` (casadi): ``off`` | ``on`` | ``auto``, the RTI's
+    functions as C compiled once and cached by the problem's hash in ``codegen_dir`` (default the
+    user's cache folder). ``delay``: the computation delay modelled (``systems.computation_delay``): ``none``
     (the torque applied at the sample it was computed for), ``solve_time`` (applied the solve's
     measured wall time later) or ``sample`` (one period later); ``compensate_delay`` (with ``sample``):
     the NMPC plans from the state predicted one period ahead with the torque already sent
@@ -112,11 +114,14 @@ class NMPCConfig:
     backend: Optional[str] = None
     delay: str = "none"
     compensate_delay: bool = True
+    codegen: Optional[str] = None
+    codegen_dir: Optional[str] = None
 
     def settings_kwargs(self) -> dict:
         """The fields set here that ``NMPCSettings`` takes (tuples for its vectors)."""
         keys = ("horizon", "intervals", "substeps", "q_position", "q_rate", "r_rate", "terminal_factor",
-                "tau_max", "solver", "max_iterations", "tolerance", "time_budget", "backend")
+                "tau_max", "solver", "max_iterations", "tolerance", "time_budget", "backend", "codegen",
+                "codegen_dir")
         out = {}
         for k in keys:
             v = getattr(self, k)

@@ -28,7 +28,7 @@ from ffsms_drake.scenarios.scenario import load_scenario
 
 NAME = "comparison"
 
-#: The runs of the robot scenarios compared (every controller kind but the NMPC; see COMPARISON_RUNS).
+#: The runs of the robot scenarios compared (with the NMPC, every controller kind; see COMPARISON_RUNS).
 ROBOT_RUNS = ("pd", "pid", "pd_mpc", "pd_mpc_constrained", "pd_dmpc", "tube_mpc")
 #: The runs compared per scenario (names of each scenario's ``controllers``).
 COMPARISON_RUNS = {
@@ -36,11 +36,11 @@ COMPARISON_RUNS = {
     "s2": ("pid", "pd_mpc", "pd_mpc_constrained", "nmpc", "tube_mpc", "tube_mpc_effort", "tube_mpc_nominal"),
     "s3": ("pid", "pd_mpc", "nmpc", "tube_mpc"),
     "s4": ("pid", "pd_mpc", "nmpc", "tube_mpc"),
-    # robots from files (issue #27), S1-like constant disturbances: every kind; the NMPC on the planar arm
-    # only (its 384 solves there take about a minute; on the 7-joint arm in Cartesian space 0.4-2 s
-    # each, benchmarks/bench_nmpc_robots.py, until issue #28 makes it fast)
+    # robots from files (issue #27), S1-like constant disturbances: every kind, the NMPC as the CasADi
+    # real-time iteration on the robot's graph (the Drake path takes 0.8 s a solve on the 7-joint arm in
+    # Cartesian space, benchmarks/bench_nmpc_robots.py; the RTI 8 ms in its 15.6 ms period)
     "planar4_cartesian": ROBOT_RUNS + ("nmpc",),
-    "spatial7_constrained": ROBOT_RUNS,
+    "spatial7_constrained": ROBOT_RUNS + ("nmpc",),
 }
 #: Runs derived from a scenario's own: {scenario: {name: (run, estimator kind)}}. Scenario 4's
 #: NMPC also reads an EKF's estimate (``estimator:``, docs/estimation.md), as a deadbeat law on raw

@@ -38,7 +38,7 @@ controllers:
         barrier_time: 0.01
         input_window: [0.0, 0.01]
   pd_dmpc: {kind: pd_dmpc, omega_n: 7.532, zeta: 0.7, mpc: {N: 10, Tp: 6.0, R: 1.0e-6}}
-  nmpc: {kind: nmpc}                   # the defaults of controller.nmpc, on the general model
+  nmpc: {kind: nmpc, nmpc: {backend: casadi, solver: sqp_rti}}   # real-time iteration on the robot's graph
   tube_mpc:                            # PD + tube MPC; the set from the declared torque bound (the disturbance)
     kind: tube_mpc
     omega_n: 7.532

@@ -45,3 +45,4 @@ controllers:
     omega_n: 7.532
     zeta: 0.7
     tube: {torque_bound: [4.1, 6.3, 1.6, 2.2, 0.06, 0.12, 0.0006], e_max_factor: 1.2}
+  nmpc: {kind: nmpc, nmpc: {backend: casadi, solver: sqp_rti}}   # real-time iteration on the robot's graph (SO(3))

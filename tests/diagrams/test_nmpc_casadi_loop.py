@@ -72,3 +72,20 @@ def test_a_solve_over_its_time_budget_falls_back(solver):
     r = _s1(0.125, backend="casadi", solver=solver, time_budget=1e-6)
     s = r.nmpc_stats
     assert s["solves"] == 8 and s["failures"] == 8 and s["fallbacks"] == 8, s
+
+
+def test_the_spatial_robots_rti_over_the_whole_path_tracks_to_1e_6_with_a_perfect_model():
+    """spatial7_constrained's NMPC (the CasADi real-time iteration, attitude on SO(3)) over the whole 6 s
+    path, no disturbance: every solve within the period's budget, final error below 1e-6."""
+    import numpy as np
+
+    from ffsms_drake.diagrams.closed_loop import simulate
+    from ffsms_drake.scenarios.robot import load_robot_scenario
+
+    cfg = load_robot_scenario("spatial7_constrained").run_config("nmpc")
+    cfg.disturbance = []
+    r = simulate(cfg)
+    m = r.error.shape[1] // 2
+    assert r.nmpc_stats["failures"] == 0 and r.nmpc_stats["fallbacks"] == 0
+    assert np.abs(r.error[-1, :m]).max() < 1e-6
+    assert np.abs(r.desired[-1, :m] - r.desired[0, :m]).max() > 0.1  # the arm really moved

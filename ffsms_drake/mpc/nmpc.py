@@ -320,6 +320,22 @@ class NonlinearMPC:
 
     # -- solve -------------------------------------------------------------------------------
 
+    def _initial_guess(self, x0, u_prev, d, warm_start, elapsed):
+        """(U0, X0, z) the solvers start from: the previous plan shifted by ``elapsed`` (default one
+        period), else u_prev held, clipped to tau_max, rolled out from x0 (x0 held where that
+        rollout is not finite); z stacks X0[1:] and U0."""
+        N = self.N
+        if warm_start is not None:
+            U0 = self.shift_plan(warm_start, self.dt if elapsed is None else elapsed)
+        else:
+            U0 = np.tile(u_prev, (N, 1))
+        if self._tau_max is not None:
+            U0 = np.clip(U0, -self._tau_max, self._tau_max)
+        X0 = self.rollout(x0, U0, d)
+        if not np.all(np.isfinite(X0)):
+            X0 = np.tile(x0, (N + 1, 1))
+        return U0, X0, np.concatenate([X0[1:].ravel(), U0.ravel()])
+
     def solve(self, x0, y_ref, u_prev, d_hat=None, warm_start=None, elapsed: float | None = None) -> NMPCSolution:
         """Solve the problem at the measured state ``x0``; see the module.
 
@@ -348,16 +364,7 @@ class NonlinearMPC:
         self._cache_key = None
         ev0 = self._evaluations  # the preconditioner's pass included
 
-        if warm_start is not None:
-            U0 = self.shift_plan(warm_start, self.dt if elapsed is None else elapsed)
-        else:
-            U0 = np.tile(u_prev, (N, 1))
-        if self._tau_max is not None:
-            U0 = np.clip(U0, -self._tau_max, self._tau_max)
-        X0 = self.rollout(x0, U0, d)
-        if not np.all(np.isfinite(X0)):
-            X0 = np.tile(x0, (N + 1, 1))
-        zg = np.concatenate([X0[1:].ravel(), U0.ravel()])
+        U0, X0, zg = self._initial_guess(x0, u_prev, d, warm_start, elapsed)
         self._zg[:] = zg
         T = self._preconditioner(zg) if np.all(np.abs(zg) <= MAX_STATE) else None
         if T is None:

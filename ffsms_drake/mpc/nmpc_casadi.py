@@ -171,16 +171,7 @@ class CasadiNMPC(NonlinearMPC):
         u_prev = self._array("u_prev", u_prev, (nu,))
         d = np.zeros(nu) if d_hat is None else self._array("d_hat", d_hat, (nu,))
         self._x0[:], self._d[:] = x0, d
-        if warm_start is not None:
-            U0 = self.shift_plan(warm_start, self.dt if elapsed is None else elapsed)
-        else:
-            U0 = np.tile(u_prev, (N, 1))
-        if self._tau_max is not None:
-            U0 = np.clip(U0, -self._tau_max, self._tau_max)
-        X0 = self.rollout(x0, U0, d)
-        if not np.all(np.isfinite(X0)):
-            X0 = np.tile(x0, (N + 1, 1))
-        zg = np.concatenate([X0[1:].ravel(), U0.ravel()])
+        U0, X0, zg = self._initial_guess(x0, u_prev, d, warm_start, elapsed)
 
         def failed(status):
             return NMPCSolution(u=np.full((N, nu), np.nan), x=np.vstack([x0, X0[1:]]), success=False,

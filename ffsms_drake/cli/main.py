@@ -24,6 +24,7 @@ import signal
 import sys
 
 from ffsms_drake.common.io import OutputError
+from ffsms_drake.common.signals import RECEIVED, Terminated
 
 # Modules that contribute commands; each must define register(subparsers).
 _COMMAND_MODULES = (
@@ -62,15 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class Terminated(BaseException):
-    """SIGTERM, raised in the main thread so that cleanup runs as for SIGINT."""
-
-
-# The signals received during this command. pybind11 can turn the exception a signal handler raises
-# into a TypeError when the signal lands while it converts a calc method's arguments (seen: SIGINT
-# during an integrator stage gave "SetFromVector(): incompatible function arguments"), so a failure
-# after a signal is reported as that signal, not as a failed run.
-_RECEIVED: list = []
+# The signals received during this command (``common.signals``). pybind11 can turn the exception a
+# signal handler raises into a TypeError when the signal lands while it converts a calc method's
+# arguments (seen: SIGINT during an integrator stage gave "SetFromVector(): incompatible function
+# arguments"), or lose it (the run went on and ended 0), so a failure after a signal is reported as
+# that signal, and nothing is committed after one (``io.atomic_output_dir``).
+_RECEIVED = RECEIVED
 
 
 def _on_sigterm(signum, frame):
@@ -99,7 +97,7 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     prefix = f"ffsms-drake {args.command}"
-    _RECEIVED.clear()
+    _RECEIVED.clear()  # the same list common.signals checks before a commit
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     previous_int = signal.signal(signal.SIGINT, _on_sigint) if signal.getsignal(signal.SIGINT) is \
         signal.default_int_handler else None  # a command that installs its own keeps it

@@ -29,6 +29,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ffsms_drake.common.signals import raise_if_received
+
 # Room the temporary and lock siblings add to a name: "." + name + "." + 8 random + ".tmp".
 _SIBLING_EXTRA = len(".") + len(".") + 8 + len(".tmp") + len(".old-4194304")
 
@@ -163,6 +165,7 @@ def atomic_output_dir(out_dir, *, force: bool = False):
         try:
             _apply_umask(tmp, directory=True)
             yield tmp
+            raise_if_received()  # a signal whose exception a C++ call lost still commits nothing
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
             raise

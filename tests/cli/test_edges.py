@@ -180,3 +180,26 @@ def _parser_running(func):
     p = argparse.ArgumentParser()
     p.set_defaults(func=func, command="stub")
     return p
+
+
+def test_edges_a_signal_whose_exception_was_lost_commits_nothing(tmp_path):
+    """A signal recorded by the handlers whose KeyboardInterrupt a C++ call lost (pybind11 can take it
+    for a failed argument conversion): the run's block ends normally, yet nothing is committed and the
+    interrupt is raised where the results would be renamed into place."""
+    from ffsms_drake.common.io import atomic_output_dir
+    from ffsms_drake.common.signals import RECEIVED, Terminated
+
+    out = tmp_path / "res"
+    try:
+        for sig, raised in ((signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, Terminated)):
+            RECEIVED[:] = [sig]
+            with pytest.raises(raised):
+                with atomic_output_dir(out) as tmp:
+                    (tmp / "metrics.json").write_text("{}")
+            assert not out.exists() and not list(tmp_path.glob(".res.*"))
+        RECEIVED.clear()  # without a signal the same block commits
+        with atomic_output_dir(out) as tmp:
+            (tmp / "metrics.json").write_text("{}")
+        assert (out / "metrics.json").is_file()
+    finally:
+        RECEIVED.clear()

@@ -134,8 +134,11 @@ def test_edges_report_warns_about_missing_scenarios(tmp_path):
 
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
 def test_edges_signal_ends_a_run_with_one_line_and_no_leftovers(tmp_path, sig, code, word):
+    # as a foreground command has it: a shell starts background jobs with SIGINT ignored (nohup, '&'),
+    # and a command started so rightly keeps ignoring it
     p = subprocess.Popen([*CLI, "run", "s1", "--out", "res", "--plant", "multibody"], cwd=tmp_path,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while not list(tmp_path.glob(".res.*.tmp")):  # wait until the run writes its temporary folder
         assert p.poll() is None and time.time() < deadline, p.stderr.read() if p.poll() is not None else "timeout"

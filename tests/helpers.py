@@ -54,3 +54,15 @@ def fix_stop_inputs(system, context, sigma: float = 0.0) -> None:
         if system.HasInputPort(name):
             port = system.GetInputPort(name)
             port.FixValue(context, np.full(port.size(), value))
+
+
+def doc_tool(name: str):
+    """The generator script ``docs/<name>.py`` loaded as a module (docs/ is no package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from tests.helpers import doc_tool
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTES = ROOT / "docs" / "thesis-notes.md"
@@ -241,10 +242,7 @@ def test_the_generator_runs_on_a_copy_of_the_code(tmp_path):
 
 
 def _schema_module():
-    spec = importlib.util.spec_from_file_location("make_schema_reference", ROOT / "docs" / "make_schema_reference.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return doc_tool("make_schema_reference")
 
 
 def test_scenario_schema_reference_is_current():

@@ -1,16 +1,10 @@
 """The NMPC's numbers in README.md and docs/nmpc.md are the benchmark's (docs/make_nmpc_tables.py)."""
 
-import importlib.util
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import doc_tool
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("make_nmpc_tables", ROOT / "docs" / "make_nmpc_tables.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return doc_tool("make_nmpc_tables")
 
 
 def test_the_nmpc_blocks_are_the_benchmarks():

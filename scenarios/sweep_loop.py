@@ -53,7 +53,9 @@ def reusable(cfg) -> bool:
     if cfg.model.momentum is None and cfg.momentum:  # the law assumes the plant's (sampled) momentum
         return False
     if cfg.is_thesis_arm:
-        return cfg.plant == "analytic" and cfg.trajectory.planner != "optimized"
+        # plant_true's ErrorAcceleration holds the plant's parameters (a constructor argument)
+        return (cfg.plant in ("analytic", "multibody") and cfg.robot.flexibility is None
+                and cfg.trajectory.planner != "optimized" and cfg.controller.mpc.acceleration_error != "plant_true")
     return cfg.trajectory.space == "joint" and not cfg.model.inertia_factors
 
 

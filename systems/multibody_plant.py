@@ -16,7 +16,7 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder
-from pydrake.systems.primitives import MatrixGain
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 
 from ffsms_drake.model.parameters import FFSMSParameters
 
@@ -104,8 +104,10 @@ class _MultibodyMeasurement:
     declared on the MultibodyPlant itself, from its own kinematics (no analytic formulas).
 
     Each calc is handed the plant's context of the diagram being evaluated and reads the
-    end-effector frame's pose and spatial velocity there (``Frame.CalcPoseInWorld`` and
-    ``CalcSpatialVelocityInWorld``, the products ``X_WB X_BE`` and ``V_WB`` shifted to E), so
+    end-effector frame's pose and spatial velocity there (``Frame.CalcPoseInWorld``, the product
+    ``X_WB X_BE``, and link 3's ``V_WB`` shifted to E by R_WB p_BE, the arithmetic of Drake's
+    ``Frame.CalcSpatialVelocityInWorld`` but with p_BE = (r3, 0, 0) from the Context, a parameter,
+    where Drake's takes the frame's default offset: equal bit for bit at the default), so
     they come from the plant's cached kinematics of that very context: any number of contexts
     stays correct (the reason of 65f12b2, which replaced a private plant context written in a
     calc method), the kinematics are computed once per integrator stage (the plant's dynamics
@@ -128,7 +130,11 @@ class _MultibodyMeasurement:
 
     def __init__(self, plant: MultibodyPlant, handles):
         self._plant = plant
-        self._ee = handles["ee_frame"]
+        link3, ee = handles["bodies"][3], handles["ee_frame"]
+        # E's pose on link 3 from the Context (a parameter: r3), its motion from link 3's: Drake's own
+        # Frame.CalcSpatialVelocityInWorld shifts by the frame's default offset, not the Context's
+        self._X_WE, self._V_WB, self._X_BE = ee.CalcPoseInWorld, link3.EvalSpatialVelocityInWorld, \
+            ee.GetPoseInParentFrame
         base = handles["base_joint"]
         nq = plant.num_positions()
         # q1..q3, q1'..q3', theta0, theta0' out of the multibody state
@@ -146,8 +152,14 @@ class _MultibodyMeasurement:
 
     def _calc_measured(self, context, output):
         # ``context`` is the plant's: the frame quantities below are its cached kinematics
-        p = self._ee.CalcPoseInWorld(context).translation().tolist()
-        V_WE = self._ee.CalcSpatialVelocityInWorld(context).get_coeffs().tolist()  # [w; v]
+        # X_WE = X_WB X_BE with R_BE = I: R_WE is R_WB; V_WE = V_WB shifted by R_WB p_BE (Drake's Shift)
+        (R0, R1, R2) = self._X_WE(context).GetAsMatrix34().tolist()
+        px, py, pz = self._X_BE(context).translation().tolist()
+        w0, w1, w2, v0, v1, _ = self._V_WB(context).get_coeffs().tolist()  # [w; v]
+        rx, ry, rz = (R0[0] * px + R0[1] * py + R0[2] * pz, R1[0] * px + R1[1] * py + R1[2] * pz,
+                      R2[0] * px + R2[1] * py + R2[2] * pz)
+        V_WE = (w0, w1, w2, v0 + (w1 * rz - w2 * ry), v1 + (w2 * rx - w0 * rz))
+        p = (R0[3], R1[3])
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self._plant.GetPositionsAndVelocities(context).tolist())
         output.SetFromVector([q1, q2, q3, u1, u2, u3, th0, th0d,
                               p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles: keeps its winding
@@ -181,6 +193,13 @@ class MultibodyFFSMSPlant(Diagram):
     rates) and the SceneGraph's query object for visualisation. Gravity is off.
     Use :meth:`set_initial_state` to place the system CM at the world origin
     with zero linear momentum and the requested angular momentum.
+
+    Parameters (in the Context, so one diagram serves a sweep's samples, as the analytic plant's
+    numeric parameters do): the Table 5-1 set lives in the MultibodyPlant's own parameters (each
+    body's spatial inertia, the joint frames' offsets r_{i-1} and -l_i, the end-effector's r3) and
+    h_CM in a numeric parameter (the value of the unconnected source "h_cm", read by
+    :meth:`set_initial_state`); :meth:`set_parameters` sets both, ``params`` and ``h_cm`` are
+    their defaults. The visual geometry keeps the sizes of ``params``.
 
     Args:
         params: the true plant parameters.
@@ -220,6 +239,8 @@ class MultibodyFFSMSPlant(Diagram):
         # left unconnected it applies none
         builder.ExportInput(plant.get_applied_spatial_force_input_port(), "spatial_forces")
         builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+        # h_CM as a numeric parameter of the Context: the value of a source nothing reads
+        self._h_source = builder.AddNamedSystem("h_cm", ConstantVectorSource([self.h_cm]))
         builder.BuildInto(self)
         self.plant = plant
         self.scene_graph = scene_graph
@@ -228,10 +249,27 @@ class MultibodyFFSMSPlant(Diagram):
         """The MultibodyPlant's sub-context of this diagram's ``context``."""
         return self.GetSubsystemContext(self.plant, context)
 
+    def set_parameters(self, context, params: FFSMSParameters, h_cm: float = 0.0) -> None:
+        """Put the plant's parameters and h_CM (kg m^2/s) in this system's ``context``: the same
+        values, placed as ``add_ffsms_to_plant`` places them, as a plant built with ``params``."""
+        if not isinstance(params, FFSMSParameters):
+            raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
+        pc = self.plant_context(context)
+        for body, m, I in zip(self.handles["bodies"], params.m, params.I):
+            body.SetSpatialInertiaInBodyFrame(pc, _planar_inertia(m, I))
+        for i, joint in enumerate(self.handles["joints"], start=1):
+            joint.frame_on_parent().SetPoseInParentFrame(pc, RigidTransform([params.r[i - 1], 0, 0]))
+            joint.frame_on_child().SetPoseInParentFrame(pc, RigidTransform([-params.l[i - 1], 0, 0]))
+        self.handles["ee_frame"].SetPoseInParentFrame(pc, RigidTransform([params.r[3], 0, 0]))
+        self._h_source.get_mutable_source_value(self.GetSubsystemContext(self._h_source, context)).SetFromVector(
+            [float(h_cm)])
+
     def set_initial_state(self, context, q, qdot=(0.0, 0.0, 0.0), theta0: float = 0.0):
         """Place the system at (theta0, q, q') with its CM at the origin, zero linear
-        momentum and angular momentum ``h_cm``; uses only the plant's own model."""
+        momentum and the angular momentum h_CM of ``context`` (``h_cm``, or as
+        :meth:`set_parameters` set it); uses only the plant's own model."""
         plant, pc = self.plant, self.plant_context(context)
+        h_cm = self._h_source.get_source_value(self.GetSubsystemContext(self._h_source, context)).GetAtIndex(0)
         q = np.asarray(q, float)
         qdot = np.asarray(qdot, float)
         base, joints = self.handles["base_joint"], self.handles["joints"]
@@ -248,6 +286,6 @@ class MultibodyFFSMSPlant(Diagram):
         ib = [base.velocity_start() + k for k in range(3)]
         v[iq] = qdot
         M = plant.CalcMassMatrix(pc)
-        rhs = np.array([0.0, 0.0, self.h_cm]) - M[np.ix_(ib, iq)] @ qdot
+        rhs = np.array([0.0, 0.0, h_cm]) - M[np.ix_(ib, iq)] @ qdot
         v[ib] = np.linalg.solve(M[np.ix_(ib, ib)], rhs)
         plant.SetVelocities(pc, v)

@@ -132,7 +132,30 @@ def test_the_thesis_arm_reuses_one_diagram_with_its_parameters_and_h_cm_in_the_c
     _same(got[0], alone_b)
     _same(got[1], alone_a)
     assert not np.array_equal(alone_a.measured, alone_b.measured)
-    assert not sweep_loop.reusable(_thesis_cfg(run, 0, 2.0, plant="multibody"))  # its URDF holds them
     follows = _thesis_cfg(run, 0, 2.0)
     follows.model.momentum = None  # the controller assumes the plant's sampled h_CM
     assert not sweep_loop.reusable(follows)
+
+
+@pytest.mark.parametrize("run", ["pid", "pd_mpc"])
+def test_the_thesis_arm_on_the_multibody_plant_reuses_one_diagram_bit_for_bit(run):
+    """The MultibodyPlant's side of the same: a sample's Table 5-1 set in the plant's Context (body
+    inertias, joint and end-effector frame offsets) and h_CM in a numeric parameter; two samples in
+    either order through one diagram, each bit for bit the same sample built alone."""
+    a, b = _thesis_cfg(run, 0, 2.0, plant="multibody"), _thesis_cfg(run, 1, -1.5, plant="multibody")
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+    assert sweep_loop._key(a) != sweep_loop._key(_thesis_cfg(run, 0, 2.0))  # not the analytic plant's diagram
+    assert a.plant_parameters() != b.plant_parameters()
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a, b)]  # b after a fresh build, a after b, b again
+    alone_a, alone_b = simulate(a), simulate(b)
+    _same(got[0], alone_b)
+    _same(got[1], alone_a)
+    _same(got[2], alone_b)
+    assert not np.array_equal(alone_a.measured, alone_b.measured)
+
+
+def test_a_thesis_sample_whose_diagram_holds_the_plant_is_rebuilt():
+    cfg = _thesis_cfg("pd_mpc", 0, 0.0, plant="multibody")
+    cfg.controller.mpc.acceleration_error = "plant_true"  # ErrorAcceleration is built on the plant's parameters
+    assert not sweep_loop.reusable(cfg)

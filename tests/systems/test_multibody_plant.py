@@ -132,8 +132,9 @@ def test_measured_is_the_plants_own_port_of_each_context(rng):
     controller)."""
     p = random_parameters(rng)
     sys = MultibodyFFSMSPlant(p, 3.0)
-    # the C++ MatrixGain picking q'' out of the plant's v' is evaluated only when read (plant_true)
-    assert sorted(s.get_name() for s in sys.GetSystems()) == ["joint_acceleration", "plant", "scene_graph"]
+    # the C++ MatrixGain picking q'' out of the plant's v' is evaluated only when read (plant_true);
+    # "h_cm" (a constant source) only holds h_CM as a numeric parameter, nothing evaluates it
+    assert sorted(s.get_name() for s in sys.GetSystems()) == ["h_cm", "joint_acceleration", "plant", "scene_graph"]
     ctxs = [sys.CreateDefaultContext() for _ in range(2)]
     expected = []
     for ctx in ctxs:
@@ -215,3 +216,36 @@ def test_acceleration_ports_of_the_two_plants_agree(rng):
         assert not np.allclose(sys.GetOutputPort("acceleration").Eval(ctx), out[-1])
     assert np.abs(out[0]).max() > 0.1
     assert np.allclose(out[0], out[1], rtol=1e-10, atol=1e-10)
+
+
+def test_parameters_set_in_the_context_are_those_of_a_plant_built_with_them(nominal, rng):
+    """A sweep's reused plant: built on the nominal set, a sample's Table 5-1 set and h_CM put in its
+    Context (``set_parameters``). Its state, measured signals and derivatives equal bit for bit those
+    of a plant built with that set, and agree with the analytic plant's Eq. (2-56) on it (the 1e-10
+    of the cross-checks above); the end-effector's velocity follows the Context's r3 (Drake's own
+    frame velocity would shift by the default offset)."""
+    from ffsms_drake.systems.analytic_plant import AnalyticFFSMSPlant
+
+    reused = MultibodyFFSMSPlant(nominal)
+    ctx = reused.CreateDefaultContext()
+    for _ in range(5):
+        p, h = random_parameters(rng), float(rng.normal(scale=3.0))
+        reused.set_parameters(ctx, p, h)
+        fresh, analytic = MultibodyFFSMSPlant(p, h), AnalyticFFSMSPlant(p, h)
+        fctx, actx = fresh.CreateDefaultContext(), analytic.CreateDefaultContext()
+        q, qd, th0, tau = rng.uniform(-np.pi, np.pi, 3), rng.normal(size=3), rng.uniform(-np.pi, np.pi), rng.normal(size=3)
+        out = []
+        for sys, c in ((reused, ctx), (fresh, fctx), (analytic, actx)):
+            sys.set_initial_state(c, q, qd, th0)
+            sys.GetInputPort("tau").FixValue(c, tau)
+            out.append([sys.GetOutputPort(k).Eval(c).copy() for k in ("measured", "state", "acceleration")])
+        assert all(np.array_equal(x, y) for x, y in zip(out[0], out[1]))
+        assert np.array_equal(reused.GetOutputPort("multibody_state").Eval(ctx),
+                              fresh.GetOutputPort("multibody_state").Eval(fctx))
+        for x, y in zip(out[0], out[2]):
+            assert np.allclose(x, y, rtol=1e-10, atol=1e-10)
+        reused.set_parameters(nctx := reused.CreateDefaultContext(), nominal, h)
+        reused.set_initial_state(nctx, q, qd, th0)
+        assert np.abs(reused.GetOutputPort("measured").Eval(nctx) - out[0][0]).max() > 1e-3  # the set matters
+    with pytest.raises(TypeError, match="params must be FFSMSParameters"):
+        reused.set_parameters(ctx, {"m": 1})

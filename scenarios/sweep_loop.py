@@ -56,20 +56,39 @@ def reusable(cfg) -> bool:
         # plant_true's ErrorAcceleration holds the plant's parameters (a constructor argument)
         return (cfg.plant in ("analytic", "multibody") and cfg.robot.flexibility is None
                 and cfg.trajectory.planner != "optimized" and cfg.controller.mpc.acceleration_error != "plant_true")
-    return cfg.trajectory.space == "joint" and not cfg.model.inertia_factors
+    if cfg.trajectory.space != "joint":
+        return False
+    return not cfg.model.inertia_factors or _model_factors_in_context(cfg)
+
+
+# The controller kinds whose only use of the controller's model is the joint-space law's torque
+# (an MPC or H-infinity outer loop on the per-axis error model, which holds no model).
+_LAW_ONLY_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "pd_hinf")
+
+
+def _model_factors_in_context(cfg) -> bool:
+    """Whether a file robot's sampled controller model (``model.inertia_factors``) can live in the
+    law's Context: its torque compiled with the factors as inputs (a C compiler) and nothing else
+    built on that model (an estimator's discrete model, a free-flying law, an NMPC, a tube)."""
+    from ffsms_drake.model.compiled_dynamics import c_compiler
+
+    return (cfg.controller.kind in _LAW_ONLY_KINDS and cfg.estimator.kind == "none" and cfg.thrusters is None
+            and cfg.robot.flexibility is None and c_compiler() is not None)
 
 
 def _nominal(cfg):
     """``cfg`` without what a sample puts in the Context (the plant's inertia factors or thesis-arm
-    parameters, its momentum)."""
-    robot = (dataclasses.replace(cfg.robot, thesis_arm=None) if cfg.is_thesis_arm
-             else dataclasses.replace(cfg.robot, inertia_factors={}))
-    return dataclasses.replace(cfg, robot=robot, momentum=[], name="")
+    parameters, its momentum, a file robot's controller-model factors)."""
+    if cfg.is_thesis_arm:
+        return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, thesis_arm=None), momentum=[], name="")
+    return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, inertia_factors={}),
+                               model=dataclasses.replace(cfg.model, inertia_factors={}), momentum=[], name="")
 
 
 def _key(cfg) -> str:
-    """What the diagram of ``cfg`` is built from: everything but what the Context holds."""
-    return repr(_nominal(cfg))
+    """What the diagram of ``cfg`` is built from: everything but what the Context holds (and whether
+    the law takes its model's factors from the Context)."""
+    return repr((_nominal(cfg), bool(not cfg.is_thesis_arm and cfg.model.inertia_factors)))
 
 
 def simulate_sample(cfg, *, on_simulator=None, reuse=True):
@@ -94,8 +113,11 @@ class ReusedRobotLoop:
 
         self.diagram, self.handles = build_loop(_nominal(cfg))
         law = self.handles["law"]
-        if law is not None:  # the law's model is the nominal one of every sample: compiled once
-            law.compile_joint_torque()
+        # the law's model is the nominal one of every sample: compiled once, taking the model's factors
+        # from the Context when the samples change them
+        self.model_factors = bool(not cfg.is_thesis_arm and cfg.model.inertia_factors)
+        if law is not None and not law.compile_joint_torque(factors=self.model_factors) and self.model_factors:
+            raise RuntimeError("the controller model's factors need the law's torque compiled (no C compiler)")
 
     def simulate(self, cfg, *, on_simulator=None):
         """Run ``cfg`` to ``cfg.t_final`` on a new Context of the built diagram; its LoopResult."""
@@ -103,7 +125,20 @@ class ReusedRobotLoop:
 
         cfg.validate()
         if not cfg.is_thesis_arm:  # the file robot's factors and momentum: closed_loop.run_loop sets them
-            return simulate_built(self.diagram, self.handles, cfg, on_simulator=on_simulator)
+            if bool(cfg.model.inertia_factors) != self.model_factors:
+                raise ValueError("model.inertia_factors: this reused diagram was built "
+                                 f"{'with' if self.model_factors else 'without'} the controller model's factors")
+            if not self.model_factors:
+                return simulate_built(self.diagram, self.handles, cfg, on_simulator=on_simulator)
+            ctrl = self.handles["controller"]
+
+            def set_model(sim):  # the controller model's factors, in the law's Context
+                ctrl.set_model_factors(ctrl.GetMyMutableContextFromRoot(sim.get_mutable_context()),
+                                       cfg.model.inertia_factors)
+                if on_simulator is not None:
+                    on_simulator(sim)
+
+            return simulate_built(self.diagram, self.handles, cfg, on_simulator=set_model)
         from ffsms_drake.diagrams.loop_start import initial_configuration
 
         plant, params = self.handles["plant"], cfg.plant_parameters()

@@ -224,6 +224,11 @@ class FreeFloatingController(ModelBasedController):
         super().__init__(free_floating_torque_law(law, use_mpc, singularity_threshold, parameters),
                          integral_time_step)
 
+    def set_model_factors(self, context, factors=None) -> None:
+        """Put the controller model's inertia factors in this controller's ``context`` (see
+        ``FreeFloatingTorqueLaw.set_model_factors``)."""
+        self.law.set_model_factors(self.GetMutableSubsystemContext(self.law, context), factors)
+
 
 __all__ = ["CartesianController", "DEFAULT_SINGULARITY_THRESHOLD", "DynamicSingularityError", "FreeFloatingController",
            "JointSpaceController", "ModelBasedController", "TrackingError", "tracking_error_matrix"]

@@ -214,6 +214,11 @@ class FreeFloatingTorqueLaw(LeafSystem):
     - ``singularity_measure`` (1): det J* (signed) for a square J*, else the manipulability,
       with the monitor status of ``singularity_stop.SingularityStop``: the run
       stops when it falls below ``singularity_threshold``.
+
+    Numeric parameter (joint space, a FreeFloatingModel): ``model_factors``, the controller model's
+    inertia factors of its ``body_names`` (Eq. (5-15); default the model's own), read by a torque
+    compiled with them as inputs (``FreeFloatingLaw.compile_joint_torque(factors=True)``), so one
+    diagram serves a sweep's ``--perturb model`` samples; :meth:`set_model_factors` sets them.
     """
 
     def __init__(self, law: FreeFloatingLaw, use_mpc: bool = False,
@@ -244,6 +249,11 @@ class FreeFloatingTorqueLaw(LeafSystem):
         self.DeclareVectorOutputPort("error", BasicVector(2 * m), self._calc_error,
                                      prerequisites_of_calc={self.desired_port.ticket(),
                                                             self.measured_port.ticket()})
+        self._factors_index = None
+        names = getattr(law.model, "body_names", None) if law.space == "joint" else None
+        own = getattr(law.model, "inertia_factors", None)
+        if names is not None and own is not None:
+            self._factors_index = self.DeclareNumericParameter(BasicVector([float(own.get(x, 1.0)) for x in names]))
         if law.space == "cartesian":
             if type(self) is FreeFloatingTorqueLaw:
                 raise TypeError("a Cartesian law is a CartesianFreeFloatingTorqueLaw (free_floating_torque_law())")
@@ -278,7 +288,26 @@ class FreeFloatingTorqueLaw(LeafSystem):
         return d, y, z, u
 
     def _calc_tau(self, context, output):
-        output.SetFromVector(self.law.torque(*self._inputs(context)))
+        if self.law.factor_names is None:
+            output.SetFromVector(self.law.torque(*self._inputs(context)))
+            return
+        factors = context.get_numeric_parameter(self._factors_index).value()
+        output.SetFromVector(self.law.torque(*self._inputs(context), factors=factors))
+
+    def set_model_factors(self, context, factors=None) -> None:
+        """Put the controller model's inertia factors ({link name: factor > 0}; links not named: 1;
+        None: all 1) in this system's ``context``. ValueError unless the law's torque takes them
+        (``FreeFloatingLaw.compile_joint_torque(factors=True)``) or for a link it does not know."""
+        names = self.law.factor_names
+        if names is None:
+            raise ValueError("model_factors: this law's torque holds its model's inertias "
+                             "(compile_joint_torque(factors=True) first)")
+        factors = dict(factors or {})
+        unknown = sorted(set(factors) - set(names))
+        if unknown:
+            raise ValueError(f"model_factors: no link with mass named {', '.join(unknown)} (links: {', '.join(names)})")
+        context.get_mutable_numeric_parameter(self._factors_index).SetFromVector(
+            [float(factors.get(x, 1.0)) for x in names])
 
     def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
         """The torque (rows per sample, N m) this law outputs for logged inputs (no singularity stop)."""

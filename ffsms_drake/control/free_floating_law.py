@@ -101,18 +101,34 @@ class FreeFloatingLaw:
         if self.q_ref.shape != (self.n,):
             raise ValueError(f"q_ref must have {self.n} entries, got {self.q_ref.shape}")
         self._compiled = None  # the joint-space torque as compiled C (compile_joint_torque)
+        self._factors = None  # (link names, default values) of a compiled torque that takes the model's factors
 
-    def compile_joint_torque(self, cache_dir=None) -> bool:
+    @property
+    def factor_names(self):
+        """The links whose inertia factors the compiled torque takes (``torque(..., factors=)``), in
+        order, or None (the model's own inertias; see :meth:`compile_joint_torque`)."""
+        return None if self._factors is None else self._factors[0]
+
+    def compile_joint_torque(self, cache_dir=None, factors: bool = False) -> bool:
         """Evaluate this joint-space law's torque (Eq. (4-3)) from compiled C from now on: the
         bracket q_d'' + K_D e' + K_P e + K_I int e + u_MPC and H* a + b* written as one CasADi graph
         on the model's tree (``model.casadi_tree``, its current inertias and this law's momentum),
         compiled once (``model.compiled_dynamics``) and called with the torque's inputs (~3 us
         against ~20 us of numpy and MultibodyPlant calls). The same torque to rounding (other sum
         orders), not bit for bit. Returns False (nothing changes) without a C compiler, for a
-        Cartesian law or a model that is not a FreeFloatingModel."""
+        Cartesian law or a model that is not a FreeFloatingModel.
+
+        ``factors``: the graph takes the model's inertia factors of its ``body_names`` as inputs
+        (the file's inertias times them, Eq. (5-15)) instead of holding the model's current inertias
+        as constants, so one library serves a controller model that changes per sample (a sweep's
+        ``--perturb model``): :meth:`torque` takes them (``factors=``, default the model's own at this
+        call). The same torque as the constants' to rounding (CasADi folds constants). Returns False
+        too when the model's inertias are no factors of the file's (``set_inertial_parameters``)."""
         from ffsms_drake.model.free_floating import FreeFloatingModel
 
         if self.space != "joint" or not isinstance(self.model, FreeFloatingModel):
+            return False
+        if factors and self.model.inertia_factors is None:
             return False
         import casadi
 
@@ -122,25 +138,38 @@ class FreeFloatingLaw:
         n = self.n
         q, qd, d = casadi.SX.sym("q", n), casadi.SX.sym("qd", n), casadi.SX.sym("d", 3 * n)
         z, u = casadi.SX.sym("z", n), casadi.SX.sym("u", n)
-        H, b = tree_functions(self.model, self.momentum).dynamics(q, qd)
+        inputs, names = [q, qd, d, z, u], None
+        if factors:
+            names = self.model.body_names
+            f = casadi.SX.sym("f", len(names))
+            H, b = tree_functions(self.model, self.momentum, factors=names).dynamics(q, qd, f)
+            inputs.append(f)
+        else:
+            H, b = tree_functions(self.model, self.momentum).dynamics(q, qd)
         kp, kd, ki = (casadi.DM(g) for g in (self.kp, self.kd, self.ki))
         a = d[2 * n:] + kd * (d[n:2 * n] - qd) + kp * (d[:n] - q)  # the bracket, as torque() forms it
         if self.has_integral:
             a = a + ki * z
         a = a + u
         tau = casadi.densify(casadi.mtimes(H, a) + b)  # Eq. (4-3)
-        compiled = compile_function(casadi.Function("ffsms_joint_torque", [q, qd, d, z, u], [tau]), cache_dir)
+        name = "ffsms_joint_torque_factors" if factors else "ffsms_joint_torque"
+        compiled = compile_function(casadi.Function(name, inputs, [tau]), cache_dir)
         if compiled is None:
             return False
         self._compiled = compiled
+        if names is not None:
+            own = self.model.inertia_factors
+            self._factors = (names, np.array([float(own.get(x, 1.0)) for x in names]))
         return True
 
-    def _compiled_torque(self, q, qdot, desired, integral, u_mpc):
+    def _compiled_torque(self, q, qdot, desired, integral, u_mpc, factors=None):
         f = self._compiled
-        x_q, x_qd, x_d, x_z, x_u = f.inputs
+        x_q, x_qd, x_d, x_z, x_u = f.inputs[:5]
         x_q[:], x_qd[:], x_d[:] = q, qdot, desired
         x_z[:] = 0.0 if integral is None else integral
         x_u[:] = 0.0 if u_mpc is None else u_mpc
+        if self._factors is not None:
+            f.inputs[5][:] = self._factors[1] if factors is None else factors
         f.run()
         return f.outputs[0].copy()
 
@@ -194,18 +223,24 @@ class FreeFloatingLaw:
             a = a + u_mpc
         return a
 
-    def torque(self, desired, y, integral=None, u_mpc=None, *, err=None, check=None) -> np.ndarray:
+    def torque(self, desired, y, integral=None, u_mpc=None, *, err=None, check=None, factors=None) -> np.ndarray:
         """The joint torques (n, N m) for the desired and measured signals.
 
         ``err``: the tracking error if already computed; ``check``: called with the singularity
         measure (Cartesian space; det J* signed, or the manipulability) before the torque is formed,
-        to stop near a dynamic singularity.
+        to stop near a dynamic singularity. ``factors``: the model's inertia factors of
+        :attr:`factor_names` (a torque compiled with them as inputs only; default the model's own).
         """
         L = self.layout
         q, qdot = y[L.q], y[L.qdot]
+        if factors is not None and self._factors is None:
+            raise ValueError("factors: this law's torque does not take the model's factors "
+                             "(compile_joint_torque(factors=True))")
         if self.space == "joint" and err is None:
             if self._compiled is not None:
-                return self._compiled_torque(q, qdot, desired, integral, u_mpc)
+                return self._compiled_torque(q, qdot, desired, integral, u_mpc, factors)
+        if factors is not None:
+            raise ValueError("factors: only the compiled joint-space torque takes them (no err given)")
             # the same bracket as commanded_acceleration, written out: this runs at every stage
             m, d = self.m, desired
             a = d[2 * m:] + self.kd * (d[m:2 * m] - qdot) + self.kp * (d[:m] - q)

@@ -102,7 +102,7 @@ class _Tree:
     """The plant's tree as constants: bodies (mass, CM and rotational inertia about the origin, in
     the body frame) and joints from the base outwards (parent, child, X_PF, X_MC, kind, axis)."""
 
-    def __init__(self, model: FreeFloatingModel, context):
+    def __init__(self, model: FreeFloatingModel, context, factors=None):
         plant = model.plant
         base_joint = plant.GetJointByName(BASE_JOINT)
         self.base = int(base_joint.child_body().index())
@@ -120,9 +120,15 @@ class _Tree:
                 placed.add(int(j.child_body().index()))
                 pending.remove(j)
         for b in placed:
-            M = plant.get_body(BodyIndex(b)).CalcSpatialInertiaInBodyFrame(context)
-            self.bodies[b] = (M.get_mass(), ca.DM(M.get_com()),
-                              ca.DM(M.CalcRotationalInertia().CopyToFullMatrix3()))
+            body = plant.get_body(BodyIndex(b))
+            if factors is None:
+                M = body.CalcSpatialInertiaInBodyFrame(context)
+                self.bodies[b] = (M.get_mass(), ca.DM(M.get_com()),
+                                  ca.DM(M.CalcRotationalInertia().CopyToFullMatrix3()))
+            else:  # the file's inertia times a symbolic factor, the products ``apply_inertia_factors`` forms
+                M = body.default_spatial_inertia()
+                m = M.get_mass() * factors[body.name()] if body.name() in factors else M.get_mass()
+                self.bodies[b] = (m, ca.DM(M.get_com()), m * ca.DM(M.get_unit_inertia().CopyToFullMatrix3()))
         self.mass = sum(m for m, _, _ in self.bodies.values())
         ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
         X = ee.GetFixedPoseInBodyFrame()
@@ -311,11 +317,15 @@ def _inverse(S):
     return adj / det
 
 
-def _build(model: FreeFloatingModel, momentum, context):
+def _build(model: FreeFloatingModel, momentum, context, factors=None):
     """(ArmFunctions, the base-velocity Function) of the model (see :func:`tree_functions`)."""
     ctx = model._context if context is None else context
-    tree, mode, n = _Tree(model, ctx), model.mode, model.n
+    names = None if factors is None else tuple(factors)
+    f = ca.SX.sym("f", len(names)) if names is not None else None
+    tree = _Tree(model, ctx, None if names is None else {name: f[i] for i, name in enumerate(names)})
+    mode, n = model.mode, model.n
     q, qd = ca.SX.sym("q", n), ca.SX.sym("qd", n)
+    extra, extra_names = ([f], ["f"]) if f is not None else ([], [])  # the factors: a last input
     L = model._momentum(momentum)  # [h; P], refused by name as the model refuses it
     g = _Graph(tree, mode, q)
 
@@ -340,7 +350,8 @@ def _build(model: FreeFloatingModel, momentum, context):
         return Cq - X.T @ Cb, V, v_b  # Eq. (2-56): M_qb M_bb^-1 = X^T, M_bb symmetric
 
     b, _, _ = dynamics_at(L)
-    dynamics = ca.Function("tree_dynamics", [q, qd], [ca.cse(H), ca.cse(b)], ["q", "qd"], ["H", "b"])
+    dynamics = ca.Function("tree_dynamics", [q, qd, *extra], [ca.cse(H), ca.cse(b)], ["q", "qd", *extra_names],
+                           ["H", "b"])
 
     # the output: base-frame quantities (base at O, unrotated), then the base attitude applied
     if mode == "planar":
@@ -360,7 +371,8 @@ def _build(model: FreeFloatingModel, momentum, context):
         x, xd = ca.vertcat(p_W[:2], theta_E), ca.vertcat(v_W[:2], w_W[2])
     else:
         x, xd = ca.vertcat(p_W, ca.reshape(R0 @ R_E, 9, 1)), ca.vertcat(v_W, w_W)
-    output = ca.Function("tree_output", [q, qd, base], [ca.cse(x), ca.cse(xd)], ["q", "qd", "base"], ["x", "xd"])
+    output = ca.Function("tree_output", [q, qd, base, *extra], [ca.cse(x), ca.cse(xd)],
+                         ["q", "qd", "base", *extra_names], ["x", "xd"])
 
     # the base's velocity from momentum conservation alone, at an attitude (planar theta0, spatial
     # the quaternion)
@@ -370,11 +382,12 @@ def _build(model: FreeFloatingModel, momentum, context):
         v_W = ca.vertcat(R0[:2, :2] @ v_b[:2], v_b[2])
     else:
         v_W = ca.vertcat(R0 @ v_b[:3], R0 @ v_b[3:])
-    base_velocity = ca.Function("tree_base_velocity", [q, qd, att], [ca.cse(v_W)], ["q", "qd", "attitude"], ["v_b"])
+    base_velocity = ca.Function("tree_base_velocity", [q, qd, att, *extra], [ca.cse(v_W)],
+                                ["q", "qd", "attitude", *extra_names], ["v_b"])
     return ArmFunctions(n=n, dynamics=dynamics, output=output), base_velocity
 
 
-def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> ArmFunctions:
+def tree_functions(model: FreeFloatingModel, momentum=None, context=None, factors=None) -> ArmFunctions:
     """The model's reduced dynamics and end-effector output as CasADi SX Functions.
 
     Args:
@@ -385,6 +398,11 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
             (at zero momentum H* and b* do not depend on the base pose).
         context: a context of ``model.plant`` whose link inertias to use; default the model's
             own (its inertia factors included).
+        factors: instead of a context's inertias, the file's (the plant's defaults) times one
+            factor per link named here (a sequence of link names; Eq. (5-15), the products
+            ``apply_inertia_factors`` forms; links not named keep the file's): every Function then
+            takes the factors as a last input ``f`` (in this order), so one graph serves every
+            sample of a sweep's controller model.
 
     Returns:
         ArmFunctions: ``dynamics`` (q, q') -> (H*, b*) (Eq. (2-57), Eq. (2-56)) and ``output``
@@ -400,7 +418,7 @@ def tree_functions(model: FreeFloatingModel, momentum=None, context=None) -> Arm
           velocity and angular velocity; the base moves at the velocity that carries the
           momentum (:func:`tree_base_velocity`).
     """
-    return _build(model, momentum, context)[0]
+    return _build(model, momentum, context, factors)[0]
 
 
 def tree_base_velocity(model: FreeFloatingModel, momentum=None, context=None) -> ca.Function:

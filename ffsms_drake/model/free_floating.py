@@ -159,6 +159,7 @@ class FreeFloatingModel(ArmModel):
                                      ((self._bvs, self._bv), (self._avs, self._av)),
                                      ((self._avs, self._av), (self._avs, self._av))))
         self._ad = None  # the AutoDiffXd plant and context, built on first use
+        self._factors = {}  # set_inertia_factors' last factors (None: inertias set otherwise)
         self._last_dynamics = (None, None)  # arm_dynamics' last (key, (H*, b*)); cleared with the inertias
         self._x_at_origin = self._x_default.copy()  # with the base at the origin, unrotated
         self._x_at_origin[self._bq] = [0.0, 0.0, 0.0] if self._mode == "planar" else [1.0, 0, 0, 0, 0, 0, 0]
@@ -531,9 +532,16 @@ class FreeFloatingModel(ArmModel):
         of inertia varies with its body's mass). Every later evaluation uses the new values.
         """
         apply_inertia_factors(self._plant, self._context, factors)
+        self._factors = dict(factors or {})
         self._last_dynamics = (None, None)
         if self._ad is not None:
             self._ad[1].SetTimeStateAndParametersFrom(self._context)
+
+    @property
+    def inertia_factors(self):
+        """{link name: factor} of the last :meth:`set_inertia_factors` ({} for the file's values), or
+        None once :meth:`set_inertial_parameters` set inertias that are no factors of the file's."""
+        return None if self._factors is None else dict(self._factors)
 
     def set_parameter_factors(self, factors=None) -> None:
         """The ``ArmModel`` name of :meth:`set_inertia_factors` ({link name: factor})."""
@@ -546,6 +554,7 @@ class FreeFloatingModel(ArmModel):
         from ffsms_drake.model.inertial_parameters import set_inertial_parameters
 
         set_inertial_parameters(self._plant, self._context, names, theta)
+        self._factors = None  # no longer the file's inertias times factors
         self._last_dynamics = (None, None)
         if self._ad is not None:
             self._ad[1].SetTimeStateAndParametersFrom(self._context)

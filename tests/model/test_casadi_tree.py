@@ -210,3 +210,28 @@ def test_the_models_inertia_factors_are_used(rng):
     finally:
         model.set_inertia_factors(None)
     assert _rel(tree_functions(model).dynamics(q, qd)[0], nominal) < 1e-15
+
+
+@pytest.mark.parametrize("name", ["planar4", "spatial7", "branched"])
+def test_factors_as_inputs_match_the_plant_with_those_factors(name, rng):
+    """``factors``: the file's inertias times symbolic factors (a sweep's controller model, one graph
+    for every sample) against the MultibodyPlant with the same factors applied (Eq. (5-15)): H*,
+    b* and the output at random factors and states; a link left out keeps the file's inertia."""
+    model = _load(name)
+    names = model.body_names
+    f = tree_functions(model, factors=names[:-1])  # the last link keeps the file's inertia
+    for _ in range(5):
+        factors = dict(zip(names[:-1], rng.uniform(0.5, 1.5, len(names) - 1)))
+        model.set_inertia_factors(factors)
+        fv = [factors[x] for x in names[:-1]]
+        for _ in range(4):
+            q, qd = rng.uniform(-np.pi, np.pi, model.n), rng.normal(size=model.n)
+            H, b = model.arm_dynamics(q, qd)
+            Hc, bc = f.dynamics(q, qd, fv)
+            assert _rel(Hc, H) < TOL and _rel(bc, b) < TOL
+            att, _ = _attitude(model, rng)
+            x_ref, xd_ref, base = _output_reference(model, q, qd, att)
+            x, xd = f.output(q, qd, base, fv)
+            assert _rel(x, x_ref) < TOL and _rel(xd, xd_ref) < TOL
+        model.set_inertia_factors(None)
+        assert _rel(f.dynamics(q, qd, fv)[0], model.arm_dynamics(q, qd)[0]) > 1e-6  # the factors matter

@@ -6,7 +6,7 @@ the reused loop's compiled ones, ``model.compiled_dynamics``)."""
 import numpy as np
 import pytest
 
-from ffsms_drake.diagrams.closed_loop import simulate
+from ffsms_drake.diagrams.closed_loop import build_loop, simulate, simulate_built
 from ffsms_drake.scenarios import sweep_loop
 from ffsms_drake.scenarios.robot import scenario_path
 from ffsms_drake.scenarios.sweep_sampling import robot_factors, robot_scenario
@@ -73,9 +73,9 @@ def test_a_sampled_momentum_is_in_the_context_when_the_law_does_not_read_it():
 
 def test_what_is_built_from_the_sample_is_rebuilt():
     assert not sweep_loop.reusable(_cfg("planar4_cartesian", "pid", 0))  # its quintic starts at the sample's pose
-    model_side = _cfg("planar4_joint", "pid", 0)
-    model_side.model.inertia_factors, model_side.robot.inertia_factors = model_side.robot.inertia_factors, {}
-    assert not sweep_loop.reusable(model_side)  # the controller's model is a Python object
+    model_side = _model_cfg("planar4_joint", "pid", 0)
+    model_side.estimator.kind = "ekf"
+    assert not sweep_loop.reusable(model_side)  # the estimator's discrete model holds the controller's model
     assert not sweep_loop.reusable(_cfg("planar4_joint", "pid", 0, momentum=[3.0]))  # the law assumes it
     cfg = _cfg("planar4_cartesian", "pid", 1)
     _same(sweep_loop.simulate_sample(cfg), simulate(cfg))
@@ -159,3 +159,47 @@ def test_a_thesis_sample_whose_diagram_holds_the_plant_is_rebuilt():
     cfg = _thesis_cfg("pd_mpc", 0, 0.0, plant="multibody")
     cfg.controller.mpc.acceleration_error = "plant_true"  # ErrorAcceleration is built on the plant's parameters
     assert not sweep_loop.reusable(cfg)
+
+
+def _model_cfg(name, run, index):
+    """``_cfg`` with the sample's factors on the controller's model (``--perturb model``)."""
+    cfg = _cfg(name, run, index)
+    cfg.model.inertia_factors, cfg.robot.inertia_factors = cfg.robot.inertia_factors, {}
+    return cfg
+
+
+@pytest.mark.parametrize("name, runs", [("planar4_joint", ["pid", "pd_mpc"]), ("spatial7_joint", ["pd"])])
+def test_a_reused_diagram_takes_the_controller_models_factors_from_the_context(name, runs):
+    """``--perturb model``: the law's torque compiled with the model's factors as inputs, the factors a
+    numeric parameter of the law's system. Bit for bit across reuse order (b fresh, a after b, b
+    again, in one diagram); to rounding against the sample built alone (``simulate``: the law on the
+    MultibodyPlant with the factors applied; measured in a 1 s run as ``_close`` states) and against a
+    reused diagram whose graph holds the sample's inertias as constants (CasADi folds those)."""
+    for run in runs:
+        a, b = _model_cfg(name, run, 0), _model_cfg(name, run, 1)
+        assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+        assert sweep_loop._key(a) != sweep_loop._key(_cfg(name, run, 0))  # the plant side's diagram differs
+        loop = sweep_loop.ReusedRobotLoop(a)
+        got = [loop.simulate(c) for c in (b, a, b)]
+        _same(got[0], got[2])
+        _same(got[0], sweep_loop.ReusedRobotLoop(b).simulate(b))
+        alone_a, alone_b = simulate(a), simulate(b)
+        _close(got[1], alone_a)
+        _close(got[2], alone_b)
+        assert not np.array_equal(alone_a.error, alone_b.error), "the factors change nothing: the test is void"
+        diagram, h = build_loop(b)  # the sample's model in the law's graph as constants
+        assert h["law"].compile_joint_torque()
+        _close(got[2], simulate_built(diagram, h, b))
+        with pytest.raises(ValueError, match="model.inertia_factors"):
+            loop.simulate(_cfg(name, run, 0))  # a plant-side sample is not this diagram's
+
+
+def test_the_law_refuses_factors_it_does_not_take():
+    cfg = _cfg("planar4_joint", "pd", 0)
+    diagram, h = build_loop(cfg)
+    ctrl = h["controller"]
+    with pytest.raises(ValueError, match="model_factors: this law's torque holds its model's inertias"):
+        ctrl.set_model_factors(ctrl.GetMyMutableContextFromRoot(diagram.CreateDefaultContext()), {"base": 1.1})
+    assert h["law"].compile_joint_torque(factors=True)
+    with pytest.raises(ValueError, match="model_factors: no link with mass named nowhere"):
+        ctrl.set_model_factors(ctrl.GetMyMutableContextFromRoot(diagram.CreateDefaultContext()), {"nowhere": 1.1})

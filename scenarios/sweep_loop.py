@@ -7,20 +7,26 @@ threshold) are those of the nominal robot, and the plant's inertias live in the 
 (``FreeFloatingPlant.set_inertia_factors``, applied by ``closed_loop.run_loop``). :class:`ReusedRobotLoop`
 builds that diagram once per (process, run) and gives each sample a fresh Context with its factors
 and initial state in it (``closed_loop.simulate_built``), saving the URDF parses, the MultibodyPlant
-finalizations and the law's set-up of every sample. A thesis-arm sample that runs alone (h_CM != 0
-on the analytic plant, its plant side sampled) reuses its diagram the same way: the Table 5-1 set
-and h_CM are numeric parameters of ``AnalyticFFSMSPlant``, set in the run's Context, and its start
-(inverse kinematics on the sample's plant in Cartesian space) is the run's initial state; the thesis
-arm's ensembles (``diagrams.ensemble``) keep one diagram per shape likewise. Everything else is
-rebuilt per sample through :func:`simulate`, because today it is not in a Context: the thesis arm on
-the MultibodyPlant (its URDF holds the parameters) or with the optimized planner (its path is
-planned on the sample's plant), the thesis arm's controllers with ``--perturb model`` (their
-parameters are constructor arguments of ``systems.controllers``); a Cartesian run's quintic starts at the
+finalizations and the law's set-up of every sample. With ``--perturb model`` (a joint-space PD, PID,
+PD + MPC, PD + DMPC or PD + H-infinity run, no estimator, no thrusters) the controller model's
+factors are a numeric parameter of the law's system (``FreeFloatingTorqueLaw.set_model_factors``), read
+by its torque compiled with them as inputs (``compile_joint_torque(factors=True)``). A thesis-arm
+sample that runs alone (its plant side sampled: h_CM != 0 on the analytic plant, or any sample on the
+MultibodyPlant) reuses its diagram the same way: the Table 5-1 set and h_CM are numeric parameters
+of ``AnalyticFFSMSPlant``, or the MultibodyPlant's own parameters (body inertias, joint and
+end-effector frame offsets) and a numeric h_CM in ``MultibodyFFSMSPlant``, set in the run's Context,
+and its start (inverse kinematics on the sample's plant in Cartesian space) is the run's initial
+state; the thesis arm's ensembles (``diagrams.ensemble``) keep one diagram per shape likewise.
+Everything else is rebuilt per sample through :func:`simulate`, because today it is not in a
+Context: the thesis arm with the optimized planner (its path is planned on the sample's plant), with
+``acceleration_error: plant_true`` (``ErrorAcceleration`` holds the plant's parameters) or with
+flexible joints, the thesis arm's controllers with ``--perturb model`` (their parameters are
+constructor arguments of ``systems.controllers``); a Cartesian run's quintic starts at the
 end-effector pose of the sample's own plant (its CM is at the origin) and its singularity threshold
 is 5 % of that plant's measure at the start (both constructor arguments of the planner and the
-controller); with ``--perturb model`` the controller's factors are held by its FreeFloatingModel, a
-Python object; a law that assumes the plant's momentum (``model.momentum`` null with a sampled
-``momentum``) is built on it.
+controller); a file robot's ``--perturb model`` run whose model also feeds an estimator, a
+free-flying law, an NMPC or a tube (Python objects built on it), or without a C compiler; a law that
+assumes the plant's momentum (``model.momentum`` null with a sampled ``momentum``) is built on it.
 
 The reused diagram's joint-space law computes its torque in compiled C
 (``FreeFloatingLaw.compile_joint_torque``: Eq. (4-3) on the CasADi graph of its nominal model, built
@@ -29,7 +35,10 @@ once per (process, run), the library cached on disk) instead of numpy and the Mu
 sample's numbers equal the same sample run alone (``simulate``, or ``run``) to rounding, not bit for bit (signals to ~1e-16 of their scale, metrics to ~1e-12), and bit for bit
 the same sample through any reused diagram, whatever ran before, in whichever worker: resumes, 1
 or 2 workers and Dask give identical rows. Without a C compiler the law keeps the MultibodyPlant's.
-``tests/scenarios/test_sweep_loop.py`` checks both.
+A ``--perturb model`` sample's torque takes the factors as symbols, where the graph of a model built
+with them holds its inertias as constants that CasADi folds: the same to rounding (~1e-15 relative).
+The thesis arm's reused samples equal the sample run alone bit for bit (the Context holds the very
+values a plant built with them holds). ``tests/scenarios/test_sweep_loop.py`` checks all of these.
 """
 
 from __future__ import annotations

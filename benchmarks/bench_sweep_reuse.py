@@ -11,7 +11,8 @@ and run: what the sweep did before the plant's parameters moved into its Context
 ``simulate_sample(cfg)`` (one diagram per run for the process, ``sweep_loop.ReusedRobotLoop``,
 each sample's Table 5-1 set and h_CM put in a fresh Context). Both in this one process, old and
 new alternating per repeat (so load on a shared machine hits both alike), the reused diagrams'
-cache emptied before each new pass (its builds are timed). The time is that of the samples'
+cache emptied before each new pass (its builds are timed); wall time and the process's CPU time
+(less sensitive to other jobs on a shared machine) are both reported. The time is that of the samples'
 simulations only: the sampling, the start's checks and the metrics are the same for both and
 left out. Prints the medians, the ratio old / new and whether the two give the same logs (they
 must, bit for bit: the parameters in the Context are the very values a plant built with them holds).
@@ -57,9 +58,9 @@ def _pass(cfgs, reuse: bool):
     from ffsms_drake.scenarios import sweep_loop
 
     sweep_loop._cache.clear()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     results = [sweep_loop.simulate_sample(c, reuse=reuse) for c in cfgs]
-    return time.perf_counter() - t0, results
+    return (time.perf_counter() - t0, time.process_time() - c0), results
 
 
 def _difference(a, b) -> float:
@@ -90,20 +91,23 @@ def main(argv=None):
 
     cfgs = _configs(args.samples, args.plant, args.t_final, args.scenario, args.perturb)
     assert all(sweep_loop.reusable(c) for c in cfgs)
-    times, last = {"old": [], "new": []}, {}
+    times, cpu, last = {"old": [], "new": []}, {"old": [], "new": []}, {}
     for k in range(args.repeats):
         for side in ("old", "new") if k % 2 == 0 else ("new", "old"):
-            wall, last[side] = _pass(cfgs, reuse=side == "new")
+            (wall, proc), last[side] = _pass(cfgs, reuse=side == "new")
             times[side].append(wall)
-            print(f"repeat {k + 1}: {side} {wall:.2f} s", flush=True)
+            cpu[side].append(proc)
+            print(f"repeat {k + 1}: {side} {wall:.2f} s ({proc:.2f} s of CPU)", flush=True)
     med = {s: statistics.median(t) for s, t in times.items()}
+    med_cpu = {s: statistics.median(t) for s, t in cpu.items()}
     horizon = "the scenario's t_final" if args.t_final is None else f"t_final {args.t_final:g} s"
     robot = "the thesis arm" if args.scenario is None else args.scenario
     print(f"{robot} on the {args.plant} plant, --perturb {args.perturb}, {args.samples} samples x "
           f"{len(cfgs) // args.samples} runs, {horizon}, {args.repeats} repeats each:")
     for s in ("old", "new"):
-        print(f"  {s}: median {med[s]:.2f} s (min {min(times[s]):.2f}, max {max(times[s]):.2f})")
-    print(f"  ratio old / new: {med['old'] / med['new']:.2f}x")
+        print(f"  {s}: median {med[s]:.2f} s (min {min(times[s]):.2f}, max {max(times[s]):.2f}), "
+              f"CPU median {med_cpu[s]:.2f} s")
+    print(f"  ratio old / new: {med['old'] / med['new']:.2f}x (CPU {med_cpu['old'] / med_cpu['new']:.2f}x)")
     worst = _difference(last["old"], last["new"])
     print("  logs of old and new: " + ("identical, bit for bit" if worst == 0.0 else
                                         f"largest difference {worst:.1e} of the signals' scale"))

@@ -104,10 +104,8 @@ class _MultibodyMeasurement:
     declared on the MultibodyPlant itself, from its own kinematics (no analytic formulas).
 
     Each calc is handed the plant's context of the diagram being evaluated and reads the
-    end-effector frame's pose and spatial velocity there (``Frame.CalcPoseInWorld``, the product
-    ``X_WB X_BE``, and link 3's ``V_WB`` shifted to E by R_WB p_BE, the arithmetic of Drake's
-    ``Frame.CalcSpatialVelocityInWorld`` but with p_BE = (r3, 0, 0) from the Context, a parameter,
-    where Drake's takes the frame's default offset: equal bit for bit at the default), so
+    end-effector frame's pose and spatial velocity there (``Frame.CalcPoseInWorld`` and
+    ``CalcSpatialVelocityInWorld``, the products ``X_WB X_BE`` and ``V_WB`` shifted to E), so
     they come from the plant's cached kinematics of that very context: any number of contexts
     stays correct (the reason of 65f12b2, which replaced a private plant context written in a
     calc method), the kinematics are computed once per integrator stage (the plant's dynamics
@@ -126,15 +124,21 @@ class _MultibodyMeasurement:
     q1..q3, theta0', q1'..q3') depend on the plant's state and parameters only (not on its
     actuation input, which would close an algebraic loop through the controller). No state of
     its own; ``measured_port`` and ``state_port`` are the plant's new ports.
+
+    Drake's ``Frame.CalcSpatialVelocityInWorld`` shifts the body's velocity by the frame's *default*
+    offset, not its Context's. Once ``MultibodyFFSMSPlant.set_parameters`` may have moved E (r3 is a
+    parameter) ``offsets_in_context`` is set, and the calc shifts link 3's velocity by the Context's
+    offset with the same arithmetic (:meth:`_end_effector_motion`, bit for bit Drake's at the
+    default; ~1.5 us more a call, so a plant whose parameters never move keeps Drake's call).
     """
 
     def __init__(self, plant: MultibodyPlant, handles):
         self._plant = plant
         link3, ee = handles["bodies"][3], handles["ee_frame"]
-        # E's pose on link 3 from the Context (a parameter: r3), its motion from link 3's: Drake's own
-        # Frame.CalcSpatialVelocityInWorld shifts by the frame's default offset, not the Context's
-        self._X_WE, self._V_WB, self._X_BE = ee.CalcPoseInWorld, link3.EvalSpatialVelocityInWorld, \
-            ee.GetPoseInParentFrame
+        self._X_WE, self._V_WE = ee.CalcPoseInWorld, ee.CalcSpatialVelocityInWorld
+        # E's offset from the Context (a parameter: r3) once a plant's parameters may be set there:
+        # Drake's Frame.CalcSpatialVelocityInWorld shifts by the frame's default offset
+        self._V_WB, self._X_BE, self.offsets_in_context = link3.EvalSpatialVelocityInWorld, ee.GetPoseInParentFrame, False
         base = handles["base_joint"]
         nq = plant.num_positions()
         # q1..q3, q1'..q3', theta0, theta0' out of the multibody state
@@ -152,18 +156,27 @@ class _MultibodyMeasurement:
 
     def _calc_measured(self, context, output):
         # ``context`` is the plant's: the frame quantities below are its cached kinematics
-        # X_WE = X_WB X_BE with R_BE = I: R_WE is R_WB; V_WE = V_WB shifted by R_WB p_BE (Drake's Shift)
-        (R0, R1, R2) = self._X_WE(context).GetAsMatrix34().tolist()
-        px, py, pz = self._X_BE(context).translation().tolist()
-        w0, w1, w2, v0, v1, _ = self._V_WB(context).get_coeffs().tolist()  # [w; v]
-        rx, ry, rz = (R0[0] * px + R0[1] * py + R0[2] * pz, R1[0] * px + R1[1] * py + R1[2] * pz,
-                      R2[0] * px + R2[1] * py + R2[2] * pz)
-        V_WE = (w0, w1, w2, v0 + (w1 * rz - w2 * ry), v1 + (w2 * rx - w0 * rz))
-        p = (R0[3], R1[3])
+        if self.offsets_in_context:
+            p, V_WE = self._end_effector_motion(context)
+        else:
+            p = self._X_WE(context).translation().tolist()
+            V_WE = self._V_WE(context).get_coeffs().tolist()  # [w; v]
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self._plant.GetPositionsAndVelocities(context).tolist())
         output.SetFromVector([q1, q2, q3, u1, u2, u3, th0, th0d,
                               p[0], p[1], th0 + q1 + q2 + q3,  # theta_E from the joint angles: keeps its winding
                               V_WE[3], V_WE[4], V_WE[2]])
+
+    def _end_effector_motion(self, context):
+        """(p_WE, V_WE [w; v]) with E's offset on link 3 read from ``context``: Drake's arithmetic
+        (V_WB shifted by R_WB p_BE), so bit for bit Drake's frame velocity at the default offset.
+        X_WE = X_WB X_BE with R_BE = I: R_WE is R_WB."""
+        (R0, R1, R2) = self._X_WE(context).GetAsMatrix34().tolist()
+        px, py, pz = self._X_BE(context).translation().tolist()
+        w0, w1, w2, v0, v1, v2 = self._V_WB(context).get_coeffs().tolist()
+        rx, ry, rz = (R0[0] * px + R0[1] * py + R0[2] * pz, R1[0] * px + R1[1] * py + R1[2] * pz,
+                      R2[0] * px + R2[1] * py + R2[2] * pz)
+        return ((R0[3], R1[3], R2[3]),
+                (w0, w1, w2, v0 + (w1 * rz - w2 * ry), v1 + (w2 * rx - w0 * rz), v2 + (w0 * ry - w1 * rx)))
 
     def _calc_state(self, context, output):
         q1, q2, q3, u1, u2, u3, th0, th0d = self._pick(self._plant.GetPositionsAndVelocities(context).tolist())
@@ -255,6 +268,9 @@ class MultibodyFFSMSPlant(Diagram):
         if not isinstance(params, FFSMSParameters):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
         pc = self.plant_context(context)
+        # from now on the measured signals read E's offset from each Context (equal bit for bit at the
+        # default, so no Context's values change): a system-wide switch, not a per-run state
+        self.measurement.offsets_in_context = True
         for body, m, I in zip(self.handles["bodies"], params.m, params.I):
             body.SetSpatialInertiaInBodyFrame(pc, _planar_inertia(m, I))
         for i, joint in enumerate(self.handles["joints"], start=1):

@@ -239,6 +239,8 @@ def test_parameters_set_in_the_context_are_those_of_a_plant_built_with_them(nomi
             sys.set_initial_state(c, q, qd, th0)
             sys.GetInputPort("tau").FixValue(c, tau)
             out.append([sys.GetOutputPort(k).Eval(c).copy() for k in ("measured", "state", "acceleration")])
+        # the reused plant reads E's offset from its Context, the fresh one takes Drake's frame velocity
+        assert reused.measurement.offsets_in_context and not fresh.measurement.offsets_in_context
         assert all(np.array_equal(x, y) for x, y in zip(out[0], out[1]))
         assert np.array_equal(reused.GetOutputPort("multibody_state").Eval(ctx),
                               fresh.GetOutputPort("multibody_state").Eval(fctx))

@@ -129,7 +129,7 @@ class _MultibodyMeasurement:
     offset, not its Context's. Once ``MultibodyFFSMSPlant.set_parameters`` may have moved E (r3 is a
     parameter) ``offsets_in_context`` is set, and the calc shifts link 3's velocity by the Context's
     offset with the same arithmetic (:meth:`_end_effector_motion`, bit for bit Drake's at the
-    default; ~1.5 us more a call, so a plant whose parameters never move keeps Drake's call).
+    default; ~1 us more a call, so a plant whose parameters never move keeps Drake's call).
     """
 
     def __init__(self, plant: MultibodyPlant, handles):
@@ -169,13 +169,14 @@ class _MultibodyMeasurement:
     def _end_effector_motion(self, context):
         """(p_WE, V_WE [w; v]) with E's offset on link 3 read from ``context``: Drake's arithmetic
         (V_WB shifted by R_WB p_BE), so bit for bit Drake's frame velocity at the default offset.
-        X_WE = X_WB X_BE with R_BE = I: R_WE is R_WB."""
-        (R0, R1, R2) = self._X_WE(context).GetAsMatrix34().tolist()
-        px, py, pz = self._X_BE(context).translation().tolist()
+        X_WE = X_WB X_BE with R_BE = I, so R_WE is R_WB; p_BE = (r3, 0, 0), so R_WB p_BE is r3 times
+        its first column exactly (the other products are zeros)."""
+        X = self._X_WE(context)
+        c0, c1, c2 = X.rotation().col(0).tolist()
+        r3 = self._X_BE(context).translation().item(0)
+        rx, ry, rz = c0 * r3, c1 * r3, c2 * r3
         w0, w1, w2, v0, v1, v2 = self._V_WB(context).get_coeffs().tolist()
-        rx, ry, rz = (R0[0] * px + R0[1] * py + R0[2] * pz, R1[0] * px + R1[1] * py + R1[2] * pz,
-                      R2[0] * px + R2[1] * py + R2[2] * pz)
-        return ((R0[3], R1[3], R2[3]),
+        return (X.translation().tolist(),
                 (w0, w1, w2, v0 + (w1 * rz - w2 * ry), v1 + (w2 * rx - w0 * rz), v2 + (w0 * ry - w1 * rx)))
 
     def _calc_state(self, context, output):

@@ -64,16 +64,18 @@ def _pass(cfgs, reuse: bool):
 
 
 def _difference(a, b) -> float:
-    """The largest |new - old| of the logged signals, relative to each run's largest |signal| (0: bit
-    for bit); inf if the time grids differ."""
+    """The largest |new - old| of the logged signals, relative to each run's scale, its largest |measured
+    signal| or |torque| as ``tests/scenarios/test_sweep_loop.py`` takes it (0: bit for bit); inf if
+    the time grids differ."""
     worst = 0.0
     for x, y in zip(a, b):
         if not np.array_equal(x.t, y.t):
             return float("inf")
+        scale = max(np.abs(x.measured).max(), np.abs(x.tau).max())
         for f in ("desired", "measured", "tau", "error"):
             u, v = getattr(x, f), getattr(y, f)
             if not np.array_equal(u, v):
-                worst = max(worst, np.abs(u - v).max() / max(np.abs(u).max(), 1e-300))
+                worst = max(worst, np.abs(u - v).max() / scale)
     return worst
 
 

@@ -244,3 +244,32 @@ def test_a_compiled_joint_torque_is_the_laws_to_rounding(kind, tmp_path):
         tau = law.torque(*c)
         assert np.abs(tau - tau_ref).max() <= 1e-13 * np.abs(tau_ref).max() and not np.array_equal(tau, tau_ref)
     assert not FreeFloatingLaw(model, "cartesian", 4.0, 3.0).compile_joint_torque(cache_dir=tmp_path)
+
+
+def test_a_compiled_joint_torque_takes_the_models_factors_as_inputs(tmp_path):
+    """compile_joint_torque(factors=True): the file's inertias times the factors given at each call
+    (a sweep's --perturb model sample, one library for all), the torque of the model with those
+    factors applied to rounding; without them, the model's own at compile time. A law that holds its
+    model's inertias refuses factors, and inertias that are no factors of the file's compile none."""
+    model = FreeFloatingModel.from_file(ROBOTS / "planar4.urdf", end_effector=EE, mode="planar")
+    names = model.body_names
+    model.set_inertia_factors({names[1]: 0.9})
+    law = FreeFloatingLaw(model, "joint", [4.0, 5.0, 6.0, 7.0], 3.0, 2.0)
+    rng = np.random.default_rng(7)
+    y = np.zeros(law.layout.size)
+    y[law.layout.q], y[law.layout.qdot] = rng.uniform(-1, 1, 4), rng.uniform(-1, 1, 4)
+    d, z = rng.uniform(-1, 1, 12), rng.uniform(-1, 1, 4)
+    own = law.torque(d, y, z)
+    with pytest.raises(ValueError, match="factors: this law's torque does not take"):
+        law.torque(d, y, z, factors=np.ones(len(names)))
+    assert law.compile_joint_torque(cache_dir=tmp_path, factors=True) and law.factor_names == names
+    assert np.abs(law.torque(d, y, z) - own).max() <= 1e-13 * np.abs(own).max()
+    for _ in range(3):
+        f = rng.uniform(0.5, 1.5, len(names))
+        model.set_inertia_factors(dict(zip(names, f)))
+        ref = FreeFloatingLaw(model, "joint", [4.0, 5.0, 6.0, 7.0], 3.0, 2.0).torque(d, y, z)
+        tau = law.torque(d, y, z, factors=f)
+        assert np.abs(tau - ref).max() <= 1e-13 * np.abs(ref).max()
+        assert np.abs(tau - own).max() > 1e-3 * np.abs(own).max()  # the factors matter
+    model.set_inertial_parameters([names[0]], np.r_[50.0, np.zeros(3), 5.0, 5.0, 5.0, 0.0, 0.0, 0.0])
+    assert not FreeFloatingLaw(model, "joint", 4.0, 3.0).compile_joint_torque(cache_dir=tmp_path, factors=True)

@@ -7,20 +7,26 @@ threshold) are those of the nominal robot, and the plant's inertias live in the 
 (``FreeFloatingPlant.set_inertia_factors``, applied by ``closed_loop.run_loop``). :class:`ReusedRobotLoop`
 builds that diagram once per (process, run) and gives each sample a fresh Context with its factors
 and initial state in it (``closed_loop.simulate_built``), saving the URDF parses, the MultibodyPlant
-finalizations and the law's set-up of every sample. A thesis-arm sample that runs alone (h_CM != 0
-on the analytic plant, its plant side sampled) reuses its diagram the same way: the Table 5-1 set
-and h_CM are numeric parameters of ``AnalyticFFSMSPlant``, set in the run's Context, and its start
-(inverse kinematics on the sample's plant in Cartesian space) is the run's initial state; the thesis
-arm's ensembles (``diagrams.ensemble``) keep one diagram per shape likewise. Everything else is
-rebuilt per sample through :func:`simulate`, because today it is not in a Context: the thesis arm on
-the MultibodyPlant (its URDF holds the parameters) or with the optimized planner (its path is
-planned on the sample's plant), the thesis arm's controllers with ``--perturb model`` (their
-parameters are constructor arguments of ``systems.controllers``); a Cartesian run's quintic starts at the
+finalizations and the law's set-up of every sample. With ``--perturb model`` (a joint-space PD, PID,
+PD + MPC, PD + DMPC or PD + H-infinity run, no estimator, no thrusters) the controller model's
+factors are a numeric parameter of the law's system (``FreeFloatingTorqueLaw.set_model_factors``), read
+by its torque compiled with them as inputs (``compile_joint_torque(factors=True)``). A thesis-arm
+sample that runs alone (its plant side sampled: h_CM != 0 on the analytic plant, or any sample on the
+MultibodyPlant) reuses its diagram the same way: the Table 5-1 set and h_CM are numeric parameters
+of ``AnalyticFFSMSPlant``, or the MultibodyPlant's own parameters (body inertias, joint and
+end-effector frame offsets) and a numeric h_CM in ``MultibodyFFSMSPlant``, set in the run's Context,
+and its start (inverse kinematics on the sample's plant in Cartesian space) is the run's initial
+state; the thesis arm's ensembles (``diagrams.ensemble``) keep one diagram per shape likewise.
+Everything else is rebuilt per sample through :func:`simulate`, because today it is not in a
+Context: the thesis arm with the optimized planner (its path is planned on the sample's plant), with
+``acceleration_error: plant_true`` (``ErrorAcceleration`` holds the plant's parameters) or with
+flexible joints, the thesis arm's controllers with ``--perturb model`` (their parameters are
+constructor arguments of ``systems.controllers``); a Cartesian run's quintic starts at the
 end-effector pose of the sample's own plant (its CM is at the origin) and its singularity threshold
 is 5 % of that plant's measure at the start (both constructor arguments of the planner and the
-controller); with ``--perturb model`` the controller's factors are held by its FreeFloatingModel, a
-Python object; a law that assumes the plant's momentum (``model.momentum`` null with a sampled
-``momentum``) is built on it.
+controller); a file robot's ``--perturb model`` run whose model also feeds an estimator, a
+free-flying law, an NMPC or a tube (Python objects built on it), or without a C compiler; a law that
+assumes the plant's momentum (``model.momentum`` null with a sampled ``momentum``) is built on it.
 
 The reused diagram's joint-space law computes its torque in compiled C
 (``FreeFloatingLaw.compile_joint_torque``: Eq. (4-3) on the CasADi graph of its nominal model, built
@@ -29,7 +35,10 @@ once per (process, run), the library cached on disk) instead of numpy and the Mu
 sample's numbers equal the same sample run alone (``simulate``, or ``run``) to rounding, not bit for bit (signals to ~1e-16 of their scale, metrics to ~1e-12), and bit for bit
 the same sample through any reused diagram, whatever ran before, in whichever worker: resumes, 1
 or 2 workers and Dask give identical rows. Without a C compiler the law keeps the MultibodyPlant's.
-``tests/scenarios/test_sweep_loop.py`` checks both.
+A ``--perturb model`` sample's torque takes the factors as symbols, where the graph of a model built
+with them holds its inertias as constants that CasADi folds: the same to rounding (~1e-15 relative).
+The thesis arm's reused samples equal the sample run alone bit for bit (the Context holds the very
+values a plant built with them holds). ``tests/scenarios/test_sweep_loop.py`` checks all of these.
 """
 
 from __future__ import annotations
@@ -53,21 +62,42 @@ def reusable(cfg) -> bool:
     if cfg.model.momentum is None and cfg.momentum:  # the law assumes the plant's (sampled) momentum
         return False
     if cfg.is_thesis_arm:
-        return cfg.plant == "analytic" and cfg.trajectory.planner != "optimized"
-    return cfg.trajectory.space == "joint" and not cfg.model.inertia_factors
+        # plant_true's ErrorAcceleration holds the plant's parameters (a constructor argument)
+        return (cfg.plant in ("analytic", "multibody") and cfg.robot.flexibility is None
+                and cfg.trajectory.planner != "optimized" and cfg.controller.mpc.acceleration_error != "plant_true")
+    if cfg.trajectory.space != "joint":
+        return False
+    return not cfg.model.inertia_factors or _model_factors_in_context(cfg)
+
+
+# The controller kinds whose only use of the controller's model is the joint-space law's torque
+# (an MPC or H-infinity outer loop on the per-axis error model, which holds no model).
+_LAW_ONLY_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "pd_hinf")
+
+
+def _model_factors_in_context(cfg) -> bool:
+    """Whether a file robot's sampled controller model (``model.inertia_factors``) can live in the
+    law's Context: its torque compiled with the factors as inputs (a C compiler) and nothing else
+    built on that model (an estimator's discrete model, a free-flying law, an NMPC, a tube)."""
+    from ffsms_drake.model.compiled_dynamics import c_compiler
+
+    return (cfg.controller.kind in _LAW_ONLY_KINDS and cfg.estimator.kind == "none" and cfg.thrusters is None
+            and cfg.robot.flexibility is None and c_compiler() is not None)
 
 
 def _nominal(cfg):
     """``cfg`` without what a sample puts in the Context (the plant's inertia factors or thesis-arm
-    parameters, its momentum)."""
-    robot = (dataclasses.replace(cfg.robot, thesis_arm=None) if cfg.is_thesis_arm
-             else dataclasses.replace(cfg.robot, inertia_factors={}))
-    return dataclasses.replace(cfg, robot=robot, momentum=[], name="")
+    parameters, its momentum, a file robot's controller-model factors)."""
+    if cfg.is_thesis_arm:
+        return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, thesis_arm=None), momentum=[], name="")
+    return dataclasses.replace(cfg, robot=dataclasses.replace(cfg.robot, inertia_factors={}),
+                               model=dataclasses.replace(cfg.model, inertia_factors={}), momentum=[], name="")
 
 
 def _key(cfg) -> str:
-    """What the diagram of ``cfg`` is built from: everything but what the Context holds."""
-    return repr(_nominal(cfg))
+    """What the diagram of ``cfg`` is built from: everything but what the Context holds (and whether
+    the law takes its model's factors from the Context)."""
+    return repr((_nominal(cfg), bool(not cfg.is_thesis_arm and cfg.model.inertia_factors)))
 
 
 def simulate_sample(cfg, *, on_simulator=None, reuse=True):
@@ -92,8 +122,11 @@ class ReusedRobotLoop:
 
         self.diagram, self.handles = build_loop(_nominal(cfg))
         law = self.handles["law"]
-        if law is not None:  # the law's model is the nominal one of every sample: compiled once
-            law.compile_joint_torque()
+        # the law's model is the nominal one of every sample: compiled once, taking the model's factors
+        # from the Context when the samples change them
+        self.model_factors = bool(not cfg.is_thesis_arm and cfg.model.inertia_factors)
+        if law is not None and not law.compile_joint_torque(factors=self.model_factors) and self.model_factors:
+            raise RuntimeError("the controller model's factors need the law's torque compiled (no C compiler)")
 
     def simulate(self, cfg, *, on_simulator=None):
         """Run ``cfg`` to ``cfg.t_final`` on a new Context of the built diagram; its LoopResult."""
@@ -101,7 +134,20 @@ class ReusedRobotLoop:
 
         cfg.validate()
         if not cfg.is_thesis_arm:  # the file robot's factors and momentum: closed_loop.run_loop sets them
-            return simulate_built(self.diagram, self.handles, cfg, on_simulator=on_simulator)
+            if bool(cfg.model.inertia_factors) != self.model_factors:
+                raise ValueError("model.inertia_factors: this reused diagram was built "
+                                 f"{'with' if self.model_factors else 'without'} the controller model's factors")
+            if not self.model_factors:
+                return simulate_built(self.diagram, self.handles, cfg, on_simulator=on_simulator)
+            ctrl = self.handles["controller"]
+
+            def set_model(sim):  # the controller model's factors, in the law's Context
+                ctrl.set_model_factors(ctrl.GetMyMutableContextFromRoot(sim.get_mutable_context()),
+                                       cfg.model.inertia_factors)
+                if on_simulator is not None:
+                    on_simulator(sim)
+
+            return simulate_built(self.diagram, self.handles, cfg, on_simulator=set_model)
         from ffsms_drake.diagrams.loop_start import initial_configuration
 
         plant, params = self.handles["plant"], cfg.plant_parameters()

@@ -10,6 +10,7 @@ import dataclasses
 import math
 import typing
 
+from ffsms_drake.diagrams.flexible_mpc_config import FlexibleMPCConfig
 from ffsms_drake.diagrams.robust_config import (  # noqa: F401
     MinMaxConfig,
     MultistageConfig,
@@ -25,7 +26,7 @@ INF = math.inf
 # pd_dmpc: PD + discrete Laguerre MPC (Wang Ch. 3); nmpc: nonlinear MPC on Eq. (2-56); tube_mpc: PD + a
 # tube MPC on the per-axis error model (issue #21)
 CONTROLLER_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "nmpc", "tube_mpc", "multistage_nmpc", "minmax_mpc", "pd_hinf",
-                    "pd_adaptive")
+                    "pd_adaptive", "flexible_mpc")  # flexible_mpc: issue #33, diagrams.flexible_mpc_config
 # issue #32: the kinds whose controller is a NonlinearMPCController, and PD + an MPC on the error model
 NMPC_KINDS = ("nmpc", "multistage_nmpc")
 ERROR_MPC_KINDS = ("pd_mpc", "pd_dmpc", "tube_mpc", "minmax_mpc")
@@ -294,12 +295,15 @@ class ControllerConfig:
     # a flexible-joint robot's composite law: tau - k_v (theta' - q') per joint, N m s/rad (one value
     # for all; empty: the rigid law alone); systems.deflection_damping
     deflection_damping: list[float] = dataclasses.field(default_factory=list)
+    flexible_mpc: FlexibleMPCConfig = dataclasses.field(default_factory=FlexibleMPCConfig)
 
     def sample_period(self) -> Optional[float]:
         """The period of the controller's sampled parts (s): ``nmpc.period`` for the NMPC, ``mpc.dt``
         for the other MPCs and sampled laws, else None."""
         if self.kind in NMPC_KINDS:
             return self.nmpc.period
+        if self.kind == "flexible_mpc":
+            return self.flexible_mpc.dt
         return self.mpc.dt if self.kind in ERROR_MPC_KINDS or self.sampling == "zoh" else None
 
 

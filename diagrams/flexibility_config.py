@@ -99,6 +99,13 @@ def check_flexibility(loop) -> None:
     """The refusals of a flexible loop that need no parsed model (ConfigError naming the field)."""
     f = loop.robot.flexibility
     kv = loop.controller.deflection_damping
+    if loop.controller.kind == "flexible_mpc":
+        from ffsms_drake.diagrams.flexible_mpc_config import check_flexible_mpc
+
+        def bad(field, message):
+            raise ConfigError(f"{field}: {message}")
+
+        check_flexible_mpc(loop, bad)
     if f is None:
         if kv:
             raise ConfigError("controller.deflection_damping: damps the spring deflection of flexible joints: "
@@ -122,9 +129,10 @@ def check_flexibility(loop) -> None:
         raise ConfigError("estimator: the estimators' models are rigid; not with robot.flexibility")
 
 
-def make_flexible_plant(loop):
+def make_flexible_plant(loop, model: bool = False):
     """The ``FlexiblePlant`` of a loop with ``robot.flexibility``: the thesis's arm from its URDF
-    (``model.urdf``, planar), a file robot from its URDF."""
+    (``model.urdf``, planar), a file robot from its URDF. ``model``: the controller's (the thesis
+    arm's model parameters and h_CM; a file robot's file is its own model)."""
     from ffsms_drake.model.arm_model import ModelError
     from ffsms_drake.systems.flexible_plant import FlexiblePlant
 
@@ -133,7 +141,8 @@ def make_flexible_plant(loop):
         if loop.is_thesis_arm:
             from ffsms_drake.model.urdf import ffsms_urdf
 
-            text, mode, ee, base = ffsms_urdf(loop.plant_parameters()), "planar", ("end_effector", [0.0, 0.0, 0.0]), None
+            params = loop.model_parameters() if model else loop.plant_parameters()
+            text, mode, ee, base = ffsms_urdf(params), "planar", ("end_effector", [0.0, 0.0, 0.0]), None
         else:
             from ffsms_drake.model.model_file import read_model_text
 
@@ -149,7 +158,7 @@ def make_flexible_plant(loop):
         if loop.controller.deflection_damping:
             _per(loop.controller.deflection_damping, n, "controller.deflection_damping")
         return FlexiblePlant(text, mode=mode, base=base, end_effector=ee, joints=joints, links=links,
-                             h_cm=loop.plant_h_cm() if loop.is_thesis_arm else 0.0)
+                             h_cm=(loop.controller_h_cm() if model else loop.plant_h_cm()) if loop.is_thesis_arm else 0.0)
     except ModelError as e:
         raise ConfigError(f"robot.flexibility: {e}") from e
 

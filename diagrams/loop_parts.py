@@ -60,6 +60,11 @@ def thesis_parts(cfg: LoopConfig, h: dict, builder, start: LoopStart, integral_s
         law = h["free_flying_law"] = thesis_free_flying_law(cfg, model_params, gains, control_space(cfg))
         ctrl = FreeFloatingController(law, use_mpc, start.singularity_threshold, integral_time_step=integral_step)
         recomputable = False
+    elif c.kind == "flexible_mpc":  # issue #33: the linear MPC on the flexible model
+        from ffsms_drake.diagrams.flexible_mpc_config import make_flexible_mpc
+
+        ctrl = make_flexible_mpc(cfg, thesis_general_law(model_params, gains, control_space(cfg), h_model), start)
+        return plant, plant.GetOutputPort("flexible_measured"), ctrl, THESIS_LAYOUT, False
     elif c.kind in NMPC_KINDS:
         ctrl = make_nmpc(cfg, model_params, gains)
         recomputable = False  # its torque is a held discrete state, no law to recompute it from
@@ -95,6 +100,10 @@ def file_parts(cfg: LoopConfig, h: dict, builder, start: LoopStart, integral_ste
 
         law = h["law"] = h["free_flying_law"] = FreeFlyingLaw(law, cfg.model.inertia_factors)
     use_mpc = cfg.controller.kind in OUTER_LOOP_KINDS
+    if cfg.controller.kind == "flexible_mpc":  # issue #33: reads every sensor of the flexible plant
+        from ffsms_drake.diagrams.flexible_mpc_config import make_flexible_mpc
+
+        return plant, plant.GetOutputPort("flexible_measured"), make_flexible_mpc(cfg, law, start), law.layout, False
     if cfg.controller.kind in NMPC_KINDS:
         ctrl = make_file_nmpc(cfg, model, law, start)
     elif cfg.controller.kind == "pd_adaptive":

@@ -59,7 +59,9 @@ class FlexiblePlant(Diagram):
     end-effector at the tip of the last piece of a flexible link; planar theta_E is the tip frame's
     angle, its winding kept next to theta0 + the sum of q. ``joint_measured`` (2n): [q, q'].
     ``flexible_measured``: ``measured`` followed by the motor angles theta (link side, rad) and
-    rates (``MeasuredLayout(n, mode, motors=True)``). State: the MultibodyPlant's (base, arm,
+    rates, then the flexible links' passive joint angles phi (rad; on a real arm a strain gauge on
+    each piece, its bending moment over k) and rates (``MeasuredLayout(n, mode, motors=True,
+    segments=p)``). State: the MultibodyPlant's (base, arm,
     rotor and passive segment coordinates).
 
     Args:
@@ -105,17 +107,20 @@ class FlexiblePlant(Diagram):
         B = np.zeros((nv, n))
         for i, j in enumerate(driven):
             B[j.velocity_start(), i] = 1.0
+        self._B_tau = B
         tau = builder.AddNamedSystem("tau_to_generalized_force", MatrixGain(B))
         builder.Connect(tau.get_output_port(), plant.get_applied_generalized_force_input_port())
         self.layout = MeasuredLayout(n, mode)
-        self.flexible_layout = MeasuredLayout(n, mode, motors=True)
+        self.flexible_layout = MeasuredLayout(n, mode, motors=True, segments=len(self.passive_joints))
         motors = driven  # a rigid joint's motor angle is its link's
         picks = [j.position_start() for j in arm] + [nq + j.velocity_start() for j in arm]
         if mode == "planar":
             picks += [self._base.position_start() + 2, nq + self._base.velocity_start() + 2]
         self._pick = operator.itemgetter(*picks)
         self._motor_pick = operator.itemgetter(*([j.position_start() for j in motors]
-                                                 + [nq + j.velocity_start() for j in motors]))
+                                                 + [nq + j.velocity_start() for j in motors]
+                                                 + [j.position_start() for j in self.passive_joints]
+                                                 + [nq + j.velocity_start() for j in self.passive_joints]))
         depends = {plant.all_state_ticket(), plant.all_parameters_ticket()}
         measured = plant.DeclareVectorOutputPort("flexible_rigid_measured", BasicVector(self.layout.size),
                                                  self._calc_measured, prerequisites_of_calc=depends)
@@ -213,6 +218,66 @@ class FlexiblePlant(Diagram):
         A = A[rows]
         v[ib] = np.linalg.solve(A[:, ib], target - A @ v)
         plant.SetVelocities(pc, v)
+
+    def state_from_measured(self, context, y, linear_momentum=None) -> None:
+        """Set the plant's state in ``context`` from its ``flexible_measured`` signals ``y``: the
+        links, motors and pieces as measured, the base's attitude and angular rate as measured, its
+        translation left at the origin (no gravity: neither the dynamics nor the Jacobians depend on
+        it) and its linear velocity solved from the linear momentum (default zero), rotors and
+        pieces included. What a controller with a model of the flexible robot knows of it."""
+        plant, pc, L = self.plant, self.plant_context(context), self.flexible_layout
+        y = np.asarray(y, float)
+        x = plant.GetPositions(pc).copy()
+        v = np.zeros(plant.num_velocities())
+        for joints, pos, vel in ((self._arm, L.q, L.qdot), (self._driven, L.theta_m, L.theta_mdot)):
+            for j, qi, ui in zip(joints, y[pos], y[vel]):
+                x[j.position_start()], v[j.velocity_start()] = qi, ui
+        if self.passive_joints:
+            for j, qi, ui in zip(self.passive_joints, y[L.phi], y[L.phidot]):
+                x[j.position_start()], v[j.velocity_start()] = qi, ui
+        b, i0 = self._base, self._base.position_start()
+        if self.mode == "planar":  # PlanarJoint: (x, y, theta), velocities (x', y', theta')
+            x[i0:i0 + 3] = [0.0, 0.0, y[L.theta0]]
+            v[b.velocity_start() + 2] = y[L.theta0dot]
+            linear = b.velocity_start() + np.arange(2)
+        else:  # quaternion (w, x, y, z) then translation; velocities (w_WB, v_WB) in the world
+            x[i0:i0 + 7] = np.concatenate([y[L.base_quaternion], np.zeros(3)])
+            v[b.velocity_start():b.velocity_start() + 3] = y[L.base_twist][:3]
+            linear = b.velocity_start() + 3 + np.arange(3)
+        plant.SetPositions(pc, x)
+        rows = [3, 4] if self.mode == "planar" else [3, 4, 5]
+        P = np.zeros(len(rows)) if linear_momentum is None else np.asarray(linear_momentum, float)
+        plant.SetVelocities(pc, v)
+        P_now = plant.CalcSpatialMomentumInWorldAboutPoint(pc, np.zeros(3)).get_coeffs()[rows]
+        # the linear momentum is the total mass times the CM's velocity: a base translation rate
+        # moves every body alike
+        v[linear] += (P - P_now) / plant.CalcTotalMass(pc)
+        plant.SetVelocities(pc, v)
+
+    @property
+    def arm_joints(self) -> list:
+        """The arm's n joints (the link-side angles q), in order."""
+        return list(self._arm)
+
+    def actuation_matrix(self) -> np.ndarray:
+        """B (nv x n): the generalized force of the joint torques ``tau`` (on the rotors, or on a rigid
+        joint's link)."""
+        return self._B_tau.copy()
+
+    def deflection_rate_rows(self) -> np.ndarray:
+        """D (k x nv): the springs' deflection rates theta' - q' (one row per flexible joint) and the
+        pieces' rates phi' (one per passive joint) of the velocities v."""
+        rows = []
+        for d, j in zip(self._driven, self._arm):
+            if d is not j:
+                r = np.zeros(self.plant.num_velocities())
+                r[d.velocity_start()], r[j.velocity_start()] = 1.0, -1.0
+                rows.append(r)
+        for j in self.passive_joints:
+            r = np.zeros(self.plant.num_velocities())
+            r[j.velocity_start()] = 1.0
+            rows.append(r)
+        return np.array(rows).reshape(-1, self.plant.num_velocities())
 
     def fastest_rate(self) -> float:
         """The largest |eigenvalue| (1/s) of the arm's linearised motion (its joints, rotors and

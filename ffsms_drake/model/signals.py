@@ -44,9 +44,12 @@ class MeasuredLayout:
     what a plant's ``joint_measured`` port gives a joint-space law. ``motors``: a flexible-joint
     plant's ``flexible_measured``, the layout followed by the motor angles theta (n, link side,
     rad; slice ``theta_m``) and their rates (``theta_mdot``), names ``theta_m1``.., ``theta_m1dot``...
+    ``segments``: the number p of passive joints of flexible links, whose angles (slice ``phi``, rad:
+    the bending a strain gauge on each piece reads) and rates (``phidot``) follow the motors', names
+    ``phi1``.., ``phi1dot``.. (0: none, the layout of flexible joints alone).
     """
 
-    def __init__(self, n: int, mode: str, joint_only: bool = False, motors: bool = False):
+    def __init__(self, n: int, mode: str, joint_only: bool = False, motors: bool = False, segments: int = 0):
         if mode not in MODES:
             raise ValueError(f"mode must be 'planar' or 'spatial', got {mode!r}")
         if not (isinstance(n, (int, np.integer)) and n >= 1):
@@ -73,6 +76,12 @@ class MeasuredLayout:
             self.theta_m, self.theta_mdot = slice(s, s + n), slice(s + n, s + 2 * n)
             self.size += 2 * n
             self.names += tuple(f"theta_m{i + 1}" for i in range(n)) + tuple(f"theta_m{i + 1}dot" for i in range(n))
+        self.segments = int(segments)
+        if segments:
+            s, p = self.size, self.segments
+            self.phi, self.phidot = slice(s, s + p), slice(s + p, s + 2 * p)
+            self.size += 2 * p
+            self.names += tuple(f"phi{i + 1}" for i in range(p)) + tuple(f"phi{i + 1}dot" for i in range(p))
 
     def tracked(self, space: str):
         """(position, rate) slices a controller in ``space`` tracks: q, q' in joint space, the

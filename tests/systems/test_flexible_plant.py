@@ -73,4 +73,4 @@ def test_flexible_links_and_joints_on_a_spatial_file_robot_conserve_momentum():
                      error_control=True)
     assert m0 == pytest.approx(momentum, abs=1e-12)
     assert np.abs(m1 - m0).max() < 1e-9
-    assert y.size == fp.flexible_layout.size == 2 * 7 + 26 + 14
+    assert y.size == fp.flexible_layout.size == 2 * 7 + 26 + 14 + 2 * 6  # the 6 pieces: strain gauges

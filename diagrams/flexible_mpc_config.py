@@ -19,9 +19,10 @@ class FlexibleMPCConfig:
     model (the controller's parameters, the robot's flexibility), it predicts ``horizon`` samples and
     weighs per sample: ``q_position`` and ``q_rate`` (one per tracked axis, or one for all) on the
     tracking error (1/m^2, 1/rad^2) and its rate, ``q_deflection_rate`` on each spring's
-    theta' - q' and each flexible link piece's phi' (s^2/rad^2), ``r_rate`` (per joint or one) on
+    theta' - q' and each flexible link piece's phi' (s^2/rad^2), ``q_joint_rate`` on each arm joint's
+    rate q' (s^2/rad^2: it damps a redundant arm's null space), ``r_rate`` (per joint or one) on
     the torque's change per sample (1/(N m)^2). ``tau_max``: joint-torque limits (N m, per joint or
-    one; null: none), a QP (OSQP through MathematicalProgram) when the unconstrained optimum breaks
+    one; null: none), a QP (Clarabel through MathematicalProgram) when the unconstrained optimum breaks
     one. ``disturbance_gain``: per sample, of the joint-torque disturbance estimate in [0, 1].
     """
 
@@ -30,6 +31,7 @@ class FlexibleMPCConfig:
     q_position: list[float] = dataclasses.field(default_factory=lambda: [1.0e6])
     q_rate: list[float] = dataclasses.field(default_factory=lambda: [1.0e3])
     q_deflection_rate: float = 1.0e2
+    q_joint_rate: float = 1.0
     r_rate: list[float] = dataclasses.field(default_factory=lambda: [1.0e-4])
     tau_max: Optional[list[float]] = None
     disturbance_gain: float = 0.5
@@ -52,8 +54,9 @@ def check_flexible_mpc(loop, bad) -> None:
             continue
         if not v or not all(math.isfinite(x) and (x > 0 if k in ("r_rate", "tau_max") else x >= 0) for x in v):
             bad(f"{field}.{k}", f"must be finite numbers {'> 0' if k in ('r_rate', 'tau_max') else '>= 0'}, got {v}")
-    if not (math.isfinite(f.q_deflection_rate) and f.q_deflection_rate >= 0):
-        bad(f"{field}.q_deflection_rate", f"must be a finite number >= 0, got {f.q_deflection_rate}")
+    for k in ("q_deflection_rate", "q_joint_rate"):
+        if not (math.isfinite(getattr(f, k)) and getattr(f, k) >= 0):
+            bad(f"{field}.{k}", f"must be a finite number >= 0, got {getattr(f, k)}")
     if not (math.isfinite(f.disturbance_gain) and 0.0 <= f.disturbance_gain <= 1.0):
         bad(f"{field}.disturbance_gain", f"must be in [0, 1], got {f.disturbance_gain}")
     if c.deflection_damping:
@@ -92,6 +95,7 @@ def make_flexible_mpc(loop, law, start):
     settings = FlexibleMPCSettings(
         dt=f.dt, N=f.horizon, q_position=_per(f.q_position, m, f"{field}.q_position"),
         q_rate=_per(f.q_rate, m, f"{field}.q_rate"), q_deflection_rate=f.q_deflection_rate,
+        q_joint_rate=f.q_joint_rate,
         r_rate=_per(f.r_rate, n, f"{field}.r_rate"),
         tau_max=None if f.tau_max is None else _per(f.tau_max, n, f"{field}.tau_max"))
     h = None if loop.is_thesis_arm else loop.controller_momentum()  # the thesis arm's h_CM: angular only

@@ -74,6 +74,9 @@ class FlexibleMPCController(LeafSystem):
         self._ee = plant.GetFrameByName(END_EFFECTOR_FRAME)
         self._B_tau = model.actuation_matrix()
         self._D = model.deflection_rate_rows()
+        self._joint_rates = np.zeros((n, plant.num_velocities()))
+        for i, j in enumerate(model.arm_joints):
+            self._joint_rates[i, j.velocity_start()] = 1.0
         self._nq, nx = plant.num_positions(), plant.num_multibody_states()
         self._rigid = law.layout.size
         self._w_y = self.mpc.weights(self.m, self._D.shape[0])
@@ -91,7 +94,7 @@ class FlexibleMPCController(LeafSystem):
 
     def _output_rows(self) -> np.ndarray:
         """C of the prediction's outputs over z = x - x_0: the tracked positions (over q) and rates
-        (over v), the springs' and pieces' rates (over v)."""
+        (over v), the springs' and pieces' rates, the arm joints' rates (over v)."""
         plant, pc, nq = self.model.plant, self._pc, self._nq
         nv = plant.num_velocities()
         if self.rigid_law.space == "joint":
@@ -105,8 +108,8 @@ class FlexibleMPCController(LeafSystem):
             Jq = plant.CalcJacobianSpatialVelocity(pc, JacobianWrtVariable.kQDot, self._ee, np.zeros(3), W, W)[rows]
             Jv = plant.CalcJacobianSpatialVelocity(pc, JacobianWrtVariable.kV, self._ee, np.zeros(3), W, W)[rows]
         m, k = Jq.shape[0], self._D.shape[0]
-        C = np.zeros((2 * m + k, nq + nv))
-        C[:m, :nq], C[m:2 * m, nq:], C[2 * m:, nq:] = Jq, Jv, self._D
+        C = np.zeros((2 * m + k + self.n, nq + nv))
+        C[:m, :nq], C[m:2 * m, nq:], C[2 * m:2 * m + k, nq:], C[2 * m + k:, nq:] = Jq, Jv, self._D, self._joint_rates
         return C
 
     def _update(self, context, discrete_state):
@@ -129,12 +132,13 @@ class FlexibleMPCController(LeafSystem):
         C = self._output_rows()
         G, s_y = prediction_matrices(A_d, B_d, c_d, C, s.N)
         y_rigid = y[:self._rigid]
-        defl = self._D @ x_0[self._nq:]
+        v_0 = x_0[self._nq:]
+        rates = np.concatenate([-self._D @ v_0, -self._joint_rates @ v_0])
         r = []
         for k in range(1, s.N + 1):
             p, v, a = self.reference(t + k * s.dt)
             e = self.rigid_law.error(np.concatenate([p, v, a]), y_rigid)
-            r.append(np.concatenate([e, -defl]))
+            r.append(np.concatenate([e, rates]))
         W, _ = self.mpc.solve(G, s_y, np.concatenate(r), self._w_y, u_0)
         tau = u_0 + W[0]
         discrete_state.set_value(self._tau, tau)

@@ -9,7 +9,7 @@ weighs, at every predicted sample, the tracking error of the link-side coordinat
 end-effector's pose or the link angles; their rates), the springs' deflection rates theta' - q'
 and the pieces' bending rates phi' (what rings after a motion), and the torque increments; the
 torques are bounded. The unconstrained optimum is a least-squares solve; when it breaks a torque
-limit the QP is solved through MathematicalProgram (:class:`FlexibleMPC`).
+limit the QP is solved through MathematicalProgram (Clarabel; :class:`FlexibleMPC`).
 """
 
 from __future__ import annotations
@@ -66,8 +66,10 @@ class FlexibleMPCSettings:
     """The MPC's sample ``dt`` (s), horizon ``N`` (samples), weights and torque limits.
 
     ``q_position``, ``q_rate``: per tracked axis, on the error (1/m^2 or 1/rad^2) and its rate;
-    ``q_deflection_rate``: on each spring's and piece's rate (s^2/rad^2); ``r_rate``: per joint, on
-    the torque increment of each sample (1/(N m)^2); ``tau_max``: per joint (N m), or None.
+    ``q_deflection_rate``: on each spring's and piece's rate (s^2/rad^2); ``q_joint_rate``: on each
+    arm joint's rate q' (s^2/rad^2; it damps the null space of a redundant arm, whose motion the
+    task's error does not see); ``r_rate``: per joint, on the torque increment of each sample
+    (1/(N m)^2); ``tau_max``: per joint (N m), or None.
     """
 
     dt: float
@@ -76,6 +78,7 @@ class FlexibleMPCSettings:
     q_rate: tuple
     q_deflection_rate: float
     r_rate: tuple
+    q_joint_rate: float = 0.0
     tau_max: tuple | None = None
 
 
@@ -95,10 +98,12 @@ class FlexibleMPC:
         self._Rd = np.kron(D, np.diag(np.sqrt(np.asarray(s.r_rate, float))))
 
     def weights(self, m: int, n_defl: int) -> np.ndarray:
-        """The square roots of the per-sample output weights (m positions, m rates, deflection rates)."""
+        """The square roots of the per-sample output weights (m positions, m rates, deflection rates,
+        the n joint rates)."""
         s = self.settings
         q = np.concatenate([np.broadcast_to(np.asarray(s.q_position, float), m),
-                            np.broadcast_to(np.asarray(s.q_rate, float), m), np.full(n_defl, s.q_deflection_rate)])
+                            np.broadcast_to(np.asarray(s.q_rate, float), m), np.full(n_defl, s.q_deflection_rate),
+                            np.full(self.n, s.q_joint_rate)])
         return np.sqrt(q)
 
     def solve(self, G, s, r, w_y, u_0) -> tuple:
@@ -120,16 +125,15 @@ class FlexibleMPC:
         return self._qp(H, f, lo, hi).reshape(N, n), True
 
     def _qp(self, H, f, lo, hi) -> np.ndarray:
-        from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
+        # an interior-point solver: the bounds hold to its tolerance without tuning (OSQP's ADMM needs
+        # thousands of iterations for 1e-9 on a Hessian as ill-conditioned as the springs make it)
+        from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
         prog = MathematicalProgram()
         W = prog.NewContinuousVariables(f.size, "W")
         prog.AddQuadraticCost(H, -f, W, is_convex=True)  # 1/2 W'HW - f'W: the least squares' own
         prog.AddBoundingBoxConstraint(lo, hi, W)
-        opts = SolverOptions()
-        for k, v in (("eps_abs", 1e-9), ("eps_rel", 1e-9), ("max_iter", 20000), ("polish", 1)):
-            opts.SetOption(OsqpSolver.id(), k, v)
-        res = OsqpSolver().Solve(prog, None, opts)
+        res = ClarabelSolver().Solve(prog)
         if not res.is_success():
             raise RuntimeError(f"the flexible MPC's QP failed: {res.get_solution_result()}")
         return np.clip(res.GetSolution(W), lo, hi)

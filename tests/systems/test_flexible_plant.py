@@ -74,3 +74,31 @@ def test_flexible_links_and_joints_on_a_spatial_file_robot_conserve_momentum():
     assert m0 == pytest.approx(momentum, abs=1e-12)
     assert np.abs(m1 - m0).max() < 1e-9
     assert y.size == fp.flexible_layout.size == 2 * 7 + 26 + 14 + 2 * 6  # the 6 pieces: strain gauges
+
+
+def test_the_state_rebuilt_from_the_flexible_signals_is_the_plants_own():
+    # the links', motors' and pieces' (strain gauges) signals, the base's attitude and rate: the
+    # controller's model gets the velocities exactly, the positions up to the base's translation
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scenarios" / "robots" / "spatial7.urdf"
+    kw = dict(mode="spatial", end_effector=("end_effector", [0, 0, 0]), joints=_joints(5e3, 1.0, 7),
+              links=LinkFlexibility(("link3",), (2e3,), (1.0,), 3))
+    fp, model = FlexiblePlant(read_model_text(path), **kw), FlexiblePlant(read_model_text(path), **kw)
+    ctx = fp.CreateDefaultContext()
+    pc = fp.plant_context(ctx)
+    rng = np.random.default_rng(4)
+    fp.set_initial_state(ctx, np.radians([10, 40, 0, 70, 0, 30, 0]), rng.normal(size=7), RotationMatrix())
+    x = fp.plant.GetPositionsAndVelocities(pc)
+    x[fp.plant.num_positions():] += 0.1 * rng.normal(size=fp.plant.num_velocities())  # motors and pieces move
+    fp.plant.SetPositionsAndVelocities(pc, x)
+    x = fp.plant.GetPositionsAndVelocities(pc)
+    P = fp.momentum(ctx)[3:]
+    mctx = model.CreateDefaultContext()
+    model.state_from_measured(mctx, fp.GetOutputPort("flexible_measured").Eval(ctx), P)
+    xm = model.plant.GetPositionsAndVelocities(model.plant_context(mctx))
+    nq = fp.plant.num_positions()
+    translation = [fp._base.position_start() + i for i in (4, 5, 6)]
+    keep = [i for i in range(nq) if i not in translation]
+    np.testing.assert_allclose(xm[keep], x[keep], atol=1e-12)
+    np.testing.assert_allclose(xm[nq:], x[nq:], atol=1e-12)

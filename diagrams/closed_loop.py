@@ -26,7 +26,11 @@ from ffsms_drake.diagrams.controller_parts import (
     error_acceleration,
     make_estimator,
 )
-from ffsms_drake.diagrams.flexibility_config import deflection_gains, make_flexible_plant
+from ffsms_drake.diagrams.flexibility_config import (
+    deflection_gains,
+    deflection_stiffness,
+    make_flexible_plant,
+)
 from ffsms_drake.diagrams.loop_config import LoopConfig
 from ffsms_drake.diagrams.loop_parts import THESIS_JOINTS, file_parts, outer_loop, thesis_parts
 from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output, logged, read_logs
@@ -155,7 +159,7 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     tau = ctrl.GetOutputPort("tau")
     if c.deflection_damping:  # the composite law's fast part (systems.deflection_damping)
         fast = builder.AddNamedSystem("deflection_damping", DeflectionDamping(
-            plant.flexible_layout, deflection_gains(cfg, n)))
+            plant.flexible_layout, deflection_gains(cfg, n), deflection_stiffness(cfg, n)))
         builder.Connect(tau, fast.GetInputPort("tau_rigid"))
         builder.Connect(plant.GetOutputPort("flexible_measured"), fast.GetInputPort("flexible_measured"))
         tau = fast.GetOutputPort("tau")

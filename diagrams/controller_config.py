@@ -295,6 +295,9 @@ class ControllerConfig:
     # a flexible-joint robot's composite law: tau - k_v (theta' - q') per joint, N m s/rad (one value
     # for all; empty: the rigid law alone); systems.deflection_damping
     deflection_damping: list[float] = dataclasses.field(default_factory=list)
+    # true: the fast term damps theta' - q' about the slow manifold's tau_rigid' / k (Spong's; the
+    # joints' stiffness known to the controller) instead of about zero
+    deflection_manifold: bool = False
     flexible_mpc: FlexibleMPCConfig = dataclasses.field(default_factory=FlexibleMPCConfig)
 
     def sample_period(self) -> Optional[float]:

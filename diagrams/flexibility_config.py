@@ -121,6 +121,9 @@ def check_flexibility(loop) -> None:
         link_flexibility(f.links)
         if loop.robot.inertia_factors:
             raise ConfigError("robot.inertia_factors: not with flexible links (a link is cut into pieces)")
+    if loop.controller.deflection_manifold and not kv:
+        raise ConfigError("controller.deflection_manifold: corrects the fast term of controller.deflection_damping: "
+                          "give its gains")
     if kv and f.joints is None:
         raise ConfigError("controller.deflection_damping: needs robot.flexibility.joints (motor angles)")
     if not all(math.isfinite(k) and k >= 0 for k in kv):
@@ -168,6 +171,14 @@ def deflection_gains(loop, n: int) -> tuple:
     return _per(loop.controller.deflection_damping, n, "controller.deflection_damping")
 
 
+def deflection_stiffness(loop, n: int):
+    """The joints' stiffness (N m/rad) the composite law's fast term needs with
+    ``controller.deflection_manifold`` (the slow manifold's deflection tau / k), else None."""
+    if not loop.controller.deflection_manifold:
+        return None
+    return joint_flexibility(loop.robot.flexibility.joints, n).stiffness
+
+
 def simulate_flexible(loop):
     """Run a flexible loop (``closed_loop.simulate``, the torque logged); returns (LoopResult, its
     plant's ``flexible_measured`` log, rows x ``MeasuredLayout(n, mode, motors=True).size``)."""
@@ -181,4 +192,4 @@ def simulate_flexible(loop):
 
 
 __all__ = ["FlexibilityConfig", "FlexibleJointsConfig", "FlexibleLinksConfig", "check_flexibility",
-           "deflection_gains", "joint_flexibility", "link_flexibility", "make_flexible_plant", "simulate_flexible"]
+           "deflection_gains", "deflection_stiffness", "joint_flexibility", "link_flexibility", "make_flexible_plant", "simulate_flexible"]

@@ -31,6 +31,7 @@ from ffsms_drake.diagrams.flexibility_config import (
     FlexibleLinksConfig,
     simulate_flexible,
 )
+from ffsms_drake.diagrams.flexible_mpc_config import FlexibleMPCConfig
 from ffsms_drake.scenarios import figures
 from ffsms_drake.scenarios.output import write_json
 from ffsms_drake.scenarios.scenario import load_scenario
@@ -93,6 +94,37 @@ class FlexibleStudy:
     joints: JointLevels = dataclasses.field(default_factory=JointLevels)
     links: LinkTubes = dataclasses.field(default_factory=LinkTubes)
     sweep: Sweep = dataclasses.field(default_factory=Sweep)
+    #: the linear MPC on the flexible model (``controller.kind: flexible_mpc``), a run ``flexible_mpc`` on
+    #: every flexible case (null: none)
+    flexible_mpc: Optional[FlexibleMPCConfig] = None
+    #: each composite run also with the fast term about the slow manifold (``<run>_manifold``:
+    #: ``controller.deflection_manifold``)
+    manifold_runs: bool = False
+
+
+#: The run of ``FlexibleStudy.flexible_mpc``.
+MPC_RUN = "flexible_mpc"
+
+
+def _run_config(study: FlexibleStudy, sc, run: str, t_end: float):
+    """The LoopConfig of ``run``: one of the scenario's (``_composite``: with the fast term;
+    ``_manifold``: the fast term about the slow manifold, Spong's), or ``flexible_mpc`` (the
+    scenario's path and disturbance, the MPC of ``study.flexible_mpc``)."""
+    if run == MPC_RUN:
+        cfg = sc.run_config(study.controllers[0], t_final=t_end)
+        cfg.controller.kind = MPC_RUN
+        cfg.controller.flexible_mpc = copy.deepcopy(study.flexible_mpc)
+        return cfg
+    cfg = sc.run_config(_rigid_of(run), t_final=t_end)
+    if run != _rigid_of(run):
+        cfg.controller.deflection_damping = [study.composite_gain]
+        cfg.controller.deflection_manifold = run.endswith("_manifold")
+    return cfg
+
+
+def _rigid_of(run: str) -> str:
+    """The rigid law of a composite run (``pid_composite``, ``pid_manifold``: ``pid``)."""
+    return run.removesuffix("_composite").removesuffix("_manifold")
 
 
 def load_study(path=None) -> FlexibleStudy:
@@ -129,15 +161,14 @@ def _configs(study: FlexibleStudy, t_final=None):
     cases = {}
 
     def runs(flex, composite):
+        fast = ("_composite", "_manifold") if study.manifold_runs else ("_composite",)
+        names = [r for run in study.controllers for r in ((run,) + tuple(run + f for f in fast) if composite else (run,))]
+        if flex is not None and study.flexible_mpc is not None:
+            names.append(MPC_RUN)
         out = {}
-        for run in study.controllers:
-            cfg = sc.run_config(run, t_final=t_end)
-            cfg.robot.flexibility = copy.deepcopy(flex)
-            out[run] = cfg
-            if composite:
-                c = copy.deepcopy(cfg)
-                c.controller.deflection_damping = [study.composite_gain]
-                out[f"{run}_composite"] = c
+        for run in names:
+            out[run] = _run_config(study, sc, run, t_end)
+            out[run].robot.flexibility = copy.deepcopy(flex)
         return out
 
     cases["rigid"] = runs(None, False)
@@ -161,6 +192,8 @@ def _configs(study: FlexibleStudy, t_final=None):
 def _metrics(r, y, t_f: float, ref=None) -> dict:
     """The run's measures: errors, residual vibration of the end-effector (x_E, y_E; less the
     reference run ``ref``, the same controller on the rigid limit, when given), base, torques."""
+    from ffsms_drake.model.signals import MeasuredLayout
+
     lay = r.layout
     pose = lay.ee_pose
 
@@ -187,7 +220,40 @@ def _metrics(r, y, t_f: float, ref=None) -> dict:
         after = r.t >= t_f
         m["rms_deflection_rate_after_t_f"] = np.sqrt(((y[after][:, fl.theta_mdot] - y[after][:, fl.qdot]) ** 2)
                                                      .mean(0)).tolist() if springs and after.any() else None
+        pieces = y.shape[1] - MeasuredLayout(lay.n, lay.mode, motors=True).size
+        if pieces:  # flexible links: their pieces' bending phi (strain gauges), the largest of any piece
+            fb = MeasuredLayout(lay.n, lay.mode, motors=True, segments=pieces // 2)
+            m["max_abs_bending_rad"] = float(np.abs(y[:, fb.phi]).max())
+            m["rms_bending_rate_after_t_f"] = float(np.sqrt((y[after][:, fb.phidot] ** 2).mean())) \
+                if after.any() else None
     return m
+
+
+def _reduction(m: dict, mpc: dict, key: str):
+    """100 (1 - b / a) of a run's measure ``key`` (a) and the MPC's (b): the residual vibration's
+    amplitude, or the worst joint's entry; None where one is missing."""
+    a, b = m.get(key), mpc.get(key)
+    if a is None or b is None:
+        return None
+    a, b = (x["amplitude"] if key == "residual_vibration_m" else max(x) if isinstance(x, list) else x for x in (a, b))
+    return None if a <= 0 else 100.0 * (1.0 - b / a)
+
+
+def _mpc_reduction(blocks: dict) -> dict:
+    """Per case, the flexible MPC's reductions (%) against each other stable run of the case (the
+    rigid laws, the composite ones): of the residual vibration's amplitude, the largest deflection
+    (the joints' worst) and the RMS deflection rate after t_f."""
+    out = {}
+    for case, block in blocks.items():
+        mpc = block.get(MPC_RUN)
+        if mpc is None or "failed" in mpc:
+            continue
+        for run, m in block.items():
+            if run != MPC_RUN and not run.startswith("_") and "failed" not in m:
+                out[f"{run}@{case}"] = {k: _reduction(m, mpc, k) for k in
+                                        ("residual_vibration_m", "max_abs_deflection_rad",
+                                         "rms_deflection_rate_after_t_f")}
+    return out
 
 
 def MeasuredLayoutOf(r):
@@ -208,14 +274,12 @@ def _sweep(study: FlexibleStudy, sc, t_end: float, rigid: dict, references: dict
     the run stays "good enough" against the rigid plant's (``Sweep``)."""
     s, out = study.sweep, {"stiffness": list(s_ for s_ in study.sweep.stiffness), "runs": {}}
     for run in s.controllers:
-        base = run.removesuffix("_composite")
+        base = run if run == MPC_RUN else _rigid_of(run)
         ref = rigid[base]
         rows = []
         for k in s.stiffness:
-            cfg = sc.run_config(base, t_final=t_end)
+            cfg = _run_config(study, sc, run, t_end)
             cfg.robot.flexibility = FlexibilityConfig(joints=study.joints.config(k))
-            if run.endswith("_composite"):
-                cfg.controller.deflection_damping = [study.composite_gain]
             try:
                 r, y = simulate_flexible(cfg)
                 rows.append(_metrics(r, y, sc.base.trajectory.t_f, references[base]))
@@ -288,7 +352,7 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, study_
                     continue
                 results[f"{name}@{case}"] = r
                 limit = None if case in ("rigid", "rigid_rotors") else \
-                    results.get(f"{name.removesuffix('_composite')}@rigid_rotors")
+                    results.get(f"{name if name == MPC_RUN else _rigid_of(name)}@rigid_rotors")
                 block[name] = _metrics(r, y, t_f, limit)
             if "_modes" in runs:
                 block["_link_first_modes"] = {k: {"omega_1_rad_s": w, "passive_joint_damping": d}
@@ -302,14 +366,20 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, study_
             put(figures.three_panel(next(iter(sel.values())).t, {r: (v.t, v.error[:, 0:3]) for r, v in sel.items()},
                                     figures.CART_LABELS, ["e_x (m)", "e_y (m)", "e_theta (rad)"],
                                     f"S1 on a flexible arm ({case}): errors"), f"fig_flexible_errors_{case}.png")
-        limits = {run: results[f"{run}@rigid_rotors"] for run in study.controllers}
+        limits = {run: results[f"{run}@rigid_rotors"] for run in study.controllers + [MPC_RUN]
+                  if f"{run}@rigid_rotors" in results}
         sweep = _sweep(study, sc, t_end, blocks["rigid_rotors"], limits) if study.sweep.stiffness else None
         if sweep is not None:
             put(_sweep_figure(sweep, blocks["rigid_rotors"]), "fig_flexible_stiffness_sweep.png")
-        reduction = {}
+        reduction, manifold = {}, {}
         for case, block in blocks.items():
             for run in study.controllers:
-                c = block.get(f"{run}_composite")
+                c, s_ = block.get(f"{run}_composite"), block.get(f"{run}_manifold")
+                for other in (run, f"{run}_composite"):  # Spong's fast term against the rigid and the plain
+                    if s_ is not None and "failed" not in s_ and "failed" not in block[other]:
+                        manifold[f"{run}_manifold@{case}_vs_{other}"] = {
+                            k: _reduction(block[other], s_, k) for k in ("residual_vibration_m",
+                                                                         "rms_deflection_rate_after_t_f")}
                 if c is not None and "failed" not in c and "failed" not in block[run] and \
                         c["residual_vibration_m"] is not None:
                     a, b = block[run]["residual_vibration_m"]["amplitude"], c["residual_vibration_m"]["amplitude"]
@@ -320,6 +390,8 @@ def run(out_dir, *, plant=None, force=False, t_final=None, animate=False, study_
         metrics = {"scenario": NAME, "plant": "multibody (flexible)", "description": study.description,
                    "t_f": t_f, "t_final": t_end, "cases": blocks, "stiffness_sweep": sweep,
                    "composite_vibration_reduction_percent": reduction,
+                   "manifold_vibration_reduction_percent": manifold,
+                   "flexible_mpc_reduction_percent": _mpc_reduction(blocks),
                    "controllers": {k: {"max_abs_error": np.abs(v.error).max(0).tolist(),
                                        "wall_time_s": v.wall_time_s} for k, v in results.items()},
                    "figures": names}

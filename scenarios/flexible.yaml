@@ -21,9 +21,16 @@ links:
   segments: 5                       # the first three clamped modes within 0.85, 2.7, 3.5 % (tests/model/test_beam_modes.py)
   radius: 0.05
   damping_ratio: 0.005              # of each link's first mode (the rest of the arm held): aluminium structures 0.5-2 %
+# the linear MPC on the flexible model (controller.kind: flexible_mpc; docs/flexibility.md): a run
+# "flexible_mpc" on every flexible case, re-linearised at every sample, the springs' and the links'
+# pieces' rates in its cost
+flexible_mpc: {dt: 0.0078125, horizon: 32}
+# each composite run also with Spong's fast term about the slow manifold, -k_v (theta' - q' - tau_rigid' / k)
+# (controller.deflection_manifold): "<run>_manifold"
+manifold_runs: true
 sweep:
   stiffness: [1.0e3, 3.0e3, 1.0e4, 3.0e4, 1.0e5, 3.0e5, 1.0e6, 3.0e6, 1.0e7]
-  controllers: [pid, pid_composite]
+  controllers: [pid, pid_composite, pid_manifold, flexible_mpc]
   # the rigid design is "good enough" while its largest position error stays within this factor of the
   # rigid limit's (the rotors welded) and its residual vibration (less the rigid limit's motion) below
   # vibration_max, m: a tenth of S1's PID error

@@ -39,14 +39,28 @@ def section_flexible(d: Path) -> list:
         for run, r in block.items():
             if not run.startswith("_"):
                 out.append(_row(case, run, r))
+
+    def pct(v):
+        return "n/a" if v is None else f"{v:.1f} %"
+
     red = m.get("composite_vibration_reduction_percent") or {}
     if red:
-        def pct(v):
-            return "n/a" if v is None else f"{v:.1f} %"
-
         out += ["", "The composite law against its rigid law where both are stable (reductions): "
                 + "; ".join(f"{k}: residual vibration {pct(v['residual_vibration'])}, RMS deflection rate "
                             f"{pct(v['rms_deflection_rate_after_t_f'])}" for k, v in red.items()) + "."]
+    spong = m.get("manifold_vibration_reduction_percent") or {}
+    if spong:
+        out += ["", "The fast term about the slow manifold (-k_v (theta' - q' - tau_rigid' / k), runs `_manifold`) "
+                "against the rigid law and the plain fast term (reductions): "
+                + "; ".join(f"{k}: residual vibration {pct(v['residual_vibration_m'])}, RMS deflection rate "
+                            f"{pct(v['rms_deflection_rate_after_t_f'])}" for k, v in spong.items()) + "."]
+    mpc = m.get("flexible_mpc_reduction_percent") or {}
+    if mpc:
+        out += ["", "The linear MPC on the flexible model (`flexible_mpc`) against every other stable run of its case "
+                "(reductions): " + "; ".join(
+                    f"{k}: residual vibration {pct(v['residual_vibration_m'])}, max deflection "
+                    f"{pct(v['max_abs_deflection_rad'])}, RMS deflection rate {pct(v['rms_deflection_rate_after_t_f'])}"
+                    for k, v in mpc.items()) + "."]
     sweep = m.get("stiffness_sweep")
     if sweep:
         out += ["", "Stiffness sweep: the smallest joint stiffness from which on each run stays within the "

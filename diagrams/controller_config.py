@@ -267,7 +267,11 @@ class ControllerConfig:
     (the NMPC of ``nmpc`` over a scenario tree, ``multistage``), ``minmax_mpc`` (PD + a min-max
     MPC on the error model at ``mpc.dt``, ``minmax``; docs/robust-control.md), ``pd_hinf`` (PD + an
     H-infinity state feedback on the same error model, continuous in time, ``hinf``) or
-    ``pd_adaptive`` (the PD law on a model whose inertial parameters are estimated online, ``adaptive``).
+    ``pd_adaptive`` (the PD law on a model whose inertial parameters are estimated online, ``adaptive``)
+    or ``flexible_mpc`` (a robot with ``robot.flexibility``: a linear MPC on its flexible model with the
+    deflections in its state, commanding the torque, sampled at ``flexible_mpc.dt``; docs/flexibility.md).
+    ``deflection_damping`` / ``deflection_manifold``: the composite law's fast term on a flexible-joint
+    robot (docs/flexibility.md).
 
     ``sampling``: ``continuous`` (default) evaluates the torque law at every integrator
     stage, the PID integral is exact and only the MPC is sampled; ``zoh`` runs the whole

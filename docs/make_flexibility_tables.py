@@ -21,7 +21,8 @@ RESULTS = ROOT / "benchmarks" / "data" / "flexible_study.json"
 DOC = ROOT / "docs" / "flexibility.md"
 CASES = {"rigid": "rigid (thesis plant)", "rigid_rotors": "rotors welded", "links": "tubes (links 1, 2)"}
 RUNS = {"pid": "PID", "pd_mpc": "PD + MPC", "pid_composite": "PID + fast term",
-        "pd_mpc_composite": "PD + MPC + fast term", "flexible_mpc": "flexible MPC"}
+        "pd_mpc_composite": "PD + MPC + fast term", "pid_manifold": "PID + fast term about the slow manifold",
+        "pd_mpc_manifold": "PD + MPC + fast term about the slow manifold", "flexible_mpc": "flexible MPC"}
 
 
 def _g(x) -> str:
@@ -96,9 +97,26 @@ def sweep_table(m: dict) -> str:
     return "\n".join(out) + ("\n\nEach cell: max |e_x|, |e_y| (m) / residual vibration (m), N m/rad across.")
 
 
+def manifold_table(m: dict) -> str:
+    """The fast term about the slow manifold against the rigid law and the plain fast term."""
+    red = m.get("manifold_vibration_reduction_percent") or {}
+    out = ["| case | run | against | residual vibration | RMS deflection rate after t_f |", "|---|---|---|---|---|"]
+    for key, r in red.items():
+        run, rest = key.split("@")
+        case, other = rest.split("_vs_")
+
+        def pct(x):
+            return "-" if x is None else f"{x:.0f} %"
+
+        out.append(f"| {_case(case)} | {run} | {RUNS.get(other, other)} | {pct(r['residual_vibration_m'])} | "
+                   f"{pct(r['rms_deflection_rate_after_t_f'])} |")
+    return "\n".join(out) + "\n\nA reduction is 100 (1 - manifold / other); a negative one: the manifold run's is larger."
+
+
 def blocks(m: dict) -> dict:
     """{block name: Markdown} of the study's metrics."""
-    return {"results": results_table(m), "mpc": reduction_table(m), "sweep": sweep_table(m)}
+    return {"results": results_table(m), "manifold": manifold_table(m), "mpc": reduction_table(m),
+            "sweep": sweep_table(m)}
 
 
 def rewrite(text: str, tables: dict) -> str:

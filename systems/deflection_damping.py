@@ -66,6 +66,7 @@ class DeflectionDamping(LeafSystem):
         state.get_mutable_continuous_state().SetFromVector(self._tau.Eval(context))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
+        """The derivative filter's x' = (tau_rigid - x) / T (N m/s)."""
         if self._compliance is not None:  # the plain term has no state
             derivatives.SetFromVector(self._rate(context))
 

@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from ffsms_drake.common.blas_threads import single_blas_thread
 from ffsms_drake.model.free_floating import END_EFFECTOR_FRAME
 from ffsms_drake.mpc.flexible_mpc import (
     FlexibleMPC,
@@ -113,6 +114,10 @@ class FlexibleMPCController(LeafSystem):
         return C
 
     def _update(self, context, discrete_state):
+        with single_blas_thread():  # small matrices: threads only wait for each other (common.blas_threads)
+            self._sample(context, discrete_state)
+
+    def _sample(self, context, discrete_state):
         s, n, t = self.settings, self.n, context.get_time()
         y = np.asarray(self._measured.Eval(context))
         u_0 = np.asarray(context.get_discrete_state(self._tau).value())

@@ -50,7 +50,8 @@ def results_table(m: dict) -> str:
                 continue
             name = RUNS.get(run, run)
             if "failed" in r:
-                out.append(f"| {_case(case)} | {name} | unstable ({r['failed'][:60]}) | | | | | |")
+                why = r["failed"][:60].replace("|", "\\|")  # "|det J*|" in a table cell
+                out.append(f"| {_case(case)} | {name} | unstable ({why}) | | | | | |")
                 continue
             v = r["residual_vibration_m"]
             vib = "-" if v is None else f"{_g(v['amplitude'])} / {_g(v['decay_rate_per_s'])}" + (
@@ -108,7 +109,7 @@ def manifold_table(m: dict) -> str:
         def pct(x):
             return "-" if x is None else f"{x:.0f} %"
 
-        out.append(f"| {_case(case)} | {run} | {RUNS.get(other, other)} | {pct(r['residual_vibration_m'])} | "
+        out.append(f"| {_case(case)} | {RUNS.get(run, run)} | {RUNS.get(other, other)} | {pct(r['residual_vibration_m'])} | "
                    f"{pct(r['rms_deflection_rate_after_t_f'])} |")
     return "\n".join(out) + "\n\nA reduction is 100 (1 - manifold / other); a negative one: the manifold run's is larger."
 

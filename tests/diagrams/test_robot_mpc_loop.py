@@ -108,7 +108,10 @@ def test_every_controller_kind_is_accepted_on_a_file_robot():
         if kind == "multistage_nmpc":  # its tree needs the robot's declared uncertainty (no thesis default)
             cfg.controller.multistage.parameter_spread = 0.05
         if kind == "flexible_mpc":  # it predicts with the flexible robot's model
-            from ffsms_drake.diagrams.flexibility_config import FlexibilityConfig, FlexibleJointsConfig
+            from ffsms_drake.diagrams.flexibility_config import (
+                FlexibilityConfig,
+                FlexibleJointsConfig,
+            )
 
             cfg.robot.flexibility = FlexibilityConfig(joints=FlexibleJointsConfig(stiffness=[1e5]))
         cfg.validate()

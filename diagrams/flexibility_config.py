@@ -99,6 +99,13 @@ def check_flexibility(loop) -> None:
     """The refusals of a flexible loop that need no parsed model (ConfigError naming the field)."""
     f = loop.robot.flexibility
     kv = loop.controller.deflection_damping
+    if loop.controller.kind == "flexible_mpc":
+        from ffsms_drake.diagrams.flexible_mpc_config import check_flexible_mpc
+
+        def bad(field, message):
+            raise ConfigError(f"{field}: {message}")
+
+        check_flexible_mpc(loop, bad)
     if f is None:
         if kv:
             raise ConfigError("controller.deflection_damping: damps the spring deflection of flexible joints: "
@@ -114,6 +121,9 @@ def check_flexibility(loop) -> None:
         link_flexibility(f.links)
         if loop.robot.inertia_factors:
             raise ConfigError("robot.inertia_factors: not with flexible links (a link is cut into pieces)")
+    if loop.controller.deflection_manifold and not kv:
+        raise ConfigError("controller.deflection_manifold: corrects the fast term of controller.deflection_damping: "
+                          "give its gains")
     if kv and f.joints is None:
         raise ConfigError("controller.deflection_damping: needs robot.flexibility.joints (motor angles)")
     if not all(math.isfinite(k) and k >= 0 for k in kv):
@@ -122,9 +132,10 @@ def check_flexibility(loop) -> None:
         raise ConfigError("estimator: the estimators' models are rigid; not with robot.flexibility")
 
 
-def make_flexible_plant(loop):
+def make_flexible_plant(loop, model: bool = False):
     """The ``FlexiblePlant`` of a loop with ``robot.flexibility``: the thesis's arm from its URDF
-    (``model.urdf``, planar), a file robot from its URDF."""
+    (``model.urdf``, planar), a file robot from its URDF. ``model``: the controller's (the thesis
+    arm's model parameters and h_CM; a file robot's file is its own model)."""
     from ffsms_drake.model.arm_model import ModelError
     from ffsms_drake.systems.flexible_plant import FlexiblePlant
 
@@ -133,7 +144,8 @@ def make_flexible_plant(loop):
         if loop.is_thesis_arm:
             from ffsms_drake.model.urdf import ffsms_urdf
 
-            text, mode, ee, base = ffsms_urdf(loop.plant_parameters()), "planar", ("end_effector", [0.0, 0.0, 0.0]), None
+            params = loop.model_parameters() if model else loop.plant_parameters()
+            text, mode, ee, base = ffsms_urdf(params), "planar", ("end_effector", [0.0, 0.0, 0.0]), None
         else:
             from ffsms_drake.model.model_file import read_model_text
 
@@ -149,7 +161,7 @@ def make_flexible_plant(loop):
         if loop.controller.deflection_damping:
             _per(loop.controller.deflection_damping, n, "controller.deflection_damping")
         return FlexiblePlant(text, mode=mode, base=base, end_effector=ee, joints=joints, links=links,
-                             h_cm=loop.plant_h_cm() if loop.is_thesis_arm else 0.0)
+                             h_cm=(loop.controller_h_cm() if model else loop.plant_h_cm()) if loop.is_thesis_arm else 0.0)
     except ModelError as e:
         raise ConfigError(f"robot.flexibility: {e}") from e
 
@@ -157,6 +169,14 @@ def make_flexible_plant(loop):
 def deflection_gains(loop, n: int) -> tuple:
     """``controller.deflection_damping`` per joint (N m s/rad)."""
     return _per(loop.controller.deflection_damping, n, "controller.deflection_damping")
+
+
+def deflection_stiffness(loop, n: int):
+    """The joints' stiffness (N m/rad) the composite law's fast term needs with
+    ``controller.deflection_manifold`` (the slow manifold's deflection tau / k), else None."""
+    if not loop.controller.deflection_manifold:
+        return None
+    return joint_flexibility(loop.robot.flexibility.joints, n).stiffness
 
 
 def simulate_flexible(loop):
@@ -172,4 +192,4 @@ def simulate_flexible(loop):
 
 
 __all__ = ["FlexibilityConfig", "FlexibleJointsConfig", "FlexibleLinksConfig", "check_flexibility",
-           "deflection_gains", "joint_flexibility", "link_flexibility", "make_flexible_plant", "simulate_flexible"]
+           "deflection_gains", "deflection_stiffness", "joint_flexibility", "link_flexibility", "make_flexible_plant", "simulate_flexible"]

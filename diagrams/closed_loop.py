@@ -33,6 +33,7 @@ from ffsms_drake.diagrams.loop_result import LoopResult, axis_names, log_output,
 from ffsms_drake.diagrams.loop_start import (
     control_space,
     loop_start,
+    path_follows_plant,
 )
 from ffsms_drake.diagrams.run_guard import make_guard
 from ffsms_drake.model.signals import MeasuredLayout, tracking_error
@@ -44,7 +45,7 @@ from ffsms_drake.systems.controllers import (
 from ffsms_drake.systems.deflection_damping import DeflectionDamping
 from ffsms_drake.systems.disturbance import TorqueDisturbance
 from ffsms_drake.systems.noise import MeasurementNoise
-from ffsms_drake.systems.planner import JointTrajectoryPlanner, QuinticPlanner
+from ffsms_drake.systems.planner import PathPlanner, QuinticPlanner
 from ffsms_drake.systems.torque_laws import DynamicSingularityError
 
 
@@ -106,11 +107,10 @@ def build_loop(cfg: LoopConfig, *, log_torque: bool = False):
     if not recomputable:
         log_torque = True
     n = start.q0.size
-    if cfg.trajectory.planner == "optimized":
-        h["plan"] = start.trajectory
-        planner = builder.AddNamedSystem("planner", JointTrajectoryPlanner(start.trajectory.to_piecewise_polynomial()))
+    h["plan"] = start.trajectory if cfg.trajectory.planner == "optimized" else None
+    if path_follows_plant(cfg):  # planned on the sample's plant: in the Context, for a sweep's reused diagram
+        planner = builder.AddNamedSystem("planner", PathPlanner(start.trajectory.to_piecewise_polynomial()))
     else:
-        h["plan"] = None
         planner = builder.AddNamedSystem("planner", QuinticPlanner(start.trajectory))
     h["planner"] = planner
     ctrl = h["controller"] = builder.AddNamedSystem("controller", ctrl)
@@ -341,13 +341,19 @@ def simulate(config: LoopConfig, *, initial_state=None, on_simulator=None, log_t
     return simulate_built(diagram, h, config, initial_state=initial_state, on_simulator=on_simulator)
 
 
-def simulate_built(diagram, h, config: LoopConfig, *, initial_state=None, on_simulator=None) -> LoopResult:
+def simulate_built(diagram, h, config: LoopConfig, *, initial_state=None, on_simulator=None,
+                   start=None) -> LoopResult:
     """Run a diagram that :func:`build_loop` built, in a fresh Context, for ``config``: the one it was
     built from, or one that differs from it only in what the run puts in the Context (a file
     robot's ``robot.inertia_factors`` and ``momentum``, the noise seed, ``t_final``, ``name``), so a
-    sweep builds one diagram for many samples. Returns the logs, as :func:`simulate`."""
+    sweep builds one diagram for many samples. ``start``: the run's own LoopStart (its initial
+    state, q0 and threshold in the result; default the built one's), whose path and threshold the
+    caller has put in the Context (``scenarios.sweep_loop``). Returns the logs, as :func:`simulate`."""
     log_torque = h["log_tau"] is not None
-    start = h["start"]
+    if start is None:
+        start = h["start"]
+    elif initial_state is None:
+        initial_state = (start.q0, start.qdot0, start.base_attitude)
     if initial_state is not None:
         initial_state = (np.asarray(initial_state[0], float), np.asarray(initial_state[1], float),
                          float(initial_state[2]) if config.is_thesis_arm else initial_state[2])
@@ -362,7 +368,8 @@ def simulate_built(diagram, h, config: LoopConfig, *, initial_state=None, on_sim
         tau = logged(h, ctx, "log_tau")
         tau_applied = logged(h, ctx, "log_tau_applied") if h["disturbance"] else tau
     else:
-        tau = h["controller"].law.torque_series(desired, measured_used, integral, u_mpc)
+        ctrl = h["controller"]  # with the model parameters of this run's Context
+        tau = ctrl.torque_series(ctrl.GetMyContextFromRoot(ctx), desired, measured_used, integral, u_mpc)
         # the disturbance source adds a constant, elementwise, as here
         tau_applied = tau + np.asarray(config.disturbance, float) if h["disturbance"] else tau
     layout = h["layout"]

@@ -235,6 +235,14 @@ def file_planned_path(cfg: LoopConfig, q0, theta0, threshold: float):
     return _PLANS[key]
 
 
+def path_follows_plant(cfg: LoopConfig) -> bool:
+    """Whether ``cfg``'s path depends on its plant (so a sweep's sample has its own): an optimized plan
+    (planned from where the plant's arm is) or a file robot's Cartesian quintic (from the end-effector
+    pose of its plant, whose CM is at the origin); the thesis arm's quintic and every joint-space
+    quintic are the configuration's."""
+    return cfg.trajectory.planner == "optimized" or (not cfg.is_thesis_arm and cfg.trajectory.space == "cartesian")
+
+
 def loop_start(cfg: LoopConfig, plant_model=None) -> LoopStart:
     """The start of ``cfg``'s run on its plant (the arm is physically there): for the thesis's arm
     from its trajectory (inverse kinematics on the plant's parameters in Cartesian space, the
@@ -254,4 +262,4 @@ def loop_start(cfg: LoopConfig, plant_model=None) -> LoopStart:
 
 
 __all__ = ["LoopStart", "control_space", "file_model", "file_planned_path", "initial_configuration", "loop_start",
-           "planned_path", "prismatic_flags", "trajectory_of"]
+           "path_follows_plant", "planned_path", "prismatic_flags", "trajectory_of"]

@@ -1,40 +1,55 @@
-"""The sweep's one door to the closed loop: :func:`simulate` and a robot loop built once for many samples.
+"""The sweep's one door to the closed loop: :func:`simulate` and a loop built once for many samples.
 
 Every sample runs through ``diagrams.closed_loop`` (the one loop builder of every robot), from here only.
-A robot sample whose factors sit on the plant in a joint-space run changes nothing the diagram is
-built from: the planner's quintic and the controller (its law on the nominal model, no singularity
-threshold) are those of the nominal robot, and the plant's inertias live in the Context
-(``FreeFloatingPlant.set_inertia_factors``, applied by ``closed_loop.run_loop``). :class:`ReusedRobotLoop`
-builds that diagram once per (process, run) and gives each sample a fresh Context with its factors
-and initial state in it (``closed_loop.simulate_built``), saving the URDF parses, the MultibodyPlant
-finalizations and the law's set-up of every sample. A thesis-arm sample that runs alone (h_CM != 0
-on the analytic plant, its plant side sampled) reuses its diagram the same way: the Table 5-1 set
-and h_CM are numeric parameters of ``AnalyticFFSMSPlant``, set in the run's Context, and its start
-(inverse kinematics on the sample's plant in Cartesian space) is the run's initial state; the thesis
-arm's ensembles (``diagrams.ensemble``) keep one diagram per shape likewise. Everything else is
-rebuilt per sample through :func:`simulate`, because today it is not in a Context: the thesis arm on
-the MultibodyPlant (its URDF holds the parameters) or with the optimized planner (its path is
-planned on the sample's plant), the thesis arm's controllers with ``--perturb model`` (their
-parameters are constructor arguments of ``systems.controllers``); a Cartesian run's quintic starts at the
-end-effector pose of the sample's own plant (its CM is at the origin) and its singularity threshold
-is 5 % of that plant's measure at the start (both constructor arguments of the planner and the
-controller); with ``--perturb model`` the controller's factors are held by its FreeFloatingModel, a
-Python object; a law that assumes the plant's momentum (``model.momentum`` null with a sampled
-``momentum``) is built on it.
+:class:`ReusedRobotLoop` builds a run's diagram once per (process, run) and gives each sample a fresh
+Context holding what the sample changes (``closed_loop.simulate_built``), saving the URDF parses, the
+MultibodyPlant finalizations and the law's set-up of every sample. What the Context holds:
 
-The reused diagram's joint-space law computes its torque in compiled C
+- a file robot's plant inertias (``FreeFloatingPlant.set_inertia_factors``, applied by
+  ``closed_loop.run_loop``) and its momentum;
+- the thesis arm's plant: the Table 5-1 set and h_CM, numeric parameters of ``AnalyticFFSMSPlant``;
+- the thesis arm's controller model (``--perturb model``): the closed-form law's Table 5-1 set and
+  h_CM, the numeric parameter of its controller's ``model_parameters`` source
+  (``ModelBasedController.set_model_parameters``; :func:`thesis_model_in_context` says when nothing
+  else is built from the model);
+- the run's start on the sample's own plant (:meth:`ReusedRobotLoop.start_of`, ``loop_start``): the
+  initial state (the thesis arm's inverse kinematics in Cartesian space, a file robot's q'(0) with
+  momentum), a path planned on that plant (``systems.planner.PathPlanner``'s abstract parameter: a
+  file robot's Cartesian quintic, which starts at the end-effector pose of the sample's plant, and
+  every optimized plan, planned per sample on its plant and cached) and the Cartesian singularity
+  threshold (5 % of that plant's measure at the start on a file robot; the law's numeric parameter,
+  or its ``model_parameters``' last entry for the thesis arm's closed forms).
+
+Still rebuilt per sample through :func:`simulate`, because it is not in a Context: the thesis arm on
+the MultibodyPlant (its URDF holds the parameters), with a flexible plant or with ``plant_true``
+acceleration errors (``ErrorAcceleration`` holds the plant's parameters); the thesis arm's
+controller model when more than the closed-form law is built from it (an estimator's discrete model,
+the NMPC, the adaptive law, a tube MPC's disturbance set, thrusters, or the general law of a
+Cartesian run at h_CM != 0 on the model's URDF); a file robot with ``--perturb model`` (the
+controller's factors are held by its FreeFloatingModel, a Python object); an NMPC whose path follows
+the plant (it tracks a Python function of the quintic); a law that assumes the plant's momentum
+(``model.momentum`` null with a sampled ``momentum``) is built on it.
+
+A reused sample's numbers are those of the same sample run alone (``simulate``, or ``run``) bit for
+bit, except a file robot's joint-space law: the reused diagram's computes its torque in compiled C
 (``FreeFloatingLaw.compile_joint_torque``: Eq. (4-3) on the CasADi graph of its nominal model, built
 once per (process, run), the library cached on disk) instead of numpy and the MultibodyPlant's
-``arm_dynamics``: ~3 us a call instead of ~20 us, the same torque to rounding. So a reused
-sample's numbers equal the same sample run alone (``simulate``, or ``run``) to rounding, not bit for bit (signals to ~1e-16 of their scale, metrics to ~1e-12), and bit for bit
-the same sample through any reused diagram, whatever ran before, in whichever worker: resumes, 1
-or 2 workers and Dask give identical rows. Without a C compiler the law keeps the MultibodyPlant's.
-``tests/scenarios/test_sweep_loop.py`` checks both.
+``arm_dynamics``: ~3 us a call instead of ~20 us, the same torque to rounding (signals to ~1e-16 of
+their scale, metrics to ~1e-12). Every sample is bit for bit the same through any reused diagram,
+whatever ran before, in whichever worker: resumes, 1 or 2 workers and Dask give identical rows.
+Without a C compiler the law keeps the MultibodyPlant's. ``tests/scenarios/test_sweep_loop.py``
+checks both.
 """
 
 from __future__ import annotations
 
 import dataclasses
+
+import numpy as np
+
+from ffsms_drake.diagrams.controller_config import NMPC_KINDS
+from ffsms_drake.diagrams.loop_start import control_space, path_follows_plant
+from ffsms_drake.systems.planner import PathPlanner
 
 # Reused diagrams per process, most recent last: a worker runs one sweep's few runs at a time.
 _CACHE_SIZE = 8
@@ -48,21 +63,47 @@ def simulate(cfg, *, on_simulator=None):
     return simulate_loop(cfg, on_simulator=on_simulator)
 
 
+#: The thesis arm's controller kinds whose only model-built system is the closed-form law (its
+#: parameters in the Context): PD, PID and the outer loops designed from the gains alone.
+_CLOSED_FORM_KINDS = ("pd", "pid", "pd_mpc", "pd_dmpc", "pd_hinf", "minmax_mpc")
+
+
+def thesis_model_in_context(cfg) -> bool:
+    """Whether everything the thesis arm's controller builds from its model (``model.thesis_arm``,
+    h_CM) is a closed-form law with them in its Context: PD, PID or an outer loop designed from the
+    gains (a tube MPC with its declared ``w_bar``), no estimator (its discrete model), no thrusters,
+    and in Cartesian space h_CM = 0 (else the general law on the model's URDF)."""
+    c = cfg.controller
+    kind_ok = c.kind in _CLOSED_FORM_KINDS or (c.kind == "tube_mpc" and c.tube.w_bar is not None)
+    cartesian_ok = control_space(cfg) == "joint" or cfg.controller_h_cm() == 0.0
+    return (cfg.is_thesis_arm and kind_ok and cartesian_ok and cfg.estimator.kind == "none"
+            and cfg.thrusters is None and cfg.robot.flexibility is None)
+
+
 def reusable(cfg) -> bool:
     """Whether a run's diagram does not depend on its sample (see the module's docstring)."""
     if cfg.model.momentum is None and cfg.momentum:  # the law assumes the plant's (sampled) momentum
         return False
+    if cfg.controller.kind in NMPC_KINDS and path_follows_plant(cfg):  # it tracks a Python quintic
+        return False
     if cfg.is_thesis_arm:
-        return cfg.plant == "analytic" and cfg.trajectory.planner != "optimized"
-    return cfg.trajectory.space == "joint" and not cfg.model.inertia_factors
+        plant_side = cfg.plant == "analytic" and cfg.robot.flexibility is None \
+            and cfg.controller.mpc.acceleration_error != "plant_true"  # ErrorAcceleration holds the plant's
+        return plant_side and (cfg.model.thesis_arm is None or thesis_model_in_context(cfg))
+    return not cfg.model.inertia_factors
 
 
 def _nominal(cfg):
     """``cfg`` without what a sample puts in the Context (the plant's inertia factors or thesis-arm
-    parameters, its momentum)."""
-    robot = (dataclasses.replace(cfg.robot, thesis_arm=None) if cfg.is_thesis_arm
-             else dataclasses.replace(cfg.robot, inertia_factors={}))
-    return dataclasses.replace(cfg, robot=robot, momentum=[], name="")
+    parameters, a closed-form law's model, the plant's momentum)."""
+    if cfg.is_thesis_arm:
+        robot = dataclasses.replace(cfg.robot, thesis_arm=None)
+        # a closed-form law's model and h_CM are in the Context (its Cartesian law's h_CM is 0)
+        model = dataclasses.replace(cfg.model, thesis_arm=None, momentum=None) if thesis_model_in_context(cfg) \
+            else cfg.model
+    else:
+        robot, model = dataclasses.replace(cfg.robot, inertia_factors={}), cfg.model
+    return dataclasses.replace(cfg, robot=robot, model=model, momentum=[], name="")
 
 
 def _key(cfg) -> str:
@@ -82,10 +123,11 @@ def simulate_sample(cfg, *, on_simulator=None, reuse=True):
 
 
 class ReusedRobotLoop:
-    """A robot loop built once (with the file's inertias) and run for many samples, each in a fresh
-    Context holding its inertia factors and initial state. Only for configs that :func:`reusable`
-    accepts and that differ from the one it was built with in ``robot.inertia_factors``,
-    ``momentum`` and ``name`` only."""
+    """A loop built once (with the file's inertias, the thesis arm's Table 5-1 set) and run for many
+    samples, each in a fresh Context holding what the sample changes: the plant's inertia factors or
+    parameters and h_CM, a closed-form law's model, the path planned on the sample's plant and the
+    singularity threshold at its start, and its initial state. Only for configs that
+    :func:`reusable` accepts and whose :func:`_key` is the one it was built with."""
 
     def __init__(self, cfg):
         from ffsms_drake.diagrams.closed_loop import build_loop
@@ -95,23 +137,48 @@ class ReusedRobotLoop:
         if law is not None:  # the law's model is the nominal one of every sample: compiled once
             law.compile_joint_torque()
 
+    def start_of(self, cfg):
+        """The LoopStart of sample ``cfg`` on its own plant, or None where it is the built one's (a
+        file robot's joint-space quintic, which is the configuration's)."""
+        from ffsms_drake.diagrams.loop_start import loop_start
+
+        if cfg.is_thesis_arm:  # inverse kinematics on the sample's plant in Cartesian space, its h_CM
+            return loop_start(cfg)
+        if not path_follows_plant(cfg):
+            return None
+        model = self.handles["plant"].model  # its runs read the Context's inertias, not the model's
+        model.set_inertia_factors(cfg.robot.inertia_factors or None)
+        start = loop_start(cfg, model)
+        built = self.handles["start"].R_ref
+        if (start.R_ref is None) != (built is None) or (built is not None and not np.array_equal(start.R_ref, built)):
+            raise RuntimeError("the sample's R_ref differs from the built law's: its diagram cannot be reused")
+        return start
+
     def simulate(self, cfg, *, on_simulator=None):
         """Run ``cfg`` to ``cfg.t_final`` on a new Context of the built diagram; its LoopResult."""
         from ffsms_drake.diagrams.closed_loop import simulate_built
 
         cfg.validate()
-        if not cfg.is_thesis_arm:  # the file robot's factors and momentum: closed_loop.run_loop sets them
-            return simulate_built(self.diagram, self.handles, cfg, on_simulator=on_simulator)
-        from ffsms_drake.diagrams.loop_start import initial_configuration
+        h, start = self.handles, self.start_of(cfg)
+        if not cfg.is_thesis_arm and start is None:  # the file robot's factors and momentum: run_loop sets them
+            return simulate_built(self.diagram, h, cfg, on_simulator=on_simulator)
 
-        plant, params = self.handles["plant"], cfg.plant_parameters()
-
-        def set_parameters(sim):  # the thesis arm's Table 5-1 set and h_CM, before the run starts
-            plant.set_parameters(plant.GetMyMutableContextFromRoot(sim.get_mutable_context()), params,
-                                 cfg.plant_h_cm())
+        def put_sample(sim):  # before the run starts
+            root = sim.get_mutable_context()
+            if cfg.is_thesis_arm:
+                plant = h["plant"]
+                plant.set_parameters(plant.GetMyMutableContextFromRoot(root), cfg.plant_parameters(), cfg.plant_h_cm())
+                if thesis_model_in_context(cfg):
+                    ctrl = h["controller"]
+                    ctrl.set_model_parameters(ctrl.GetMyMutableContextFromRoot(root), cfg.model_parameters(),
+                                              cfg.controller_h_cm())
+            planner = h["planner"]
+            if isinstance(planner, PathPlanner):
+                planner.set_path(planner.GetMyMutableContextFromRoot(root), start.trajectory.to_piecewise_polynomial())
+            if getattr(h["singularity_stop"], "stops_at_singularity", False):  # the controller's Cartesian law
+                ctrl = h["controller"]
+                ctrl.set_singularity_threshold(ctrl.GetMyMutableContextFromRoot(root), start.singularity_threshold)
             if on_simulator is not None:
                 on_simulator(sim)
 
-        # the start on the sample's own plant (Cartesian space: its inverse kinematics, its h_CM)
-        start = initial_configuration(cfg, params)
-        return simulate_built(self.diagram, self.handles, cfg, initial_state=start, on_simulator=set_parameters)
+        return simulate_built(self.diagram, h, cfg, on_simulator=put_sample, start=start)

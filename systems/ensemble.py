@@ -306,7 +306,7 @@ class EnsembleTorqueLaw(SingularityStop, LeafSystem):
         if self.space == "joint":
             return np.concatenate(model_based_torque(model, self.gains, self.space, d, list(y), z, u)), None
         jac = model.jacobian_star_and_dot(list(y[0:3]), list(y[3:6]))  # J*, J*', det J*: Eq. (2-37)
-        rate = shortfall_rate(self.singularity_threshold, self.sigma_port.Eval(context), jac[2])
+        rate = shortfall_rate(self.threshold(context), self.sigma_port.Eval(context), jac[2])
         with np.errstate(divide="ignore", invalid="ignore"):  # a member at det J* = 0 is zeroed below
             tau = model_based_torque(model, self.gains, self.space, d, list(y), z, u, jac=jac)
         below = rate > 0.0
@@ -322,9 +322,10 @@ class EnsembleTorqueLaw(SingularityStop, LeafSystem):
         return self._model(context).jacobian_star_and_dot(list(y[0:3]), list(y[3:6]))[2]  # det J*, Eq. (2-37)
 
     def _singularity_message(self, context, w):
-        bad = np.abs(self.shortfall_port.Eval(context)) > SHORTFALL_TOLERANCE * self.singularity_threshold
+        thr = self.threshold(context)
+        bad = np.abs(self.shortfall_port.Eval(context)) > SHORTFALL_TOLERANCE * thr
         i = int(np.flatnonzero(bad)[0])
-        return self._member_error(context, f"dynamic singularity, |det J*| went below {self.singularity_threshold:g} m^2 in the "
+        return self._member_error(context, f"dynamic singularity, |det J*| went below {thr:g} m^2 in the "
                                            f"step ending here ({w[i]:.6g} m^2 now)", bad)
 
 

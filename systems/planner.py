@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pydrake.systems.framework import Diagram, DiagramBuilder
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import TrajectorySource
 
 from ffsms_drake.planning.quintic import QuinticTrajectory
@@ -41,28 +43,59 @@ class QuinticPlanner(Diagram):
         builder.BuildInto(self)
 
 
-class JointTrajectoryPlanner(Diagram):
-    """Desired joint angles, rates and accelerations from a planned path (issue #20).
+class PathPlanner(LeafSystem):
+    """Desired values and rates from a path held in the Context: a path that a sweep's sample changes.
 
     .. pydrake_system::
 
-        name: JointTrajectoryPlanner
+        name: PathPlanner
         output_ports:
         - desired
 
-    ``desired`` (9): [q, q', q''] (rad, rad/s, rad/s^2) of the path at the context's time, for the
-    joint-space controllers; after the path's end its last value with zero rates. No inputs, no
-    state: Drake's TrajectorySource over the path's PiecewisePolynomial (evaluated in C++).
+    ``desired`` (3n): [p, p', p''] of the path's n axes at the context's time (rad or m, and their
+    rates), for a path planned on the sample's own plant: a file robot's Cartesian quintic (it
+    starts at the end-effector pose of that plant) or an optimized joint path (issue #20). After
+    the path's end its last value with zero rates, as Drake's TrajectorySource with
+    ``zero_derivatives_beyond_limits``, whose arithmetic it repeats (the path's
+    PiecewisePolynomial and its derivatives from ``MakeDerivative``, evaluated by Drake): the
+    same values bit for bit. No inputs, no state.
+
+    Abstract parameter (in the Context, so one diagram serves a sweep's samples): the path,
+    default ``path``; :meth:`set_path` sets it. One Python call a stage (~4 us more than the
+    TrajectorySource of :class:`QuinticPlanner`, which serves the paths fixed by the configuration).
 
     Args:
-        path: a PiecewisePolynomial of q(t) (``PlannedPath.to_piecewise_polynomial()``), C2.
+        path: a PiecewisePolynomial (C2), e.g. ``QuinticTrajectory.to_piecewise_polynomial()`` or
+            ``PlannedPath.to_piecewise_polynomial()``.
     """
 
     def __init__(self, path):
         super().__init__()
         self.path = path
-        builder = DiagramBuilder()
-        src = builder.AddNamedSystem("trajectory", TrajectorySource(
-            path, output_derivative_order=2, zero_derivatives_beyond_limits=True))
-        builder.ExportOutput(src.get_output_port(), "desired")
-        builder.BuildInto(self)
+        self.n = path.rows()
+        self._path_index = self.DeclareAbstractParameter(Value(_with_derivatives(path)))
+        self.DeclareVectorOutputPort("desired", BasicVector(3 * self.n), self._calc_desired,
+                                     prerequisites_of_calc={self.time_ticket(), self.all_parameters_ticket()})
+
+    def set_path(self, context, path) -> None:
+        """Put ``path`` (a PiecewisePolynomial with this planner's number of axes) in its ``context``."""
+        if path.rows() != self.n or path.cols() != 1:
+            raise ValueError(f"the path must have {self.n} rows and one column, got {path.rows()} x {path.cols()}")
+        context.get_mutable_abstract_parameter(self._path_index).set_value(_with_derivatives(path))
+
+    def path_of(self, context):
+        """The path (PiecewisePolynomial) in this planner's ``context``."""
+        return context.get_abstract_parameter(self._path_index).get_value()[0]
+
+    def _calc_desired(self, context, output):
+        t = context.get_time()
+        p, d1, d2 = context.get_abstract_parameter(self._path_index).get_value()
+        if t < p.start_time() or t > p.end_time():  # TrajectorySource's zero_derivatives_beyond_limits
+            output.SetFromVector(np.concatenate([p.value(t)[:, 0], np.zeros(2 * self.n)]))
+        else:
+            output.SetFromVector(np.concatenate([p.value(t)[:, 0], d1.value(t)[:, 0], d2.value(t)[:, 0]]))
+
+
+def _with_derivatives(path) -> tuple:
+    """(path, path', path''), the derivatives made as TrajectorySource makes them."""
+    return (path, path.MakeDerivative(1), path.MakeDerivative(2))

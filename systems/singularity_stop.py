@@ -34,6 +34,8 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, InputPortIndex, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, DiscreteTimeIntegrator, Integrator
 
+from ffsms_drake.common.checks import positive
+
 #: |s| (threshold x s) above which the stop fires: a dip of the whole threshold lasting 1e-12 s;
 #: any stage really below the threshold adds far more (its weight x step x depth)
 SHORTFALL_TOLERANCE = 1e-12
@@ -80,7 +82,10 @@ class SingularityStop:
     ``_singularity_message(context, measure)``; it reads sigma_0 (k) from an input of its own.
 
     Ports it adds: input ``shortfall`` (k, the integrated shortfall, threshold x s), outputs
-    ``tau_and_shortfall`` (n + k) and ``singularity_measure`` (k, signed).
+    ``tau_and_shortfall`` (n + k) and ``singularity_measure`` (k, signed). Numeric parameter it adds
+    (in the Context, so a sweep's sample sets its own in a reused diagram): the threshold (1, the
+    measure's unit), default ``singularity_threshold``; :meth:`set_singularity_threshold` sets it
+    and :meth:`threshold` reads it.
     """
 
     @property
@@ -88,8 +93,12 @@ class SingularityStop:
         """Whether this law has the stop (Cartesian space): ``closed_loop.run_loop`` installs the monitor."""
         return getattr(self, "n_stop", 0) > 0
 
-    def _declare_singularity_stop(self, n_tau: int, size: int) -> None:
+    def _declare_singularity_stop(self, n_tau: int, size: int, own_threshold: bool = True) -> None:
+        """Declare the stop's ports and (``own_threshold``) the threshold parameter; a law that reads
+        its threshold from an input instead overrides :meth:`threshold`."""
         self.n_tau, self.n_stop = int(n_tau), int(size)
+        self._threshold_index = (self.DeclareNumericParameter(BasicVector([float(self.singularity_threshold)]))
+                                 if own_threshold else None)
         # the law's own inputs, not the shortfall it feeds
         inputs = {self.input_port_ticket(InputPortIndex(i)) for i in range(self.num_input_ports())}
         self.shortfall_port = self.DeclareVectorInputPort("shortfall", size)
@@ -98,6 +107,18 @@ class SingularityStop:
         self.singularity_measure_port = self.DeclareVectorOutputPort(
             "singularity_measure", BasicVector(size), lambda c, o: o.SetFromVector(self._signed_measure(c)),
             prerequisites_of_calc=inputs)
+
+    def threshold(self, context) -> float:
+        """The threshold in this law's ``context`` (its numeric parameter)."""
+        return context.get_numeric_parameter(self._threshold_index).GetAtIndex(0)
+
+    def set_singularity_threshold(self, context, value: float) -> None:
+        """Put the threshold ``value`` (> 0, finite) in this law's ``context`` (a law with a threshold
+        parameter of its own; the thesis arm's closed forms take theirs from their controller)."""
+        if self._threshold_index is None:
+            raise TypeError(f"{type(self).__name__} reads its threshold from its inputs: set it on its controller")
+        context.get_mutable_numeric_parameter(self._threshold_index).SetAtIndex(
+            0, positive("singularity_threshold", value))
 
     def _worst_shortfall(self, context) -> float:
         s = self.shortfall_port.Eval(context)
@@ -110,7 +131,9 @@ class SingularityStop:
     def singularity_status(self, context) -> EventStatus:
         """``ReachedTermination`` with the stop's message once the shortfall at this law's ``context``
         is above the tolerance, else ``DidNothing``."""
-        if not self._worst_shortfall(context) > SHORTFALL_TOLERANCE * self.singularity_threshold:
+        s = self._worst_shortfall(context)
+        # no shortfall (every stage clear, the whole run but its last step): no threshold to read
+        if not (s > 0.0 and s > SHORTFALL_TOLERANCE * self.threshold(context)):
             return EventStatus.DidNothing()
         return EventStatus.ReachedTermination(self, self._singularity_message(context, np.abs(self._signed_measure(context))))
 

@@ -29,6 +29,9 @@ from ffsms_drake.systems.singularity_stop import BelowThreshold, SingularityStop
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
 
+#: The ``model`` piece of a closed-form law's ``inputs``: the Table 5-1 set (15) and h_CM or the threshold.
+MODEL_SIZE = 16
+
 
 class DynamicSingularityError(RuntimeError):
     """The Cartesian controller met a dynamic singularity (its singularity measure too small)."""
@@ -38,9 +41,16 @@ class _TorqueLaw(LeafSystem):
     """Shared ports of the model-based torque laws: stateless, evaluated in continuous time.
 
     One input port, ``inputs``: [desired (9), measured (14), integral (3, only
-    with K_I), u_mpc (3, only with use_mpc)], stacked by a Drake Multiplexer in
-    the controller Diagram. One port instead of four saves three Python->C++
-    port evaluations at every integrator stage (5 % of a PD + MPC run, by instruction count).
+    with K_I), u_mpc (3, only with use_mpc), model (16), sigma_0 (1, Cartesian only)], stacked
+    by a Drake Multiplexer in the controller Diagram. One port instead of four saves three
+    Python->C++ port evaluations at every integrator stage (5 % of a PD + MPC run, by
+    instruction count). ``model``: the model's Table 5-1 set (m0..m3 kg, I0..I3 kg m^2, l1..l3 m,
+    r0..r3 m) and h_CM (kg m^2/s, joint space) or the singularity threshold (m^2, Cartesian
+    space), :attr:`parameter_default` from the constructor's arguments: the controller feeds it
+    from a ConstantVectorSource, whose value is a numeric parameter of its Context, so a sweep's
+    sample sets its own model in a reused diagram. It is read with the other inputs: numeric
+    parameters of the law's own cost two Python->C++ calls a stage, 7.8 % more instructions in
+    S1's PID run (``benchmarks/instructions.py``), against 2.5 % this way.
     """
 
     def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool, with_sign: bool = False):
@@ -54,18 +64,39 @@ class _TorqueLaw(LeafSystem):
         # shared per parameter set: with a perfect model the plant's evaluation at the same
         # (q, q') is reused (the memo is keyed by the inputs, so it is never stale)
         self._model = reduced_model(model_params)
+        extra = self.h_cm if self.space == "joint" else self.singularity_threshold
+        #: the ``model`` piece of ``inputs`` for the constructor's arguments
+        self.parameter_default = [*map(float, model_params.m), *map(float, model_params.I),
+                                  *map(float, model_params.l), *map(float, model_params.r), float(extra)]
+        self._last = (self.parameter_default, self._model)
         self._has_integral = self.has_integral = gains.has_integral
         self.m = 3  # the thesis arm's three tracked axes
         self.use_mpc = bool(use_mpc)
         #: sizes of the stacked pieces of ``inputs``, in order (+ sigma_0 of the singularity stop, 1)
-        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc) + [1] * bool(with_sign)
+        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc) + [MODEL_SIZE] + [1] * bool(with_sign)
         self._u_start = 23 + 3 * self._has_integral
+        self._p_start = self._u_start + 3 * self.use_mpc  # the model piece of ``inputs``
+        self._p_end = self._p_start + MODEL_SIZE
         self.inputs_port = self.DeclareVectorInputPort("inputs", sum(self.input_sizes))
         self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
                                      prerequisites_of_calc={self.all_input_ports_ticket()})
 
-    def torque_series(self, desired, measured, integral=None, u_mpc=None) -> np.ndarray:
-        """The torque this law outputs for logged inputs (rows are samples), (n, 3), N m.
+    def model_vector(self, params: FFSMSParameters, extra: float) -> list:
+        """The ``model`` piece of ``inputs`` for ``params`` and h_CM or the threshold (``extra``)."""
+        if not isinstance(params, FFSMSParameters):
+            raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
+        return [*map(float, params.m), *map(float, params.I), *map(float, params.l), *map(float, params.r),
+                float(extra)]
+
+    def _model_of(self, p):
+        """The ReducedModel of a ``model`` piece ``p`` (a list): built once per value."""
+        if p != self._last[0]:
+            self._last = (p, reduced_model(FFSMSParameters(m=p[0:4], I=p[4:8], l=p[8:11], r=p[11:15])))
+        return self._last[1]
+
+    def torque_series(self, desired, measured, integral=None, u_mpc=None, model=None) -> np.ndarray:
+        """The torque this law outputs for logged inputs (rows are samples), (n, 3), N m, with the
+        ``model`` piece of the run's inputs (default :attr:`parameter_default`).
 
         ``model_based_torque`` on arrays, in the same order of operations as at
         every integrator stage: equal bit for bit to what a VectorLogSink on
@@ -90,7 +121,10 @@ class _TorqueLaw(LeafSystem):
                     raise ValueError(f"{name} must be (n, {size}) with n = len(desired), got {v.shape}")
                 cols[name] = list(v.T)
         z, u = cols.get("integral"), cols.get("u_mpc")
-        tau = model_based_torque(self._model, self.gains, self.space, cols["desired"], cols["measured"], z, u, self.h_cm)
+        p = self.parameter_default if model is None else [float(x) for x in model]
+        h_cm = p[MODEL_SIZE - 1] if self.space == "joint" else 0.0
+        tau = model_based_torque(self._model_of(p), self.gains, self.space, cols["desired"], cols["measured"], z, u,
+                                 h_cm)
         return np.column_stack(tau)
 
     def _inputs(self, context, v=None):
@@ -121,7 +155,8 @@ class JointSpaceTorqueLaw(_TorqueLaw):
         - tau
 
     ``inputs``: [desired (9), measured (14), int e dt (3, rad s; only with K_I),
-    u_MPC (3; only with use_mpc)]; the pieces as :class:`JointSpaceController`. No state.
+    u_MPC (3; only with use_mpc), model (16: the model's Table 5-1 set and h_CM, kg m^2/s)]; the
+    pieces as :class:`JointSpaceController`. No state.
     """
 
     space = "joint"
@@ -133,8 +168,11 @@ class JointSpaceTorqueLaw(_TorqueLaw):
     # one _calc_tau per law, not a shared one with a hook: an extra method call and attribute
     # per stage cost 1.8 % of a PID run (instructions.py), on pybind-derived objects
     def _calc_tau(self, context, output):
-        d, y, z, u = self._inputs(context)
-        output.SetFromVector(model_based_torque(self._model, self.gains, "joint", d, y, z, u, self.h_cm))  # Eq. (4-3)
+        v = self.inputs_port.Eval(context).tolist()
+        d, y, z, u = self._inputs(context, v)
+        p, last = v[self._p_start:self._p_end], self._last
+        model = last[1] if p == last[0] else self._model_of(p)
+        output.SetFromVector(model_based_torque(model, self.gains, "joint", d, y, z, u, p[15]))  # Eq. (4-3)
 
 
 class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
@@ -149,9 +187,10 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
         - tau
         - singularity_measure
 
-    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`; the pieces as
-    :class:`CartesianController`. ``singularity_measure`` (1): det J* (m^2, signed), with the
-    monitor status of ``singularity_stop.SingularityStop``. No state.
+    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw` (``model``: the Table 5-1 set and the
+    singularity threshold, m^2), then sigma_0 (1); the pieces as :class:`CartesianController`.
+    ``singularity_measure`` (1): det J* (m^2, signed), with the monitor status of
+    ``singularity_stop.SingularityStop``. No state.
     """
 
     space = "cartesian"
@@ -161,29 +200,37 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
         self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
         self.h_cm = 0.0  # the Cartesian dynamics, Eq. (4-18), are derived for h_CM = 0
         super().__init__(model_params, gains, use_mpc, with_sign=True)  # sigma_0 last in ``inputs``
-        self._declare_singularity_stop(3, 1)
+        self._declare_singularity_stop(3, 1, own_threshold=False)  # the threshold comes with ``inputs``
+
+    def threshold(self, context) -> float:
+        """The singularity threshold of this law's ``inputs`` (the last of its ``model`` piece), m^2."""
+        return self.inputs_port.Eval(context)[self._p_start + MODEL_SIZE - 1]
 
     def _torque_and_rate(self, context):
         v = self.inputs_port.Eval(context).tolist()
         d, y, z, u = self._inputs(context, v)
-        jac = self._model.jacobian_star_and_dot(y[Q], y[QDOT])  # J*, J*', det J*: Eq. (2-37), Eq. (2-38)
-        rate = shortfall_rate_one(self.singularity_threshold, v[-1], jac[2])  # sigma_0 is last in ``inputs``
+        p, last = v[self._p_start:self._p_end], self._last
+        model = last[1] if p == last[0] else self._model_of(p)
+        jac = model.jacobian_star_and_dot(y[Q], y[QDOT])  # J*, J*', det J*: Eq. (2-37), Eq. (2-38)
+        rate = shortfall_rate_one(p[15], v[-1], jac[2])  # the threshold ends ``model``, sigma_0 ends ``inputs``
         if rate > 0.0:
             return (0.0, 0.0, 0.0), rate  # a stage below the threshold: the run stops at this step's end
-        return model_based_torque(self._model, self.gains, "cartesian", d, y, z, u, jac=jac), rate  # Eq. (4-20)
+        return model_based_torque(model, self.gains, "cartesian", d, y, z, u, jac=jac), rate  # Eq. (4-20)
 
     def _calc_tau(self, context, output):
         output.SetFromVector(self._torque_and_rate(context)[0])
 
     def _signed_measure(self, context):
-        _, y, _, _ = self._inputs(context)
-        return [self._model.jacobian_star_and_dot(y[Q], y[QDOT])[2]]  # det J*, Eq. (2-37)
+        v = self.inputs_port.Eval(context).tolist()
+        y = self._inputs(context, v)[1]
+        model = self._model_of(v[self._p_start:self._p_start + MODEL_SIZE])
+        return [model.jacobian_star_and_dot(y[Q], y[QDOT])[2]]  # det J*, Eq. (2-37)
 
     def _singularity_message(self, context, w):
         y = self.inputs_port.Eval(context)[9:23]
         qd, m = np.degrees(y[Q]), Measured(y)
         return (f"dynamic singularity at t = {context.get_time():.6f} s: |det J*| went below "
-                f"{self.singularity_threshold:g} m^2 in the step ending here ({w[0]:.6g} m^2 now) at "
+                f"{self.threshold(context):g} m^2 in the step ending here ({w[0]:.6g} m^2 now) at "
                 f"q = ({qd[0]:.3f}, {qd[1]:.3f}, {qd[2]:.3f}) deg, theta0 = {np.degrees(y[THETA0]):.3f} deg, "
                 f"end-effector ({m.x_E:.4f} m, {m.y_E:.4f} m, {np.degrees(m.theta_E):.3f} deg)")
 
@@ -296,7 +343,7 @@ class CartesianFreeFloatingTorqueLaw(SingularityStop, FreeFloatingTorqueLaw):
     (n + 1), ``singularity_measure`` (1), discrete state sigma_0 (1))."""
 
     def _torque_and_rate(self, context):
-        sigma, thr, rate = self.sigma_port.Eval(context)[0], self.singularity_threshold, None
+        sigma, thr, rate = self.sigma_port.Eval(context)[0], self.threshold(context), None
 
         def check(measure):
             nonlocal rate
@@ -320,7 +367,7 @@ class CartesianFreeFloatingTorqueLaw(SingularityStop, FreeFloatingTorqueLaw):
     def _singularity_message(self, context, w):
         q = self.measured_port.Eval(context)[self.law.layout.q]
         return (f"dynamic singularity at t = {context.get_time():.6f} s: the singularity measure went below "
-                f"{self.singularity_threshold:g} in the step ending here ({w[0]:.6g} now) at q = "
+                f"{self.threshold(context):g} in the step ending here ({w[0]:.6g} now) at q = "
                 f"{np.array2string(np.degrees(q), precision=3)} deg")
 
 

@@ -72,7 +72,8 @@ def test_a_sampled_momentum_is_in_the_context_when_the_law_does_not_read_it():
 
 
 def test_what_is_built_from_the_sample_is_rebuilt():
-    assert not sweep_loop.reusable(_cfg("planar4_cartesian", "pid", 0))  # its quintic starts at the sample's pose
+    nmpc = _cfg("planar4_cartesian", "nmpc", 0)
+    assert not sweep_loop.reusable(nmpc)  # it tracks the sample's quintic as a Python function
     model_side = _cfg("planar4_joint", "pid", 0)
     model_side.model.inertia_factors, model_side.robot.inertia_factors = model_side.robot.inertia_factors, {}
     assert not sweep_loop.reusable(model_side)  # the controller's model is a Python object
@@ -136,3 +137,85 @@ def test_the_thesis_arm_reuses_one_diagram_with_its_parameters_and_h_cm_in_the_c
     follows = _thesis_cfg(run, 0, 2.0)
     follows.model.momentum = None  # the controller assumes the plant's sampled h_CM
     assert not sweep_loop.reusable(follows)
+
+
+def _thesis_model_cfg(scenario, run, index, h_cm=0.0):
+    """A thesis-arm run of ``scenario`` on the analytic plant with sample ``index``'s Eq. (5-15)
+    factors on the controllers' model (``--perturb model``) and the model's h_CM."""
+    from ffsms_drake.analysis.sampling import apply_factors, sample_factors
+    from ffsms_drake.model.parameters import FFSMSParameters
+    from ffsms_drake.scenarios.scenario import load_scenario
+    from ffsms_drake.scenarios.sweep_sampling import put_parameters
+
+    sc = load_scenario(scenario)
+    put_parameters(sc.base.model, apply_factors(FFSMSParameters.nominal(), sample_factors(0, index)))
+    sc.base.set_h_cm(0.0, h_cm)
+    return sc.run_config(run, plant="analytic", t_final=T)
+
+
+@pytest.mark.parametrize("scenario, run, h_cm", [("s1", "pid", (0.0, 0.0)), ("s1", "pd_mpc", (0.0, 0.0)),
+                                                 ("example", "pid", (0.5, -1.0))])
+def test_the_thesis_arms_model_is_in_the_controllers_context(scenario, run, h_cm):
+    """``--perturb model`` on the thesis arm: the closed-form law's Table 5-1 set and h_CM are a
+    numeric parameter of its controller, so one diagram runs both samples, each bit for bit alone."""
+    a, b = _thesis_model_cfg(scenario, run, 0, h_cm[0]), _thesis_model_cfg(scenario, run, 1, h_cm[1])
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a)]
+    alone_a, alone_b = simulate(a), simulate(b)
+    _same(got[0], alone_b)
+    _same(got[1], alone_a)
+    assert not np.array_equal(alone_a.tau, alone_b.tau), "the model changes nothing: the test is void"
+    with_estimator = _thesis_model_cfg(scenario, run, 0)
+    with_estimator.estimator.kind = "ekf"
+    assert not sweep_loop.reusable(with_estimator)  # its discrete model is built from the parameters
+
+
+@pytest.mark.parametrize("name, run", [("planar4_cartesian", "pid"), ("planar4_cartesian", "pd_mpc"),
+                                       ("spatial7_cartesian", "pid")])
+def test_a_cartesian_sample_gets_its_own_start_and_threshold_in_the_context(name, run):
+    """A file robot's Cartesian quintic starts at the end-effector pose of the sample's plant and its
+    threshold is 5 % of that plant's measure there: the planner's path and the law's threshold are
+    parameters of the Context, so one diagram runs both samples, each bit for bit alone (the
+    Cartesian law is not compiled)."""
+    a, b = _cfg(name, run, 0), _cfg(name, run, 1)
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a)]
+    alone_a, alone_b = simulate(a), simulate(b)
+    _same(got[0], alone_b)
+    _same(got[1], alone_a)
+    assert got[0].singularity_threshold == alone_b.singularity_threshold != alone_a.singularity_threshold
+    assert not np.array_equal(alone_a.desired, alone_b.desired), "the start does not move: the test is void"
+
+
+def test_an_optimized_plan_is_the_planners_parameter():
+    """The optimized planner plans each sample's path on its plant (per sample, cached); the path is a
+    parameter of the planner's Context, so the diagram is built once: the thesis arm's S6 bit for bit
+    alone, planar4_s6 (joint space, its law compiled) bit for bit a fresh reused build and to rounding alone."""
+    from ffsms_drake.analysis.sampling import apply_factors, sample_factors
+    from ffsms_drake.model.parameters import FFSMSParameters
+    from ffsms_drake.scenarios.scenario import load_scenario
+    from ffsms_drake.scenarios.sweep_sampling import put_parameters
+
+    def s6(index):
+        sc = load_scenario("s6")
+        put_parameters(sc.base.robot, apply_factors(FFSMSParameters.nominal(), sample_factors(0, index)))
+        return sc.run_config("pid", plant="analytic", t_final=T)
+
+    a, b = s6(0), s6(1)
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a)]
+    _same(got[0], simulate(b))
+    _same(got[1], simulate(a))
+    assert not np.array_equal(got[0].desired, got[1].desired)
+
+    a, b = _cfg("planar4_s6", "pid", 0), _cfg("planar4_s6", "pid", 1)
+    for c in (a, b):
+        c.trajectory.plan.segments = 4  # a short plan: the machinery is checked here
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a)]
+    _same(got[0], sweep_loop.ReusedRobotLoop(b).simulate(b))
+    _close(got[1], simulate(a))
+    assert not np.array_equal(got[0].desired, got[1].desired)

@@ -91,6 +91,7 @@ nav:
       - Free-flying base: free-flying.md
       - Flexible joints and links: flexibility.md
       - Monte-Carlo sweeps: sweeps.md
+      - What a sample changes in the Context: sweep-context.md
       - Reliability and limits: reliability.md
   - API reference:
       - ffsms_drake.model: api/model.md

@@ -9,7 +9,7 @@ through ``sweep_loop.simulate_sample``: ``reuse=False`` builds the diagram of ev
 reused diagram with the sample's parameters, start, path and threshold in the Context (the new
 way; its first sample includes the one build). Old and new alternate sample by sample, so load on
 a shared machine hits both alike. Prints, per case, the median and total seconds per sample of
-each and their ratio, and checks that both give the same logs (bit for bit; a file robot's
+each (wall time, and the process's CPU time, steadier under load) and their ratios, and checks that both give the same logs (bit for bit; a file robot's
 joint-space law, compiled in the reused diagram, to rounding).
 
 Cases (``--case``; default all but ``planar4_s6``, whose plans take ~10 s each):
@@ -84,9 +84,9 @@ def bench(case: str, samples: int, t_final):
         results = {}
         for reuse, times in ((False, old), (True, new)):
             loop_start._PLANS.clear()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             results[reuse] = [sweep_loop.simulate_sample(c, reuse=reuse) for c in cfgs.values()]
-            times.append(time.perf_counter() - t0)
+            times.append((time.perf_counter() - t0, time.process_time() - c0))
         for c, a, b in zip(cfgs.values(), results[True], results[False]):
             assert sweep_loop.reusable(c), f"{case}: {c.name} is not reused"
             compiled = not c.is_thesis_arm and loop_start.control_space(c) == "joint"
@@ -103,10 +103,15 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     for case in args.case:
         old, new, worst = bench(case, args.samples, args.t_final)
-        mo, mn = statistics.median(old), statistics.median(new)
-        print(f"{case}: {args.samples} samples, old (rebuilt) median {mo:.3f} s/sample, total {sum(old):.2f} s; "
-              f"new (reused) median {mn:.3f} s/sample, total {sum(new):.2f} s; median ratio {mo / mn:.2f}x, "
-              f"total ratio {sum(old) / sum(new):.2f}x; logs apart by {worst:.1e} of their scale", flush=True)
+        parts = []
+        for k, what in ((0, "wall"), (1, "CPU")):
+            o, n = [x[k] for x in old], [x[k] for x in new]
+            mo, mn = statistics.median(o), statistics.median(n)
+            parts.append(f"{what}: old (rebuilt) median {mo:.3f} s/sample, total {sum(o):.2f} s; new (reused) "
+                         f"median {mn:.3f} s/sample, total {sum(n):.2f} s; median ratio {mo / mn:.2f}x, "
+                         f"total {sum(o) / sum(n):.2f}x")
+        print(f"{case}, {args.samples} samples, t_final {args.t_final or 'the scenario'}'s: " + "; ".join(parts)
+              + f"; logs apart by {worst:.1e} of their scale", flush=True)
 
 
 if __name__ == "__main__":

@@ -189,33 +189,40 @@ def test_a_cartesian_sample_gets_its_own_start_and_threshold_in_the_context(name
     assert not np.array_equal(alone_a.desired, alone_b.desired), "the start does not move: the test is void"
 
 
-def test_an_optimized_plan_is_the_planners_parameter():
-    """The optimized planner plans each sample's path on its plant (per sample, cached); the path is a
-    parameter of the planner's Context, so the diagram is built once: the thesis arm's S6 bit for bit
-    alone, planar4_s6 (joint space, its law compiled) bit for bit a fresh reused build and to rounding alone."""
+def _s6(index):
+    """S6's PID on the analytic plant with sample ``index``'s Eq. (5-15) factors on the plant."""
     from ffsms_drake.analysis.sampling import apply_factors, sample_factors
     from ffsms_drake.model.parameters import FFSMSParameters
     from ffsms_drake.scenarios.scenario import load_scenario
     from ffsms_drake.scenarios.sweep_sampling import put_parameters
 
-    def s6(index):
-        sc = load_scenario("s6")
-        put_parameters(sc.base.robot, apply_factors(FFSMSParameters.nominal(), sample_factors(0, index)))
-        return sc.run_config("pid", plant="analytic", t_final=T)
+    sc = load_scenario("s6")
+    put_parameters(sc.base.robot, apply_factors(FFSMSParameters.nominal(), sample_factors(0, index)))
+    return sc.run_config("pid", plant="analytic", t_final=T)
 
-    a, b = s6(0), s6(1)
+
+def test_the_thesis_arms_optimized_plan_is_the_planners_parameter():
+    """The optimized planner plans each sample's path on its plant (per sample, cached); the path is the
+    abstract parameter of the planner's Context, so S6's diagram is built once, each sample bit for bit alone."""
+    a, b = _s6(0), _s6(1)
     assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
     loop = sweep_loop.ReusedRobotLoop(a)
     got = [loop.simulate(c) for c in (b, a)]
     _same(got[0], simulate(b))
     _same(got[1], simulate(a))
-    assert not np.array_equal(got[0].desired, got[1].desired)
+    assert not np.array_equal(got[0].desired, got[1].desired), "one path for both: the test is void"
 
+
+@pytest.mark.slow  # three plans of the 4-joint arm, ~7 s each
+def test_a_file_robots_optimized_plan_is_the_planners_parameter():
+    """planar4_s6 (tracked in joint space, its reused law compiled): each sample's plan in the reused
+    diagram, bit for bit a fresh reused build of that sample and to rounding the sample alone."""
     a, b = _cfg("planar4_s6", "pid", 0), _cfg("planar4_s6", "pid", 1)
     for c in (a, b):
         c.trajectory.plan.segments = 4  # a short plan: the machinery is checked here
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
     loop = sweep_loop.ReusedRobotLoop(a)
     got = [loop.simulate(c) for c in (b, a)]
     _same(got[0], sweep_loop.ReusedRobotLoop(b).simulate(b))
     _close(got[1], simulate(a))
-    assert not np.array_equal(got[0].desired, got[1].desired)
+    assert not np.array_equal(got[0].desired, got[1].desired), "one path for both: the test is void"

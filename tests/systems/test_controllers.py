@@ -210,3 +210,61 @@ def test_discrete_integral_is_a_forward_euler_sum():
     assert np.allclose(values.get_vector(0).CopyToVector(), [1.0 + 0.1 * h, 0.2 * h, 0.3 * h], rtol=0, atol=1e-15)
     with pytest.raises(ValueError, match="integral_time_step"):
         JointSpaceController(p, ControlGains.pid(), integral_time_step=0.0)
+
+
+@pytest.mark.parametrize("cls, h_cm", [(JointSpaceController, 0.7), (CartesianController, 0.0)])
+def test_the_closed_form_laws_model_is_a_parameter_of_the_controllers_context(rng, nominal, cls, h_cm):
+    """A controller built on the nominal model with another model and h_CM put in its Context gives,
+    bit for bit, the torque of the controller built on them (and its torque series), in that Context only."""
+    p = random_parameters(rng)
+    _, q, qd, th0, y = _random_arm_state(rng)
+    d, z = rng.normal(size=9), rng.normal(size=3)
+    kw = {"h_cm": h_cm} if cls is JointSpaceController else {}
+    built, reused = cls(p, ControlGains.pid(), **kw), cls(nominal, ControlGains.pid())
+    ctx_b, ctx_r, ctx_default = built.CreateDefaultContext(), reused.CreateDefaultContext(), reused.CreateDefaultContext()
+    reused.set_model_parameters(ctx_r, p, h_cm)
+    for c, ctx in ((built, ctx_b), (reused, ctx_r), (reused, ctx_default)):
+        _fix(c, ctx, d, y)
+        c.set_initial_integral(ctx, z)
+    tau = built.GetOutputPort("tau").Eval(ctx_b)
+    assert np.array_equal(reused.GetOutputPort("tau").Eval(ctx_r), tau)
+    assert not np.array_equal(reused.GetOutputPort("tau").Eval(ctx_default), tau)
+    series = reused.torque_series(ctx_r, d[None], y[None], z[None])
+    assert np.array_equal(series[0], built.torque_series(ctx_b, d[None], y[None], z[None])[0])
+    if cls is CartesianController:
+        with pytest.raises(ValueError, match="h_CM = 0 only"):
+            reused.set_model_parameters(ctx_r, p, 0.5)
+
+
+def test_the_cartesian_threshold_is_a_parameter_of_the_controllers_context(nominal):
+    """The threshold in the Context is the one the stop compares with: a Context holding one above
+    the measure stops a run the default threshold lets go on."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    q = np.radians([45.0, 110.0, 40.0])
+    y = measured_from_state(nominal, 0.0, q, np.zeros(3))
+    det = abs(np.linalg.det(jacobian(nominal, q, 0.0)))
+
+    def run(threshold):
+        b = DiagramBuilder()
+        c = b.AddSystem(CartesianController(nominal, ControlGains.pd()))
+        b.Connect(b.AddSystem(ConstantVectorSource(np.concatenate([y[8:11], np.zeros(6)]))).get_output_port(),
+                  c.GetInputPort("desired"))
+        b.Connect(b.AddSystem(ConstantVectorSource(y)).get_output_port(), c.GetInputPort("measured"))
+        sim = Simulator(b.Build())
+        ctx = c.GetMyMutableContextFromRoot(sim.get_mutable_context())
+        if threshold is not None:
+            c.set_singularity_threshold(ctx, threshold)
+        sim.set_monitor(lambda root: c.law.singularity_status(c.law.GetMyContextFromRoot(root)))
+        sim.Initialize()
+        return sim.AdvanceTo(0.01), c.law.threshold(c.law.GetMyContextFromRoot(sim.get_context()))
+
+    status, thr = run(None)
+    assert status.reason() == status.ReturnReason.kReachedBoundaryTime and thr == 0.1
+    status, thr = run(2.0 * det)
+    assert status.reason() == status.ReturnReason.kReachedTerminationCondition and thr == 2.0 * det
+    assert f"{2.0 * det:g} m^2" in status.message()
+    with pytest.raises(TypeError, match="no singularity threshold"):
+        JointSpaceController(nominal, ControlGains.pd()).set_singularity_threshold(None, 1.0)

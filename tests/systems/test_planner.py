@@ -64,3 +64,30 @@ def test_planner_system_continues_after_tf():
         assert np.allclose(sys.GetOutputPort("desired").Eval(ctx), np.concatenate([p, v, a]), atol=1e-12)
     with pytest.raises(ValueError, match="t_end must exceed t_f"):
         QuinticPlanner(tr, t_end=5.0)
+
+
+def test_path_planner_repeats_the_trajectory_source_bit_for_bit_and_holds_its_path_in_the_context():
+    """PathPlanner gives what Drake's TrajectorySource gives for the same PiecewisePolynomial (inside the
+    path, at its ends and beyond them, where the rates are zero), and a path set in one Context
+    changes that Context only."""
+    from pydrake.systems.primitives import TrajectorySource
+
+    from ffsms_drake.systems.planner import PathPlanner
+
+    a = QuinticTrajectory.from_boundary(6.0, [-2.3, 1.85, 0.0], [-2.0, 1.8, 0.1], vf=[0.05, -0.01, 0.0])
+    b = QuinticTrajectory.from_boundary(6.0, [-2.1, 1.7, 0.2], [-2.0, 1.8, 0.1])
+    pa, pb = a.to_piecewise_polynomial(20.0), b.to_piecewise_polynomial(20.0)
+    sys = PathPlanner(pa)
+    ctx, other = sys.CreateDefaultContext(), sys.CreateDefaultContext()
+    sys.set_path(ctx, pb)
+    for path, c in ((pa, other), (pb, ctx)):
+        src = TrajectorySource(path, output_derivative_order=2, zero_derivatives_beyond_limits=True)
+        sc = src.CreateDefaultContext()
+        for t in (-1.0, 0.0, 1e-3, 2.5, 6.0, 7.25, 20.0, 25.0):
+            sc.SetTime(t)
+            c.SetTime(t)
+            assert np.array_equal(sys.GetOutputPort("desired").Eval(c), src.get_output_port().Eval(sc)), t
+    assert sys.path_of(ctx) is pb  # a new Context holds a copy of the default path
+    assert np.array_equal(sys.path_of(other).value(3.0), pa.value(3.0))
+    with pytest.raises(ValueError, match="must have 3 rows"):
+        sys.set_path(ctx, QuinticTrajectory.from_boundary(1.0, [0.0], [1.0]).to_piecewise_polynomial())

@@ -23,6 +23,23 @@ Cases (``--case``; default all but ``planar4_s6``, whose plans take ~10 s each):
 - ``planar4_s6``: the planar 4-joint arm's optimized plan (PID), its plant perturbed.
 
 The plans are cleared before every sample of both ways (``loop_start._PLANS``), so each plans.
+
+Measured at 443ea7f (the 2-core machine at a load of ~10 from other sessions: the CPU time is the
+steadier figure), median seconds per sample old / new, ratio, and the total's ratio:
+
+| case | t_final | wall | CPU | logs apart |
+|---|---|---|---|---|
+| thesis_model (S1 PID + PD + MPC) | 6 s | 2.497 / 2.504, 1.00x (total 1.01x) | 0.810 / 0.786, 1.03x (1.03x) | bit for bit |
+| s6 (thesis arm, optimized, PID) | 6 s | 1.035 / 1.069, 0.97x (1.02x) | 0.304 / 0.305, 1.00x (1.00x) | bit for bit |
+| planar4_cartesian (PID + PD + MPC) | 1 s | 1.329 / 1.261, 1.05x (1.05x) | 0.661 / 0.626, 1.06x (1.06x) | bit for bit |
+| spatial7_cartesian (PID + PD + MPC) | 1 s | 1.547 / 1.477, 1.05x (1.06x) | 1.018 / 0.970, 1.05x (1.05x) | bit for bit |
+| planar4_s6 (optimized, PID) | 1 s | 5.186 / 5.009, 1.04x (0.97x) | 2.565 / 2.508, 1.02x (0.97x) | 1.2e-13 |
+
+What a reused diagram saves is its build: ~25 ms of CPU a thesis-arm sample (two runs), ~35 ms a
+planar4 and ~50 ms a spatial7 Cartesian sample (two runs), against runs of 0.3 to 1 s; a planned
+path's sample is its planning (~2.5 s of IPOPT on planar4_s6, ~0.1 s on the thesis arm), which
+stays per sample, and the first reused sample plans the nominal robot's path as well (its total
+below 1x).
 """
 
 from __future__ import annotations

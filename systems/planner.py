@@ -6,6 +6,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from ffsms_drake.planning.quintic import QuinticTrajectory
 
@@ -61,8 +62,10 @@ class PathPlanner(LeafSystem):
     same values bit for bit. No inputs, no state.
 
     Abstract parameter (in the Context, so one diagram serves a sweep's samples): the path,
-    default ``path``; :meth:`set_path` sets it. One Python call a stage (~4 us more than the
-    TrajectorySource of :class:`QuinticPlanner`, which serves the paths fixed by the configuration).
+    default ``path``; :meth:`set_path` sets it. One Python call a stage: ~35 000 instructions more
+    than the TrajectorySource of :class:`QuinticPlanner` (valgrind: 58 000 against 23 000 a
+    SetTime + Eval from Python; ~3 % of a planar 4-joint Cartesian stage), which is why the paths
+    fixed by the configuration keep that one.
 
     Args:
         path: a PiecewisePolynomial (C2), e.g. ``QuinticTrajectory.to_piecewise_polynomial()`` or
@@ -89,13 +92,18 @@ class PathPlanner(LeafSystem):
 
     def _calc_desired(self, context, output):
         t = context.get_time()
-        p, d1, d2 = context.get_abstract_parameter(self._path_index).get_value()
+        p, stacked = context.get_abstract_parameter(self._path_index).get_value()
         if t < p.start_time() or t > p.end_time():  # TrajectorySource's zero_derivatives_beyond_limits
             output.SetFromVector(np.concatenate([p.value(t)[:, 0], np.zeros(2 * self.n)]))
         else:
-            output.SetFromVector(np.concatenate([p.value(t)[:, 0], d1.value(t)[:, 0], d2.value(t)[:, 0]]))
+            output.SetFromVector(stacked.value(t)[:, 0])
 
 
 def _with_derivatives(path) -> tuple:
-    """(path, path', path''), the derivatives made as TrajectorySource makes them."""
-    return (path, path.MakeDerivative(1), path.MakeDerivative(2))
+    """(path, [path; path'; path'']): the derivatives made as TrajectorySource makes them, stacked into
+    one PiecewisePolynomial on the same breaks (one evaluation a stage instead of three; each entry
+    is the same polynomial at the same local time, so the same value)."""
+    d1, d2 = path.MakeDerivative(1), path.MakeDerivative(2)
+    stacked = [np.vstack([path.getPolynomialMatrix(i), d1.getPolynomialMatrix(i), d2.getPolynomialMatrix(i)])
+               for i in range(path.get_number_of_segments())]
+    return (path, PiecewisePolynomial(stacked, path.get_segment_times()))

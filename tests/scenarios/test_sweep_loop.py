@@ -161,10 +161,11 @@ def test_the_thesis_arms_model_is_in_the_controllers_context(scenario, run, h_cm
     a, b = _thesis_model_cfg(scenario, run, 0, h_cm[0]), _thesis_model_cfg(scenario, run, 1, h_cm[1])
     assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
     loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a)]
+    got = [loop.simulate(c) for c in (b, a, b)]  # b after the build, a after b, b after a
     alone_a, alone_b = simulate(a), simulate(b)
     _same(got[0], alone_b)
     _same(got[1], alone_a)
+    _same(got[2], alone_b)
     assert not np.array_equal(alone_a.tau, alone_b.tau), "the model changes nothing: the test is void"
     with_estimator = _thesis_model_cfg(scenario, run, 0)
     with_estimator.estimator.kind = "ekf"
@@ -181,10 +182,11 @@ def test_a_cartesian_sample_gets_its_own_start_and_threshold_in_the_context(name
     a, b = _cfg(name, run, 0), _cfg(name, run, 1)
     assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
     loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a)]
+    got = [loop.simulate(c) for c in (b, a, b)]  # b after the build, a after b, b after a
     alone_a, alone_b = simulate(a), simulate(b)
     _same(got[0], alone_b)
     _same(got[1], alone_a)
+    _same(got[2], alone_b)
     assert got[0].singularity_threshold == alone_b.singularity_threshold != alone_a.singularity_threshold
     assert not np.array_equal(alone_a.desired, alone_b.desired), "the start does not move: the test is void"
 
@@ -207,9 +209,11 @@ def test_the_thesis_arms_optimized_plan_is_the_planners_parameter():
     a, b = _s6(0), _s6(1)
     assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
     loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a)]
-    _same(got[0], simulate(b))
+    got = [loop.simulate(c) for c in (b, a, b)]  # b after the build, a after b, b after a
+    alone_b = simulate(b)
+    _same(got[0], alone_b)
     _same(got[1], simulate(a))
+    _same(got[2], alone_b)
     assert not np.array_equal(got[0].desired, got[1].desired), "one path for both: the test is void"
 
 
@@ -222,7 +226,9 @@ def test_a_file_robots_optimized_plan_is_the_planners_parameter():
         c.trajectory.plan.segments = 4  # a short plan: the machinery is checked here
     assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
     loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a)]
-    _same(got[0], sweep_loop.ReusedRobotLoop(b).simulate(b))
+    got = [loop.simulate(c) for c in (b, a, b)]  # b after the build, a after b, b after a
+    fresh_b = sweep_loop.ReusedRobotLoop(b).simulate(b)
+    _same(got[0], fresh_b)
+    _same(got[2], fresh_b)
     _close(got[1], simulate(a))
     assert not np.array_equal(got[0].desired, got[1].desired), "one path for both: the test is void"

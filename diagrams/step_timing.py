@@ -3,7 +3,8 @@
 A closed-loop run's wall time mixes the plant's integration, the loggers and the controller; a
 mission engineer choosing a controller wants the controller's own cost per sample. For the
 laws with an MPC that is the MPC's periodic update (its QP, when constraints bind) plus one
-evaluation of the torque law; for PID and PD the torque law alone. ``controller_step_times``
+evaluation of the torque law; for PID and PD the torque law alone; for the adaptive law the
+estimator's update (its regressor rows and gradient step) plus the torque law with the logged estimate. ``controller_step_times``
 rebuilds the run's controller systems, fixes their input ports to the values the run logged at
 evenly spaced samples, and times those evaluations one by one. The NMPC times its own solves
 during the run (``LoopResult.solve_times``): a replay could not reproduce its warm starts.
@@ -42,6 +43,8 @@ def controller_step_times(result: LoopResult, *, samples: int = 200) -> np.ndarr
     mctx = None if mpc is None else mpc.CreateDefaultContext()
     rows = np.unique(np.linspace(0, len(result.t) - 1, min(samples, len(result.t))).astype(int))
     tau_port = ctrl.GetOutputPort("tau")
+    est = h.get("adaptive_estimator")  # an adaptive law: its estimator's update is part of the step
+    ectx = None if est is None else est.CreateDefaultContext()
     times = np.empty(len(rows))
     for i, k in enumerate(rows):
         ctrl.GetInputPort("desired").FixValue(cctx, result.desired[k])
@@ -49,7 +52,14 @@ def controller_step_times(result: LoopResult, *, samples: int = 200) -> np.ndarr
         if mpc is not None:
             mpc.GetInputPort("x_m").FixValue(mctx, result.error_seen[k])
             ctrl.GetInputPort("u_mpc").FixValue(cctx, result.u_mpc[k])
+        if est is not None:  # the logged estimate (a new one loads into the law's model, as at each update)
+            ctrl.GetInputPort("theta_hat").FixValue(cctx, result.parameter_estimates[k])
+            est.GetInputPort("measured").FixValue(ectx, result.measured[k])
+            est.GetInputPort("tau").FixValue(ectx, result.tau[k])
         t0 = time.perf_counter()
+        if est is not None:
+            ectx.SetTime(float(result.t[k]))
+            est.EvalUniquePeriodicDiscreteUpdate(ectx)
         if mpc is not None and mpc.num_continuous_states():  # a continuous outer loop (pd_hinf): its output
             mpc.GetOutputPort("u").Eval(mctx)
         elif mpc is not None:

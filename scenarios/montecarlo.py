@@ -3,7 +3,7 @@
 ``sweep(out_dir, ...)`` runs (or resumes) one sweep into ``DIR/montecarlo.sqlite``. What a sample
 is comes from the scenario (``sweep_sampling``): by default the thesis arm, Eq. (5-15) factors on
 m, l, r, PID and PD + MPC on the Table 5-2 trajectory (Scenario 1 without its disturbance), on the
-analytic plant; with ``robot_scenario`` (``--robot-scenario NAME_OR_YAML``) a robot from a
+analytic plant (``runs``: any other of S1's controllers too, e.g. the robust comparison's); with ``robot_scenario`` (``--robot-scenario NAME_OR_YAML``) a robot from a
 URDF/SDFormat file, one inertia factor per link with mass, every run of its scenario file (or
 ``runs``). Either way the same machinery: the factors on the plant or on the controllers' model
 (``perturb``), ``method`` "random" or "sobol" (a Saltelli design over the sample model's factors),
@@ -85,6 +85,10 @@ DEFAULT_CHUNK = 100
 # a big chunk buys nothing; chunks of one sample let the pool balance the load (a worker on a busy
 # core takes fewer samples) and a kill loses at most one sample per worker.
 DEFAULT_ROBOT_CHUNK = 1
+# A thesis sweep with runs no ensemble takes (``--runs``: an NMPC costs seconds a sample): small chunks, so
+# rows are stored as they come and a kill loses a few samples; PID's and PD + MPC's ensembles of 8 still
+# cost little beside those runs.
+DEFAULT_MIXED_CHUNK = 8
 MIN_T_FINAL = 1.0 / 128.0
 SEED_MAX = 2**63 - 1  # SQLite's INTEGER
 # The command-line flag of each meta key that names an h_CM option (a resume mismatch names it).
@@ -234,6 +238,24 @@ def _check_runs(sc, runs) -> list:
     return runs
 
 
+def _thesis_runs(runs, t_final) -> list:
+    """The thesis sweep's runs (``--runs``: any of S1's controllers; default PID and PD + MPC), each
+    checked on S1's path before anything is written (an unknown name, a config S1 refuses)."""
+    from ffsms_drake.common.yaml_config import ConfigError
+    from ffsms_drake.scenarios.scenario import load_scenario
+
+    if runs is None:
+        return list(RUNS)
+    sc = load_scenario("s1")
+    runs = _check_runs(sc, runs)
+    try:
+        for run in runs:
+            sc.run_config(run, plant="analytic", t_final=t_final).validate()
+    except ConfigError as e:
+        raise SweepConfigError(f"--runs: {e}") from e
+    return runs
+
+
 def _robot_meta(scenario, runs, t_final) -> dict:
     """The meta entries of a robot sweep (``sweep_store.ROBOT_META_KEYS``), after checking its scenario
     file whole: what the loop builder would refuse in every sample (a length that does not fit)."""
@@ -297,7 +319,8 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             factors, for variance-based Sobol indices.
         hooks: {sample id: "module:function"}, for tests: reach inside those samples
             (``sweep_executor.task_hook``); they run alone.
-        chunk: samples per chunk at most (default ``DEFAULT_CHUNK``, a robot's ``DEFAULT_ROBOT_CHUNK``); chunks are an
+        chunk: samples per chunk at most (default ``DEFAULT_CHUNK``, a robot's ``DEFAULT_ROBOT_CHUNK``, a thesis
+            sweep with runs no ensemble takes ``DEFAULT_MIXED_CHUNK``); chunks are an
             equal share per worker below that. It changes no result, only the speed
             and how much a kill loses.
         report: also write the report (``montecarlo_report.write_report``) before the folder's
@@ -313,7 +336,10 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             the angular part is ``h_range``'s draw, else the scenario's. None: the scenario's.
         robot_scenario: a shipped robot scenario's name or a robot scenario YAML file: sweep that
             robot instead of the thesis arm (``sweep_sampling``).
-        runs: with ``robot_scenario``, the runs to simulate (default: all of the scenario's).
+        runs: the runs to simulate: with ``robot_scenario`` its scenario's (default: all of them), else any of
+            S1's controllers (default: pid, pd_mpc; ``--perturb model`` with the robust kinds is the robust
+            comparison's sweep, ``scenarios.robust_comparison``). Stored in the meta: a resume with other
+            runs is refused.
 
     Raises:
         SweepConfigError: bad options, or a database of another sweep without --force.
@@ -327,20 +353,21 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
     if robot_scenario is None and p_range is not None:
         raise SweepConfigError("--p-range needs --robot-scenario (the thesis arm's plants carry angular momentum "
                                "alone, Eq. (2-27))")
-    if robot_scenario is None and runs is not None:
-        raise SweepConfigError("--runs needs --robot-scenario (the thesis arm's sweep runs pid and pd_mpc)")
     plant = ("analytic" if robot_scenario is None else "multibody") if plant is None else plant
     _check_options(samples=samples, seed=seed, workers=workers, scheduler=scheduler, resume=resume,
                    force=force, plant=plant, perturb=perturb, t_final=t_final, method=method, chunk=chunk,
                    out_dir=out_dir, h_range=h_range, model_h=model_h, p_range=p_range)
     robot = None if robot_scenario is None else _robot_meta(robot_scenario, runs, t_final)
+    thesis_runs = _thesis_runs(runs, t_final) if robot_scenario is None else None
     n_base = None
     if method == "sobol":
         from ffsms_drake.analysis.sampling import FACTORS
 
         k = len(FACTORS) if robot is None else len(robot["factor_names"])
         n_base, samples = samples, samples * (2 * k + 2)
-    chunk = (DEFAULT_CHUNK if robot is None else DEFAULT_ROBOT_CHUNK) if chunk is None else chunk
+    if chunk is None:
+        chunk = DEFAULT_ROBOT_CHUNK if robot is not None else (
+            DEFAULT_CHUNK if set(thesis_runs) <= set(RUNS) else DEFAULT_MIXED_CHUNK)
     workers = multiprocessing.cpu_count() if workers is None else workers
     out = Path(out_dir)
     db = out / DB_NAME
@@ -352,6 +379,8 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             "p_range": None if p_range is None else [float(v) for v in p_range]}
     if robot is not None:
         meta.update(robot)
+    else:
+        meta["runs"] = thesis_runs
     # the lock is named after the folder's real path, so two spellings of one folder share it
     with exclusive_lock(out.resolve(), what="sweep folder"):
         done = set()
@@ -362,6 +391,10 @@ def sweep(out_dir, *, samples=200, seed=0, workers=None, scheduler=None, resume=
             if stored and stored != meta:
                 diff = {k: (stored.get(k), meta[k]) for k in meta if stored.get(k) != meta[k]}
                 h_diff = [k for k in _H_FLAGS if k in diff]
+                if "runs" in diff:  # a store holds its runs' rows only: other runs are another sweep
+                    raise SweepConfigError(f"{db} holds another sweep: --runs {','.join(stored['runs'])} there, "
+                                           f"{','.join(meta['runs'])} requested; resume with the same --runs, or "
+                                           "start over with --force")
                 if h_diff:
                     k = h_diff[0]
                     raise SweepConfigError(f"{db} holds another sweep: {_H_FLAGS[k]} {_h_text(stored.get(k))} "

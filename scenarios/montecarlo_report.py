@@ -8,6 +8,9 @@ correlation of a constant error, say) is written as null. A sweep with ``--h-ran
 ``--model-h`` other than 0) says so, and with an h range also shows each run's max error against
 the sample's h_CM (``fig_h_cm_errors.png``) and their correlations (analysis.json "h_cm").
 
+A thesis sweep with ``--runs`` beyond PID and PD + MPC adds every run's worst case and median per axis
+(the thesis's Table 5-3 stays PID's and PD + MPC's); its figures have a row or a panel per run.
+
 A robot sweep (``--robot-scenario``) gets the same figures and analyses over its own runs, factors
 (one per link with mass) and error axes (its task axes or joints, ``sweep_store.layout``); its
 table is the worst case per axis and run (with PD + MPC's reduction against PID when both ran),
@@ -303,6 +306,20 @@ def _robot_table(tab, lay) -> list:
     return lines + [""]
 
 
+def _runs_table(rows, tab, lay) -> list:
+    """Every run's worst case (its sample) and median of max |e| per axis: the thesis sweep's table for
+    runs beyond PID and PD + MPC (``--runs``), whose numbers the thesis has none of."""
+    ok = _ok(rows)
+    lines = ["Every run of the sweep: the worst case of max |e| over the samples (its sample) and the median:", "",
+             "| run | " + " | ".join(f"worst {ax} ({_unit(ax)})" for ax in lay.axes) + " | "
+             + " | ".join(f"median {ax}" for ax in lay.axes) + " |", "|---" * (1 + 2 * len(lay.axes)) + "|"]
+    for run in lay.runs:
+        med = np.median(np.array([r["metrics"][run]["max_abs_error"] for r in ok]), axis=0)
+        lines.append(f"| {run} | " + " | ".join(f"{c['max_error']:.3e} ({c['sample']})" for c in tab[run]) + " | "
+                     + " | ".join(f"{v:.3e}" for v in med) + " |")
+    return lines + [""]
+
+
 def _sobol_lines(rows, meta, lay, out, analysis, jobs) -> list:
     try:
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -373,8 +390,11 @@ def write_report(out_dir) -> Path:
         for run in lay.runs:
             jobs.append((len(lay.axes), lambda run=run: _fig_5_12(sens, run, lay),
                          out / f"fig_5_12_sensitivity_{run}.png"))
-        lines += _robot_table(tab, lay) if lay.robot else _thesis_table(tab, meta)
-        if (not lay.robot and meta.get("perturb", "plant") == "plant" and meta.get("h_range") is None
+        thesis_runs = not lay.robot and set(_THESIS.runs) <= set(lay.runs)  # Table 5-3 is PID's and PD + MPC's
+        lines += _robot_table(tab, lay) if lay.robot else _thesis_table(tab, meta) if thesis_runs else []
+        if not lay.robot and set(lay.runs) != set(_THESIS.runs):
+            lines += _runs_table(rows, tab, lay)
+        if (thesis_runs and meta.get("perturb", "plant") == "plant" and meta.get("h_range") is None
                 and meta.get("method") != "sobol" and meta.get("t_final") in (None, 6.0)):
             from ffsms_drake.scenarios.montecarlo_status import table_5_3_status
 

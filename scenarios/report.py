@@ -23,6 +23,7 @@ from ffsms_drake.scenarios.report_common import MONTECARLO, SCENARIOS, _load, _m
 from ffsms_drake.scenarios.report_free_flying import section_free_flying
 from ffsms_drake.scenarios.report_flexible import section_flexible
 from ffsms_drake.scenarios.report_html import markdown_to_html
+from ffsms_drake.scenarios.report_robust import section_robust
 from ffsms_drake.scenarios.report_thesis import (
     AXES,
     CONVERGED_RATIO,
@@ -79,6 +80,7 @@ def write_report(out_dir) -> Path:
     lines += _section_estimation(d)
     lines += _section_s6(d)
     lines += _section_comparison(d)
+    lines += section_robust(d)
     lines += section_free_flying(d)
     lines += _section_robots(d)
     lines += section_flexible(d)

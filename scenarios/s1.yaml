@@ -43,3 +43,12 @@ controllers:
     tube: {torque_bound: [12.0, 6.0, 4.0], e_max_factor: 1.2}
   # issue #32: PD + H-infinity state feedback on the error model of Eq. (4-9) (docs/robust-control.md)
   pd_hinf: {kind: pd_hinf}
+  # issue #32 item 5: the robust comparison sweeps S1's path (the thesis sweep's scenario) with the model
+  # perturbed (Section 5.3.2); these are S2's entries, so the sweep's runs are S2's controllers (docs/robust-control.md)
+  tube_mpc_eq_5_15:                           # PD + tube MPC; the set from the Eq. (5-15) ranges, as s2.yaml's tube_mpc
+    kind: tube_mpc
+    tube: {parameter_ranges: eq_5_15, e_max_factor: 1.2}
+  multistage_nmpc: {kind: multistage_nmpc}    # the NMPC over a scenario tree of the Eq. (5-15) box
+  minmax_mpc: {kind: minmax_mpc, mpc: {dt: 0.00390625}}   # PD + min-max MPC on the error model, 1/256 s
+  pd_dmpc_256: {kind: pd_dmpc, mpc: {dt: 0.00390625}}     # PD + discrete Laguerre MPC at the same period
+  pd_adaptive: {kind: pd_adaptive}            # the PD law with online inertial-parameter estimation

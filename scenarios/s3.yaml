@@ -29,3 +29,13 @@ controllers:
   pd_hinf: {kind: pd_hinf}
   # issue #32: the PD law with online inertial-parameter estimation (docs/robust-control.md)
   pd_adaptive: {kind: pd_adaptive}
+  # issue #32 item 5: the robust comparison's runs on S3 (docs/robust-control.md); their uncertainty is the
+  # tube MPC's here, +-10 % (the object's estimate is 10 % off in mass and inertia)
+  multistage_nmpc:                            # the NMPC over a scenario tree of the +-10 % box
+    kind: multistage_nmpc
+    multistage: {parameter_spread: 0.1}
+  minmax_mpc:                                 # PD + min-max MPC on the error model, 1/256 s, gain range +-10 %
+    kind: minmax_mpc
+    mpc: {dt: 0.00390625}
+    minmax: {gamma_range: [0.9, 1.1]}
+  pd_dmpc_256: {kind: pd_dmpc, mpc: {dt: 0.00390625}}     # PD + discrete Laguerre MPC at the same period

@@ -6,8 +6,10 @@ it alone): {"id", "seed", "perturb", "plant", "t_final", "method", "n_base", "h_
 raises: a failure is the row's status, with its message.
 
 Samples run in chunks, each in a worker process. On the thesis arm's analytic plant a chunk runs as
-one ensemble per controller (``diagrams.ensemble``), whose members' numbers are bit for bit those
-of the samples run alone; a robot's samples run one after another through the worker's reused
+one ensemble per controller that ensembles take (``diagrams.ensemble``: PID and PD + MPC), whose
+members' numbers are bit for bit those of the samples run alone; the task's other runs (``--runs``:
+an NMPC, a min-max MPC, ...) run sample by sample through ``sweep_loop``, and one of them failing
+fails its sample only. A robot's samples run one after another through the worker's reused
 diagram (``sweep_loop``), bit for bit those of a fresh one. So neither the chunking nor the number
 of workers changes a result. Any failure inside a chunk (an exception, a ``SystemExit`` from inside
 Drake) makes it run again one sample at a time, so each failure lands on its own sample. A worker
@@ -34,6 +36,7 @@ import sys
 import time
 import traceback
 
+import numpy as np
 from tqdm import tqdm
 
 from ffsms_drake.common.signals import die_with_parent
@@ -138,6 +141,13 @@ def checked_metrics(run, r):
     from ffsms_drake.analysis.metrics import run_metrics
 
     m = run_metrics(r.t, r.error, r.tau, qp_stats=r.qp_stats)
+    if r.nmpc_stats:  # the NMPC's solver account; its solve times are wall clock (the run's compute time)
+        st = np.asarray(r.solve_times if r.solve_times is not None else [], float)
+        m["nmpc"] = {**{k: int(r.nmpc_stats[k]) for k in ("solves", "failures", "fallbacks") if k in r.nmpc_stats},
+                     "solve_time_s": {"median": float(np.median(st)), "p95": float(np.percentile(st, 95)),
+                                      "count": int(st.size)} if st.size else None}
+    if r.tube_e_max is not None:  # the tube MPC's stated error bound, per axis
+        m["tube_e_max"] = [float(x) for x in r.tube_e_max]
     if not all(math.isfinite(v) for k in ("max_abs_error", "max_abs_torque") for v in m[k]):
         raise FloatingPointError(f"{run}: non-finite metrics {m['max_abs_error']}")
     bad = [k for k, v in m.items() if isinstance(v, list) and not all(math.isfinite(x) for x in v)]
@@ -166,9 +176,24 @@ def run_chunk(tasks: list) -> list:
     return sorted(rows, key=lambda r: r["id"])
 
 
+def _ensembles(members) -> dict:
+    """{run: whether the members' configs of ``run`` run as one ensemble} (PID and PD + MPC do; an NMPC,
+    a tube or min-max MPC, ... do not: ``diagrams.ensemble.check_ensemble`` says which)."""
+    from ffsms_drake.diagrams.ensemble import EnsembleError, check_ensemble
+
+    out = {}
+    for run in members[0][1]:
+        try:
+            check_ensemble([cfgs[run] for _, cfgs in members])
+            out[run] = True
+        except EnsembleError:
+            out[run] = False
+    return out
+
+
 def _run_ensemble(tasks):
     from ffsms_drake.diagrams.ensemble import simulate_ensemble
-    from ffsms_drake.scenarios.sweep_store import THESIS_RUNS
+    from ffsms_drake.scenarios.sweep_loop import simulate_sample
 
     t0 = time.perf_counter()
     rows, members = [], []
@@ -181,12 +206,14 @@ def _run_ensemble(tasks):
             rows.append(row)
     if not members:
         return rows
+    ensemble = _ensembles(members)
     try:
         metrics = [{} for _ in members]
-        for run in THESIS_RUNS:
-            results = simulate_ensemble([cfgs[run] for _, cfgs in members])
-            for i, r in enumerate(results):
-                metrics[i][run] = checked_metrics(run, r)
+        for run, together in ensemble.items():
+            if together:
+                results = simulate_ensemble([cfgs[run] for _, cfgs in members])
+                for i, r in enumerate(results):
+                    metrics[i][run] = checked_metrics(run, r)
     except (Exception, SystemExit):  # isolate the failure: one sample at a time, already prepared
         for row, cfgs in members:
             t1 = time.perf_counter()
@@ -200,8 +227,18 @@ def _run_ensemble(tasks):
             rows.append(row)
         return rows
     share = (time.perf_counter() - t0) / len(members)
-    for (row, _), m in zip(members, metrics):
-        row.update(metrics=m, status="ok", wall_time_s=share)
+    for (row, cfgs), m in zip(members, metrics):
+        t1 = time.perf_counter()
+        try:  # the runs no ensemble takes, sample by sample; a failure is this sample's
+            for run, together in ensemble.items():
+                if not together:
+                    m[run] = checked_metrics(run, simulate_sample(cfgs[run]))
+            row.update(metrics={run: m[run] for run in cfgs}, status="ok")
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # noqa: BLE001 - as in run_sample
+            row["metrics"], row["error"] = None, error_text(e)
+        row["wall_time_s"] = share + time.perf_counter() - t1
         rows.append(row)
     return rows
 

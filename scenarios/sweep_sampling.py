@@ -5,7 +5,8 @@ into factors and the run configurations of that sample:
 
 - the thesis arm (``task["scenario"]`` None): the Eq. (5-15) factors on m, l, r
   (``ffsms_drake.analysis.sampling``) applied to S1 without its disturbance, on the plant
-  (Section 5.3.1) or on the controllers' model (5.3.2); the runs PID and PD + MPC;
+  (Section 5.3.1) or on the controllers' model (5.3.2); the runs PID and PD + MPC, or those of
+  ``--runs`` (any of S1's controllers);
 - a robot from a URDF/SDFormat file (``task["scenario"]`` the robot scenario's path): one factor
   per link with mass (``FreeFloatingModel.body_names``, base first), the base's in
   [0.80, 1.05], every other link's in [0.95, 1.05], each scaling its link's mass and rotational
@@ -70,6 +71,7 @@ def task_h_cm(task: dict) -> tuple[float, float]:
 def thesis_sample(task: dict, edit=None):
     """(scenario, {run: LoopConfig}, factors, FFSMSParameters) of a thesis ``task``; with the task's
     "h_range" or "model_h" the configs' momentum (plant) and model.momentum too (:func:`task_h_cm`).
+    The configs are those of the task's "runs" (S1's controllers), PID and PD + MPC without it.
     ``edit(scenario)``, if given, changes the scenario before the configs are made (a test's hook)."""
     from ffsms_drake.analysis.sampling import apply_factors, saltelli_factors, sample_factors
     from ffsms_drake.model.parameters import FFSMSParameters
@@ -88,7 +90,8 @@ def thesis_sample(task: dict, edit=None):
         sc.base.set_h_cm(*task_h_cm(task))
     if edit is not None:
         edit(sc)
-    cfgs = {run: sc.run_config(run, plant=task["plant"], t_final=task.get("t_final")) for run in THESIS_RUNS}
+    runs = task.get("runs") or THESIS_RUNS
+    cfgs = {run: sc.run_config(run, plant=task["plant"], t_final=task.get("t_final")) for run in runs}
     return sc, cfgs, factors, params
 
 

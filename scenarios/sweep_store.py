@@ -8,9 +8,10 @@ tables, the columns, every row's JSON, as the report will read it) in one snapsh
 raises :class:`StoreError` naming the file and the row, and is left byte for byte as it was.
 
 The sweep's layout (its runs, factor names, error axes and joints) comes from the meta: the thesis
-arm's (``scenario`` null: PID and PD + MPC, the Eq. (5-15) factors, x, y, theta) or a robot's,
-which a robot sweep writes into the meta (``scenario``, ``runs``, ``factor_names``, ``axes``,
-``joints``), so reading a store needs no model file. No JSON written here holds NaN or Infinity.
+arm's (``scenario`` null: its ``runs``, PID and PD + MPC unless ``--runs`` named others of S1's, the
+Eq. (5-15) factors, x, y, theta; a store from before ``--runs`` on the thesis arm has no ``runs`` and
+reads as PID and PD + MPC) or a robot's, which a robot sweep writes into the meta (``scenario``,
+``runs``, ``factor_names``, ``axes``, ``joints``), so reading a store needs no model file. No JSON written here holds NaN or Infinity.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pathlib import Path
 
 SCHEMA_VERSION = 1
 DB_NAME = "montecarlo.sqlite"
-#: The thesis arm's runs (Section 5.3.1 compares PID with PD + MPC).
+#: The thesis arm's default runs (Section 5.3.1 compares PID with PD + MPC); ``--runs`` names others of S1's.
 THESIS_RUNS = ("pid", "pd_mpc")
 THESIS_AXES = ("x", "y", "theta")
 PERTURB_SIDES = ("plant", "model")
@@ -71,7 +72,7 @@ def layout(meta: dict) -> SweepLayout:
         from ffsms_drake.analysis.sampling import FACTOR_NAMES
 
         # the thesis CSV has always named the torque columns after the axes; the arm has 3 joints
-        return SweepLayout(THESIS_RUNS, tuple(FACTOR_NAMES), THESIS_AXES, THESIS_AXES, False)
+        return SweepLayout(tuple(meta.get("runs") or THESIS_RUNS), tuple(FACTOR_NAMES), THESIS_AXES, THESIS_AXES, False)
     return SweepLayout(*(tuple(meta[k]) for k in ROBOT_META_KEYS), True)
 
 
@@ -225,6 +226,8 @@ def _decode_meta(pairs, db) -> dict:
     meta.setdefault("scenario", None)  # stores from before robot sweeps: the thesis arm's
     meta.setdefault("p_range", None)  # stores from before --p-range: the scenario's linear momentum
     robot = meta["scenario"] is not None
+    if not robot:
+        meta.setdefault("runs", list(THESIS_RUNS))  # stores from before --runs on the thesis arm
     missing = [k for k in (*_META_KEYS, *((*ROBOT_META_KEYS, "mode") if robot else ())) if k not in meta]
     if missing:
         raise _damaged(db, f"table meta lacks {', '.join(missing)}")
@@ -245,6 +248,8 @@ def _decode_meta(pairs, db) -> dict:
               "scenario": lambda v: v is None or (isinstance(v, str) and v != "")}
     if robot:
         checks.update({k: _names for k in ROBOT_META_KEYS}, mode=lambda v: v in ("planar", "spatial"))
+    else:
+        checks["runs"] = _names
     for k, ok in checks.items():
         if not ok(meta[k]):
             raise _damaged(db, f"table meta, key {k!r}: {meta[k]!r} is not a valid value")

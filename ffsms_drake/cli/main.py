@@ -34,6 +34,7 @@ _COMMAND_MODULES = (
     "ffsms_drake.cli.report",
     "ffsms_drake.cli.workspace",
     "ffsms_drake.cli.montecarlo",
+    "ffsms_drake.cli.robust",
     "ffsms_drake.cli.plan",
 )
 

@@ -5,9 +5,13 @@ Exit status: 0 done, 1 the run failed (every sample failed, or the store could n
 working on), 130 SIGINT and 143 SIGTERM. Each ends in one line on standard error; an
 interrupted sweep keeps every row it stored and says how many, and ``--resume`` completes it.
 
+``--runs RUN,RUN`` names the runs of each sample: on the thesis arm any of S1's controllers (default
+pid,pd_mpc; PID and PD + MPC run as ensembles, the others sample by sample), stored with the sweep, so
+``--resume`` with other runs is refused.
+
 ``--robot-scenario NAME_OR_YAML`` sweeps a robot from a model file instead of the thesis arm
 (``scenarios.sweep_sampling``): Eq. (5-15) on its links' inertias, every run of the scenario (or
-``--runs``, refused without --robot-scenario) per sample, with every other option of the sweep
+``--runs``) per sample, with every other option of the sweep
 (the same store, --resume, --scheduler, --chunk, --perturb, --method sobol, --h-range, --model-h,
 --plant: its MultibodyPlant by default, analytic its reduced dynamics).
 
@@ -164,8 +168,9 @@ def register(subparsers) -> None:
                         "spatial7_s2 (the S2 analogue's: with --perturb model), spatial7_s5) or a robot scenario YAML; "
                         "Eq. (5-15) on its link inertias; every other option applies")
     p.add_argument("--runs", default=None, metavar="RUN,RUN",
-                   help="with --robot-scenario: the runs to simulate, e.g. pid,pd_mpc (default: the scenario's "
-                        "default_runs, else all)")
+                   help="the runs to simulate, e.g. pid,pd_mpc,nmpc: on the thesis arm any of S1's controllers "
+                        "(default pid,pd_mpc), with --robot-scenario its scenario's (default: its default_runs, "
+                        "else all); a --resume must name the same")
     p.set_defaults(func=run)
     r = subparsers.add_parser("montecarlo-report", help="analyse a sweep: Table 5-3, Figures 5-11 and 5-12")
     r.add_argument("out", help="the sweep's folder (read-only on its store; may be a live sweep)")

@@ -228,7 +228,8 @@ BAD = [
     (["montecarlo", "--robot-scenario", "nope", "--samples", "2", "--out", "sweep"],
      "--robot-scenario nope: no such robot scenario or file"),
     (["montecarlo", "--robot-scenario", "s1", "--samples", "2", "--out", "sweep"], "is not a robot scenario"),
-    (["montecarlo", "--samples", "2", "--runs", "pid", "--out", "sweep"], "--runs needs --robot-scenario"),
+    # the thesis arm's sweep takes any of S1's runs (issue #32), and refuses others by name
+    (["montecarlo", "--samples", "2", "--runs", "pid,nope", "--out", "sweep"], "--runs: scenario s1 has no run 'nope'"),
 ]
 
 

@@ -16,10 +16,10 @@ from ffsms_drake.cli.main import UsageError
 
 def run(args) -> int:
     """Run (or continue) the comparison into ``args.out``; the exit status."""
-    from ffsms_drake.cli.montecarlo import _interrupted_line, _signals_interrupt, _Terminated
+    from ffsms_drake.cli.montecarlo import _signals_interrupt, _Terminated
     from ffsms_drake.common.io import OutputError
     from ffsms_drake.common.yaml_config import ConfigError
-    from ffsms_drake.scenarios.montecarlo import SweepConfigError, SweepRunError
+    from ffsms_drake.scenarios.montecarlo import SweepConfigError, SweepRunError, stored_count
     from ffsms_drake.scenarios.robust_comparison import run as run_comparison
 
     with _signals_interrupt():
@@ -33,8 +33,11 @@ def run(args) -> int:
             return 1
         except KeyboardInterrupt as e:
             terminated = isinstance(e, _Terminated)
-            print(_interrupted_line(f"{args.out}/sweep", terminated).replace("montecarlo", "robust-comparison", 1),
-                  file=sys.stderr)
+            word = "terminated" if terminated else "interrupted"
+            n = stored_count(f"{args.out}/sweep")
+            stored = "no sample stored" if n is None else f"{n[0]} of {n[1]} samples stored"
+            print(f"ffsms-drake robust-comparison: {word}; {stored} in {args.out}/sweep, the same command "
+                  "continues it", file=sys.stderr)
             return 143 if terminated else 130
     s2 = m["s2"]
     print(f"robust-comparison: S2 {s2['ok']} ok, {s2['failed']} failed of {s2['total']}; S3 {len(m['s3']['runs'])} runs; "

@@ -102,7 +102,6 @@ def test_an_old_store_without_runs_reads_as_pid_and_pd_mpc(mixed, tmp_path):
 
 def test_the_report_has_every_runs_worst_case_and_median(tmp_path):
     """montecarlo-report on a store with extra runs (rows made up: the table's machinery, not physics)."""
-    from ffsms_drake.analysis.sampling import FACTOR_NAMES
     from ffsms_drake.scenarios.montecarlo_report import write_report
     from ffsms_drake.scenarios.sweep_store import SCHEMA_VERSION, connect, store_row, write_meta
 

@@ -49,8 +49,12 @@ def check_lines(m) -> list:
     for c in m.get("checks", []):
         fails = [ax for ax, ok in zip(("x", "y", "theta"), c["holds"]) if not ok]
         verdict = "holds on every axis" if not fails else f"**fails** on {', '.join(fails)}"
+        per_sample = ""
+        if "samples_at_or_below" in c:
+            per_sample = (f" Per sample: at or below on {', '.join(map(str, c['samples_at_or_below']))} of "
+                          f"{m['s2']['ok']} samples, the median ratio {', '.join(f'{r:.3g}' for r in c['median_ratio'])}.")
         out.append(f"- {_label(m, c['run'])} against {_label(m, c['reference'])}: worst-case ratio per axis "
-                   f"{', '.join(f'{r:.3g}' for r in c['ratio'])}; {verdict}.")
+                   f"(x, y, theta) {', '.join(f'{r:.3g}' for r in c['ratio'])}; {verdict}.{per_sample}")
     return out
 
 
@@ -71,6 +75,8 @@ def s2_table(m, short=False) -> list:
         trouble = "n/a"
         if s.get("nmpc"):
             trouble = f"{s['nmpc']['failures']} failed of {s['nmpc']['solves']}, {s['nmpc']['fallbacks']} PD"
+        elif s.get("qp"):
+            trouble = f"{s['qp']['nonconverged']} not converged of {s['qp']['solves']}, {s['qp']['fallbacks']} fallbacks"
         lines.append(f"| {_label(m, run)} | {_e(s['max_abs_error']['worst'])} ({', '.join(map(str, s['worst_sample']))}) | "
                      f"{_e(s['max_abs_error']['median'])} | {_e(s['max_abs_torque']['worst'])} | "
                      f"{_e(s['torque_total_variation']['median'])} | {_bound_cell(s)} | {trouble} | {compute_cell(m, run)} |")

@@ -145,6 +145,8 @@ def summarize(rows, meta) -> dict:
             own = np.array([m["tube_e_max"] for m in ms])
             s["own_bound_exceeded"] = int((E > own).any(axis=1).sum())
             s["own_bound"] = _stats(own)
+        if all(m.get("qp") for m in ms):  # the QP MPCs' solver account over the samples
+            s["qp"] = {k: int(sum(m["qp"][k] for m in ms)) for k in ("solves", "nonconverged", "fallbacks")}
         if all(m.get("nmpc") for m in ms):
             st = [m["nmpc"]["solve_time_s"] for m in ms if m["nmpc"].get("solve_time_s")]
             s["nmpc"] = {k: int(sum(m["nmpc"].get(k, 0) for m in ms)) for k in ("solves", "failures", "fallbacks")}
@@ -155,14 +157,22 @@ def summarize(rows, meta) -> dict:
     return out
 
 
-def checks(summary) -> list:
-    """The issue's comparisons of worst cases per axis (``CHECKS``): ratio and verdict each."""
+def checks(summary, rows=()) -> list:
+    """The issue's comparisons of worst cases per axis (``CHECKS``): ratio and verdict each; with the
+    sweep's ``rows``, per axis the samples where the run's max |e| is at or below the reference's and
+    the median over the samples of their ratio."""
+    ok = [r for r in rows if r["status"] == "ok"]
     out = []
     for run, ref in CHECKS:
         if run in summary["runs"] and ref in summary["runs"]:
             a = np.asarray(summary["runs"][run]["max_abs_error"]["worst"])
             b = np.asarray(summary["runs"][ref]["max_abs_error"]["worst"])
-            out.append({"run": run, "reference": ref, "ratio": (a / b).tolist(), "holds": (a <= b).tolist()})
+            c = {"run": run, "reference": ref, "ratio": (a / b).tolist(), "holds": (a <= b).tolist()}
+            if ok:
+                A = np.array([r["metrics"][run]["max_abs_error"] for r in ok])
+                B = np.array([r["metrics"][ref]["max_abs_error"] for r in ok])
+                c.update(samples_at_or_below=(A <= B).sum(axis=0).tolist(), median_ratio=np.median(A / B, axis=0).tolist())
+            out.append(c)
     return out
 
 
@@ -177,7 +187,7 @@ def write_results(out_dir, *, sweep_summary=None, s3=None) -> dict:
     if s3 is None and (out / "s3" / "metrics.json").is_file():
         s3 = json.loads((out / "s3" / "metrics.json").read_text())
     summary = summarize(rows, meta)
-    metrics = {"scenario": NAME, "s2": summary, "checks": checks(summary), "s3": s3, "labels": LABELS,
+    metrics = {"scenario": NAME, "s2": summary, "checks": checks(summary, rows), "s3": s3, "labels": LABELS,
                "figures": []}
     if summary["ok"]:
         ok = [r for r in rows if r["status"] == "ok"]

@@ -30,10 +30,15 @@ controllers:
   # issue #32: the PD law with online inertial-parameter estimation (docs/robust-control.md)
   pd_adaptive: {kind: pd_adaptive}
   # issue #32 item 5: the robust comparison's runs on S3 (docs/robust-control.md); their uncertainty is the
-  # tube MPC's here, +-10 % (the object's estimate is 10 % off in mass and inertia)
-  multistage_nmpc:                            # the NMPC over a scenario tree of the +-10 % box
+  # object's estimate, 10 % off in mass and inertia (link 3 with the object merged, Eq. (5-18)) and 5 % in r_s
+  multistage_nmpc:                            # the NMPC over the corners of link 3's box: m3 (I3 with it) +-10 %, r3 +-5 %
     kind: multistage_nmpc
-    multistage: {parameter_spread: 0.1}
+    multistage:
+      factors:                                # m0..m3, l1..l3, r0..r3; the nominal (all 1) comes first by itself
+        - [1.0, 1.0, 1.0, 0.9, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.95]
+        - [1.0, 1.0, 1.0, 0.9, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.05]
+        - [1.0, 1.0, 1.0, 1.1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.95]
+        - [1.0, 1.0, 1.0, 1.1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.05]
   minmax_mpc:                                 # PD + min-max MPC on the error model, 1/256 s, gain range +-10 %
     kind: minmax_mpc
     mpc: {dt: 0.00390625}

@@ -51,6 +51,9 @@ def test_the_numbers_are_the_stores(folder):
     b = np.array(m["s2"]["runs"]["pd_mpc"]["max_abs_error"]["worst"])
     check = next(c for c in m["checks"] if c["run"] == "minmax_mpc" and c["reference"] == "pd_mpc")
     assert check["holds"] == (a <= b).tolist() and check["ratio"] == (a / b).tolist()
+    A = np.array([r["metrics"]["minmax_mpc"]["max_abs_error"] for r in rows])
+    B = np.array([r["metrics"]["pd_mpc"]["max_abs_error"] for r in rows])
+    assert check["samples_at_or_below"] == (A <= B).sum(axis=0).tolist()
     assert not any(c["run"] == "multistage_nmpc" for c in m["checks"])  # not swept here: no verdict
 
 

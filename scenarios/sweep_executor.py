@@ -301,9 +301,22 @@ def _init_worker(parent_pid):
     die_with_parent(parent_pid)  # a sweep killed with SIGKILL takes its workers with it (#29)
 
 
-def _local_pool(workers):
+def _fresh_workers(chunks) -> bool:
+    """Whether each chunk gets a fresh worker: a thesis sweep with runs no ensemble takes (``--runs``).
+    Its worker's memory grows with every sample those runs build (measured: 1.4 GB to 2.9 GB over 16
+    samples of the robust comparison's nine runs, so ~8 GB a worker by sample 100); a worker per chunk
+    bounds it at the cost of one start (seconds) per chunk of minutes. A robot's sweep keeps its workers,
+    whose reused diagrams are their speed; the default thesis sweep has two chunks anyway."""
+    from ffsms_drake.scenarios.sweep_store import THESIS_RUNS
+
+    return any(t.get("scenario") is None and not set(t.get("runs") or THESIS_RUNS) <= set(THESIS_RUNS)
+               for c in chunks for t in c)
+
+
+def _local_pool(workers, fresh=False):
     return cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_init_worker, initargs=(os.getpid(),))
+                                  initializer=_init_worker, initargs=(os.getpid(),),
+                                  max_tasks_per_child=1 if fresh else None)
 
 
 def _kill_workers(pool) -> None:
@@ -319,7 +332,7 @@ def _kill_workers(pool) -> None:
 def pool_round(chunks, workers, on_row):
     """Run ``chunks`` in one process pool and report their rows; returns the chunks left
     unfinished (in submission order) when a worker died, else []."""
-    pool = _local_pool(workers)
+    pool = _local_pool(workers, _fresh_workers(chunks))
     futures = [pool.submit(run_chunk, c) for c in chunks]
     reported = set()
     broken = False

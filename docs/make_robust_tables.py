@@ -42,8 +42,8 @@ def readme_line(m: dict) -> str:
     r = m["s2"]["runs"]
     worst = {k: max(r[k]["max_abs_error"]["worst"][:2]) for k in ("pd_mpc", "minmax_mpc", "nmpc", "multistage_nmpc")
              if k in r}
-    return ("Robust control (issue #32): on S2's 200-sample Monte-Carlo the min-max MPC's worst position error is "
-            f"{worst['minmax_mpc']:.2g} m against PD + Laguerre MPC's {worst['pd_mpc']:.2g} m, the multi-stage NMPC's "
+    return (f"Robust control (issue #32): on S2's {m['s2']['ok']}-sample Monte-Carlo the min-max MPC's worst "
+            f"position error is {worst['minmax_mpc']:.2g} m against PD + Laguerre MPC's {worst['pd_mpc']:.2g} m, the multi-stage NMPC's "
             f"{worst['multistage_nmpc']:.2g} m against the nominal NMPC's {worst['nmpc']:.2g} m; every controller "
             "side by side in [docs/robust-control.md](docs/robust-control.md).")
 

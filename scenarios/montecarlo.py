@@ -3,9 +3,9 @@
 ``sweep(out_dir, ...)`` runs (or resumes) one sweep into ``DIR/montecarlo.sqlite``. What a sample
 is comes from the scenario (``sweep_sampling``): by default the thesis arm, Eq. (5-15) factors on
 m, l, r, PID and PD + MPC on the Table 5-2 trajectory (Scenario 1 without its disturbance), on the
-analytic plant (``runs``: any other of S1's controllers too, e.g. the robust comparison's); with ``robot_scenario`` (``--robot-scenario NAME_OR_YAML``) a robot from a
-URDF/SDFormat file, one inertia factor per link with mass, every run of its scenario file (or
-``runs``). Either way the same machinery: the factors on the plant or on the controllers' model
+analytic plant (``runs``: any other of S1's controllers too, e.g. the robust comparison's); with
+``robot_scenario`` (``--robot-scenario NAME_OR_YAML``) a robot from a URDF/SDFormat file, one
+inertia factor per link with mass, every run of its scenario file (or ``runs``). Either way the same machinery: the factors on the plant or on the controllers' model
 (``perturb``), ``method`` "random" or "sobol" (a Saltelli design over the sample model's factors),
 ``h_range`` / ``model_h`` (the momentum about the CM), one row per sample in the store
 (``sweep_store``) committed as soon as its chunk finishes, ``resume``, chunks on a local pool or a

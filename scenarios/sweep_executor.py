@@ -11,7 +11,8 @@ members' numbers are bit for bit those of the samples run alone; the task's othe
 an NMPC, a min-max MPC, ...) run sample by sample through ``sweep_loop``, and one of them failing
 fails its sample only. A robot's samples run one after another through the worker's reused
 diagram (``sweep_loop``), bit for bit those of a fresh one. So neither the chunking nor the number
-of workers changes a result. Any failure inside a chunk (an exception, a ``SystemExit`` from inside
+of workers changes a result (but for an NMPC run's recorded solve times, ``metrics[run]["nmpc"]``,
+which are wall clock). Any failure inside a chunk (an exception, a ``SystemExit`` from inside
 Drake) makes it run again one sample at a time, so each failure lands on its own sample. A worker
 that dies costs the chunks then in flight a retry one sample at a time in a single worker; a sample
 whose worker dies twice is stored as failed. SIGINT/SIGTERM in the main process stop the workers at

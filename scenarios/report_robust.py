@@ -75,7 +75,7 @@ def s2_table(m, short=False) -> list:
         trouble = "n/a"
         if s.get("nmpc"):
             trouble = f"{s['nmpc']['failures']} failed of {s['nmpc']['solves']}, {s['nmpc']['fallbacks']} PD"
-        elif s.get("qp"):
+        elif s.get("qp") and s["qp"]["solves"]:  # the continuous Laguerre MPC solves no QP
             trouble = f"{s['qp']['nonconverged']} not converged of {s['qp']['solves']}, {s['qp']['fallbacks']} fallbacks"
         lines.append(f"| {_label(m, run)} | {_e(s['max_abs_error']['worst'])} ({', '.join(map(str, s['worst_sample']))}) | "
                      f"{_e(s['max_abs_error']['median'])} | {_e(s['max_abs_torque']['worst'])} | "

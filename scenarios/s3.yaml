@@ -29,3 +29,18 @@ controllers:
   pd_hinf: {kind: pd_hinf}
   # issue #32: the PD law with online inertial-parameter estimation (docs/robust-control.md)
   pd_adaptive: {kind: pd_adaptive}
+  # issue #32 item 5: the robust comparison's runs on S3 (docs/robust-control.md); their uncertainty is the
+  # object's estimate, 10 % off in mass and inertia (link 3 with the object merged, Eq. (5-18)) and 5 % in r_s
+  multistage_nmpc:                            # the NMPC over the corners of link 3's box: m3 (I3 with it) +-10 %, r3 +-5 %
+    kind: multistage_nmpc
+    multistage:
+      factors:                                # m0..m3, l1..l3, r0..r3; the nominal (all 1) comes first by itself
+        - [1.0, 1.0, 1.0, 0.9, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.95]
+        - [1.0, 1.0, 1.0, 0.9, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.05]
+        - [1.0, 1.0, 1.0, 1.1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.95]
+        - [1.0, 1.0, 1.0, 1.1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.05]
+  minmax_mpc:                                 # PD + min-max MPC on the error model, 1/256 s, gain range +-10 %
+    kind: minmax_mpc
+    mpc: {dt: 0.00390625}
+    minmax: {gamma_range: [0.9, 1.1]}
+  pd_dmpc_256: {kind: pd_dmpc, mpc: {dt: 0.00390625}}     # PD + discrete Laguerre MPC at the same period

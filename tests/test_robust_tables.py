@@ -30,3 +30,12 @@ def test_the_readme_line_quotes_the_results(capsys):
     line = capsys.readouterr().out
     worst = max(data["s2"]["runs"]["minmax_mpc"]["max_abs_error"]["worst"][:2])
     assert f"{worst:.2g} m" in line and "docs/robust-control.md" in line
+
+
+def test_the_readme_carries_the_generated_line(capsys):
+    from pathlib import Path
+
+    assert _tool().main(["--readme"]) == 0
+    line = capsys.readouterr().out.strip()
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert line in readme.splitlines(), "stale: paste `python docs/make_robust_tables.py --readme` into README.md"

@@ -15,8 +15,7 @@ MultibodyPlant finalizations and the law's set-up of every sample. What the Cont
   the law's system (``FreeFloatingTorqueLaw.set_model_factors``), read by its torque compiled with
   them as inputs (``compile_joint_torque(factors=True)``);
 - the thesis arm's controller model (``--perturb model``): the closed-form law's Table 5-1 set and
-  h_CM, the numeric parameter of its controller's ``model_parameters`` source
-  (``ModelBasedController.set_model_parameters``; :func:`thesis_model_in_context` says when nothing
+  h_CM, the law's numeric parameter ``model`` (``ModelBasedController.set_model_parameters``; :func:`thesis_model_in_context` says when nothing
   else is built from the model);
 - the run's start on the sample's own plant (:meth:`ReusedRobotLoop.start_of`, ``loop_start``): the
   initial state (the thesis arm's inverse kinematics in Cartesian space, a file robot's q'(0) with
@@ -24,7 +23,7 @@ MultibodyPlant finalizations and the law's set-up of every sample. What the Cont
   file robot's Cartesian quintic, which starts at the end-effector pose of the sample's plant, and
   every optimized plan, planned per sample on its plant and cached) and the Cartesian singularity
   threshold (5 % of that plant's measure at the start on a file robot; the law's numeric parameter,
-  or its ``model_parameters``' last entry for the thesis arm's closed forms).
+  or the last entry of the law's ``model`` for the thesis arm's closed forms).
 
 Still rebuilt per sample through :func:`simulate`, because it is not in a Context: the thesis arm
 with a flexible plant or with ``plant_true`` acceleration errors (``ErrorAcceleration`` holds the plant's parameters); the thesis arm's

@@ -7,9 +7,10 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
+from ffsms_drake.systems.watched_parameters import WatchedParameters
 
 
-class AnalyticFFSMSPlant(LeafSystem):
+class AnalyticFFSMSPlant(WatchedParameters, LeafSystem):
     """Free-floating planar 3-DoF manipulator integrated from its reduced dynamics.
 
     .. pydrake_system::
@@ -35,7 +36,10 @@ class AnalyticFFSMSPlant(LeafSystem):
 
     Numeric parameters (in the Context, so one diagram serves a sweep's samples): the Table 5-1
     parameters (15: m0..m3 kg, I0..I3 kg m^2, l1..l3 m, r0..r3 m) and h_CM (1, kg m^2/s), set by
-    :meth:`set_parameters`; ``params`` and ``h_cm`` are their defaults.
+    :meth:`set_parameters`; ``params`` and ``h_cm`` are their defaults. The calcs read them from the
+    Context once they may have left the defaults (``systems.watched_parameters``: set_parameters, or
+    a Context found different at the Simulator's initialization); until then they use the defaults'
+    evaluation, which saves 17-20 % of a thesis run.
 
     Args:
         params: the true plant parameters.
@@ -49,21 +53,22 @@ class AnalyticFFSMSPlant(LeafSystem):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
         self.params = params
         self.h_cm = float(h_cm)
-        self._params_index = self.DeclareNumericParameter(BasicVector(_vector(params)))
-        self._h_index = self.DeclareNumericParameter(BasicVector([self.h_cm]))
+        self._params_index = self._declare_watched_parameter(_vector(params))
+        self._h_index = self._declare_watched_parameter([self.h_cm])
         # the shared scalar evaluator of the Context's parameters (``reduced_model``, one per
         # parameter set): the measured output, the derivatives and a controller with the same
         # (perfect) model share one evaluation per stage
         self._last = (_vector(params).tobytes(), reduced_model(params))
+        self._default = (self._last[1], self.h_cm)
         self.DeclareContinuousState(7)
         self.tau_port = self.DeclareVectorInputPort("tau", 3)
         self.DeclareVectorOutputPort(
             "measured", BasicVector(14), self._calc_measured,
-            prerequisites_of_calc={self.all_state_ticket()},
+            prerequisites_of_calc={self.all_state_ticket(), self.all_parameters_ticket()},
         )
         self.DeclareVectorOutputPort(
             "state", BasicVector(8), self._calc_state,
-            prerequisites_of_calc={self.all_state_ticket()},
+            prerequisites_of_calc={self.all_state_ticket(), self.all_parameters_ticket()},
         )
         self.DeclareVectorOutputPort(
             "acceleration", BasicVector(3), self._calc_acceleration,
@@ -74,11 +79,14 @@ class AnalyticFFSMSPlant(LeafSystem):
         """Put the plant's parameters and h_CM (kg m^2/s) in this system's ``context``."""
         if not isinstance(params, FFSMSParameters):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
+        self._mark_parameters_moved()
         context.get_mutable_numeric_parameter(self._params_index).SetFromVector(_vector(params))
         context.get_mutable_numeric_parameter(self._h_index).SetFromVector([float(h_cm)])
 
     def _model(self, context):
         """(ReducedModel of the Context's parameters, its h_CM)."""
+        if not self.parameters_moved:
+            return self._default
         v = context.get_numeric_parameter(self._params_index).value()
         key = v.tobytes()
         if key != self._last[0]:

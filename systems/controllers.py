@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, DiscreteTimeIntegrator, Integrator, MatrixGain, Multiplexer
+from pydrake.systems.primitives import DiscreteTimeIntegrator, Integrator, MatrixGain, Multiplexer
 
 from ffsms_drake.common.checks import positive
 from ffsms_drake.control.free_floating_law import FreeFloatingLaw
@@ -62,7 +62,7 @@ class ModelBasedController(Diagram):
             integral_time_step = positive("integral_time_step", integral_time_step)
         self.integral_time_step = integral_time_step
         self.law, self.use_mpc, self.space = law, law.use_mpc, law.space
-        self._model_source = None
+        self._closed_form = hasattr(law, "set_model_vector")  # the thesis arm's closed forms: model in the Context
         m = law.m
         builder = DiagramBuilder()
         builder.AddNamedSystem("law", law)
@@ -81,9 +81,6 @@ class ModelBasedController(Diagram):
                 builder.Connect(self._integrator.get_output_port(), stack.get_input_port(2))
             if law.use_mpc:
                 builder.ExportInput(stack.get_input_port(2 + law.has_integral), "u_mpc")  # before sigma_0
-            # the law's model (and h_CM or threshold) as a numeric parameter of this Context, fed in C++
-            self._model_source = builder.AddNamedSystem("model_parameters", ConstantVectorSource(law.parameter_default))
-            builder.Connect(self._model_source.get_output_port(), stack.get_input_port(2 + law.has_integral + law.use_mpc))
             error = err.GetOutputPort("error")
         else:  # the general law: its own ports, its own error (a rotation error in spatial mode)
             for name in ("desired", "measured") + (("u_mpc",) if law.use_mpc else ()) + \
@@ -111,7 +108,7 @@ class ModelBasedController(Diagram):
     def set_model_parameters(self, context, params, h_cm: float = 0.0) -> None:
         """Put a closed-form law's model (FFSMSParameters; h_CM kg m^2/s, 0 for the Cartesian law,
         Eq. (4-18)) in this controller's ``context``."""
-        if self._model_source is None:
+        if not self._closed_form:
             raise TypeError("the general law's model is its own FreeFloatingModel, not a parameter")
         if self.space == "cartesian" and float(h_cm) != 0.0:
             raise ValueError(f"the Cartesian closed-form law holds at h_CM = 0 only (Eq. (4-18)), got {h_cm}")
@@ -123,23 +120,22 @@ class ModelBasedController(Diagram):
         """Put the Cartesian law's singularity threshold (> 0) in this controller's ``context``."""
         if not getattr(self.law, "stops_at_singularity", False):
             raise TypeError("a joint-space law has no singularity threshold")
-        if self._model_source is None:
+        if not self._closed_form:
             self.law.set_singularity_threshold(self.GetMutableSubsystemContext(self.law, context), value)
         else:
             v = self._model_vector(context)
             self._set_model_vector(context, v[:-1] + [positive("singularity_threshold", value)])
 
     def _model_vector(self, context) -> list:
-        return self._model_source.get_source_value(self.GetSubsystemContext(self._model_source, context)).value().tolist()
+        return self.law.get_model_vector(self.GetSubsystemContext(self.law, context))
 
     def _set_model_vector(self, context, v) -> None:
-        sub = self.GetMutableSubsystemContext(self._model_source, context)
-        self._model_source.get_mutable_source_value(sub).SetFromVector(v)
+        self.law.set_model_vector(self.GetMutableSubsystemContext(self.law, context), v)
 
     def torque_series(self, context, desired, measured, integral=None, u_mpc=None):
         """The torque (rows per sample, N m) of this controller's law for logged inputs, with the
         model in this controller's ``context`` (a closed-form law's)."""
-        if self._model_source is None:
+        if not self._closed_form:
             return self.law.torque_series(desired, measured, integral, u_mpc)
         return self.law.torque_series(desired, measured, integral, u_mpc, model=self._model_vector(context))
 

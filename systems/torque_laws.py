@@ -22,6 +22,7 @@ from ffsms_drake.model.parameters import FFSMSParameters
 from ffsms_drake.model.reduced_model import reduced_model
 from ffsms_drake.model.signals import QDOT, THETA0, Measured, Q
 from ffsms_drake.systems.singularity_stop import BelowThreshold, SingularityStop, shortfall_rate_one
+from ffsms_drake.systems.watched_parameters import WatchedParameters
 
 # |det J*| below this (m^2) stops a Cartesian run: 5.6 % of its value at the
 # start of the Table 5-2 path (1.79 m^2). Driven towards the reach limit, det J*
@@ -29,7 +30,7 @@ from ffsms_drake.systems.singularity_stop import BelowThreshold, SingularityStop
 # 0.01 the fixed-step integrator had already diverged to NaN, 0.1 stops first.
 DEFAULT_SINGULARITY_THRESHOLD = 0.1
 
-#: The ``model`` piece of a closed-form law's ``inputs``: the Table 5-1 set (15) and h_CM or the threshold.
+#: The size of a closed-form law's ``model`` parameter: the Table 5-1 set (15) and h_CM or the threshold.
 MODEL_SIZE = 16
 
 
@@ -37,20 +38,20 @@ class DynamicSingularityError(RuntimeError):
     """The Cartesian controller met a dynamic singularity (its singularity measure too small)."""
 
 
-class _TorqueLaw(LeafSystem):
+class _TorqueLaw(WatchedParameters, LeafSystem):
     """Shared ports of the model-based torque laws: stateless, evaluated in continuous time.
 
     One input port, ``inputs``: [desired (9), measured (14), integral (3, only
-    with K_I), u_mpc (3, only with use_mpc), model (16), sigma_0 (1, Cartesian only)], stacked
-    by a Drake Multiplexer in the controller Diagram. One port instead of four saves three
-    Python->C++ port evaluations at every integrator stage (5 % of a PD + MPC run, by
-    instruction count). ``model``: the model's Table 5-1 set (m0..m3 kg, I0..I3 kg m^2, l1..l3 m,
-    r0..r3 m) and h_CM (kg m^2/s, joint space) or the singularity threshold (m^2, Cartesian
-    space), :attr:`parameter_default` from the constructor's arguments: the controller feeds it
-    from a ConstantVectorSource, whose value is a numeric parameter of its Context, so a sweep's
-    sample sets its own model in a reused diagram. It is read with the other inputs: numeric
-    parameters of the law's own cost two Python->C++ calls a stage, 7.8 % more instructions in
-    S1's PID run (``benchmarks/instructions.py``), against 2.5 % this way.
+    with K_I), u_mpc (3, only with use_mpc), sigma_0 (1, Cartesian only)], stacked by a Drake
+    Multiplexer in the controller Diagram. One port instead of four saves three Python->C++ port
+    evaluations at every integrator stage (5 % of a PD + MPC run, by instruction count).
+
+    Numeric parameter ``model`` (16, in the Context, so a sweep's sample sets its own model in a
+    reused diagram): the model's Table 5-1 set (m0..m3 kg, I0..I3 kg m^2, l1..l3 m, r0..r3 m) and
+    h_CM (kg m^2/s, joint space) or the singularity threshold (m^2, Cartesian space),
+    :attr:`parameter_default` from the constructor's arguments, set by :meth:`set_model_vector`.
+    Read at each stage only once it may have left the default (``systems.watched_parameters``):
+    reading it always cost 2.5 % (fed as an input) to 7.8 % (read as a parameter) of S1's PID run.
     """
 
     def __init__(self, model_params: FFSMSParameters, gains: ControlGains, use_mpc: bool, with_sign: bool = False):
@@ -65,38 +66,58 @@ class _TorqueLaw(LeafSystem):
         # (q, q') is reused (the memo is keyed by the inputs, so it is never stale)
         self._model = reduced_model(model_params)
         extra = self.h_cm if self.space == "joint" else self.singularity_threshold
-        #: the ``model`` piece of ``inputs`` for the constructor's arguments
+        #: the ``model`` parameter's default, from the constructor's arguments
         self.parameter_default = [*map(float, model_params.m), *map(float, model_params.I),
                                   *map(float, model_params.l), *map(float, model_params.r), float(extra)]
         self._last = (self.parameter_default, self._model)
+        self._default = (self._model, self.parameter_default[MODEL_SIZE - 1])
+        self._model_index = self._declare_watched_parameter(self.parameter_default)
         self._has_integral = self.has_integral = gains.has_integral
         self.m = 3  # the thesis arm's three tracked axes
         self.use_mpc = bool(use_mpc)
         #: sizes of the stacked pieces of ``inputs``, in order (+ sigma_0 of the singularity stop, 1)
-        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc) + [MODEL_SIZE] + [1] * bool(with_sign)
+        self.input_sizes = [9, 14] + [3] * (self._has_integral + self.use_mpc) + [1] * bool(with_sign)
         self._u_start = 23 + 3 * self._has_integral
-        self._p_start = self._u_start + 3 * self.use_mpc  # the model piece of ``inputs``
-        self._p_end = self._p_start + MODEL_SIZE
         self.inputs_port = self.DeclareVectorInputPort("inputs", sum(self.input_sizes))
         self.DeclareVectorOutputPort("tau", BasicVector(3), self._calc_tau,
-                                     prerequisites_of_calc={self.all_input_ports_ticket()})
+                                     prerequisites_of_calc={self.all_input_ports_ticket(),
+                                                            self.all_parameters_ticket()})
 
     def model_vector(self, params: FFSMSParameters, extra: float) -> list:
-        """The ``model`` piece of ``inputs`` for ``params`` and h_CM or the threshold (``extra``)."""
+        """The ``model`` parameter's value for ``params`` and h_CM or the threshold (``extra``)."""
         if not isinstance(params, FFSMSParameters):
             raise TypeError(f"params must be FFSMSParameters, got {type(params).__name__}")
         return [*map(float, params.m), *map(float, params.I), *map(float, params.l), *map(float, params.r),
                 float(extra)]
 
+    def get_model_vector(self, context) -> list:
+        """The ``model`` parameter in this law's ``context`` (16 values)."""
+        return context.get_numeric_parameter(self._model_index).value().tolist()
+
+    def set_model_vector(self, context, v) -> None:
+        """Put the ``model`` parameter ``v`` (16 finite values, :meth:`model_vector`) in this law's ``context``."""
+        v = np.asarray(v, dtype=float)
+        if v.shape != (MODEL_SIZE,) or not np.all(np.isfinite(v)):
+            raise ValueError(f"model: {MODEL_SIZE} finite values (model_vector), got {np.shape(v)}")
+        self._mark_parameters_moved()
+        context.get_mutable_numeric_parameter(self._model_index).SetFromVector(v)
+
+    def _law_model(self, context):
+        """(ReducedModel, h_CM or the threshold) of the ``model`` parameter in ``context``."""
+        if not self.parameters_moved:
+            return self._default
+        p = context.get_numeric_parameter(self._model_index).value().tolist()
+        return self._model_of(p), p[MODEL_SIZE - 1]
+
     def _model_of(self, p):
-        """The ReducedModel of a ``model`` piece ``p`` (a list): built once per value."""
+        """The ReducedModel of a ``model`` value ``p`` (a list): built once per value."""
         if p != self._last[0]:
             self._last = (p, reduced_model(FFSMSParameters(m=p[0:4], I=p[4:8], l=p[8:11], r=p[11:15])))
         return self._last[1]
 
     def torque_series(self, desired, measured, integral=None, u_mpc=None, model=None) -> np.ndarray:
         """The torque this law outputs for logged inputs (rows are samples), (n, 3), N m, with the
-        ``model`` piece of the run's inputs (default :attr:`parameter_default`).
+        ``model`` parameter of the run (default :attr:`parameter_default`).
 
         ``model_based_torque`` on arrays, in the same order of operations as at
         every integrator stage: equal bit for bit to what a VectorLogSink on
@@ -155,8 +176,8 @@ class JointSpaceTorqueLaw(_TorqueLaw):
         - tau
 
     ``inputs``: [desired (9), measured (14), int e dt (3, rad s; only with K_I),
-    u_MPC (3; only with use_mpc), model (16: the model's Table 5-1 set and h_CM, kg m^2/s)]; the
-    pieces as :class:`JointSpaceController`. No state.
+    u_MPC (3; only with use_mpc)]; the pieces as :class:`JointSpaceController`. Numeric parameter
+    ``model`` (16): the model's Table 5-1 set and h_CM (kg m^2/s). No state.
     """
 
     space = "joint"
@@ -168,11 +189,9 @@ class JointSpaceTorqueLaw(_TorqueLaw):
     # one _calc_tau per law, not a shared one with a hook: an extra method call and attribute
     # per stage cost 1.8 % of a PID run (instructions.py), on pybind-derived objects
     def _calc_tau(self, context, output):
-        v = self.inputs_port.Eval(context).tolist()
-        d, y, z, u = self._inputs(context, v)
-        p, last = v[self._p_start:self._p_end], self._last
-        model = last[1] if p == last[0] else self._model_of(p)
-        output.SetFromVector(model_based_torque(model, self.gains, "joint", d, y, z, u, p[15]))  # Eq. (4-3)
+        d, y, z, u = self._inputs(context)
+        model, h_cm = self._default if not self.parameters_moved else self._law_model(context)
+        output.SetFromVector(model_based_torque(model, self.gains, "joint", d, y, z, u, h_cm))  # Eq. (4-3)
 
 
 class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
@@ -187,8 +206,9 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
         - tau
         - singularity_measure
 
-    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw` (``model``: the Table 5-1 set and the
-    singularity threshold, m^2), then sigma_0 (1); the pieces as :class:`CartesianController`.
+    ``inputs`` stacked as for :class:`JointSpaceTorqueLaw`, then sigma_0 (1); the pieces as
+    :class:`CartesianController`. Numeric parameter ``model`` (16): the Table 5-1 set and the
+    singularity threshold (m^2).
     ``singularity_measure`` (1): det J* (m^2, signed), with the monitor status of
     ``singularity_stop.SingularityStop``. No state.
     """
@@ -200,19 +220,18 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
         self.singularity_threshold = positive("singularity_threshold", singularity_threshold)
         self.h_cm = 0.0  # the Cartesian dynamics, Eq. (4-18), are derived for h_CM = 0
         super().__init__(model_params, gains, use_mpc, with_sign=True)  # sigma_0 last in ``inputs``
-        self._declare_singularity_stop(3, 1, own_threshold=False)  # the threshold comes with ``inputs``
+        self._declare_singularity_stop(3, 1, own_threshold=False)  # the threshold ends ``model``
 
     def threshold(self, context) -> float:
-        """The singularity threshold of this law's ``inputs`` (the last of its ``model`` piece), m^2."""
-        return self.inputs_port.Eval(context)[self._p_start + MODEL_SIZE - 1]
+        """The singularity threshold of this law's ``context`` (the last of its ``model`` parameter), m^2."""
+        return self._law_model(context)[1]
 
     def _torque_and_rate(self, context):
         v = self.inputs_port.Eval(context).tolist()
         d, y, z, u = self._inputs(context, v)
-        p, last = v[self._p_start:self._p_end], self._last
-        model = last[1] if p == last[0] else self._model_of(p)
+        model, threshold = self._default if not self.parameters_moved else self._law_model(context)
         jac = model.jacobian_star_and_dot(y[Q], y[QDOT])  # J*, J*', det J*: Eq. (2-37), Eq. (2-38)
-        rate = shortfall_rate_one(p[15], v[-1], jac[2])  # the threshold ends ``model``, sigma_0 ends ``inputs``
+        rate = shortfall_rate_one(threshold, v[-1], jac[2])  # sigma_0 ends ``inputs``
         if rate > 0.0:
             return (0.0, 0.0, 0.0), rate  # a stage below the threshold: the run stops at this step's end
         return model_based_torque(model, self.gains, "cartesian", d, y, z, u, jac=jac), rate  # Eq. (4-20)
@@ -221,10 +240,8 @@ class CartesianTorqueLaw(SingularityStop, _TorqueLaw):
         output.SetFromVector(self._torque_and_rate(context)[0])
 
     def _signed_measure(self, context):
-        v = self.inputs_port.Eval(context).tolist()
-        y = self._inputs(context, v)[1]
-        model = self._model_of(v[self._p_start:self._p_start + MODEL_SIZE])
-        return [model.jacobian_star_and_dot(y[Q], y[QDOT])[2]]  # det J*, Eq. (2-37)
+        y = self._inputs(context)[1]
+        return [self._law_model(context)[0].jacobian_star_and_dot(y[Q], y[QDOT])[2]]  # det J*, Eq. (2-37)
 
     def _singularity_message(self, context, w):
         y = self.inputs_port.Eval(context)[9:23]

@@ -178,7 +178,6 @@ def test_torque_law_members_are_the_single_law_bit_for_bit(rng, space, gains, us
         single = Single(models[i], gains, use_mpc)
         sc = single.CreateDefaultContext()
         parts = ([d, y[i]] + ([z[i]] if gains.has_integral else []) + ([u[i]] if use_mpc else [])
-                 + [single.parameter_default]  # the law's own model, h_CM or threshold
                  + ([[0.0]] if space == "cartesian" else []))  # sigma_0 not known, as the ensemble's
         single.GetInputPort("inputs").FixValue(sc, np.concatenate(parts))
         assert np.array_equal(_member(tau, i, n), single.GetOutputPort("tau").Eval(sc))

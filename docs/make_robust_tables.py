@@ -2,6 +2,8 @@
 
     ffsms-drake robust-comparison --out DIR --workers 2           # S2's 200 samples and S3 (resumable)
     cp DIR/metrics.json benchmarks/data/robust_comparison.json
+    cp DIR/fig_max_errors_box.png docs/images/robust_max_errors_box.png    # the figures of the same run
+    cp DIR/fig_worst_case.png docs/images/robust_worst_case.png
     python docs/make_robust_tables.py             # rewrites the blocks between the markers
     python docs/make_robust_tables.py --check     # exit 1 if a block differs from the results
     python docs/make_robust_tables.py --readme    # print the README's line (the merger's)
@@ -20,7 +22,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "data" / "robust_comparison.json"
-FILES = {"docs/results.md": ("s2",), "docs/robust-control.md": ("s2", "s2_full", "s3")}
+FILES = {"docs/results.md": ("s2",), "docs/robust-control.md": ("s2", "s2_full", "s3"), "README.md": ("s2",)}
 
 
 def blocks(m: dict) -> dict:

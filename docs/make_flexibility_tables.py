@@ -114,10 +114,41 @@ def manifold_table(m: dict) -> str:
     return "\n".join(out) + "\n\nA reduction is 100 (1 - manifold / other); a negative one: the manifold run's is larger."
 
 
+def final_table(m: dict) -> str:
+    """The sweep's residual vibration in the last second of the run (amplitude and decay rate), each
+    compliance-aware run against the rigid law (PID) where the rigid law is stable."""
+    s = m.get("stiffness_sweep")
+    if not s or "pid" not in s["runs"]:
+        return "_no sweep in this run_"
+    others = [r for r in s["runs"] if r != "pid"]
+    out = ["| k (N m/rad) | PID: last-second amplitude (m) / decay (1/s) | "
+           + " | ".join(f"{RUNS.get(r, r)}: amplitude / decay / PID's amplitude over it" for r in others) + " |",
+           "|---" * (len(others) + 2) + "|"]
+    for i, k in enumerate(s["stiffness"]):
+        ref = s["runs"]["pid"]["metrics"][i]
+        if "failed" in ref or not ref.get("residual_vibration_m"):
+            continue
+        a0 = ref["residual_vibration_m"]
+        cells = []
+        for r in others:
+            x = s["runs"][r]["metrics"][i]
+            if "failed" in x or not x.get("residual_vibration_m"):
+                cells.append("unstable")
+                continue
+            v = x["residual_vibration_m"]
+            cells.append(f"{_g(v['final_amplitude'])} / {v['decay_rate_per_s']:.2f} / "
+                         f"{a0['final_amplitude'] / v['final_amplitude']:.3g}x")
+        out.append(f"| {k:.0e} | {_g(a0['final_amplitude'])} / {a0['decay_rate_per_s']:.2f} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + ("\n\nThe last second of the 9 s runs (t_f + 2 s to t_f + 3 s), the static deflection taken "
+                             "out as in the first; PID's amplitude over the run's: above 1x the compliance-aware "
+                             "run vibrates less. Amplitudes near 1e-13 m are at the integrator's accuracy (its error control "
+                             "is relative, about 1e-10 of the arm's metres), so only ratios above that floor mean anything.")
+
+
 def blocks(m: dict) -> dict:
     """{block name: Markdown} of the study's metrics."""
     return {"results": results_table(m), "manifold": manifold_table(m), "mpc": reduction_table(m),
-            "sweep": sweep_table(m)}
+            "sweep": sweep_table(m), "final": final_table(m)}
 
 
 def rewrite(text: str, tables: dict) -> str:

@@ -151,18 +151,6 @@ def blocks(m: dict) -> dict:
             "sweep": sweep_table(m), "final": final_table(m)}
 
 
-def rewrite(text: str, tables: dict) -> str:
-    """``text`` with every block replaced by its table."""
-    for name, table in tables.items():
-        begin, end = f"<!-- flexible:{name}:begin -->", f"<!-- flexible:{name}:end -->"
-        if begin not in text or end not in text:
-            raise SystemExit(f"make_flexibility_tables: {DOC.name} has no {begin} ... {end} block")
-        head, rest = text.split(begin, 1)
-        _, tail = rest.split(end, 1)
-        text = f"{head}{begin}\n{table}\n{end}{tail}"
-    return text
-
-
 def main(argv=None) -> int:
     """Rewrite (or ``--check``) docs/flexibility.md's blocks from ``--results``."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -171,14 +159,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not args.results.is_file():
         raise SystemExit(f"make_flexibility_tables: {args.results} is missing (run flexible, copy its metrics.json)")
-    text = DOC.read_text()
-    new = rewrite(text, blocks(json.loads(args.results.read_text())))
-    if new != text:
-        if args.check:
-            print("make_flexibility_tables: stale: docs/flexibility.md", file=sys.stderr)
-            return 1
-        DOC.write_text(new)
-    return 0
+    from ffsms_drake.common.markdown_blocks import update_files
+
+    return update_files(ROOT, {DOC.relative_to(ROOT): None}, "flexible", blocks(json.loads(args.results.read_text())),
+                        args.check, "make_flexibility_tables")
 
 
 if __name__ == "__main__":

@@ -44,19 +44,6 @@ def blocks(data: dict) -> dict:
     return out
 
 
-def rewrite(text: str, names, tables: dict, where: str) -> str:
-    for name in names:
-        begin, end = f"<!-- nmpc:{name}:begin -->", f"<!-- nmpc:{name}:end -->"
-        if begin not in text or end not in text:
-            raise SystemExit(f"make_nmpc_tables: {where} has no {begin} ... {end} block")
-        if name not in tables:
-            raise SystemExit(f"make_nmpc_tables: {RESULTS.name} has no '{name}' part (run the benchmark)")
-        head, rest = text.split(begin, 1)
-        _, tail = rest.split(end, 1)
-        text = f"{head}{begin}\n{tables[name]}\n{end}{tail}"
-    return text
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--results", type=Path, default=RESULTS)
@@ -64,20 +51,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if not args.results.is_file():
         raise SystemExit(f"make_nmpc_tables: {args.results} is missing (run benchmarks/nmpc_real_time.py)")
-    tables = blocks(json.loads(args.results.read_text()))
-    stale = []
-    for rel, names in FILES.items():
-        path = ROOT / rel
-        text = path.read_text()
-        new = rewrite(text, names, tables, rel)
-        if new != text:
-            stale.append(rel)
-            if not args.check:
-                path.write_text(new)
-    if args.check and stale:
-        print(f"make_nmpc_tables: stale: {', '.join(stale)}", file=sys.stderr)
-        return 1
-    return 0
+    from ffsms_drake.common.markdown_blocks import update_files
+
+    return update_files(ROOT, FILES, "nmpc", blocks(json.loads(args.results.read_text())), args.check,
+                        "make_nmpc_tables")
 
 
 if __name__ == "__main__":

@@ -50,18 +50,6 @@ def readme_line(m: dict) -> str:
             "side by side in [docs/robust-control.md](docs/robust-control.md).")
 
 
-def rewrite(text: str, names, tables: dict, where: str) -> str:
-    """``text`` with each named block replaced by its table."""
-    for name in names:
-        begin, end = f"<!-- robust:{name}:begin -->", f"<!-- robust:{name}:end -->"
-        if begin not in text or end not in text:
-            raise SystemExit(f"make_robust_tables: {where} has no {begin} ... {end} block")
-        head, rest = text.split(begin, 1)
-        _, tail = rest.split(end, 1)
-        text = f"{head}{begin}\n{tables[name]}\n{end}{tail}"
-    return text
-
-
 def main(argv=None) -> int:
     """Rewrite (or ``--check``) the blocks; ``--readme`` prints the README's line."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -75,20 +63,9 @@ def main(argv=None) -> int:
     if args.readme:
         print(readme_line(m))
         return 0
-    tables = blocks(m)
-    stale = []
-    for rel, names in FILES.items():
-        path = ROOT / rel
-        text = path.read_text()
-        new = rewrite(text, names, tables, rel)
-        if new != text:
-            stale.append(rel)
-            if not args.check:
-                path.write_text(new)
-    if args.check and stale:
-        print(f"make_robust_tables: stale: {', '.join(stale)}", file=sys.stderr)
-        return 1
-    return 0
+    from ffsms_drake.common.markdown_blocks import update_files
+
+    return update_files(ROOT, FILES, "robust", blocks(m), args.check, "make_robust_tables")
 
 
 if __name__ == "__main__":

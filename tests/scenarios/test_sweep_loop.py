@@ -300,3 +300,24 @@ def test_a_file_robots_optimized_plan_is_the_planners_parameter():
     _same(got[2], fresh_b)
     _close(got[1], simulate(a))
     assert not np.array_equal(got[0].desired, got[1].desired), "one path for both: the test is void"
+
+
+@pytest.mark.parametrize("run", ["pid", "pd_mpc"])
+def test_the_thesis_arms_model_side_on_the_multibody_plant_reuses_one_diagram(run):
+    """``--perturb model --plant multibody``: the plant's Context parameters (nominal here) and the
+    closed-form law's model in the controller's Context together; each sample bit for bit alone."""
+    from ffsms_drake.scenarios.sweep_sampling import thesis_sample
+
+    def cfg(i):
+        task = {"id": i, "seed": 0, "perturb": "model", "plant": "multibody", "t_final": T, "method": "random"}
+        return thesis_sample(task)[1][run]
+
+    a, b = cfg(0), cfg(1)
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a, b)]
+    alone_a, alone_b = simulate(a), simulate(b)
+    _same(got[0], alone_b)
+    _same(got[1], alone_a)
+    _same(got[2], alone_b)
+    assert not np.array_equal(alone_a.tau, alone_b.tau), "the model changes nothing: the test is void"

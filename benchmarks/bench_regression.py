@@ -30,6 +30,11 @@ against fd0e3a9, 2026-12-24: PID analytic 1.479e9 / 1.446e9 = 1.023, PD + MPC an
 5.723e9 = 1.040, PID MultibodyPlant 1.595e9 / 1.707e9 = 0.934, PD + MPC MultibodyPlant 6.503e9 /
 6.627e9 = 0.981 (Section 4.5 is joint space: no stop, unchanged). A witness function that
 isolated the crossing within the step took PD + MPC analytic to 1.069 and was left out.
+
+The thesis arm's parameters in the Context (d9e4fe5) then took the analytic plant's runs to 1.20-1.22
+of fd0e3a9's instructions, unnoticed for a session; ``instructions_compare.py`` now measures all eight
+cases against fd0e3a9 in one command and ``tests/test_instructions_table.py`` holds its last result
+to the issue's 1.05 (docs/benchmarks.md has the table).
 """
 
 from __future__ import annotations

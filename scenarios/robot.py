@@ -111,6 +111,8 @@ def _refuse_colliding_joint_path(base, t_final=None) -> None:
 
     _, h = build_loop(base)
     guard = h["guard"]
+    if guard is None:  # a flexible plant has no contact or limit guard (docs/flexibility.md, "Not done")
+        return
     problem = guard.path_collision(h["start"].trajectory, max(t_final or base.t_final, base.trajectory.t_f))
     if problem is not None:
         raise ConfigError(f"trajectory: {problem}")

@@ -30,6 +30,31 @@ def test_run_writes_metrics_figures_and_logs(tmp_path):
         chapter5.run("planar4_cartesian", tmp_path / "p4", t_final=0.5)
 
 
+def test_a_flexible_file_robot_scenario_runs_from_its_file(tmp_path):
+    """A scenario file of a robot with flexible joints (no contact guard on a flexible plant): the joint
+    path's check runs without the guard and the run writes its folder (it once ended in an AttributeError)."""
+    from pathlib import Path
+
+    urdf = Path(robot.__file__).resolve().parent / "robots" / "planar4.urdf"
+    f = tmp_path / "flex4.yaml"
+    f.write_text(f"""name: flex4
+base:
+  robot:
+    file: {urdf}
+    end_effector: {{link: end_effector, offset: [0.0, 0.0, 0.0]}}
+    mode: planar
+    flexibility: {{joints: {{stiffness: [1.0e5], damping: [10.0]}}}}
+  trajectory: {{space: joint, t_f: 0.1, start: [30.0, 60.0, -30.0, 20.0], end: [31.0, 61.0, -31.0, 21.0]}}
+  t_final: 0.1
+controllers:
+  pd: {{kind: pd}}
+  f: {{kind: flexible_mpc, flexible_mpc: {{horizon: 8}}}}
+""")
+    m = chapter5.run(str(f), tmp_path / "out")
+    assert set(m["controllers"]) == {"pd", "f"} and (tmp_path / "out" / "metrics.json").is_file()
+    assert all(np.all(np.isfinite(m["controllers"][r]["max_abs_error"])) for r in ("pd", "f"))
+
+
 def test_a_singular_path_is_refused_before_anything_is_written(tmp_path):
     text = (robot.SCENARIO_DIR / "planar4_cartesian.yaml").read_text().replace(
         "end: [1.3, 1.7, 100.0]", "end: [1.2, 2.3, 110.0]")

@@ -62,6 +62,11 @@ def results_table(m: dict) -> str:
     return "\n".join(out)
 
 
+def _pct(x) -> str:
+    """A reduction in per cent, or "-" where there is none."""
+    return "-" if x is None else f"{x:.0f} %"
+
+
 def reduction_table(m: dict) -> str:
     """The flexible MPC's reductions against every other stable run of a case."""
     red = m.get("flexible_mpc_reduction_percent") or {}
@@ -70,11 +75,8 @@ def reduction_table(m: dict) -> str:
     for key, r in red.items():
         run, case = key.split("@")
 
-        def pct(x):
-            return "-" if x is None else f"{x:.0f} %"
-
-        out.append(f"| {_case(case)} | {RUNS.get(run, run)} | {pct(r['residual_vibration_m'])} | "
-                   f"{pct(r['max_abs_deflection_rad'])} | {pct(r['rms_deflection_rate_after_t_f'])} |")
+        out.append(f"| {_case(case)} | {RUNS.get(run, run)} | {_pct(r['residual_vibration_m'])} | "
+                   f"{_pct(r['max_abs_deflection_rad'])} | {_pct(r['rms_deflection_rate_after_t_f'])} |")
     return "\n".join(out) + "\n\nA reduction is 100 (1 - MPC / other); a negative one: the MPC's is larger."
 
 
@@ -106,11 +108,8 @@ def manifold_table(m: dict) -> str:
         run, rest = key.split("@")
         case, other = rest.split("_vs_")
 
-        def pct(x):
-            return "-" if x is None else f"{x:.0f} %"
-
-        out.append(f"| {_case(case)} | {RUNS.get(run, run)} | {RUNS.get(other, other)} | {pct(r['residual_vibration_m'])} | "
-                   f"{pct(r['rms_deflection_rate_after_t_f'])} |")
+        out.append(f"| {_case(case)} | {RUNS.get(run, run)} | {RUNS.get(other, other)} | {_pct(r['residual_vibration_m'])} | "
+                   f"{_pct(r['rms_deflection_rate_after_t_f'])} |")
     return "\n".join(out) + "\n\nA reduction is 100 (1 - manifold / other); a negative one: the manifold run's is larger."
 
 

@@ -114,6 +114,19 @@ def test_a_robot_sweep_worker_imports_no_plotting_and_no_scipy_solvers():
     assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout
 
 
+def _reused_equals_alone(a, b):
+    """Samples ``a`` and ``b`` share a reused diagram; run b after its build, a after b and b again,
+    each bit for bit the same sample built alone. (the three runs, a alone, b alone)."""
+    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
+    loop = sweep_loop.ReusedRobotLoop(a)
+    got = [loop.simulate(c) for c in (b, a, b)]
+    alone_a, alone_b = simulate(a), simulate(b)
+    _same(got[0], alone_b)
+    _same(got[1], alone_a)
+    _same(got[2], alone_b)
+    return got, alone_a, alone_b
+
+
 def _thesis_cfg(run, index, h_cm, plant="analytic"):
     from ffsms_drake.scenarios.sweep_sampling import thesis_sample
 
@@ -227,13 +240,7 @@ def test_the_thesis_arms_model_is_in_the_controllers_context(scenario, run, h_cm
     """``--perturb model`` on the thesis arm: the closed-form law's Table 5-1 set and h_CM are a
     numeric parameter of its controller, so one diagram runs both samples, each bit for bit alone."""
     a, b = _thesis_model_cfg(scenario, run, 0, h_cm[0]), _thesis_model_cfg(scenario, run, 1, h_cm[1])
-    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
-    loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a, b)]  # b after the build, a after b, b after a
-    alone_a, alone_b = simulate(a), simulate(b)
-    _same(got[0], alone_b)
-    _same(got[1], alone_a)
-    _same(got[2], alone_b)
+    got, alone_a, alone_b = _reused_equals_alone(a, b)
     assert not np.array_equal(alone_a.tau, alone_b.tau), "the model changes nothing: the test is void"
     with_estimator = _thesis_model_cfg(scenario, run, 0)
     with_estimator.estimator.kind = "ekf"
@@ -248,13 +255,7 @@ def test_a_cartesian_sample_gets_its_own_start_and_threshold_in_the_context(name
     parameters of the Context, so one diagram runs both samples, each bit for bit alone (the
     Cartesian law is not compiled)."""
     a, b = _cfg(name, run, 0), _cfg(name, run, 1)
-    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
-    loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a, b)]  # b after the build, a after b, b after a
-    alone_a, alone_b = simulate(a), simulate(b)
-    _same(got[0], alone_b)
-    _same(got[1], alone_a)
-    _same(got[2], alone_b)
+    got, alone_a, alone_b = _reused_equals_alone(a, b)
     assert got[0].singularity_threshold == alone_b.singularity_threshold != alone_a.singularity_threshold
     assert not np.array_equal(alone_a.desired, alone_b.desired), "the start does not move: the test is void"
 
@@ -313,11 +314,5 @@ def test_the_thesis_arms_model_side_on_the_multibody_plant_reuses_one_diagram(ru
         return thesis_sample(task)[1][run]
 
     a, b = cfg(0), cfg(1)
-    assert sweep_loop.reusable(a) and sweep_loop._key(a) == sweep_loop._key(b)
-    loop = sweep_loop.ReusedRobotLoop(a)
-    got = [loop.simulate(c) for c in (b, a, b)]
-    alone_a, alone_b = simulate(a), simulate(b)
-    _same(got[0], alone_b)
-    _same(got[1], alone_a)
-    _same(got[2], alone_b)
+    got, alone_a, alone_b = _reused_equals_alone(a, b)
     assert not np.array_equal(alone_a.tau, alone_b.tau), "the model changes nothing: the test is void"
